@@ -1,0 +1,30 @@
+//! Every service name of the stack, in one place. Isolation between stacks comes from the
+//! iceoryx2 resource prefix (see `runtime`), so the names themselves are fixed.
+
+/// Camera frames: `[u8]` payload with a [`crate::FrameHeader`] user header.
+pub const CAMERA_FRAME: &str = "soccer/camera/frame";
+/// Ground truth per camera frame. Evaluation only: the control path must never open it.
+pub const GROUND_TRUTH: &str = "soccer/sim/ground_truth";
+/// Referee game state.
+pub const GAME_STATE: &str = "soccer/referee/game_state";
+/// Simulator and firmware telemetry.
+pub const SIM_TELEMETRY: &str = "soccer/sim/telemetry";
+/// Vision detections.
+pub const DETECTIONS: &str = "soccer/vision/detections";
+/// Strategy team commands.
+pub const TEAM_COMMAND: &str = "soccer/strategy/team_command";
+/// Control status.
+pub const CONTROL_STATUS: &str = "soccer/control/status";
+
+/// Name of robot `id`'s command service (control → srp-tx).
+pub fn robot_command(id: u8) -> String {
+    format!("soccer/robot/{id}/command")
+}
+
+/// Name of robot `id`'s link status service (srp-tx → control).
+pub fn link_status(id: u8) -> String {
+    format!("soccer/robot/{id}/link")
+}
+
+/// Every service the control path must never open.
+pub const EVALUATION_ONLY: &[&str] = &[GROUND_TRUTH];
