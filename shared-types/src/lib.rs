@@ -12,9 +12,11 @@
 //!   left when looking along +x, heading counter-clockwise from +x.
 
 pub mod geometry;
+pub mod markings;
 pub mod payloads;
 pub mod services;
 pub mod time;
 
 pub use geometry::*;
+pub use markings::*;
 pub use payloads::*;

@@ -1,1 +1,15 @@
-//! placeholder
+//! `runtime` owns what every service process shares: the iceoryx2 node and typed ports
+//! ([`ipc`]), the loop drivers ([`looping`]), real-time setup ([`rt`]), the strict config
+//! ([`config`]), the counting allocator ([`alloc`]), shutdown signals ([`signals`]), the
+//! common command line of a service ([`args`]) and the per-process exit report ([`report`]).
+//!
+//! It must never contain soccer logic: it moves bytes and keeps time.
+
+pub mod alloc;
+pub mod args;
+pub mod config;
+pub mod ipc;
+pub mod looping;
+pub mod report;
+pub mod rt;
+pub mod signals;

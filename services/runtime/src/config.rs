@@ -1,0 +1,550 @@
+//! The stack config (`config/stack.toml`), parsed strictly: an unknown key, a wrong type or
+//! a bad value is a [`ConfigError`] whose one-line message names the file and the key path.
+//! Parsing (`serde`, `deny_unknown_fields`) is followed by [`StackConfig::validate`] for
+//! the rules that span keys (ids, ports and endpoints unique, rates positive).
+
+use std::collections::HashSet;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+/// Exit code of every process for a bad config or bad command line.
+pub const EXIT_BAD_CONFIG: i32 = 2;
+
+/// A config that cannot be used. `Display` is one line: `FILE: KEY: what is wrong`.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// The file cannot be read.
+    #[error("{file}: cannot read: {reason}")]
+    Read {
+        /// The file.
+        file: PathBuf,
+        /// The OS's reason.
+        reason: String,
+    },
+    /// TOML syntax, an unknown key, a wrong type.
+    #[error("{file}: {key}: {reason}")]
+    Parse {
+        /// The file.
+        file: PathBuf,
+        /// Dotted key path (`control.max_command_age_ms`, `robots[2].port`).
+        key: String,
+        /// What is wrong.
+        reason: String,
+    },
+    /// A value that parses but cannot be used.
+    #[error("{file}: {key}: {reason}")]
+    Invalid {
+        /// The file.
+        file: PathBuf,
+        /// Dotted key path.
+        key: String,
+        /// What is wrong.
+        reason: String,
+    },
+}
+
+/// How a service wakes up for its input.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Trigger {
+    /// Sleep on the input's iceoryx2 event, with a deadline.
+    Event,
+    /// Poll the input at a fixed period.
+    Poll,
+}
+
+/// The opposing team's built-in strategy.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum OpponentKind {
+    /// Stands at its kickoff positions.
+    Still,
+    /// Chases the ball, with a goalie (stands in for the FIRA default strategy).
+    Basic,
+}
+
+impl OpponentKind {
+    /// Parses the command-line spelling.
+    pub fn parse(s: &str) -> Option<OpponentKind> {
+        match s {
+            "still" => Some(OpponentKind::Still),
+            "basic" => Some(OpponentKind::Basic),
+            _ => None,
+        }
+    }
+
+    /// The spelling used in config and reports.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            OpponentKind::Still => "still",
+            OpponentKind::Basic => "basic",
+        }
+    }
+}
+
+/// `[stack]`
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct StackSection {
+    /// Names this stack's iceoryx2 resources, sockets and lock; two stacks with different
+    /// prefixes run side by side.
+    pub prefix: String,
+    /// Parent of the per-stack runtime folder (`<run_dir>/<prefix>/`: sockets, lock).
+    pub run_dir: PathBuf,
+    /// Timer slack for every service thread, ns.
+    #[serde(default = "default_timer_slack")]
+    pub timer_slack_ns: u64,
+}
+
+fn default_timer_slack() -> u64 {
+    1_000
+}
+
+/// `[match]`
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct MatchSection {
+    /// Robots per team: 5 plays 5-vs-5 on 2.20 × 1.80 m, 3 plays 3-vs-3 on 1.50 × 1.30 m.
+    pub team_size: usize,
+    /// The opposing team.
+    pub opponent: OpponentKind,
+    /// Length of a half.
+    pub half_minutes: f64,
+    /// The referee starts the match at the latest this long after field-sim starts.
+    pub pre_game_timeout_s: f64,
+    /// Seed of the world (camera noise, opponents).
+    pub seed: u64,
+}
+
+/// `[physics]`
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct PhysicsSection {
+    /// Physics step rate (at least 500).
+    pub rate_hz: u32,
+    /// CPU to pin field-sim to.
+    pub cpu: Option<usize>,
+}
+
+/// `[camera]`
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraSection {
+    /// Frame rate.
+    pub rate_hz: u32,
+    /// Width in pixels.
+    pub width: u32,
+    /// Height in pixels.
+    pub height: u32,
+    /// Per-pixel noise σ on a 0–255 scale.
+    pub noise_sigma: f32,
+    /// Brightness change across the field (0.25: ±25 %).
+    pub lighting_gradient: f32,
+    /// Radial lens distortion k1 (normalised coordinates; negative is barrel).
+    pub distortion_k1: f32,
+}
+
+/// A service's wake-up policy (`[vision]`, `[strategy]`).
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ServiceSection {
+    /// Event-triggered or polling.
+    pub trigger: Trigger,
+    /// Period when polling.
+    pub poll_period_ms: f64,
+    /// When triggered: wake up at the latest after this long without input.
+    pub deadline_ms: f64,
+    /// CPU to pin to.
+    pub cpu: Option<usize>,
+}
+
+/// `[control]`
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ControlSection {
+    /// Event-triggered (on team commands) or polling.
+    pub trigger: Trigger,
+    /// The supervision tick: silent inputs are noticed within one tick.
+    pub tick_ms: f64,
+    /// Never forward a command computed from a frame older than this.
+    pub max_command_age_ms: f64,
+    /// Strategy is stale when its newest command is older than this: control takes over.
+    pub stale_after_ms: f64,
+    /// Fresh commands needed in a row before control hands back to strategy.
+    pub handback_commands: u32,
+    /// Before kickoff, wait at most this long for every link, then play with who is up.
+    pub link_wait_timeout_ms: f64,
+    /// Wheel speed limit.
+    pub max_speed_mm_s: f32,
+    /// Wheel acceleration limit.
+    pub max_accel_mm_s2: f32,
+    /// CPU to pin to.
+    pub cpu: Option<usize>,
+}
+
+/// `[srp]`
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct SrpSection {
+    /// Round-robin cycle: each robot's transmitter sends once per cycle, in its own slot.
+    pub cycle_ms: f64,
+    /// Radio link rate (8N1).
+    pub baud: u32,
+    /// The robot stops when no valid frame arrived for this long.
+    pub watchdog_ms: u32,
+    /// A write blocked this long is a stalled link.
+    pub stall_timeout_ms: f64,
+}
+
+/// How srp-tx reaches a robot.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LinkKind {
+    /// A Unix stream socket (the simulated robot in field-sim).
+    Unix,
+    /// A serial tty (a Bluetooth SPP `/dev/rfcommN`).
+    Serial,
+}
+
+/// `[[robots]]`: one of our robots.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotSection {
+    /// Robot id, 0..team_size.
+    pub id: u8,
+    /// SRP port number (the robot drops frames of other ports).
+    pub port: u8,
+    /// SRP service number.
+    pub service: u16,
+    /// Link kind.
+    pub link: LinkKind,
+    /// Unix: socket file name inside the stack's runtime folder (or an absolute path).
+    /// Serial: the tty path.
+    pub endpoint: PathBuf,
+    /// CPU to pin this robot's transmitter to.
+    pub cpu: Option<usize>,
+}
+
+/// The whole stack config.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct StackConfig {
+    /// `[stack]`
+    pub stack: StackSection,
+    /// `[match]`
+    #[serde(rename = "match")]
+    pub game: MatchSection,
+    /// `[physics]`
+    pub physics: PhysicsSection,
+    /// `[camera]`
+    pub camera: CameraSection,
+    /// `[vision]`
+    pub vision: ServiceSection,
+    /// `[strategy]`
+    pub strategy: ServiceSection,
+    /// `[control]`
+    pub control: ControlSection,
+    /// `[srp]`
+    pub srp: SrpSection,
+    /// `[[robots]]`
+    pub robots: Vec<RobotSection>,
+}
+
+impl StackConfig {
+    /// Reads, parses and validates `file`.
+    pub fn load(file: &Path) -> Result<StackConfig, ConfigError> {
+        let text = std::fs::read_to_string(file).map_err(|e| ConfigError::Read {
+            file: file.to_path_buf(),
+            reason: e.to_string(),
+        })?;
+        let config = Self::parse(file, &text)?;
+        config.validate(file)?;
+        Ok(config)
+    }
+
+    /// Parses `text` (named `file` in errors) without validating.
+    pub fn parse(file: &Path, text: &str) -> Result<StackConfig, ConfigError> {
+        let de = toml::Deserializer::new(text);
+        serde_path_to_error::deserialize(de).map_err(|e| {
+            let key = e.path().to_string();
+            let inner = e.into_inner();
+            let reason = one_line(inner.message());
+            let key = if key == "." || key.is_empty() {
+                match inner.span() {
+                    Some(span) => format!("line {}", line_of(text, span.start)),
+                    None => "(top level)".to_string(),
+                }
+            } else {
+                key
+            };
+            ConfigError::Parse {
+                file: file.to_path_buf(),
+                key,
+                reason,
+            }
+        })
+    }
+
+    /// The rules that span keys.
+    pub fn validate(&self, file: &Path) -> Result<(), ConfigError> {
+        let bad = |key: &str, reason: String| ConfigError::Invalid {
+            file: file.to_path_buf(),
+            key: key.to_string(),
+            reason,
+        };
+        let p = &self.stack.prefix;
+        if p.is_empty()
+            || p.len() > 32
+            || !p
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+        {
+            return Err(bad(
+                "stack.prefix",
+                format!("{p:?} must be 1..32 letters, digits, '_' or '-'"),
+            ));
+        }
+        let n = self.game.team_size;
+        if !(1..=shared_types::MAX_TEAM_SIZE).contains(&n) {
+            return Err(bad(
+                "match.team_size",
+                format!("{n} is not in 1..={}", shared_types::MAX_TEAM_SIZE),
+            ));
+        }
+        positive(file, "match.half_minutes", self.game.half_minutes)?;
+        positive(file, "match.pre_game_timeout_s", self.game.pre_game_timeout_s)?;
+        if self.physics.rate_hz < 500 || self.physics.rate_hz > 10_000 {
+            return Err(bad(
+                "physics.rate_hz",
+                format!("{} is not in 500..=10000", self.physics.rate_hz),
+            ));
+        }
+        if self.camera.rate_hz == 0 || self.camera.rate_hz > 240 {
+            return Err(bad(
+                "camera.rate_hz",
+                format!("{} is not in 1..=240", self.camera.rate_hz),
+            ));
+        }
+        let px = self.camera.width as usize * self.camera.height as usize * 3;
+        if self.camera.width < 160 || self.camera.height < 120 || px > shared_types::MAX_FRAME_BYTES
+        {
+            return Err(bad(
+                "camera.width",
+                format!(
+                    "{}x{} must be between 160x120 and 1280x960",
+                    self.camera.width, self.camera.height
+                ),
+            ));
+        }
+        if !(self.camera.noise_sigma >= 0.0 && self.camera.noise_sigma <= 50.0) {
+            return Err(bad("camera.noise_sigma", "must be in 0..=50".into()));
+        }
+        if !(self.camera.lighting_gradient >= 0.0 && self.camera.lighting_gradient < 0.8) {
+            return Err(bad("camera.lighting_gradient", "must be in 0..0.8".into()));
+        }
+        if !(self.camera.distortion_k1.abs() <= 0.3) {
+            return Err(bad("camera.distortion_k1", "must be in -0.3..=0.3".into()));
+        }
+        for (name, s) in [("vision", &self.vision), ("strategy", &self.strategy)] {
+            positive(file, &format!("{name}.poll_period_ms"), s.poll_period_ms)?;
+            positive(file, &format!("{name}.deadline_ms"), s.deadline_ms)?;
+        }
+        let c = &self.control;
+        positive(file, "control.tick_ms", c.tick_ms)?;
+        positive(file, "control.max_command_age_ms", c.max_command_age_ms)?;
+        positive(file, "control.stale_after_ms", c.stale_after_ms)?;
+        positive(file, "control.link_wait_timeout_ms", c.link_wait_timeout_ms)?;
+        positive(file, "control.max_speed_mm_s", c.max_speed_mm_s as f64)?;
+        positive(file, "control.max_accel_mm_s2", c.max_accel_mm_s2 as f64)?;
+        if c.max_speed_mm_s > shared_types::MAX_WHEEL_SPEED_MM_S {
+            return Err(bad(
+                "control.max_speed_mm_s",
+                format!("exceeds the robots' {} mm/s", shared_types::MAX_WHEEL_SPEED_MM_S),
+            ));
+        }
+        positive(file, "srp.cycle_ms", self.srp.cycle_ms)?;
+        positive(file, "srp.stall_timeout_ms", self.srp.stall_timeout_ms)?;
+        if self.srp.baud < 1200 {
+            return Err(bad("srp.baud", format!("{} is below 1200", self.srp.baud)));
+        }
+        if self.srp.watchdog_ms == 0 {
+            return Err(bad("srp.watchdog_ms", "must be positive".into()));
+        }
+        let airtime_ms = srp_airtime_ms(self.srp.baud);
+        let slot_ms = self.srp.cycle_ms / n as f64;
+        if slot_ms < airtime_ms {
+            return Err(bad(
+                "srp.cycle_ms",
+                format!(
+                    "{} ms gives {n} slots of {slot_ms:.2} ms, shorter than one frame's airtime of {airtime_ms:.2} ms at {} baud",
+                    self.srp.cycle_ms, self.srp.baud
+                ),
+            ));
+        }
+        if (self.srp.watchdog_ms as f64) < 2.0 * self.srp.cycle_ms {
+            return Err(bad(
+                "srp.watchdog_ms",
+                "must be at least two SRP cycles, or a robot stops between its own frames".into(),
+            ));
+        }
+        if self.robots.len() != n {
+            return Err(bad(
+                "robots",
+                format!("{} robots listed but match.team_size is {n}", self.robots.len()),
+            ));
+        }
+        let (mut ids, mut ports, mut services, mut endpoints) =
+            (HashSet::new(), HashSet::new(), HashSet::new(), HashSet::new());
+        for (i, r) in self.robots.iter().enumerate() {
+            if r.id as usize >= n {
+                return Err(bad(
+                    &format!("robots[{i}].id"),
+                    format!("{} is not in 0..{n}", r.id),
+                ));
+            }
+            if !ids.insert(r.id) {
+                return Err(bad(&format!("robots[{i}].id"), format!("duplicate id {}", r.id)));
+            }
+            if !ports.insert(r.port) {
+                return Err(bad(
+                    &format!("robots[{i}].port"),
+                    format!("duplicate port {}", r.port),
+                ));
+            }
+            if !services.insert(r.service) {
+                return Err(bad(
+                    &format!("robots[{i}].service"),
+                    format!("duplicate service {}", r.service),
+                ));
+            }
+            if r.endpoint.as_os_str().is_empty() {
+                return Err(bad(&format!("robots[{i}].endpoint"), "is empty".into()));
+            }
+            if !endpoints.insert(r.endpoint.clone()) {
+                return Err(bad(
+                    &format!("robots[{i}].endpoint"),
+                    format!("duplicate endpoint {}", r.endpoint.display()),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The stack's runtime folder: sockets and the lock.
+    pub fn stack_dir(&self) -> PathBuf {
+        self.stack.run_dir.join(&self.stack.prefix)
+    }
+
+    /// The robot with `id`.
+    pub fn robot(&self, id: u8) -> Option<&RobotSection> {
+        self.robots.iter().find(|r| r.id == id)
+    }
+
+    /// Where robot `id`'s link endpoint is (Unix sockets relative to the runtime folder).
+    pub fn endpoint_path(&self, r: &RobotSection) -> PathBuf {
+        if r.endpoint.is_absolute() {
+            r.endpoint.clone()
+        } else {
+            self.stack_dir().join(&r.endpoint)
+        }
+    }
+
+    /// The field for this team size.
+    pub fn geometry(&self) -> shared_types::FieldGeometry {
+        shared_types::FieldGeometry::for_team_size(self.game.team_size)
+    }
+}
+
+/// Airtime of one SRP frame (30 bytes, 8N1) at `baud`.
+pub fn srp_airtime_ms(baud: u32) -> f64 {
+    30.0 * 10.0 * 1000.0 / baud as f64
+}
+
+fn positive(file: &Path, key: &str, v: f64) -> Result<(), ConfigError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(ConfigError::Invalid {
+            file: file.to_path_buf(),
+            key: key.to_string(),
+            reason: format!("{v} must be a positive number"),
+        })
+    }
+}
+
+fn one_line(s: &str) -> String {
+    s.split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
+fn line_of(text: &str, offset: usize) -> usize {
+    text[..offset.min(text.len())].matches('\n').count() + 1
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn default_text() -> String {
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../config/stack.toml"))
+            .expect("config/stack.toml")
+    }
+
+    fn err(text: &str) -> String {
+        let f = Path::new("x/stack.toml");
+        match StackConfig::parse(f, text).and_then(|c| c.validate(f).map(|_| c)) {
+            Ok(_) => panic!("accepted"),
+            Err(e) => e.to_string(),
+        }
+    }
+
+    #[test]
+    fn the_default_config_is_valid() {
+        let c = StackConfig::parse(Path::new("stack.toml"), &default_text()).unwrap();
+        c.validate(Path::new("stack.toml")).unwrap();
+        assert_eq!(c.game.team_size, 5);
+    }
+
+    #[test]
+    fn a_misspelt_key_names_file_and_key_on_one_line() {
+        let t = default_text().replace("max_command_age_ms", "max_comand_age_ms");
+        let e = err(&t);
+        assert!(e.starts_with("x/stack.toml: control"), "{e}");
+        assert!(e.contains("max_comand_age_ms"), "{e}");
+        assert!(!e.contains('\n'), "{e}");
+    }
+
+    #[test]
+    fn a_wrong_type_names_the_key() {
+        let t = default_text().replace("rate_hz = 1000", "rate_hz = \"fast\"");
+        let e = err(&t);
+        assert!(e.contains("physics.rate_hz"), "{e}");
+    }
+
+    #[test]
+    fn duplicate_ports_are_refused() {
+        let t = default_text().replace("port = 11", "port = 10");
+        let e = err(&t);
+        assert!(e.contains("robots[1].port") && e.contains("duplicate"), "{e}");
+    }
+
+    #[test]
+    fn duplicate_ids_are_refused() {
+        let t = default_text().replace("id = 1\n", "id = 0\n");
+        let e = err(&t);
+        assert!(e.contains("robots[1].id"), "{e}");
+    }
+
+    #[test]
+    fn a_missing_file_is_named() {
+        let e = StackConfig::load(Path::new("/nonexistent/stack.toml")).unwrap_err();
+        assert!(e.to_string().starts_with("/nonexistent/stack.toml: cannot read"));
+    }
+
+    #[test]
+    fn a_bad_enum_value_names_the_key() {
+        let t = default_text().replace("opponent = \"still\"", "opponent = \"lingo\"");
+        let e = err(&t);
+        assert!(e.contains("match.opponent"), "{e}");
+    }
+}

@@ -1,0 +1,466 @@
+//! The iceoryx2 node and the typed ports the services use.
+//!
+//! * One [`Ipc`] per process: an iceoryx2 node whose resource prefix isolates one stack from
+//!   another (two stacks with different prefixes never see each other's services).
+//! * [`Publisher`] / [`Subscriber`]: publish-subscribe of a fixed-size payload, each paired
+//!   with an event service of the same name, so a subscriber can sleep until data arrives
+//!   ([`Subscriber::wait`]) instead of polling.
+//! * [`FramePublisher`] / [`FrameSubscriber`]: camera frames as a loaned `[u8]` slice with a
+//!   [`FrameHeader`] user header, zero-copy.
+//!
+//! Service quality of service is fixed here, per kind of service, so that whichever process
+//! creates a service first creates it the same way.
+
+use core::fmt::Debug;
+use core::time::Duration;
+
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::prelude::*;
+use iceoryx2::sample::Sample;
+use shared_types::FrameHeader;
+
+/// The iceoryx2 resource prefix of a stack named `stack_prefix`: every file the stack
+/// creates in /dev/shm and /tmp/iceoryx2 starts with it.
+pub fn resource_prefix(stack_prefix: &str) -> String {
+    format!("iox2_{stack_prefix}_")
+}
+
+/// Errors while setting up IPC. Each names the service or node concerned and carries
+/// iceoryx2's reason.
+#[derive(Debug, thiserror::Error)]
+pub enum IpcError {
+    /// The stack prefix is not a valid file-name prefix.
+    #[error("invalid stack prefix {prefix:?}: only letters, digits, '_', '-' and '.' are allowed")]
+    Prefix {
+        /// The prefix given.
+        prefix: String,
+    },
+    /// The node could not be created.
+    #[error("cannot create iceoryx2 node {name:?}: {reason}")]
+    Node {
+        /// Node name.
+        name: String,
+        /// iceoryx2's reason.
+        reason: String,
+    },
+    /// A service could not be opened or created (for example: it exists with another
+    /// payload type, or it is full).
+    #[error("cannot open service {service:?}: {reason}")]
+    Service {
+        /// Service name.
+        service: String,
+        /// iceoryx2's reason.
+        reason: String,
+    },
+    /// A port could not be created.
+    #[error("cannot create a port on service {service:?}: {reason}")]
+    Port {
+        /// Service name.
+        service: String,
+        /// iceoryx2's reason.
+        reason: String,
+    },
+}
+
+/// A failure of a port operation in a steady-state loop. `Copy` and allocation-free, so a
+/// loop can count it and go on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum PortError {
+    /// No sample could be loaned (all loaned or out of memory).
+    #[error("loan failed")]
+    Loan,
+    /// The sample could not be delivered.
+    #[error("send failed")]
+    Send,
+    /// Receiving failed (the connection is corrupted).
+    #[error("receive failed")]
+    Receive,
+    /// The frame does not fit the service's maximum slice length.
+    #[error("frame too large")]
+    TooLarge,
+}
+
+/// Quality of service of a publish-subscribe service.
+#[derive(Debug, Clone, Copy)]
+pub struct Qos {
+    /// Samples a subscriber buffers before the oldest is overwritten.
+    pub buffer: usize,
+    /// Samples a late subscriber receives on connecting.
+    pub history: usize,
+    /// Publishers at once (a restarted process may overlap its dead predecessor briefly).
+    pub max_publishers: usize,
+    /// Subscribers at once.
+    pub max_subscribers: usize,
+}
+
+impl Qos {
+    /// State-like data (game state, link status): the newest value matters.
+    pub const STATE: Qos = Qos {
+        buffer: 4,
+        history: 1,
+        max_publishers: 2,
+        max_subscribers: 8,
+    };
+    /// Streamed data (detections, commands, truth): a small buffer for a briefly slow reader.
+    pub const STREAM: Qos = Qos {
+        buffer: 8,
+        history: 0,
+        max_publishers: 2,
+        max_subscribers: 8,
+    };
+}
+
+/// One process's iceoryx2 node.
+pub struct Ipc {
+    node: Node<ipc::Service>,
+    stack_prefix: String,
+}
+
+impl Ipc {
+    /// Creates the node `process_name` in the stack `stack_prefix`, and removes the
+    /// resources of dead nodes of this stack (a crashed predecessor).
+    pub fn new(stack_prefix: &str, process_name: &str) -> Result<Ipc, IpcError> {
+        let prefix_err = || IpcError::Prefix {
+            prefix: stack_prefix.to_string(),
+        };
+        if stack_prefix.is_empty()
+            || !stack_prefix
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-' || c == '.')
+        {
+            return Err(prefix_err());
+        }
+        let mut config = Config::default();
+        config.global.prefix =
+            FileName::new(resource_prefix(stack_prefix).as_bytes()).map_err(|_| prefix_err())?;
+        let node_err = |reason: String| IpcError::Node {
+            name: process_name.to_string(),
+            reason,
+        };
+        let name = NodeName::new(process_name).map_err(|e| node_err(format!("{e:?}")))?;
+        let node = NodeBuilder::new()
+            .name(&name)
+            .config(&config)
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<ipc::Service>()
+            .map_err(|e| node_err(format!("{e:?}")))?;
+        node.try_cleanup_dead_nodes();
+        Ok(Ipc {
+            node,
+            stack_prefix: stack_prefix.to_string(),
+        })
+    }
+
+    /// The stack prefix this node belongs to.
+    pub fn stack_prefix(&self) -> &str {
+        &self.stack_prefix
+    }
+
+    /// Removes the resources of dead nodes of this stack; returns how many were cleaned.
+    pub fn cleanup_dead_nodes(&self) -> u64 {
+        self.node.try_cleanup_dead_nodes().cleanups
+    }
+
+    fn service_name(name: &str) -> Result<ServiceName, IpcError> {
+        ServiceName::new(name).map_err(|e| IpcError::Service {
+            service: name.to_string(),
+            reason: format!("{e:?}"),
+        })
+    }
+
+    fn event(
+        &self,
+        name: &str,
+    ) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, IpcError> {
+        self.node
+            .service_builder(&Self::service_name(name)?)
+            .event()
+            .max_notifiers(4)
+            .max_listeners(16)
+            .open_or_create()
+            .map_err(|e| IpcError::Service {
+                service: format!("{name} (event)"),
+                reason: format!("{e:?}"),
+            })
+    }
+
+    fn pubsub<T: Debug + Copy + ZeroCopySend + 'static>(
+        &self,
+        name: &str,
+        qos: Qos,
+    ) -> Result<
+        iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>,
+        IpcError,
+    > {
+        self.node
+            .service_builder(&Self::service_name(name)?)
+            .publish_subscribe::<T>()
+            .max_publishers(qos.max_publishers)
+            .max_subscribers(qos.max_subscribers)
+            .subscriber_max_buffer_size(qos.buffer)
+            .subscriber_max_borrowed_samples(2)
+            .history_size(qos.history)
+            .enable_safe_overflow(true)
+            .open_or_create()
+            .map_err(|e| IpcError::Service {
+                service: name.to_string(),
+                reason: format!("{e:?}"),
+            })
+    }
+
+    /// A publisher of `T` on `name`, with its notifier.
+    pub fn publisher<T: Debug + Copy + ZeroCopySend + 'static>(
+        &self,
+        name: &str,
+        qos: Qos,
+    ) -> Result<Publisher<T>, IpcError> {
+        let port_err = |e: String| IpcError::Port {
+            service: name.to_string(),
+            reason: e,
+        };
+        let port = self
+            .pubsub::<T>(name, qos)?
+            .publisher_builder()
+            .max_loaned_samples(2)
+            .create()
+            .map_err(|e| port_err(format!("{e:?}")))?;
+        let notifier = self
+            .event(name)?
+            .notifier_builder()
+            .create()
+            .map_err(|e| port_err(format!("{e:?}")))?;
+        Ok(Publisher { port, notifier })
+    }
+
+    /// A subscriber of `T` on `name`, with its listener.
+    pub fn subscriber<T: Debug + Copy + ZeroCopySend + 'static>(
+        &self,
+        name: &str,
+        qos: Qos,
+    ) -> Result<Subscriber<T>, IpcError> {
+        let port_err = |e: String| IpcError::Port {
+            service: name.to_string(),
+            reason: e,
+        };
+        let port = self
+            .pubsub::<T>(name, qos)?
+            .subscriber_builder()
+            .buffer_size(qos.buffer)
+            .create()
+            .map_err(|e| port_err(format!("{e:?}")))?;
+        let listener = self
+            .event(name)?
+            .listener_builder()
+            .create()
+            .map_err(|e| port_err(format!("{e:?}")))?;
+        Ok(Subscriber { port, listener })
+    }
+
+    fn frame_service(
+        &self,
+        name: &str,
+    ) -> Result<
+        iceoryx2::service::port_factory::publish_subscribe::PortFactory<
+            ipc::Service,
+            [u8],
+            FrameHeader,
+        >,
+        IpcError,
+    > {
+        self.node
+            .service_builder(&Self::service_name(name)?)
+            .publish_subscribe::<[u8]>()
+            .user_header::<FrameHeader>()
+            .max_publishers(2)
+            .max_subscribers(4)
+            .subscriber_max_buffer_size(2)
+            .subscriber_max_borrowed_samples(2)
+            .history_size(0)
+            .enable_safe_overflow(true)
+            .open_or_create()
+            .map_err(|e| IpcError::Service {
+                service: name.to_string(),
+                reason: format!("{e:?}"),
+            })
+    }
+
+    /// The camera-frame publisher on `name`, for frames of up to `max_bytes`.
+    pub fn frame_publisher(
+        &self,
+        name: &str,
+        max_bytes: usize,
+    ) -> Result<FramePublisher, IpcError> {
+        let port_err = |e: String| IpcError::Port {
+            service: name.to_string(),
+            reason: e,
+        };
+        let port = self
+            .frame_service(name)?
+            .publisher_builder()
+            .initial_max_slice_len(max_bytes)
+            .allocation_strategy(AllocationStrategy::Static)
+            .max_loaned_samples(1)
+            .create()
+            .map_err(|e| port_err(format!("{e:?}")))?;
+        let notifier = self
+            .event(name)?
+            .notifier_builder()
+            .create()
+            .map_err(|e| port_err(format!("{e:?}")))?;
+        Ok(FramePublisher {
+            port,
+            notifier,
+            max_bytes,
+        })
+    }
+
+    /// The camera-frame subscriber on `name`.
+    pub fn frame_subscriber(&self, name: &str) -> Result<FrameSubscriber, IpcError> {
+        let port_err = |e: String| IpcError::Port {
+            service: name.to_string(),
+            reason: e,
+        };
+        let port = self
+            .frame_service(name)?
+            .subscriber_builder()
+            .buffer_size(2)
+            .create()
+            .map_err(|e| port_err(format!("{e:?}")))?;
+        let listener = self
+            .event(name)?
+            .listener_builder()
+            .create()
+            .map_err(|e| port_err(format!("{e:?}")))?;
+        Ok(FrameSubscriber { port, listener })
+    }
+}
+
+/// Publishes `T` and wakes the subscribers' listeners.
+pub struct Publisher<T: Debug + Copy + ZeroCopySend + 'static> {
+    port: iceoryx2::port::publisher::Publisher<ipc::Service, T, ()>,
+    notifier: Notifier<ipc::Service>,
+}
+
+impl<T: Debug + Copy + ZeroCopySend + 'static> Publisher<T> {
+    /// Writes `value` into a loaned sample, sends it and notifies. Returns the number of
+    /// subscribers reached.
+    pub fn publish(&self, value: T) -> Result<usize, PortError> {
+        let sample = self.port.loan_uninit().map_err(|_| PortError::Loan)?;
+        let reached = sample
+            .write_payload(value)
+            .send()
+            .map_err(|_| PortError::Send)?;
+        // A failed wake-up is not a lost sample: the subscriber's deadline still reads it.
+        let _ = self.notifier.notify();
+        Ok(reached)
+    }
+}
+
+/// Receives `T`; can sleep until a publisher notifies.
+pub struct Subscriber<T: Debug + Copy + ZeroCopySend + 'static> {
+    port: iceoryx2::port::subscriber::Subscriber<ipc::Service, T, ()>,
+    listener: Listener<ipc::Service>,
+}
+
+impl<T: Debug + Copy + ZeroCopySend + 'static> Subscriber<T> {
+    /// The next buffered sample, oldest first.
+    pub fn next(&self) -> Result<Option<T>, PortError> {
+        match self.port.receive() {
+            Ok(Some(sample)) => Ok(Some(*sample.payload())),
+            Ok(None) => Ok(None),
+            Err(_) => Err(PortError::Receive),
+        }
+    }
+
+    /// Drains the buffer and returns the newest sample and how many older ones were skipped.
+    pub fn latest(&self) -> Result<Option<(T, u32)>, PortError> {
+        let mut newest = None;
+        let mut skipped = 0u32;
+        while let Some(v) = self.next()? {
+            if newest.is_some() {
+                skipped += 1;
+            }
+            newest = Some(v);
+        }
+        Ok(newest.map(|v| (v, skipped)))
+    }
+
+    /// Sleeps until a publisher notifies or `timeout` passes. True if woken by a
+    /// notification. Samples may already be waiting: call [`Subscriber::next`] first.
+    pub fn wait(&self, timeout: Duration) -> bool {
+        matches!(self.listener.timed_wait(|_| {}, timeout), Ok(n) if n > 0)
+    }
+
+    /// Consumes pending notifications without sleeping.
+    pub fn clear_wakeups(&self) {
+        let _ = self.listener.try_wait(|_| {});
+    }
+}
+
+/// A received camera frame: the header and the pixels, still in shared memory.
+pub type FrameSample = Sample<ipc::Service, [u8], FrameHeader>;
+
+/// Publishes camera frames, zero-copy.
+pub struct FramePublisher {
+    port: iceoryx2::port::publisher::Publisher<ipc::Service, [u8], FrameHeader>,
+    notifier: Notifier<ipc::Service>,
+    max_bytes: usize,
+}
+
+impl FramePublisher {
+    /// Loans a frame of `len` bytes in shared memory, lets `fill` write the pixels and the
+    /// header into it, stamps `publish_ns` and sends it.
+    pub fn publish_with(
+        &self,
+        len: usize,
+        fill: impl FnOnce(&mut FrameHeader, &mut [u8]),
+    ) -> Result<usize, PortError> {
+        if len > self.max_bytes {
+            return Err(PortError::TooLarge);
+        }
+        let uninit = self.port.loan_slice_uninit(len).map_err(|_| PortError::Loan)?;
+        // Shared memory is zero-filled when the data segment is created and only ever holds
+        // bytes, so it is initialised; writing the pixels below overwrites every byte.
+        // SAFETY: every bit pattern is a valid u8.
+        let mut sample = unsafe { uninit.assume_init() };
+        let mut header = FrameHeader::default();
+        fill(&mut header, sample.payload_mut());
+        header.publish_ns = shared_types::time::monotonic_ns();
+        *sample.user_header_mut() = header;
+        let reached = sample.send().map_err(|_| PortError::Send)?;
+        let _ = self.notifier.notify();
+        Ok(reached)
+    }
+}
+
+/// Receives camera frames.
+pub struct FrameSubscriber {
+    port: iceoryx2::port::subscriber::Subscriber<ipc::Service, [u8], FrameHeader>,
+    listener: Listener<ipc::Service>,
+}
+
+impl FrameSubscriber {
+    /// The newest frame, dropping older ones, and how many were dropped.
+    pub fn latest(&self) -> Result<Option<(FrameSample, u32)>, PortError> {
+        let mut newest = None;
+        let mut skipped = 0;
+        loop {
+            match self.port.receive() {
+                Ok(Some(s)) => {
+                    if newest.is_some() {
+                        skipped += 1;
+                    }
+                    newest = Some(s);
+                }
+                Ok(None) => return Ok(newest.map(|s| (s, skipped))),
+                Err(_) => return Err(PortError::Receive),
+            }
+        }
+    }
+
+    /// Sleeps until a frame is announced or `timeout` passes.
+    pub fn wait(&self, timeout: Duration) -> bool {
+        matches!(self.listener.timed_wait(|_| {}, timeout), Ok(n) if n > 0)
+    }
+}

@@ -1,0 +1,40 @@
+//! Shutdown on SIGINT/SIGTERM: the handler only sets a flag that every loop polls.
+
+use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
+
+static SHUTDOWN: AtomicBool = AtomicBool::new(false);
+static LAST_SIGNAL: AtomicI32 = AtomicI32::new(0);
+
+extern "C" fn on_signal(sig: libc::c_int) {
+    LAST_SIGNAL.store(sig, Ordering::SeqCst);
+    SHUTDOWN.store(true, Ordering::SeqCst);
+}
+
+/// Installs the handler for SIGINT and SIGTERM, and ignores SIGPIPE (a broken link is an
+/// error value from `write`, not a signal).
+pub fn install() {
+    // SAFETY: the handler is async-signal-safe (it only stores atomics).
+    unsafe {
+        let mut action: libc::sigaction = std::mem::zeroed();
+        action.sa_sigaction = on_signal as *const () as usize;
+        libc::sigemptyset(&mut action.sa_mask);
+        libc::sigaction(libc::SIGINT, &action, std::ptr::null_mut());
+        libc::sigaction(libc::SIGTERM, &action, std::ptr::null_mut());
+        libc::signal(libc::SIGPIPE, libc::SIG_IGN);
+    }
+}
+
+/// True once a shutdown signal arrived (or [`request`] was called).
+pub fn requested() -> bool {
+    SHUTDOWN.load(Ordering::Relaxed)
+}
+
+/// Asks every loop of this process to stop.
+pub fn request() {
+    SHUTDOWN.store(true, Ordering::SeqCst);
+}
+
+/// The last signal received, 0 if none.
+pub fn last_signal() -> i32 {
+    LAST_SIGNAL.load(Ordering::Relaxed)
+}
