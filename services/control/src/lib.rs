@@ -6,6 +6,8 @@
 //! It never forwards a command computed from a camera frame older than `max_command_age`.
 //! It must never read ground truth, and never decide roles or paths: that is strategy's.
 
+pub mod service;
+
 use shared_types::{
     ControlMode, ControlStatus, GamePhase, GameState, HopStamp, LinkState, LinkStatus,
     RobotCommand, Role, TeamCommand, MAX_TEAM_SIZE,

@@ -167,6 +167,8 @@ pub struct ControlSection {
     pub trigger: Trigger,
     /// The supervision tick: silent inputs are noticed within one tick.
     pub tick_ms: f64,
+    /// Period when polling.
+    pub poll_period_ms: f64,
     /// Never forward a command computed from a frame older than this.
     pub max_command_age_ms: f64,
     /// Strategy is stale when its newest command is older than this: control takes over.
@@ -352,6 +354,7 @@ impl StackConfig {
         }
         let c = &self.control;
         positive(file, "control.tick_ms", c.tick_ms)?;
+        positive(file, "control.poll_period_ms", c.poll_period_ms)?;
         positive(file, "control.max_command_age_ms", c.max_command_age_ms)?;
         positive(file, "control.stale_after_ms", c.stale_after_ms)?;
         positive(file, "control.link_wait_timeout_ms", c.link_wait_timeout_ms)?;

@@ -464,3 +464,42 @@ impl FrameSubscriber {
         matches!(self.listener.timed_wait(|_| {}, timeout), Ok(n) if n > 0)
     }
 }
+
+/// Where iceoryx2 keeps its files besides /dev/shm.
+pub const ICEORYX2_ROOT: &str = "/tmp/iceoryx2";
+
+/// Paths of every iceoryx2 file of the stack `stack_prefix`, in /dev/shm and under
+/// /tmp/iceoryx2.
+pub fn stack_resources(stack_prefix: &str) -> Vec<std::path::PathBuf> {
+    let prefix = resource_prefix(stack_prefix);
+    let mut found = Vec::new();
+    collect(std::path::Path::new("/dev/shm"), &prefix, false, &mut found);
+    collect(std::path::Path::new(ICEORYX2_ROOT), &prefix, true, &mut found);
+    found
+}
+
+fn collect(dir: &std::path::Path, prefix: &str, recurse: bool, out: &mut Vec<std::path::PathBuf>) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for e in entries.flatten() {
+        let path = e.path();
+        let is_dir = e.file_type().map(|t| t.is_dir()).unwrap_or(false);
+        if is_dir {
+            if recurse {
+                collect(&path, prefix, true, out);
+            }
+        } else if e.file_name().to_string_lossy().starts_with(prefix) {
+            out.push(path);
+        }
+    }
+}
+
+/// Removes every iceoryx2 file of the stack `stack_prefix`. Only call it when no process of
+/// that stack is alive (the launcher holds the stack's lock). Returns how many were removed.
+pub fn remove_stack_resources(stack_prefix: &str) -> usize {
+    stack_resources(stack_prefix)
+        .into_iter()
+        .filter(|p| std::fs::remove_file(p).is_ok())
+        .count()
+}

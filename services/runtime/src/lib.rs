@@ -12,4 +12,5 @@ pub mod ipc;
 pub mod looping;
 pub mod report;
 pub mod rt;
+pub mod service;
 pub mod signals;

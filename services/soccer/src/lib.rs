@@ -1,1 +1,11 @@
-//! placeholder
+//! `soccer` is the command line of the stack. `soccer run` launches every service as its
+//! own OS process (each in its own process group, so Ctrl-C reaches the launcher alone),
+//! supervises them (every child is reaped), evaluates vision against ground truth, stops
+//! everything in order and writes the run's `summary.json`.
+//!
+//! It is the only part besides field-sim that opens the ground-truth service, and it does
+//! so only to evaluate; it never sends anything to the robots.
+
+pub mod evaluate;
+pub mod launch;
+pub mod summary;

@@ -1,0 +1,8 @@
+//! The control process.
+
+#[global_allocator]
+static ALLOC: runtime::alloc::CountingAlloc = runtime::alloc::CountingAlloc;
+
+fn main() {
+    runtime::service::main("control", control::service::run)
+}

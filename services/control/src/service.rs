@@ -1,0 +1,134 @@
+//! control's process: the IPC around [`crate::Control`].
+
+use std::time::Duration;
+
+use runtime::config::Trigger;
+use runtime::ipc::{Ipc, Qos};
+use runtime::looping::{sleep_until, LoopStats};
+use runtime::service::{mark_steady_after_warm_up, Context};
+use shared_types::services as names;
+use shared_types::time::monotonic_ns;
+use shared_types::{ControlStatus, GameState, LinkStatus, RobotCommand, TeamCommand, MAX_TEAM_SIZE};
+
+use crate::{Control, ControlConfig, Inputs};
+
+fn ms_ns(ms: f64) -> u64 {
+    (ms * 1e6) as u64
+}
+
+/// Runs control until shutdown.
+pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error>> {
+    let cfg = &ctx.config;
+    let c = &cfg.control;
+    runtime::rt::apply(
+        &ctx.name,
+        runtime::rt::RtRequest {
+            cpu: c.cpu,
+            timer_slack_ns: Some(cfg.stack.timer_slack_ns),
+        },
+    );
+    let team_size = cfg.game.team_size;
+    let ipc = Ipc::new(&cfg.stack.prefix, &ctx.name)?;
+    let team_sub = ipc.subscriber::<TeamCommand>(names::TEAM_COMMAND, Qos::STREAM)?;
+    let game_sub = ipc.subscriber::<GameState>(names::GAME_STATE, Qos::STATE)?;
+    let mut link_subs = Vec::with_capacity(team_size);
+    let mut cmd_pubs = Vec::with_capacity(team_size);
+    for id in 0..team_size as u8 {
+        link_subs.push(ipc.subscriber::<LinkStatus>(&names::link_status(id), Qos::STATE)?);
+        cmd_pubs.push(ipc.publisher::<RobotCommand>(&names::robot_command(id), Qos::STATE)?);
+    }
+    let status_pub = ipc.publisher::<ControlStatus>(names::CONTROL_STATUS, Qos::STATE)?;
+
+    let started = monotonic_ns();
+    let mut control = Control::new(
+        ControlConfig {
+            team_size,
+            max_command_age_ns: ms_ns(c.max_command_age_ms),
+            stale_after_ns: ms_ns(c.stale_after_ms),
+            handback_commands: c.handback_commands,
+            link_wait_timeout_ns: ms_ns(c.link_wait_timeout_ms),
+            max_speed_mm_s: c.max_speed_mm_s,
+            max_accel_mm_s2: c.max_accel_mm_s2,
+        },
+        started,
+    );
+    let tick_ns = ms_ns(c.tick_ms);
+    let poll_ns = ms_ns(c.poll_period_ms);
+    let mut next_tick = started + tick_ns;
+    let mut inputs = Inputs::default();
+    let mut stats = LoopStats::default();
+    let (mut commands_in, mut commands_out, mut port_errors) = (0u64, 0u64, 0u64);
+    let mut modes = [0u64; 5];
+
+    while !runtime::signals::requested() {
+        match c.trigger {
+            Trigger::Event => {
+                let wait = next_tick.saturating_sub(monotonic_ns());
+                if wait > 0 {
+                    team_sub.wait(Duration::from_nanos(wait));
+                }
+            }
+            Trigger::Poll => sleep_until(monotonic_ns() + poll_ns),
+        }
+        let now = monotonic_ns();
+        mark_steady_after_warm_up(started, now);
+        stats.iterations += 1;
+        inputs.team = match team_sub.latest() {
+            Ok(Some((t, _))) => {
+                commands_in += 1;
+                Some(t)
+            }
+            Ok(None) => None,
+            Err(_) => {
+                port_errors += 1;
+                None
+            }
+        };
+        if let Ok(Some((g, _))) = game_sub.latest() {
+            inputs.game = Some(g);
+        }
+        for (id, sub) in link_subs.iter().enumerate() {
+            if let Ok(Some((l, _))) = sub.latest() {
+                inputs.links[id] = Some(l);
+            }
+        }
+        let tick_due = now >= next_tick;
+        if inputs.team.is_none() && !tick_due {
+            continue;
+        }
+        let out = control.step(now, &inputs);
+        let publish_ns = monotonic_ns();
+        for (id, cmd) in out.commands.iter().enumerate().take(MAX_TEAM_SIZE.min(team_size)) {
+            if let Some(mut cmd) = *cmd {
+                cmd.stamp.publish_ns = publish_ns;
+                match cmd_pubs[id].publish(cmd) {
+                    Ok(_) => commands_out += 1,
+                    Err(_) => port_errors += 1,
+                }
+            }
+        }
+        if tick_due {
+            let late = now - next_tick;
+            stats.max_lateness_ns = stats.max_lateness_ns.max(late);
+            if late >= tick_ns {
+                stats.overruns += 1;
+                stats.skipped_ticks += late / tick_ns;
+            }
+            next_tick += (late / tick_ns + 1) * tick_ns;
+            modes[(out.status.mode as usize).min(4)] += 1;
+            if status_pub.publish(out.status).is_err() {
+                port_errors += 1;
+            }
+        }
+    }
+    Ok(serde_json::json!({
+        "loop": stats,
+        "commands_in": commands_in,
+        "commands_out": commands_out,
+        "port_errors": port_errors,
+        "ticks_by_mode": {
+            "connecting": modes[0], "strategy": modes[1], "safe": modes[2],
+            "stopped": modes[3], "estop": modes[4],
+        },
+    }))
+}

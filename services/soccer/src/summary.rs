@@ -1,0 +1,174 @@
+//! The run's `summary.json`, built from every process's exit report
+//! (`DIR/proc/<name>.json`), the launcher's own evaluation and its supervision record.
+
+use std::path::Path;
+
+use runtime::config::StackConfig;
+use serde_json::{json, Value};
+use shared_types::GameState;
+
+use crate::evaluate::VisionError;
+use crate::launch::{Outcome, Service};
+
+/// What the summary is made of.
+pub struct Inputs<'a> {
+    /// The run's config.
+    pub config: &'a StackConfig,
+    /// The report folder.
+    pub out: &'a Path,
+    /// Wall time from the first start to the last stop.
+    pub wall_s: f64,
+    /// The services, reaped.
+    pub services: &'a [Service],
+    /// Vision against truth.
+    pub vision_error: VisionError,
+    /// The newest game state the launcher saw.
+    pub last_game: Option<GameState>,
+    /// How supervision ended.
+    pub outcome: &'a Outcome,
+    /// Files of this stack removed after the stop.
+    pub iceoryx2_files_removed: usize,
+    /// Files of this stack still there after cleanup.
+    pub iceoryx2_files_left: usize,
+}
+
+fn read_report(out: &Path, name: &str) -> Value {
+    let path = runtime::report::process_report_path(out, name);
+    std::fs::read(&path)
+        .ok()
+        .and_then(|b| serde_json::from_slice(&b).ok())
+        .unwrap_or(Value::Null)
+}
+
+fn u(v: &Value, key: &str) -> u64 {
+    v.get(key).and_then(Value::as_u64).unwrap_or(0)
+}
+
+/// Builds the summary.
+pub fn build(i: Inputs<'_>) -> Value {
+    let sim = read_report(i.out, "field-sim");
+    let vision = read_report(i.out, "vision");
+    let processes: Vec<Value> = i
+        .services
+        .iter()
+        .map(|s| {
+            let r = read_report(i.out, &s.name);
+            json!({
+                "name": s.name,
+                "pid": s.pid,
+                "exit_code": s.exit_code,
+                "restarts": s.restarts,
+                "steady_allocs": r.get("steady_allocs").cloned().unwrap_or(Value::Null),
+                "report": !r.is_null(),
+            })
+        })
+        .collect();
+    let score = match sim.get("score") {
+        Some(s) if s.is_object() => s.clone(),
+        _ => {
+            let g = i.last_game.unwrap_or_default();
+            json!({"us": g.score_us, "them": g.score_them})
+        }
+    };
+    let robots: Vec<Value> = match sim.get("robots").and_then(Value::as_array) {
+        Some(list) => list
+            .iter()
+            .map(|r| {
+                let rejected = u(r, "rejected_corrupt") + u(r, "rejected_foreign") + u(r, "rejected_stale");
+                json!({
+                    "id": u(r, "id"),
+                    "accepted": u(r, "accepted"),
+                    "rejected": rejected,
+                    "watchdog_stops": u(r, "watchdog_stops"),
+                    "ttl_stops": u(r, "ttl_stops"),
+                    "rejected_corrupt": u(r, "rejected_corrupt"),
+                    "rejected_foreign": u(r, "rejected_foreign"),
+                    "rejected_stale": u(r, "rejected_stale"),
+                    "sessions": u(r, "sessions"),
+                })
+            })
+            .collect(),
+        None => Vec::new(),
+    };
+    let ve = i.vision_error;
+    json!({
+        "duration_s": (i.wall_s * 1000.0).round() / 1000.0,
+        "opponent": i.config.game.opponent.as_str(),
+        "team_size": i.config.game.team_size,
+        "prefix": i.config.stack.prefix,
+        "score": score,
+        "processes": processes,
+        "frames": {
+            "rendered": u(&sim, "frames_rendered"),
+            "processed": u(&vision, "frames_processed"),
+        },
+        "robots": robots,
+        "vision_error": {
+            "ball_mm_p99": ve.ball_mm_p99,
+            "robot_mm_p99": ve.robot_mm_p99,
+            "heading_deg_p99": ve.heading_deg_p99,
+            "ball_mm_p50": ve.ball_mm_p50,
+            "robot_mm_p50": ve.robot_mm_p50,
+            "heading_deg_p50": ve.heading_deg_p50,
+            "frames_matched": ve.frames_matched,
+            "robots_missed": ve.robots_missed,
+            "robot_samples": ve.robot_samples,
+            "ball_samples": ve.ball_samples,
+        },
+        "safety_violations": u(&sim, "safety_violations"),
+        "match": sim.get("game").cloned().unwrap_or(Value::Null),
+        "interrupted": i.outcome.interrupted,
+        "failure": i.outcome.failed,
+        "iceoryx2": {
+            "files_removed_at_stop": i.iceoryx2_files_removed,
+            "files_left": i.iceoryx2_files_left,
+        },
+    })
+}
+
+/// Prints the score and a short summary.
+pub fn print(s: &Value, out: &Path) {
+    let g = |p: &str| s.pointer(p).cloned().unwrap_or(Value::Null);
+    println!(
+        "score: us {} - {} them   ({} opponent, {:.1} s)",
+        g("/score/us"),
+        g("/score/them"),
+        g("/opponent").as_str().unwrap_or("?"),
+        g("/duration_s").as_f64().unwrap_or(0.0)
+    );
+    println!(
+        "frames: {} rendered, {} processed by vision",
+        g("/frames/rendered"),
+        g("/frames/processed")
+    );
+    println!(
+        "vision error p99: ball {:.1} mm, robots {:.1} mm, heading {:.1} deg",
+        g("/vision_error/ball_mm_p99").as_f64().unwrap_or(0.0),
+        g("/vision_error/robot_mm_p99").as_f64().unwrap_or(0.0),
+        g("/vision_error/heading_deg_p99").as_f64().unwrap_or(0.0)
+    );
+    if let Some(robots) = s.get("robots").and_then(Value::as_array) {
+        for r in robots {
+            println!(
+                "robot {}: {} frames accepted, {} rejected, {} watchdog stops",
+                r["id"], r["accepted"], r["rejected"], r["watchdog_stops"]
+            );
+        }
+    }
+    if let Some(ps) = s.get("processes").and_then(Value::as_array) {
+        for p in ps {
+            println!(
+                "process {:<10} pid {:<7} exit {:<4} steady allocations {}",
+                p["name"].as_str().unwrap_or("?"),
+                p["pid"],
+                p["exit_code"],
+                p["steady_allocs"]
+            );
+        }
+    }
+    println!("safety violations: {}", g("/safety_violations"));
+    if let Some(f) = s.get("failure").and_then(Value::as_str) {
+        println!("FAILED: {f}");
+    }
+    println!("summary: {}", out.join("summary.json").display());
+}
