@@ -45,9 +45,11 @@
 //! the team patch centred at x = -[`PATCH_OFFSET_MM`] (rear half), the id patch at
 //! x = +[`PATCH_OFFSET_MM`] (front half). The robot centre is the midpoint of the two patch
 //! centres and the heading is the direction from the team patch to the id patch. Between the
-//! patches is [`PATCH_GAP_MM`] of black (about four camera pixels at the default scale), so
-//! no pixel ever mixes the two patch colours. Opponents carry id patches too (the colour of
-//! their index).
+//! patches is [`PATCH_GAP_MM`] of black (about 3.4 camera pixels at the default scale), so
+//! no pixel ever mixes the two patch colours. The patches sit close to the centre so that a
+//! team patch is always nearer its own id patch ([`PATCH_PAIR_DISTANCE_MM`]) than any other
+//! robot's ([`FOREIGN_PATCH_MIN_DISTANCE_MM`]), even for robots in contact nose to tail.
+//! Opponents carry id patches too (the colour of their index).
 //!
 //! # Field markings
 //!
@@ -108,17 +110,26 @@ pub const fn team_patch_rgb(ours: bool) -> Rgb {
 }
 
 /// Length of each patch along the robot's heading.
-pub const PATCH_LENGTH_MM: f32 = 22.0;
+pub const PATCH_LENGTH_MM: f32 = 20.0;
 /// Width of each patch across the robot's heading.
 pub const PATCH_WIDTH_MM: f32 = 56.0;
 /// Distance of each patch centre from the robot centre along the heading (team patch
 /// behind, id patch in front).
-pub const PATCH_OFFSET_MM: f32 = 19.0;
+pub const PATCH_OFFSET_MM: f32 = 17.0;
 /// Black gap between the two patches.
 pub const PATCH_GAP_MM: f32 = 2.0 * PATCH_OFFSET_MM - PATCH_LENGTH_MM;
 /// Black border between a patch and the robot's front or back edge.
 pub const PATCH_EDGE_BORDER_MM: f32 =
     crate::geometry::ROBOT_SIZE_MM / 2.0 - PATCH_OFFSET_MM - PATCH_LENGTH_MM / 2.0;
+
+/// Distance between the team and id patch centres of one robot.
+pub const PATCH_PAIR_DISTANCE_MM: f32 = 2.0 * PATCH_OFFSET_MM;
+/// Smallest distance between a team patch centre and the id patch centre of *another*
+/// robot, when the two robots do not overlap (nose to tail, in contact): each centre lies
+/// at least `ROBOT_SIZE_MM / 2 - PATCH_OFFSET_MM` inside its own robot's square. It is
+/// larger than [`PATCH_PAIR_DISTANCE_MM`], so pairing patches by distance is unambiguous.
+pub const FOREIGN_PATCH_MIN_DISTANCE_MM: f32 =
+    crate::geometry::ROBOT_SIZE_MM - 2.0 * PATCH_OFFSET_MM;
 
 /// No line is painted within this distance of a calibration mark's centre.
 pub const MARK_CLEARANCE_MM: f32 = 30.0;
@@ -132,4 +143,5 @@ const _: () = {
     assert!(PATCH_GAP_MM >= 12.0);
     assert!(PATCH_EDGE_BORDER_MM >= 5.0);
     assert!(PATCH_WIDTH_MM < crate::geometry::ROBOT_SIZE_MM - 10.0);
+    assert!(FOREIGN_PATCH_MIN_DISTANCE_MM >= PATCH_PAIR_DISTANCE_MM + 5.0);
 };

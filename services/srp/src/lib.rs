@@ -1,1 +1,61 @@
+//! `srp` owns the SRP radio protocol: the frame codec, the CRC, a streaming decoder that
+//! resynchronises after garbage, and the robot's acceptance rules (port and service
+//! filter, session, sequence and staleness). It is `#![no_std]`, has no dependencies and
+//! never allocates or panics on input, so the same code can run in a robot's firmware.
+//!
+//! SRP is one-way: the transmitter sends each robot's command in turn and repeatedly (the
+//! paper's Fig. 12), and the robot drops every frame that is not meant for it or not newer
+//! than the last one it accepted.
+//!
+//! # Frame layout
+//!
+//! [`FRAME_LEN`] = 30 bytes, all integers little-endian:
+//!
+//! | offset | size | field | meaning |
+//! |---:|---:|---|---|
+//! | 0 | 2 | sync | `0xA5 0x5A` |
+//! | 2 | 1 | version | [`VERSION`] = 1 |
+//! | 3 | 1 | port | the robot's port number |
+//! | 4 | 2 | service | u16, the robot's service number |
+//! | 6 | 4 | session | u32, link session id, chosen at random by the transmitter per connection |
+//! | 10 | 4 | seq | u32, incremented per frame sent within a session; newer iff `(a.wrapping_sub(b) as i32) > 0` |
+//! | 14 | 4 | frame_no | u32, low 32 bits of the camera frame the command was computed from |
+//! | 18 | 2 | ttl_ms | u16, the robot stops this command this long after accepting it; 0 = stop now |
+//! | 20 | 2 | left_mm_s | i16, left wheel surface speed |
+//! | 22 | 2 | right_mm_s | i16, right wheel surface speed |
+//! | 24 | 1 | flags | bit 0 [`FLAG_STOP`]: explicit stop; bit 1 [`FLAG_CLOSING`]: transmitter closes the link |
+//! | 25 | 1 | reserved | 0 |
+//! | 26 | 4 | crc32 | u32, CRC-32/ISO-HDLC (zlib) over bytes 2..26 |
+//!
+//! A frame is rejected ([`DecodeError`]) when its CRC does not match, or, with a matching
+//! CRC, when its version is not 1 or its reserved byte is not 0.
+//!
+//! # Use
+//!
+//! Transmitter: fill a [`Frame`], [`encode`] it into a `[u8; FRAME_LEN]`, write the bytes.
+//! Robot: push received bytes into a [`Decoder`]; give every decoded frame to an
+//! [`Acceptor`] configured with the robot's port and service, and call
+//! [`Acceptor::reset_session`] on each new connection.
+//!
+//! The `std` feature adds nothing at present: [`DecodeError`] implements
+//! `core::error::Error` either way.
+
 #![no_std]
+#![forbid(unsafe_code)]
+#![warn(missing_docs)]
+
+#[cfg(feature = "std")]
+extern crate std;
+
+mod acceptor;
+mod crc;
+mod decoder;
+mod frame;
+
+pub use acceptor::{Acceptor, Verdict};
+pub use crc::crc32;
+pub use decoder::{Decoder, Feed};
+pub use frame::{
+    decode, encode, offset, seq_newer, DecodeError, Frame, FLAG_CLOSING, FLAG_STOP, FRAME_LEN,
+    SYNC, VERSION,
+};

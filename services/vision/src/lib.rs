@@ -1,1 +1,573 @@
-//! placeholder
+//! `vision` turns camera frames into [`Detections`]: colour segmentation, blob detection of
+//! the ball and of each robot's two top patches, camera calibration from the field's
+//! calibration marks, and a Kalman tracker per object.
+//!
+//! The markings it looks for are the contract in [`shared_types::markings`]. It is told the
+//! image size, the field geometry and the team size, and nothing about the camera: the
+//! mapping from pixels to the field (a homography plus radial distortion) is estimated from
+//! the white calibration marks over the first frames ([`calib`]); until then every
+//! detection is invalid and `calibrated` is 0.
+//!
+//! Per frame ([`Vision::process`]): classify every pixel by a lookup table (hue behind a
+//! chroma threshold, so a lighting gradient does not matter), join same-class pixels into
+//! blobs ([`segment`]), refine each blob's centre to sub-pixel accuracy, map it to the field,
+//! pair every team patch with the id patch at the right distance (robot centre: midpoint;
+//! heading: team → id), and feed the ball and each robot slot to its tracker ([`track`]).
+//! Everything is allocated in [`Vision::new`]; `process` never allocates and never panics on
+//! any input: a frame of the wrong size or format, or one too cluttered to segment, counts
+//! as a frame in which nothing was seen.
+
+pub mod calib;
+pub mod segment;
+pub mod service;
+pub mod track;
+
+use shared_types::markings::{
+    FOREIGN_PATCH_MIN_DISTANCE_MM, PATCH_LENGTH_MM, PATCH_PAIR_DISTANCE_MM, PATCH_WIDTH_MM,
+};
+use shared_types::{
+    DetectedRobot, Detections, FieldGeometry, FrameHeader, BALL_RADIUS_MM, MAX_TEAM_SIZE,
+    PIXEL_FORMAT_RGB8,
+};
+
+pub use calib::{Calibrator, CameraModel};
+pub use segment::{ColourClass, Segmenter};
+pub use track::{Track, TrackParams, TrackState};
+
+use segment::Centroid;
+
+/// Vision parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VisionConfig {
+    /// Image width the camera sends, pixels.
+    pub width: u32,
+    /// Image height, pixels.
+    pub height: u32,
+    /// The field (for the calibration marks).
+    pub geometry: FieldGeometry,
+    /// Robots per team (ids `0..team_size`).
+    pub team_size: usize,
+    /// Frames over which the calibration marks are collected once they are found.
+    pub calibration_frames: u32,
+    /// Frames a track is predicted without a measurement before it is dropped.
+    pub max_frames_unseen: u8,
+}
+
+impl VisionConfig {
+    /// A configuration with the default calibration and tracking settings.
+    pub fn new(width: u32, height: u32, geometry: FieldGeometry, team_size: usize) -> Self {
+        VisionConfig {
+            width,
+            height,
+            geometry,
+            team_size,
+            ..Default::default()
+        }
+    }
+}
+
+impl Default for VisionConfig {
+    fn default() -> Self {
+        VisionConfig {
+            width: shared_types::CAMERA_WIDTH_PX,
+            height: shared_types::CAMERA_HEIGHT_PX,
+            geometry: FieldGeometry::FIVE_A_SIDE,
+            team_size: MAX_TEAM_SIZE,
+            calibration_frames: 30,
+            max_frames_unseen: 6,
+        }
+    }
+}
+
+/// Errors of [`Vision::new`].
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum VisionError {
+    /// A configuration value is out of range; the text names it.
+    #[error("invalid vision config: {0}")]
+    InvalidConfig(&'static str),
+}
+
+/// What happened to the last frame given to [`Vision::process`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FrameStatus {
+    /// No frame yet.
+    NoFrame,
+    /// Segmented and used (for calibration or detection).
+    Processed,
+    /// The header's pixel format is not RGB8.
+    WrongFormat,
+    /// The header's width, height or stride does not match the configuration.
+    WrongSize,
+    /// The pixel buffer is shorter than the header says.
+    ShortBuffer,
+    /// Too many colour runs to segment (a garbage frame).
+    TooCluttered,
+}
+
+/// Counters since start.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct VisionStats {
+    /// Frames given to `process`.
+    pub frames: u64,
+    /// Frames rejected for their header or buffer size.
+    pub rejected_frames: u64,
+    /// Frames too cluttered to segment.
+    pub cluttered_frames: u64,
+    /// Frames used for calibration.
+    pub calibration_frames: u64,
+    /// Frames in which the calibration searched for the mark pattern.
+    pub calibration_attempts: u32,
+}
+
+/// One robot as measured in the last frame (before tracking).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct RobotMeasurement {
+    /// Centre x, mm.
+    pub x_mm: f64,
+    /// Centre y, mm.
+    pub y_mm: f64,
+    /// Heading, rad.
+    pub heading_rad: f64,
+}
+
+/// The raw measurements of the last processed frame.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Measurements {
+    /// The ball centre, mm.
+    pub ball: Option<[f64; 2]>,
+    /// Our robots by id.
+    pub ours: [Option<RobotMeasurement>; MAX_TEAM_SIZE],
+    /// Opponents by id patch.
+    pub theirs: [Option<RobotMeasurement>; MAX_TEAM_SIZE],
+}
+
+/// Chromatic blobs considered per frame.
+const MAX_OBJECT_BLOBS: usize = 96;
+/// Team–id pairs considered per frame.
+const MAX_PAIRS: usize = 512;
+/// Accepted blob area, as a fraction of the marking's area.
+const AREA_RANGE: (f64, f64) = (0.4, 2.4);
+/// Accepted error of the team-to-id patch distance, mm: below half the margin between a
+/// robot's own pair distance and the nearest foreign patch.
+const PAIR_TOLERANCE_MM: f64 =
+    0.45 * (FOREIGN_PATCH_MIN_DISTANCE_MM - PATCH_PAIR_DISTANCE_MM) as f64;
+/// The longest frame gap the trackers bridge, ns.
+const MAX_DT_NS: u64 = 500_000_000;
+
+/// A blob mapped to the field.
+#[derive(Debug, Clone, Copy)]
+struct Candidate {
+    class: ColourClass,
+    world: [f64; 2],
+}
+
+impl Default for Candidate {
+    fn default() -> Self {
+        Candidate {
+            class: ColourClass::None,
+            world: [0.0; 2],
+        }
+    }
+}
+
+/// A possible robot: team candidate, id candidate, cost.
+#[derive(Debug, Clone, Copy, Default)]
+struct Pair {
+    team: u16,
+    id: u16,
+    cost: f32,
+}
+
+/// The vision pipeline. Build once, then [`Vision::process`] every frame.
+pub struct Vision {
+    config: VisionConfig,
+    segmenter: Segmenter,
+    calibrator: Calibrator,
+    model: Option<CameraModel>,
+    ball: Track,
+    ours: [Track; MAX_TEAM_SIZE],
+    theirs: [Track; MAX_TEAM_SIZE],
+    last_capture_ns: Option<u64>,
+    status: FrameStatus,
+    stats: VisionStats,
+    measurements: Measurements,
+    blob_ids: Vec<u32>,
+    dots: Vec<[f32; 2]>,
+    candidates: Vec<Candidate>,
+    pairs: Vec<Pair>,
+}
+
+impl Vision {
+    /// Checks the configuration and allocates everything.
+    pub fn new(config: VisionConfig) -> Result<Vision, VisionError> {
+        use VisionError::InvalidConfig;
+        if !(16..=4096).contains(&config.width) || !(16..=4096).contains(&config.height) {
+            return Err(InvalidConfig("width and height must be in 16..=4096"));
+        }
+        if !(1..=MAX_TEAM_SIZE).contains(&config.team_size) {
+            return Err(InvalidConfig("team_size must be in 1..=5"));
+        }
+        if !(1..=calib::MAX_CALIBRATION_FRAMES as u32).contains(&config.calibration_frames) {
+            return Err(InvalidConfig("calibration_frames must be in 1..=240"));
+        }
+        let g = &config.geometry;
+        if !(g.length_mm.is_finite()
+            && g.width_mm.is_finite()
+            && g.length_mm > 0.0
+            && g.width_mm > 0.0)
+        {
+            return Err(InvalidConfig(
+                "geometry must have a positive length and width",
+            ));
+        }
+        let (w, h) = (config.width as usize, config.height as usize);
+        Ok(Vision {
+            segmenter: Segmenter::new(w, h),
+            calibrator: Calibrator::new(
+                config.width,
+                config.height,
+                &config.geometry,
+                config.calibration_frames as usize,
+            ),
+            model: None,
+            ball: Track::new(TrackParams::BALL),
+            ours: [Track::new(TrackParams::ROBOT); MAX_TEAM_SIZE],
+            theirs: [Track::new(TrackParams::ROBOT); MAX_TEAM_SIZE],
+            last_capture_ns: None,
+            status: FrameStatus::NoFrame,
+            stats: VisionStats::default(),
+            measurements: Measurements::default(),
+            blob_ids: vec![0; MAX_OBJECT_BLOBS.max(calib::MAX_CANDIDATES)],
+            dots: vec![[0.0; 2]; calib::MAX_CANDIDATES],
+            candidates: vec![Candidate::default(); MAX_OBJECT_BLOBS],
+            pairs: vec![Pair::default(); MAX_PAIRS],
+            config,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &VisionConfig {
+        &self.config
+    }
+
+    /// Whether the camera is calibrated.
+    pub fn is_calibrated(&self) -> bool {
+        self.model.is_some()
+    }
+
+    /// The fitted camera model, once calibrated.
+    pub fn calibration(&self) -> Option<&CameraModel> {
+        self.model.as_ref()
+    }
+
+    /// What happened to the last frame.
+    pub fn last_status(&self) -> FrameStatus {
+        self.status
+    }
+
+    /// Counters since start.
+    pub fn stats(&self) -> VisionStats {
+        let mut s = self.stats;
+        s.calibration_attempts = self.calibrator.attempts;
+        s
+    }
+
+    /// The raw measurements of the last processed frame (before tracking).
+    pub fn measurements(&self) -> &Measurements {
+        &self.measurements
+    }
+
+    /// Processes one frame. Fills everything but `stamp.recv_ns` and `stamp.publish_ns`.
+    pub fn process(&mut self, header: &FrameHeader, pixels: &[u8]) -> Detections {
+        self.stats.frames += 1;
+        self.measurements = Measurements::default();
+        let status = self.check(header, pixels.len());
+        self.status = status;
+        if status != FrameStatus::Processed {
+            self.stats.rejected_frames += 1;
+            self.coast(None);
+            return self.output(header);
+        }
+        let dt = match self.last_capture_ns {
+            Some(last) if header.capture_ns > last && header.capture_ns - last <= MAX_DT_NS => {
+                Some((header.capture_ns - last) as f64 * 1e-9)
+            }
+            _ => None,
+        };
+        self.last_capture_ns = Some(header.capture_ns);
+        let stride = header.stride_bytes as usize;
+
+        let calibrating = self.model.is_none();
+        self.segmenter.set_enabled(ColourClass::White, calibrating);
+        if self.segmenter.segment(pixels, stride).is_err() {
+            self.status = FrameStatus::TooCluttered;
+            self.stats.cluttered_frames += 1;
+            self.coast(dt);
+            return self.output(header);
+        }
+        if calibrating {
+            self.stats.calibration_frames += 1;
+            let n = self.find_dots(pixels, stride);
+            if let Some(model) = self.calibrator.feed(&self.dots[..n]) {
+                self.model = Some(model);
+            }
+            return self.output(header);
+        }
+        self.detect(pixels, stride);
+        self.track(dt);
+        self.output(header)
+    }
+
+    fn check(&self, header: &FrameHeader, len: usize) -> FrameStatus {
+        if header.format != PIXEL_FORMAT_RGB8 {
+            return FrameStatus::WrongFormat;
+        }
+        let row = self.config.width as u64 * 3;
+        if header.width != self.config.width
+            || header.height != self.config.height
+            || (header.stride_bytes as u64) < row
+        {
+            return FrameStatus::WrongSize;
+        }
+        let needed = header.stride_bytes as u64 * (self.config.height as u64 - 1) + row;
+        if (len as u64) < needed {
+            return FrameStatus::ShortBuffer;
+        }
+        FrameStatus::Processed
+    }
+
+    /// Refines the blobs listed in `blob_ids[..n]` (labelled together, so that each one's
+    /// ring excludes the others) and calls `f` with each centroid.
+    fn refine_blobs(
+        &mut self,
+        n: usize,
+        pixels: &[u8],
+        stride: usize,
+        mut f: impl FnMut(&mut Self, usize, Centroid),
+    ) {
+        for k in 0..n {
+            self.segmenter.label(self.blob_ids[k] as usize, true);
+        }
+        for k in 0..n {
+            let b = self.blob_ids[k] as usize;
+            if let Some(c) = self.segmenter.refine(b, pixels, stride) {
+                f(self, b, c);
+            }
+        }
+        for k in 0..n {
+            self.segmenter.label(self.blob_ids[k] as usize, false);
+        }
+    }
+
+    /// White blobs shaped like a calibration mark; returns how many were written to `dots`.
+    fn find_dots(&mut self, pixels: &[u8], stride: usize) -> usize {
+        let mut n = 0;
+        for (i, b) in self.segmenter.blobs().iter().enumerate() {
+            if n >= calib::MAX_CANDIDATES {
+                break;
+            }
+            if b.colour() != ColourClass::White {
+                continue;
+            }
+            let (w, h) = (b.bbox_width(), b.bbox_height());
+            let aspect = w.max(h) as f32 / w.min(h) as f32;
+            let fill = b.count as f32 / (w * h) as f32;
+            if (2..=80).contains(&b.count) && w <= 12 && h <= 12 && aspect <= 2.5 && fill >= 0.35 {
+                self.blob_ids[n] = i as u32;
+                n += 1;
+            }
+        }
+        let mut found = 0;
+        self.refine_blobs(n, pixels, stride, |me, _, c| {
+            me.dots[found] = [c.u, c.v];
+            found += 1;
+        });
+        found
+    }
+
+    /// Finds the ball and the robots of this frame into `measurements`.
+    fn detect(&mut self, pixels: &[u8], stride: usize) {
+        let Some(model) = self.model else { return };
+        let mut n = 0;
+        for (i, b) in self.segmenter.blobs().iter().enumerate() {
+            if n >= MAX_OBJECT_BLOBS {
+                break;
+            }
+            if b.colour().is_chromatic() && b.count >= 4 && b.count <= 4000 {
+                self.blob_ids[n] = i as u32;
+                n += 1;
+            }
+        }
+        let ball_area = std::f64::consts::PI * (BALL_RADIUS_MM as f64).powi(2);
+        let patch_area = (PATCH_LENGTH_MM * PATCH_WIDTH_MM) as f64;
+        let mut count = 0;
+        self.refine_blobs(n, pixels, stride, |me, b, c| {
+            let blob = me.segmenter.blobs()[b];
+            let (u, v) = (c.u as f64, c.v as f64);
+            let (Some(world), Some(px_area)) = (model.unproject(u, v), model.pixel_area_mm2(u, v))
+            else {
+                return;
+            };
+            let expected = if blob.colour() == ColourClass::Ball {
+                ball_area
+            } else {
+                patch_area
+            };
+            let ratio = blob.count as f64 * px_area / expected;
+            if ratio >= AREA_RANGE.0
+                && ratio <= AREA_RANGE.1
+                && world[0].is_finite()
+                && world[1].is_finite()
+            {
+                me.candidates[count] = Candidate {
+                    class: blob.colour(),
+                    world,
+                };
+                count += 1;
+            }
+        });
+        self.find_ball(count);
+        self.find_robots(count);
+    }
+
+    fn find_ball(&mut self, count: usize) {
+        let predicted = self.ball.is_alive().then(|| self.ball.position());
+        let mut best: Option<([f64; 2], f64)> = None;
+        for c in &self.candidates[..count] {
+            if c.class != ColourClass::Ball {
+                continue;
+            }
+            // Nearest to the track if there is one; otherwise nearest to the field centre
+            // (any choice is fine for a single ball).
+            let anchor = predicted.unwrap_or([0.0, 0.0]);
+            let d = (c.world[0] - anchor[0]).hypot(c.world[1] - anchor[1]);
+            if best.is_none_or(|b| d < b.1) {
+                best = Some((c.world, d));
+            }
+        }
+        self.measurements.ball = best.map(|b| b.0);
+    }
+
+    fn find_robots(&mut self, count: usize) {
+        let expected = PATCH_PAIR_DISTANCE_MM as f64;
+        let mut np = 0;
+        for t in 0..count {
+            let ct = self.candidates[t];
+            if !matches!(ct.class, ColourClass::OurTeam | ColourClass::TheirTeam) {
+                continue;
+            }
+            for i in 0..count {
+                let ci = self.candidates[i];
+                if ci.class.id().is_none_or(|id| id >= self.config.team_size) {
+                    continue;
+                }
+                let d = (ci.world[0] - ct.world[0]).hypot(ci.world[1] - ct.world[1]);
+                let cost = (d - expected).abs();
+                if cost <= PAIR_TOLERANCE_MM && np < MAX_PAIRS {
+                    self.pairs[np] = Pair {
+                        team: t as u16,
+                        id: i as u16,
+                        cost: cost as f32,
+                    };
+                    np += 1;
+                }
+            }
+        }
+        let pairs = &mut self.pairs[..np];
+        pairs.sort_unstable_by(|a, b| a.cost.total_cmp(&b.cost));
+        let mut used = [false; MAX_OBJECT_BLOBS];
+        for p in pairs.iter() {
+            let (t, i) = (p.team as usize, p.id as usize);
+            if used[t] || used[i] {
+                continue;
+            }
+            let (ct, ci) = (self.candidates[t], self.candidates[i]);
+            let Some(id) = ci.class.id() else { continue };
+            let slot = if ct.class == ColourClass::OurTeam {
+                &mut self.measurements.ours[id]
+            } else {
+                &mut self.measurements.theirs[id]
+            };
+            if slot.is_some() {
+                continue;
+            }
+            used[t] = true;
+            used[i] = true;
+            *slot = Some(RobotMeasurement {
+                x_mm: (ct.world[0] + ci.world[0]) / 2.0,
+                y_mm: (ct.world[1] + ci.world[1]) / 2.0,
+                heading_rad: (ci.world[1] - ct.world[1]).atan2(ci.world[0] - ct.world[0]),
+            });
+        }
+    }
+
+    fn track(&mut self, dt: Option<f64>) {
+        let max_unseen = self.config.max_frames_unseen;
+        let m = self.measurements;
+        self.ball.predict(dt);
+        match m.ball {
+            Some(p) => self.ball.update(p, 0.0, dt.is_some()),
+            None => self.ball.miss(max_unseen),
+        }
+        for (tracks, meas) in [(&mut self.ours, &m.ours), (&mut self.theirs, &m.theirs)] {
+            for (t, r) in tracks.iter_mut().zip(meas.iter()) {
+                t.predict(dt);
+                match r {
+                    Some(r) => t.update([r.x_mm, r.y_mm], r.heading_rad, dt.is_some()),
+                    None => t.miss(max_unseen),
+                }
+            }
+        }
+    }
+
+    /// A frame in which nothing was seen.
+    fn coast(&mut self, dt: Option<f64>) {
+        let max_unseen = self.config.max_frames_unseen;
+        for t in core::iter::once(&mut self.ball)
+            .chain(self.ours.iter_mut())
+            .chain(self.theirs.iter_mut())
+        {
+            t.predict(dt);
+            t.miss(max_unseen);
+        }
+    }
+
+    fn output(&self, header: &FrameHeader) -> Detections {
+        let mut d = Detections::default();
+        d.stamp.frame_no = header.frame_no;
+        d.stamp.capture_ns = header.capture_ns;
+        d.calibrated = self.model.is_some() as u8;
+        if self.model.is_none() {
+            return d;
+        }
+        if let Some(s) = self.ball.state() {
+            d.ball.x_mm = s.x_mm as f32;
+            d.ball.y_mm = s.y_mm as f32;
+            d.ball.vx_mm_s = s.vx_mm_s as f32;
+            d.ball.vy_mm_s = s.vy_mm_s as f32;
+            d.ball.valid = 1;
+            d.ball.frames_unseen = s.frames_unseen;
+        }
+        let team = self.config.team_size;
+        for (out, tracks) in [(&mut d.ours, &self.ours), (&mut d.theirs, &self.theirs)] {
+            for (id, (o, t)) in out.iter_mut().zip(tracks.iter()).enumerate().take(team) {
+                o.id = id as u8;
+                if let Some(s) = t.state() {
+                    *o = DetectedRobot {
+                        x_mm: s.x_mm as f32,
+                        y_mm: s.y_mm as f32,
+                        heading_rad: s.heading_rad as f32,
+                        vx_mm_s: s.vx_mm_s as f32,
+                        vy_mm_s: s.vy_mm_s as f32,
+                        omega_rad_s: s.omega_rad_s as f32,
+                        id: id as u8,
+                        valid: 1,
+                        frames_unseen: s.frames_unseen,
+                        _reserved: 0,
+                    };
+                }
+            }
+        }
+        d
+    }
+}

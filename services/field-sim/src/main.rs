@@ -1,0 +1,8 @@
+//! The field-sim process: the simulated world.
+
+#[global_allocator]
+static ALLOC: runtime::alloc::CountingAlloc = runtime::alloc::CountingAlloc;
+
+fn main() {
+    runtime::service::main("field-sim", field_sim::service::run)
+}

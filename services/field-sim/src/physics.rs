@@ -1,0 +1,1144 @@
+//! Fixed-step physics of the field: ten differential-drive robots and the ball.
+//!
+//! # Model
+//!
+//! * **Field.** The boundary is one closed polygon (16 vertices, counter-clockwise): the side
+//!   walls, the 45° corner triangles of [`FieldGeometry::corner_mm`], the end walls and, at
+//!   each end, the goal box (mouth [`FieldGeometry::goal_width_mm`] wide, depth
+//!   [`FieldGeometry::goal_depth_mm`] behind the goal line). The four goal posts are the
+//!   polygon's reflex vertices.
+//! * **Robots** are 75 mm squares, driven kinematically: the wheel references are sanitised
+//!   (NaN → 0, clamped to ±[`MAX_WHEEL_SPEED_MM_S`]), scaled by a per-wheel gain (1 unless
+//!   [`PhysicsParams::wheel_gain_sigma`] > 0) and followed by a first-order motor lag with
+//!   time constant [`PhysicsParams::motor_time_constant_s`], discretised exactly
+//!   (`w += (target − w)(1 − e^(−dt/τ))`), so the lag is the same at any step rate. The body
+//!   moves with `v = (l + r)/2`, `ω = (r − l)/WHEEL_BASE_MM` (midpoint heading integration).
+//!   A robot has no momentum of its own: its velocity is whatever its wheels give.
+//! * **Robot contacts** (robot–robot and robot–wall) are resolved on positions, with the true
+//!   square shapes: robot–robot by the separating-axis test (minimum translation, split
+//!   equally, both robots weigh the same); robot–wall by pushing every robot corner out of
+//!   every wall half-plane it crossed, and every wall vertex (goal posts) out of the robot.
+//!   Contacts translate robots and never rotate them. Because a robot's velocity is derived
+//!   from its wheels each step, removing the penetration removes the approaching velocity:
+//!   blocked wheels slip, and the robot's *effective* velocity (displacement / dt, in
+//!   [`RobotState::vx_mm_s`]) is what contacts see. No contact can add kinetic energy.
+//! * **Ball**: a disc of [`BALL_RADIUS_MM`]. Rolling resistance `dv/dt = −(a + k·v)` with
+//!   `a` = [`PhysicsParams::ball_rolling_decel_mm_s2`] and `k` =
+//!   [`PhysicsParams::ball_viscous_per_s`], integrated exactly for the speed and by the
+//!   trapezoid rule for the position (so 500 Hz and 1000 Hz agree). It bounces off walls and
+//!   posts with [`PhysicsParams::ball_wall_restitution`] and off robots (oriented square vs
+//!   circle) with [`PhysicsParams::ball_robot_restitution`]; contacts are frictionless. A
+//!   robot is infinitely heavy for the ball: the ball's normal velocity relative to the
+//!   robot's contact point (effective velocity plus `ω × r`) is reversed and scaled by the
+//!   restitution, so a moving face pushes and kicks the ball and a stationary robot only
+//!   takes energy away. A ball squeezed between two bodies (opposing contact normals in one
+//!   step) takes the mean velocity of the squeezing bodies, and robots are pushed off it.
+//!
+//! Steps longer than [`PhysicsParams::max_substep_s`] are split into equal sub-steps; steps
+//! longer than 0.25 s are shortened to 0.25 s; a step of NaN, ∞ or ≤ 0 seconds does nothing.
+//! The state is `f64`. Nothing here allocates.
+
+use core::f64::consts::{PI, SQRT_2};
+use core::ops::{Add, AddAssign, Mul, Neg, Sub, SubAssign};
+
+use serde::Deserialize;
+use shared_types::{
+    FieldGeometry, BALL_RADIUS_MM, MAX_TEAM_SIZE, MAX_WHEEL_SPEED_MM_S, ROBOT_SIZE_MM,
+    WHEEL_BASE_MM,
+};
+
+use crate::rng::Rng;
+
+/// Robot slots in the simulation: ours are `0..MAX_TEAM_SIZE`, theirs follow.
+pub const ROBOT_COUNT: usize = 2 * MAX_TEAM_SIZE;
+
+/// Half the robot's side.
+const HALF: f64 = ROBOT_SIZE_MM as f64 / 2.0;
+/// Half the robot's diagonal: the radius of the circle around the square.
+const HALF_DIAG: f64 = HALF * SQRT_2;
+const BALL_R: f64 = BALL_RADIUS_MM as f64;
+const MAX_WHEEL: f64 = MAX_WHEEL_SPEED_MM_S as f64;
+const WHEEL_BASE: f64 = WHEEL_BASE_MM as f64;
+/// Vertices (and walls) of the boundary polygon.
+const WALL_COUNT: usize = 16;
+/// Relaxation passes over the robot contacts per sub-step.
+const CONSTRAINT_PASSES: usize = 3;
+/// Longest step simulated; longer steps are shortened.
+const MAX_STEP_S: f64 = 0.25;
+/// Contacts of the ball remembered within one sub-step.
+const MAX_CONTACTS: usize = 24;
+/// Below this a length counts as zero.
+const EPS: f64 = 1e-9;
+
+/// One of the two teams.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Team {
+    /// Our team: defends the goal at −x, attacks +x.
+    Us,
+    /// The opponents: defend +x, attack −x.
+    Them,
+}
+
+impl Team {
+    /// The other team.
+    pub fn other(self) -> Team {
+        match self {
+            Team::Us => Team::Them,
+            Team::Them => Team::Us,
+        }
+    }
+
+    /// Slot of robot `index` of this team in [`Physics::robots`].
+    pub fn slot(self, index: usize) -> usize {
+        match self {
+            Team::Us => index,
+            Team::Them => MAX_TEAM_SIZE + index,
+        }
+    }
+
+    /// Wire value of [`shared_types::GameState::kickoff_team`]: 0 us, 1 them.
+    pub fn as_u8(self) -> u8 {
+        match self {
+            Team::Us => 0,
+            Team::Them => 1,
+        }
+    }
+
+    /// +1 for us, −1 for them: the sign of x of the goal the team attacks.
+    pub fn attack_sign(self) -> f32 {
+        match self {
+            Team::Us => 1.0,
+            Team::Them => -1.0,
+        }
+    }
+}
+
+/// A parameter out of range.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ParamError {
+    /// The named parameter has a value outside its allowed range.
+    #[error("`{name}` = {value} is out of range: expected {expected}")]
+    OutOfRange {
+        /// Parameter (config key) name.
+        name: &'static str,
+        /// The value given.
+        value: f64,
+        /// The allowed range, in words.
+        expected: &'static str,
+    },
+}
+
+pub(crate) fn check(
+    name: &'static str,
+    value: f64,
+    ok: bool,
+    expected: &'static str,
+) -> Result<(), ParamError> {
+    if ok && value.is_finite() {
+        Ok(())
+    } else {
+        Err(ParamError::OutOfRange {
+            name,
+            value,
+            expected,
+        })
+    }
+}
+
+/// Physics parameters. Defaults are documented per field; see the module docs for the model.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PhysicsParams {
+    /// Motor time constant (first-order lag from wheel reference to wheel speed). Default
+    /// 0.04 s; 0 means no lag.
+    pub motor_time_constant_s: f32,
+    /// Constant part of the ball's rolling deceleration. Default 300 mm/s² (0.3 m/s², the
+    /// middle of the 0.1–0.6 m/s² that public simulators use).
+    pub ball_rolling_decel_mm_s2: f32,
+    /// Viscous part of the ball's deceleration, per second of speed. Default 0.1 /s (adds
+    /// 0.1 m/s² at 1 m/s).
+    pub ball_viscous_per_s: f32,
+    /// Ball–wall coefficient of restitution. Default 0.6.
+    pub ball_wall_restitution: f32,
+    /// Ball–robot coefficient of restitution. Default 0.5.
+    pub ball_robot_restitution: f32,
+    /// Safety cap on the ball speed. Default 6000 mm/s (a robot kick reaches about 3 m/s).
+    pub max_ball_speed_mm_s: f32,
+    /// Longest sub-step; longer steps are split. Default 0.002 s (so 500 Hz and 1 kHz steps
+    /// are taken whole).
+    pub max_substep_s: f32,
+    /// Standard deviation of the per-wheel gain (drawn once from the seed, clamped to
+    /// 0.5–1.5): robots that do not drive quite straight in open loop. Default 0.
+    pub wheel_gain_sigma: f32,
+}
+
+impl Default for PhysicsParams {
+    fn default() -> Self {
+        PhysicsParams {
+            motor_time_constant_s: 0.04,
+            ball_rolling_decel_mm_s2: 300.0,
+            ball_viscous_per_s: 0.1,
+            ball_wall_restitution: 0.6,
+            ball_robot_restitution: 0.5,
+            max_ball_speed_mm_s: 6000.0,
+            max_substep_s: 0.002,
+            wheel_gain_sigma: 0.0,
+        }
+    }
+}
+
+impl PhysicsParams {
+    /// Checks every parameter's range; the error names the first bad one.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        let p = self;
+        let t = p.motor_time_constant_s as f64;
+        check(
+            "motor_time_constant_s",
+            t,
+            (0.0..=10.0).contains(&t),
+            "0 ..= 10",
+        )?;
+        let a = p.ball_rolling_decel_mm_s2 as f64;
+        check(
+            "ball_rolling_decel_mm_s2",
+            a,
+            (0.0..=1e5).contains(&a),
+            "0 ..= 100000",
+        )?;
+        let k = p.ball_viscous_per_s as f64;
+        check(
+            "ball_viscous_per_s",
+            k,
+            (0.0..=100.0).contains(&k),
+            "0 ..= 100",
+        )?;
+        let e = p.ball_wall_restitution as f64;
+        check(
+            "ball_wall_restitution",
+            e,
+            (0.0..=1.0).contains(&e),
+            "0 ..= 1",
+        )?;
+        let e = p.ball_robot_restitution as f64;
+        check(
+            "ball_robot_restitution",
+            e,
+            (0.0..=1.0).contains(&e),
+            "0 ..= 1",
+        )?;
+        let v = p.max_ball_speed_mm_s as f64;
+        check("max_ball_speed_mm_s", v, v > 0.0, "> 0")?;
+        let s = p.max_substep_s as f64;
+        check(
+            "max_substep_s",
+            s,
+            (1e-4..=0.01).contains(&s),
+            "0.0001 ..= 0.01",
+        )?;
+        let g = p.wheel_gain_sigma as f64;
+        check("wheel_gain_sigma", g, (0.0..=0.5).contains(&g), "0 ..= 0.5")?;
+        Ok(())
+    }
+}
+
+/// One robot's state.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RobotState {
+    /// Centre x.
+    pub x_mm: f64,
+    /// Centre y.
+    pub y_mm: f64,
+    /// Heading, counter-clockwise from +x, in (−π, π].
+    pub heading_rad: f64,
+    /// Actual wheel surface speeds `[left, right]`, after the motor lag.
+    pub wheel_mm_s: [f64; 2],
+    /// Wheel references `[left, right]` in force, sanitised and clamped.
+    pub wheel_ref_mm_s: [f64; 2],
+    /// Effective velocity x over the last sub-step (after contacts).
+    pub vx_mm_s: f64,
+    /// Effective velocity y over the last sub-step (after contacts).
+    pub vy_mm_s: f64,
+    /// Angular velocity over the last sub-step.
+    pub omega_rad_s: f64,
+}
+
+/// The ball's state.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct BallState {
+    /// Centre x.
+    pub x_mm: f64,
+    /// Centre y.
+    pub y_mm: f64,
+    /// Velocity x.
+    pub vx_mm_s: f64,
+    /// Velocity y.
+    pub vy_mm_s: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct V2 {
+    x: f64,
+    y: f64,
+}
+
+impl V2 {
+    const ZERO: V2 = V2 { x: 0.0, y: 0.0 };
+    fn new(x: f64, y: f64) -> V2 {
+        V2 { x, y }
+    }
+    fn dot(self, o: V2) -> f64 {
+        self.x * o.x + self.y * o.y
+    }
+    fn norm2(self) -> f64 {
+        self.dot(self)
+    }
+}
+
+impl Add for V2 {
+    type Output = V2;
+    fn add(self, o: V2) -> V2 {
+        V2::new(self.x + o.x, self.y + o.y)
+    }
+}
+impl Sub for V2 {
+    type Output = V2;
+    fn sub(self, o: V2) -> V2 {
+        V2::new(self.x - o.x, self.y - o.y)
+    }
+}
+impl Mul<f64> for V2 {
+    type Output = V2;
+    fn mul(self, k: f64) -> V2 {
+        V2::new(self.x * k, self.y * k)
+    }
+}
+impl Neg for V2 {
+    type Output = V2;
+    fn neg(self) -> V2 {
+        V2::new(-self.x, -self.y)
+    }
+}
+impl AddAssign for V2 {
+    fn add_assign(&mut self, o: V2) {
+        *self = *self + o;
+    }
+}
+impl SubAssign for V2 {
+    fn sub_assign(&mut self, o: V2) {
+        *self = *self - o;
+    }
+}
+
+/// One wall segment from `a` along `dir` for `len`, with the field on the `n` side.
+#[derive(Debug, Clone, Copy, Default)]
+struct Wall {
+    a: V2,
+    dir: V2,
+    n: V2,
+    len: f64,
+}
+
+#[derive(Debug, Clone, Copy, Default)]
+struct Contact {
+    n: V2,
+    v: V2,
+}
+
+/// Contacts of the ball within one sub-step, in a fixed array.
+struct Contacts {
+    list: [Contact; MAX_CONTACTS],
+    len: usize,
+}
+
+impl Contacts {
+    fn new() -> Contacts {
+        Contacts {
+            list: [Contact::default(); MAX_CONTACTS],
+            len: 0,
+        }
+    }
+    fn push(&mut self, n: V2, v: V2) {
+        if self.len < MAX_CONTACTS {
+            self.list[self.len] = Contact { n, v };
+            self.len += 1;
+        }
+    }
+    fn as_slice(&self) -> &[Contact] {
+        &self.list[..self.len]
+    }
+}
+
+/// The simulated field: robots, ball, walls.
+#[derive(Debug, Clone)]
+pub struct Physics {
+    geometry: FieldGeometry,
+    params: PhysicsParams,
+    team_size: usize,
+    walls: [Wall; WALL_COUNT],
+    vertices: [V2; WALL_COUNT],
+    reflex: [bool; WALL_COUNT],
+    robots: [RobotState; ROBOT_COUNT],
+    gains: [[f64; 2]; ROBOT_COUNT],
+    /// Body axes (x, y) of each robot, refreshed after each kinematic update.
+    axes: [(V2, V2); ROBOT_COUNT],
+    ball: BallState,
+}
+
+/// Sanitises one wheel reference: NaN → 0, clamp to ±max (infinities included).
+pub fn sanitize_wheel_ref(v: f32) -> f64 {
+    if v.is_nan() {
+        0.0
+    } else {
+        (v as f64).clamp(-MAX_WHEEL, MAX_WHEEL)
+    }
+}
+
+/// Wraps an angle to (−π, π].
+pub fn wrap_angle(a: f64) -> f64 {
+    if !a.is_finite() {
+        return 0.0;
+    }
+    let mut w = a % (2.0 * PI);
+    if w <= -PI {
+        w += 2.0 * PI;
+    } else if w > PI {
+        w -= 2.0 * PI;
+    }
+    w
+}
+
+fn body_axes(heading: f64) -> (V2, V2) {
+    let (s, c) = heading.sin_cos();
+    (V2::new(c, s), V2::new(-s, c))
+}
+
+fn sign(v: f64) -> f64 {
+    if v < 0.0 {
+        -1.0
+    } else {
+        1.0
+    }
+}
+
+/// Closest contact between a robot square (centre `c`, axes `ax`, `ay`) and a disc of radius
+/// `r` at `b`: the normal from robot to disc, the penetration depth and the contact point.
+fn box_disc_contact(c: V2, ax: V2, ay: V2, b: V2, r: f64) -> Option<(V2, f64, V2)> {
+    let d = b - c;
+    let reach = HALF_DIAG + r;
+    if d.norm2() >= reach * reach {
+        return None;
+    }
+    let lx = d.dot(ax);
+    let ly = d.dot(ay);
+    let qx = lx.clamp(-HALF, HALF);
+    let qy = ly.clamp(-HALF, HALF);
+    let ex = lx - qx;
+    let ey = ly - qy;
+    let dist2 = ex * ex + ey * ey;
+    let (nl, depth, cl) = if dist2 > EPS * EPS {
+        if dist2 >= r * r {
+            return None;
+        }
+        let dist = dist2.sqrt();
+        (V2::new(ex / dist, ey / dist), r - dist, V2::new(qx, qy))
+    } else {
+        // The disc's centre is inside the square: leave through the nearest face.
+        let px = HALF - lx.abs();
+        let py = HALF - ly.abs();
+        if px <= py {
+            let s = sign(lx);
+            (V2::new(s, 0.0), px + r, V2::new(s * HALF, ly))
+        } else {
+            let s = sign(ly);
+            (V2::new(0.0, s), py + r, V2::new(lx, s * HALF))
+        }
+    };
+    let n = ax * nl.x + ay * nl.y;
+    let cp = c + ax * cl.x + ay * cl.y;
+    Some((n, depth, cp))
+}
+
+impl Physics {
+    /// A field of `geometry` with `team_size` robots a side (clamped to 1..=5), the robots
+    /// parked in a row along the −y wall (ours at x < 0) until placed, the ball at rest on the
+    /// centre spot. `rng` is used only
+    /// for the wheel gains, and only when [`PhysicsParams::wheel_gain_sigma`] > 0.
+    pub fn new(
+        geometry: FieldGeometry,
+        params: PhysicsParams,
+        team_size: usize,
+        rng: &mut Rng,
+    ) -> Physics {
+        let (vertices, walls, reflex) = Self::build_boundary(&geometry);
+        let mut gains = [[1.0; 2]; ROBOT_COUNT];
+        let sigma = params.wheel_gain_sigma as f64;
+        if sigma.is_finite() && sigma > 0.0 {
+            for g in gains.iter_mut() {
+                for w in g.iter_mut() {
+                    *w = (1.0 + sigma * rng.normal_f32() as f64).clamp(0.5, 1.5);
+                }
+            }
+        }
+        let mut physics = Physics {
+            geometry,
+            params,
+            team_size: team_size.clamp(1, MAX_TEAM_SIZE),
+            walls,
+            vertices,
+            reflex,
+            robots: [RobotState::default(); ROBOT_COUNT],
+            gains,
+            axes: [body_axes(0.0); ROBOT_COUNT],
+            ball: BallState::default(),
+        };
+        // Parked in a row along the −y wall, ours on the −x half, until placed.
+        let y = -(geometry.half_width_mm() as f64) + HALF + 20.0;
+        for i in 0..MAX_TEAM_SIZE {
+            let x = 150.0 + 100.0 * i as f64;
+            physics.place_robot(Team::Us, i, -x, y, 0.0);
+            physics.place_robot(Team::Them, i, x, y, PI);
+        }
+        physics
+    }
+
+    fn build_boundary(g: &FieldGeometry) -> ([V2; WALL_COUNT], [Wall; WALL_COUNT], [bool; 16]) {
+        let hl = g.half_length_mm() as f64;
+        let hw = g.half_width_mm() as f64;
+        let c = (g.corner_mm as f64).clamp(0.0, hw.min(hl));
+        let gw = (g.goal_width_mm as f64 / 2.0).clamp(0.0, hw - c);
+        let d = (g.goal_depth_mm as f64).max(0.0);
+        // Counter-clockwise, so the field is to the left of every wall.
+        let v = [
+            V2::new(-hl + c, -hw),
+            V2::new(hl - c, -hw),
+            V2::new(hl, -hw + c),
+            V2::new(hl, -gw),
+            V2::new(hl + d, -gw),
+            V2::new(hl + d, gw),
+            V2::new(hl, gw),
+            V2::new(hl, hw - c),
+            V2::new(hl - c, hw),
+            V2::new(-hl + c, hw),
+            V2::new(-hl, hw - c),
+            V2::new(-hl, gw),
+            V2::new(-hl - d, gw),
+            V2::new(-hl - d, -gw),
+            V2::new(-hl, -gw),
+            V2::new(-hl, -hw + c),
+        ];
+        let mut walls = [Wall::default(); WALL_COUNT];
+        for i in 0..WALL_COUNT {
+            let a = v[i];
+            let b = v[(i + 1) % WALL_COUNT];
+            let e = b - a;
+            let len = e.norm2().sqrt();
+            let dir = if len > EPS { e * (1.0 / len) } else { V2::ZERO };
+            walls[i] = Wall {
+                a,
+                dir,
+                n: V2::new(-dir.y, dir.x),
+                len,
+            };
+        }
+        let mut reflex = [false; WALL_COUNT];
+        for (i, r) in reflex.iter_mut().enumerate() {
+            let prev = walls[(i + WALL_COUNT - 1) % WALL_COUNT].dir;
+            let next = walls[i].dir;
+            // A right turn on a counter-clockwise boundary: a corner sticking into the field.
+            *r = prev.x * next.y - prev.y * next.x < -EPS;
+        }
+        (v, walls, reflex)
+    }
+
+    /// The field.
+    pub fn geometry(&self) -> &FieldGeometry {
+        &self.geometry
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &PhysicsParams {
+        &self.params
+    }
+
+    /// Robots per team.
+    pub fn team_size(&self) -> usize {
+        self.team_size
+    }
+
+    /// Whether a slot of [`Self::robots`] takes part (its index within its team is below the
+    /// team size). Inactive robots do not move or collide.
+    pub fn is_active_slot(&self, slot: usize) -> bool {
+        slot < ROBOT_COUNT && slot % MAX_TEAM_SIZE < self.team_size
+    }
+
+    /// All robot slots, ours then theirs.
+    pub fn robots(&self) -> &[RobotState; ROBOT_COUNT] {
+        &self.robots
+    }
+
+    /// Robot `index` of `team`. An index ≥ 5 is taken modulo 5.
+    pub fn robot(&self, team: Team, index: usize) -> &RobotState {
+        &self.robots[team.slot(index % MAX_TEAM_SIZE)]
+    }
+
+    /// The ball.
+    pub fn ball(&self) -> &BallState {
+        &self.ball
+    }
+
+    /// Per-wheel gains `[left, right]` of a slot.
+    pub fn wheel_gains(&self, slot: usize) -> [f64; 2] {
+        self.gains[slot % ROBOT_COUNT]
+    }
+
+    /// Places the ball (non-finite values become 0; kept inside the field).
+    pub fn set_ball(&mut self, ball: BallState) {
+        let fin = |v: f64| if v.is_finite() { v } else { 0.0 };
+        let p = self.clamp_inside(V2::new(fin(ball.x_mm), fin(ball.y_mm)), BALL_R);
+        self.ball = BallState {
+            x_mm: p.x,
+            y_mm: p.y,
+            vx_mm_s: fin(ball.vx_mm_s),
+            vy_mm_s: fin(ball.vy_mm_s),
+        };
+        self.cap_ball_speed();
+    }
+
+    /// Teleports robot `index` of `team` (picked up and put down: wheels and velocity zero;
+    /// references unchanged). Non-finite values become 0; the centre is kept inside the
+    /// field. Call [`Self::resolve_overlaps`] after placing several robots.
+    pub fn place_robot(&mut self, team: Team, index: usize, x_mm: f64, y_mm: f64, heading: f64) {
+        let fin = |v: f64| if v.is_finite() { v } else { 0.0 };
+        let p = self.clamp_inside(V2::new(fin(x_mm), fin(y_mm)), HALF);
+        let slot = team.slot(index % MAX_TEAM_SIZE);
+        let r = &mut self.robots[slot];
+        r.x_mm = p.x;
+        r.y_mm = p.y;
+        r.heading_rad = wrap_angle(heading);
+        r.wheel_mm_s = [0.0; 2];
+        r.vx_mm_s = 0.0;
+        r.vy_mm_s = 0.0;
+        r.omega_rad_s = 0.0;
+        self.axes[slot] = body_axes(r.heading_rad);
+    }
+
+    /// Separates overlapping robots, walls and ball on positions only (after placements).
+    pub fn resolve_overlaps(&mut self) {
+        self.refresh_axes();
+        self.resolve_robot_contacts();
+        let mut contacts = Contacts::new();
+        self.ball_walls(&mut contacts, 0.0);
+        for k in 0..ROBOT_COUNT {
+            if self.is_active_slot(k) {
+                self.robot_off_ball(k);
+            }
+        }
+    }
+
+    /// Advances the world by `dt_s` seconds with these wheel references (`[left, right]` per
+    /// robot id; entries beyond the team size are ignored).
+    pub fn step(
+        &mut self,
+        dt_s: f64,
+        ours: &[[f32; 2]; MAX_TEAM_SIZE],
+        theirs: &[[f32; 2]; MAX_TEAM_SIZE],
+    ) {
+        if !(dt_s.is_finite() && dt_s > 0.0) {
+            return;
+        }
+        let dt = dt_s.min(MAX_STEP_S);
+        for i in 0..MAX_TEAM_SIZE {
+            for w in 0..2 {
+                self.robots[i].wheel_ref_mm_s[w] = sanitize_wheel_ref(ours[i][w]);
+                self.robots[MAX_TEAM_SIZE + i].wheel_ref_mm_s[w] = sanitize_wheel_ref(theirs[i][w]);
+            }
+        }
+        let max_sub = self.params.max_substep_s as f64;
+        let max_sub = if max_sub.is_finite() && max_sub >= 1e-4 {
+            max_sub
+        } else {
+            0.002
+        };
+        let n = ((dt / max_sub) - 1e-9).ceil().clamp(1.0, 10_000.0) as usize;
+        let h = dt / n as f64;
+        for _ in 0..n {
+            self.substep(h);
+        }
+    }
+
+    fn refresh_axes(&mut self) {
+        for k in 0..ROBOT_COUNT {
+            self.axes[k] = body_axes(self.robots[k].heading_rad);
+        }
+    }
+
+    fn substep(&mut self, h: f64) {
+        let tau = self.params.motor_time_constant_s as f64;
+        let alpha = if tau > 0.0 {
+            1.0 - (-h / tau).exp()
+        } else {
+            1.0
+        };
+        let mut prev = [V2::ZERO; ROBOT_COUNT];
+        for (k, p) in prev.iter_mut().enumerate() {
+            if !self.is_active_slot(k) {
+                continue;
+            }
+            let gains = self.gains[k];
+            let r = &mut self.robots[k];
+            for ((wheel, reference), gain) in r
+                .wheel_mm_s
+                .iter_mut()
+                .zip(r.wheel_ref_mm_s.iter())
+                .zip(gains.iter())
+            {
+                let target = (reference * gain).clamp(-MAX_WHEEL, MAX_WHEEL);
+                let next = *wheel + (target - *wheel) * alpha;
+                *wheel = if next.is_finite() {
+                    next.clamp(-MAX_WHEEL, MAX_WHEEL)
+                } else {
+                    0.0
+                };
+            }
+            let [l, rr] = r.wheel_mm_s;
+            let v = 0.5 * (l + rr);
+            let om = (rr - l) / WHEEL_BASE;
+            *p = V2::new(r.x_mm, r.y_mm);
+            let (s, c) = (r.heading_rad + 0.5 * om * h).sin_cos();
+            r.x_mm += v * h * c;
+            r.y_mm += v * h * s;
+            r.heading_rad = wrap_angle(r.heading_rad + om * h);
+            r.omega_rad_s = om;
+            self.axes[k] = body_axes(r.heading_rad);
+        }
+        self.resolve_robot_contacts();
+        for (k, p) in prev.iter().enumerate() {
+            if !self.is_active_slot(k) {
+                continue;
+            }
+            let r = &mut self.robots[k];
+            r.vx_mm_s = (r.x_mm - p.x) / h;
+            r.vy_mm_s = (r.y_mm - p.y) / h;
+        }
+        self.step_ball(h);
+        self.keep_inside();
+    }
+
+    fn resolve_robot_contacts(&mut self) {
+        for _ in 0..CONSTRAINT_PASSES {
+            let mut moved = false;
+            for i in 0..ROBOT_COUNT {
+                if !self.is_active_slot(i) {
+                    continue;
+                }
+                for j in (i + 1)..ROBOT_COUNT {
+                    if self.is_active_slot(j) {
+                        moved |= self.separate_robots(i, j);
+                    }
+                }
+            }
+            for k in 0..ROBOT_COUNT {
+                if self.is_active_slot(k) {
+                    moved |= self.robot_walls(k);
+                }
+            }
+            if !moved {
+                break;
+            }
+        }
+    }
+
+    /// Whether a body of radius `reach` at `p` may touch the boundary (false: certainly not).
+    fn near_boundary(&self, p: V2, reach: f64) -> bool {
+        let hl = self.geometry.half_length_mm() as f64;
+        let hw = self.geometry.half_width_mm() as f64;
+        let c = (self.geometry.corner_mm as f64).max(0.0);
+        let r = reach + 1.0;
+        !(p.x.abs() < hl - r
+            && p.y.abs() < hw - r
+            && p.x.abs() + p.y.abs() < hl + hw - c - r * SQRT_2)
+    }
+
+    /// Separating-axis test of two squares; pushes them apart equally along the axis of
+    /// least overlap. Returns whether they overlapped.
+    fn separate_robots(&mut self, i: usize, j: usize) -> bool {
+        let pi = V2::new(self.robots[i].x_mm, self.robots[i].y_mm);
+        let pj = V2::new(self.robots[j].x_mm, self.robots[j].y_mm);
+        let d = pj - pi;
+        if d.norm2() >= 4.0 * HALF_DIAG * HALF_DIAG {
+            return false;
+        }
+        let (aix, aiy) = self.axes[i];
+        let (ajx, ajy) = self.axes[j];
+        let mut best = f64::INFINITY;
+        let mut best_n = V2::ZERO;
+        for u in [aix, aiy, ajx, ajy] {
+            let ri = HALF * (aix.dot(u).abs() + aiy.dot(u).abs());
+            let rj = HALF * (ajx.dot(u).abs() + ajy.dot(u).abs());
+            let dist = d.dot(u);
+            let overlap = ri + rj - dist.abs();
+            if overlap <= 0.0 {
+                return false;
+            }
+            if overlap < best {
+                best = overlap;
+                best_n = if dist >= 0.0 { u } else { -u };
+            }
+        }
+        let push = best_n * (0.5 * best);
+        self.robots[i].x_mm -= push.x;
+        self.robots[i].y_mm -= push.y;
+        self.robots[j].x_mm += push.x;
+        self.robots[j].y_mm += push.y;
+        true
+    }
+
+    /// Pushes robot `k` out of the boundary: its corners out of the wall half-planes, then
+    /// the boundary's vertices (goal posts) out of its square. Returns whether it moved.
+    fn robot_walls(&mut self, k: usize) -> bool {
+        let (ax, ay) = self.axes[k];
+        let c0 = V2::new(self.robots[k].x_mm, self.robots[k].y_mm);
+        if !self.near_boundary(c0, HALF_DIAG) {
+            return false;
+        }
+        let mut c = c0;
+        for w in &self.walls {
+            if w.len <= EPS {
+                continue;
+            }
+            let rel = c - w.a;
+            let t = rel.dot(w.dir).clamp(0.0, w.len);
+            if (c - (w.a + w.dir * t)).norm2() >= HALF_DIAG * HALF_DIAG {
+                continue;
+            }
+            let mut pen = 0.0;
+            for (sx, sy) in [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)] {
+                let corner = c + ax * (sx * HALF) + ay * (sy * HALF);
+                let rc = corner - w.a;
+                let tc = rc.dot(w.dir);
+                if tc < 0.0 || tc > w.len {
+                    continue;
+                }
+                let s = rc.dot(w.n);
+                if s < 0.0 && s > -(ROBOT_SIZE_MM as f64) && -s > pen {
+                    pen = -s;
+                }
+            }
+            if pen > 0.0 {
+                c += w.n * pen;
+            }
+        }
+        for v in &self.vertices {
+            let dv = *v - c;
+            if dv.norm2() >= HALF_DIAG * HALF_DIAG {
+                continue;
+            }
+            let lx = dv.dot(ax);
+            let ly = dv.dot(ay);
+            if lx.abs() < HALF && ly.abs() < HALF {
+                let px = HALF - lx.abs();
+                let py = HALF - ly.abs();
+                if px <= py {
+                    c -= ax * (sign(lx) * px);
+                } else {
+                    c -= ay * (sign(ly) * py);
+                }
+            }
+        }
+        self.robots[k].x_mm = c.x;
+        self.robots[k].y_mm = c.y;
+        c != c0
+    }
+
+    fn step_ball(&mut self, h: f64) {
+        self.roll_ball(h);
+        let mut contacts = Contacts::new();
+        self.ball_walls(&mut contacts, self.params.ball_wall_restitution as f64);
+        for k in 0..ROBOT_COUNT {
+            if self.is_active_slot(k) {
+                self.ball_robot(k, &mut contacts);
+            }
+        }
+        // A robot may have pushed the ball into a wall: put it back without a bounce.
+        self.ball_walls(&mut contacts, 0.0);
+        let list = contacts.as_slice();
+        let mut squeezed = false;
+        for (i, a) in list.iter().enumerate() {
+            for b in &list[i + 1..] {
+                squeezed |= a.n.dot(b.n) < -0.5;
+            }
+        }
+        if squeezed {
+            let mut sum = V2::ZERO;
+            for c in list {
+                sum += c.v;
+            }
+            let mean = sum * (1.0 / list.len() as f64);
+            self.ball.vx_mm_s = mean.x;
+            self.ball.vy_mm_s = mean.y;
+        }
+        if contacts.len > 0 {
+            for k in 0..ROBOT_COUNT {
+                if self.is_active_slot(k) {
+                    self.robot_off_ball(k);
+                }
+            }
+        }
+        self.cap_ball_speed();
+    }
+
+    /// Rolling resistance: exact speed decay, trapezoid-rule position.
+    fn roll_ball(&mut self, h: f64) {
+        let b = &mut self.ball;
+        let speed = (b.vx_mm_s * b.vx_mm_s + b.vy_mm_s * b.vy_mm_s).sqrt();
+        if speed.is_nan() || speed <= EPS {
+            b.vx_mm_s = 0.0;
+            b.vy_mm_s = 0.0;
+            return;
+        }
+        let a = self.params.ball_rolling_decel_mm_s2.max(0.0) as f64;
+        let k = self.params.ball_viscous_per_s.max(0.0) as f64;
+        let (next, travel_time) = if k > EPS {
+            let q = a / k;
+            let next = (speed + q) * (-k * h).exp() - q;
+            if next > 0.0 {
+                (next, h)
+            } else {
+                // Stops within the step, after ln((v + q)/q)/k.
+                (0.0, (((speed + q) / q).ln() / k).min(h))
+            }
+        } else {
+            let next = speed - a * h;
+            if next > 0.0 {
+                (next, h)
+            } else {
+                (0.0, if a > 0.0 { (speed / a).min(h) } else { h })
+            }
+        };
+        let dist = 0.5 * (speed + next) * travel_time;
+        let ux = b.vx_mm_s / speed;
+        let uy = b.vy_mm_s / speed;
+        b.x_mm += ux * dist;
+        b.y_mm += uy * dist;
+        b.vx_mm_s = ux * next;
+        b.vy_mm_s = uy * next;
+    }
+
+    /// Ball against the boundary with restitution `e`; records the contacts.
+    fn ball_walls(&mut self, contacts: &mut Contacts, e: f64) {
+        let mut p = V2::new(self.ball.x_mm, self.ball.y_mm);
+        if !self.near_boundary(p, BALL_R) {
+            return;
+        }
+        let mut v = V2::new(self.ball.vx_mm_s, self.ball.vy_mm_s);
+        for w in &self.walls {
+            if w.len <= EPS {
+                continue;
+            }
+            let rel = p - w.a;
+            let t = rel.dot(w.dir);
+            if t < 0.0 || t > w.len {
+                continue;
+            }
+            let s = rel.dot(w.n);
+            if s >= BALL_R || s <= -2.0 * BALL_R {
+                continue;
+            }
+            p += w.n * (BALL_R - s);
+            let vn = v.dot(w.n);
+            if vn < 0.0 {
+                v -= w.n * ((1.0 + e) * vn);
+            }
+            contacts.push(w.n, V2::ZERO);
+        }
+        for (vertex, reflex) in self.vertices.iter().zip(self.reflex.iter()) {
+            if !reflex {
+                continue;
+            }
+            let d = p - *vertex;
+            let d2 = d.norm2();
+            if !(EPS * EPS..BALL_R * BALL_R).contains(&d2) {
+                continue;
+            }
+            let n = d * (1.0 / d2.sqrt());
+            p = *vertex + n * BALL_R;
+            let vn = v.dot(n);
+            if vn < 0.0 {
+                v -= n * ((1.0 + e) * vn);
+            }
+            contacts.push(n, V2::ZERO);
+        }
+        self.ball = BallState {
+            x_mm: p.x,
+            y_mm: p.y,
+            vx_mm_s: v.x,
+            vy_mm_s: v.y,
+        };
+    }
+
+    /// Ball against robot `k`: pushes the ball out and applies the restitution to the
+    /// approaching velocity relative to the robot's contact point.
+    fn ball_robot(&mut self, k: usize, contacts: &mut Contacts) {
+        let r = self.robots[k];
+        let c = V2::new(r.x_mm, r.y_mm);
+        let (ax, ay) = self.axes[k];
+        let b = V2::new(self.ball.x_mm, self.ball.y_mm);
+        let Some((n, depth, cp)) = box_disc_contact(c, ax, ay, b, BALL_R) else {
+            return;
+        };
+        let arm = cp - c;
+        let v_cp = V2::new(r.vx_mm_s, r.vy_mm_s) + V2::new(-arm.y, arm.x) * r.omega_rad_s;
+        let p = b + n * depth;
+        let mut v = V2::new(self.ball.vx_mm_s, self.ball.vy_mm_s);
+        let rel = (v - v_cp).dot(n);
+        if rel < 0.0 {
+            v -= n * ((1.0 + self.params.ball_robot_restitution as f64) * rel);
+        }
+        self.ball = BallState {
+            x_mm: p.x,
+            y_mm: p.y,
+            vx_mm_s: v.x,
+            vy_mm_s: v.y,
+        };
+        contacts.push(n, v_cp);
+    }
+
+    /// Moves robot `k` off the ball if they overlap (the ball is held by something else).
+    /// The robot must not end up in a wall for it: walls win over the ball.
+    fn robot_off_ball(&mut self, k: usize) {
+        let c = V2::new(self.robots[k].x_mm, self.robots[k].y_mm);
+        let (ax, ay) = self.axes[k];
+        let b = V2::new(self.ball.x_mm, self.ball.y_mm);
+        // Rounding of the ball's own push-out leaves overlaps of ~1e-13 mm: not a contact.
+        if let Some((n, depth, _)) = box_disc_contact(c, ax, ay, b, BALL_R - 1e-6) {
+            self.robots[k].x_mm -= n.x * depth;
+            self.robots[k].y_mm -= n.y * depth;
+            self.robot_walls(k);
+        }
+    }
+
+    fn cap_ball_speed(&mut self) {
+        let b = &mut self.ball;
+        if !(b.vx_mm_s.is_finite() && b.vy_mm_s.is_finite()) {
+            b.vx_mm_s = 0.0;
+            b.vy_mm_s = 0.0;
+        }
+        let max = self.params.max_ball_speed_mm_s as f64;
+        let s2 = b.vx_mm_s * b.vx_mm_s + b.vy_mm_s * b.vy_mm_s;
+        if max > 0.0 && s2 > max * max {
+            let k = max / s2.sqrt();
+            b.vx_mm_s *= k;
+            b.vy_mm_s *= k;
+        }
+    }
+
+    /// Keeps a point `margin` inside the field's outline (goal boxes included), ignoring the
+    /// goal posts. A safety net only; contacts normally keep bodies inside.
+    fn clamp_inside(&self, p: V2, margin: f64) -> V2 {
+        let g = &self.geometry;
+        let hl = g.half_length_mm() as f64;
+        let hw = g.half_width_mm() as f64;
+        let gw = g.goal_width_mm as f64 / 2.0;
+        let d = (g.goal_depth_mm as f64).max(0.0);
+        let c = (g.corner_mm as f64).max(0.0);
+        let mut x = if p.x.is_finite() { p.x } else { 0.0 };
+        let mut y = if p.y.is_finite() { p.y } else { 0.0 };
+        let ymax = (hw - margin).max(0.0);
+        y = y.clamp(-ymax, ymax);
+        let xmax = if y.abs() <= gw - margin {
+            hl + d - margin
+        } else {
+            hl - margin
+        }
+        .max(0.0);
+        x = x.clamp(-xmax, xmax);
+        // Corner triangles: |x| + |y| ≤ hl + hw − c − margin·√2.
+        let excess = x.abs() + y.abs() - (hl + hw - c - margin * SQRT_2);
+        if excess > 0.0 && x.abs() <= hl && c > 0.0 {
+            x -= sign(x) * excess * 0.5;
+            y -= sign(y) * excess * 0.5;
+        }
+        V2::new(x, y)
+    }
+
+    /// Safety net after every sub-step: non-finite state reset, centres inside the outline.
+    fn keep_inside(&mut self) {
+        for k in 0..ROBOT_COUNT {
+            if !self.is_active_slot(k) {
+                continue;
+            }
+            let r = self.robots[k];
+            let p = self.clamp_inside(V2::new(r.x_mm, r.y_mm), 0.0);
+            let r = &mut self.robots[k];
+            r.x_mm = p.x;
+            r.y_mm = p.y;
+            if !r.heading_rad.is_finite() {
+                r.heading_rad = 0.0;
+            }
+        }
+        let p = self.clamp_inside(V2::new(self.ball.x_mm, self.ball.y_mm), 0.0);
+        self.ball.x_mm = p.x;
+        self.ball.y_mm = p.y;
+        self.cap_ball_speed();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn field() -> Physics {
+        Physics::new(
+            FieldGeometry::FIVE_A_SIDE,
+            PhysicsParams::default(),
+            5,
+            &mut Rng::new(1),
+        )
+    }
+
+    #[test]
+    fn boundary_has_four_posts() {
+        let p = field();
+        let posts: Vec<V2> = p
+            .vertices
+            .iter()
+            .zip(p.reflex.iter())
+            .filter(|(_, r)| **r)
+            .map(|(v, _)| *v)
+            .collect();
+        assert_eq!(posts.len(), 4);
+        for v in posts {
+            assert_eq!(v.x.abs(), 1100.0);
+            assert_eq!(v.y.abs(), 200.0);
+        }
+    }
+
+    #[test]
+    fn inward_normals_point_at_the_centre_side() {
+        let p = field();
+        for w in &p.walls {
+            let mid = w.a + w.dir * (0.5 * w.len);
+            let probe = mid + w.n * 1.0;
+            // A probe just inside every wall is inside the outline.
+            let q = p.clamp_inside(probe, 0.0);
+            assert!((q - probe).norm2() < 1e-9, "{probe:?} -> {q:?}");
+        }
+    }
+
+    #[test]
+    fn wrap_angle_range() {
+        for a in [-10.0, -PI, -1.0, 0.0, 1.0, PI, 7.0, f64::NAN] {
+            let w = wrap_angle(a);
+            assert!(w > -PI - 1e-12 && w <= PI + 1e-12, "{a} -> {w}");
+        }
+    }
+
+    #[test]
+    fn disc_inside_square_leaves_through_nearest_face() {
+        let (ax, ay) = body_axes(0.0);
+        let (n, depth, _) = box_disc_contact(V2::ZERO, ax, ay, V2::new(30.0, 5.0), BALL_R).unwrap();
+        assert!((n.x - 1.0).abs() < 1e-12 && n.y.abs() < 1e-12);
+        assert!((depth - (7.5 + BALL_R)).abs() < 1e-9);
+    }
+}

@@ -1,0 +1,8 @@
+//! One robot's SRP transmitter process.
+
+#[global_allocator]
+static ALLOC: runtime::alloc::CountingAlloc = runtime::alloc::CountingAlloc;
+
+fn main() {
+    runtime::service::main("srp-tx", srp_tx::service::run)
+}

@@ -1,0 +1,235 @@
+//! srp-tx's process: slot loop, connection maintenance, status publication.
+
+use std::time::Duration;
+
+use runtime::config::LinkKind;
+use runtime::ipc::{Ipc, Qos};
+use runtime::looping::Periodic;
+use runtime::service::{mark_steady_after_warm_up, Context};
+use shared_types::services as names;
+use shared_types::time::monotonic_ns;
+use shared_types::{LinkState, LinkStatus, RobotCommand};
+
+use crate::link::{Link, LinkError, LinkSpec};
+use crate::machine::{Action, Event, Machine};
+use crate::outgoing;
+
+/// Publish the link status at least this often.
+const STATUS_PERIOD_NS: u64 = 100_000_000;
+
+fn random_u32() -> u32 {
+    let mut b = [0u8; 4];
+    // SAFETY: writing 4 bytes into a 4-byte buffer.
+    let n = unsafe { libc::getrandom(b.as_mut_ptr().cast(), 4, 0) };
+    if n == 4 {
+        u32::from_le_bytes(b)
+    } else {
+        (monotonic_ns() as u32) ^ std::process::id().rotate_left(16)
+    }
+}
+
+struct Tx {
+    port: u8,
+    service: u16,
+    session: u32,
+    seq: u32,
+    buf: [u8; srp::FRAME_LEN],
+}
+
+impl Tx {
+    fn frame(&mut self, o: crate::Outgoing, closing: bool) -> &[u8; srp::FRAME_LEN] {
+        self.seq = self.seq.wrapping_add(1);
+        let mut flags = 0;
+        if o.stop {
+            flags |= srp::FLAG_STOP;
+        }
+        if closing {
+            flags |= srp::FLAG_CLOSING;
+        }
+        let f = srp::Frame {
+            port: self.port,
+            service: self.service,
+            session: self.session,
+            seq: self.seq,
+            frame_no: o.frame_no,
+            ttl_ms: o.ttl_ms,
+            left_mm_s: o.wheels[0],
+            right_mm_s: o.wheels[1],
+            flags,
+        };
+        srp::encode(&f, &mut self.buf);
+        &self.buf
+    }
+}
+
+fn fail_event(e: &LinkError) -> Event {
+    match e {
+        LinkError::Stalled { .. } => Event::Stalled,
+        other => Event::WriteFailed(other.fail_kind()),
+    }
+}
+
+/// Runs one robot's transmitter until shutdown.
+pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error>> {
+    let cfg = &ctx.config;
+    let id = ctx.robot.ok_or("srp-tx needs --robot ID")?;
+    let robot = cfg
+        .robot(id)
+        .ok_or_else(|| format!("robot {id} is not in the config"))?;
+    runtime::rt::apply(
+        &ctx.name,
+        runtime::rt::RtRequest {
+            cpu: robot.cpu,
+            timer_slack_ns: Some(cfg.stack.timer_slack_ns),
+        },
+    );
+    let endpoint = cfg.endpoint_path(robot);
+    let spec = match robot.link {
+        LinkKind::Unix => LinkSpec::Unix(endpoint),
+        LinkKind::Serial => LinkSpec::Serial {
+            path: endpoint,
+            baud: cfg.srp.baud,
+        },
+    };
+    let ipc = Ipc::new(&cfg.stack.prefix, &ctx.name)?;
+    let cmd_sub = ipc.subscriber::<RobotCommand>(&names::robot_command(id), Qos::STATE)?;
+    let status_pub = ipc.publisher::<LinkStatus>(&names::link_status(id), Qos::STATE)?;
+
+    let cycle_ns = (cfg.srp.cycle_ms * 1e6) as u64;
+    let slot_index = cfg.robots.iter().position(|r| r.id == id).unwrap_or(0) as u64;
+    let slot_ns = cycle_ns / cfg.game.team_size as u64;
+    let max_age_ns = (cfg.control.max_command_age_ms * 1e6) as u64;
+    let stall = Duration::from_nanos((cfg.srp.stall_timeout_ms * 1e6) as u64);
+    let mut periodic = Periodic::with_phase(cycle_ns, slot_index * slot_ns);
+
+    let mut machine = Machine::new(random_u32() as u64 | 1);
+    let mut link: Option<Link> = None;
+    let mut action = machine.handle(Event::Start);
+    let mut wait_until = 0u64;
+    let mut tx = Tx {
+        port: robot.port,
+        service: robot.service,
+        session: 0,
+        seq: 0,
+        buf: [0; srp::FRAME_LEN],
+    };
+    let mut latest: Option<RobotCommand> = None;
+    let mut status = LinkStatus {
+        robot_id: id,
+        ..Default::default()
+    };
+    let mut last_status_ns = 0u64;
+    let (mut stop_frames, mut port_errors) = (0u64, 0u64);
+    let started = monotonic_ns();
+
+    while !runtime::signals::requested() {
+        periodic.wait();
+        let now = monotonic_ns();
+        mark_steady_after_warm_up(started, now);
+        match cmd_sub.latest() {
+            Ok(Some((c, _))) => latest = Some(c),
+            Ok(None) => {}
+            Err(_) => port_errors += 1,
+        }
+        // Carry out what the connection machine asked for, feeding back what happened.
+        loop {
+            let event = match action {
+                Action::Connect => Some(match Link::open(&spec) {
+                    Ok(l) => {
+                        link = Some(l);
+                        Event::Connected
+                    }
+                    Err(e) => Event::ConnectFailed(e.fail_kind()),
+                }),
+                Action::BeginSession => {
+                    tx.session = random_u32();
+                    tx.seq = random_u32();
+                    status.connects += 1;
+                    status.session_id = tx.session;
+                    action = Action::None;
+                    None
+                }
+                Action::CloseAndWait(d) | Action::Wait(d) => {
+                    if wait_until == 0 {
+                        link = None;
+                        status.failures += 1;
+                        wait_until = now + d.as_nanos() as u64;
+                    }
+                    if now >= wait_until {
+                        wait_until = 0;
+                        Some(Event::BackoffElapsed)
+                    } else {
+                        None
+                    }
+                }
+                Action::None | Action::CloseGracefully | Action::Close => None,
+            };
+            match event {
+                Some(ev) => action = machine.handle(ev),
+                None => break,
+            }
+        }
+        // Stream in our slot.
+        if machine.state() == LinkState::Connected {
+            if let Some(l) = link.as_mut() {
+                let o = outgoing(latest.as_ref(), monotonic_ns(), max_age_ns);
+                let bytes = tx.frame(o, false);
+                match l.write_frame(bytes, stall) {
+                    Ok(()) => {
+                        status.frames_sent += 1;
+                        status.bytes_sent += srp::FRAME_LEN as u64;
+                        status.last_frame_no = o.frame_no;
+                        if o.stop {
+                            stop_frames += 1;
+                        }
+                    }
+                    Err(e) => {
+                        action = machine.handle(fail_event(&e));
+                    }
+                }
+            }
+        }
+        let state = machine.state() as u8;
+        if state != status.state || now - last_status_ns >= STATUS_PERIOD_NS {
+            status.state = state;
+            status.t_ns = now;
+            last_status_ns = now;
+            if status_pub.publish(status).is_err() {
+                port_errors += 1;
+            }
+        }
+    }
+
+    // Shutdown: stop frames, then one closing frame, then close.
+    let mut goodbye_frames = 0u32;
+    if machine.handle(Event::Shutdown) == Action::CloseGracefully {
+        if let Some(l) = link.as_mut() {
+            let stop = crate::Outgoing {
+                wheels: [0, 0],
+                ttl_ms: 0,
+                frame_no: status.last_frame_no,
+                stop: true,
+            };
+            for i in 0..3 {
+                let bytes = tx.frame(stop, i == 2);
+                if l.write_frame(bytes, stall).is_ok() {
+                    goodbye_frames += 1;
+                }
+            }
+        }
+    }
+    drop(link);
+    status.state = machine.state() as u8;
+    status.t_ns = monotonic_ns();
+    let _ = status_pub.publish(status);
+    Ok(serde_json::json!({
+        "robot": id,
+        "loop": periodic.stats(),
+        "frames_sent": status.frames_sent,
+        "stop_frames": stop_frames,
+        "goodbye_frames": goodbye_frames,
+        "connects": status.connects,
+        "failures": status.failures,
+        "port_errors": port_errors,
+    }))
+}

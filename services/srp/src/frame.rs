@@ -1,0 +1,187 @@
+//! The SRP frame: its fields, its byte layout and the codec of one whole frame.
+
+use core::fmt;
+
+use crate::crc::crc32;
+
+/// Length of one encoded frame in bytes.
+pub const FRAME_LEN: usize = 30;
+/// The two sync bytes that open every frame.
+pub const SYNC: [u8; 2] = [0xA5, 0x5A];
+/// The protocol version this crate encodes and accepts.
+pub const VERSION: u8 = 1;
+/// [`Frame::flags`] bit: an explicit stop frame; the robot stops at once.
+pub const FLAG_STOP: u8 = 1 << 0;
+/// [`Frame::flags`] bit: the transmitter is closing the link; the robot stops at once.
+pub const FLAG_CLOSING: u8 = 1 << 1;
+
+/// Byte offsets of the fields in an encoded frame.
+pub mod offset {
+    /// Sync, 2 bytes.
+    pub const SYNC: usize = 0;
+    /// Version, u8.
+    pub const VERSION: usize = 2;
+    /// Port, u8.
+    pub const PORT: usize = 3;
+    /// Service, u16.
+    pub const SERVICE: usize = 4;
+    /// Session, u32.
+    pub const SESSION: usize = 6;
+    /// Sequence number, u32.
+    pub const SEQ: usize = 10;
+    /// Camera frame number, u32.
+    pub const FRAME_NO: usize = 14;
+    /// Time-to-live, u16.
+    pub const TTL_MS: usize = 18;
+    /// Left wheel, i16.
+    pub const LEFT_MM_S: usize = 20;
+    /// Right wheel, i16.
+    pub const RIGHT_MM_S: usize = 22;
+    /// Flags, u8.
+    pub const FLAGS: usize = 24;
+    /// Reserved, u8.
+    pub const RESERVED: usize = 25;
+    /// CRC-32, u32 over bytes `VERSION..CRC`.
+    pub const CRC: usize = 26;
+}
+
+/// One wheel command for one robot, as carried by an SRP frame. The version, reserved byte
+/// and CRC are not fields: [`encode`] writes them and [`decode`] checks them.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash)]
+pub struct Frame {
+    /// Port number of the robot this frame is meant for.
+    pub port: u8,
+    /// Service number of the robot this frame is meant for.
+    pub service: u16,
+    /// Link session id, chosen at random by the transmitter for each connection.
+    pub session: u32,
+    /// Sequence number, incremented per frame within a session (wraps; see [`seq_newer`]).
+    pub seq: u32,
+    /// Low 32 bits of the camera frame number the command was computed from.
+    pub frame_no: u32,
+    /// Time-to-live: the robot stops this command this long after accepting it (0: at once).
+    pub ttl_ms: u16,
+    /// Left wheel surface speed, positive forward.
+    pub left_mm_s: i16,
+    /// Right wheel surface speed, positive forward.
+    pub right_mm_s: i16,
+    /// [`FLAG_STOP`], [`FLAG_CLOSING`]; other bits are carried but have no meaning yet.
+    pub flags: u8,
+}
+
+impl Frame {
+    /// True if [`FLAG_STOP`] is set.
+    pub fn is_stop(&self) -> bool {
+        self.flags & FLAG_STOP != 0
+    }
+
+    /// True if [`FLAG_CLOSING`] is set.
+    pub fn is_closing(&self) -> bool {
+        self.flags & FLAG_CLOSING != 0
+    }
+
+    /// True if this frame orders the robot to stand still at once: the stop or closing flag,
+    /// or a time-to-live of zero. Its wheel speeds are then ignored.
+    pub fn stops_now(&self) -> bool {
+        self.flags & (FLAG_STOP | FLAG_CLOSING) != 0 || self.ttl_ms == 0
+    }
+}
+
+/// Serial-number comparison: true iff `a` is newer than `b`, i.e. `a - b`, taken modulo
+/// 2³² as a signed number, is positive. `seq_newer(0, u32::MAX)` is true.
+pub fn seq_newer(a: u32, b: u32) -> bool {
+    (a.wrapping_sub(b) as i32) > 0
+}
+
+/// Why a 30-byte candidate frame was rejected.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum DecodeError {
+    /// The first two bytes are not [`SYNC`]. The streaming [`crate::Decoder`] never reports
+    /// this; only [`decode`] of a whole buffer can.
+    BadSync,
+    /// The CRC-32 over bytes 2..26 does not match the one carried in bytes 26..30.
+    BadCrc {
+        /// CRC carried by the frame.
+        carried: u32,
+        /// CRC computed over the bytes received.
+        computed: u32,
+    },
+    /// The CRC matched but the version byte is not [`VERSION`].
+    BadVersion(u8),
+    /// The CRC matched but the reserved byte is not zero.
+    BadReserved(u8),
+}
+
+impl fmt::Display for DecodeError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            DecodeError::BadSync => write!(f, "frame does not start with the sync bytes"),
+            DecodeError::BadCrc { carried, computed } => write!(
+                f,
+                "CRC mismatch: frame carries {carried:#010x}, bytes give {computed:#010x}"
+            ),
+            DecodeError::BadVersion(v) => {
+                write!(f, "unsupported SRP version {v} (expected {VERSION})")
+            }
+            DecodeError::BadReserved(v) => write!(f, "reserved byte is {v:#04x}, not 0"),
+        }
+    }
+}
+
+impl core::error::Error for DecodeError {}
+
+/// Writes `frame` into `out`: sync, version, fields little-endian, reserved 0, CRC.
+pub fn encode(frame: &Frame, out: &mut [u8; FRAME_LEN]) {
+    out[offset::SYNC..offset::SYNC + 2].copy_from_slice(&SYNC);
+    out[offset::VERSION] = VERSION;
+    out[offset::PORT] = frame.port;
+    out[offset::SERVICE..offset::SERVICE + 2].copy_from_slice(&frame.service.to_le_bytes());
+    out[offset::SESSION..offset::SESSION + 4].copy_from_slice(&frame.session.to_le_bytes());
+    out[offset::SEQ..offset::SEQ + 4].copy_from_slice(&frame.seq.to_le_bytes());
+    out[offset::FRAME_NO..offset::FRAME_NO + 4].copy_from_slice(&frame.frame_no.to_le_bytes());
+    out[offset::TTL_MS..offset::TTL_MS + 2].copy_from_slice(&frame.ttl_ms.to_le_bytes());
+    out[offset::LEFT_MM_S..offset::LEFT_MM_S + 2].copy_from_slice(&frame.left_mm_s.to_le_bytes());
+    out[offset::RIGHT_MM_S..offset::RIGHT_MM_S + 2]
+        .copy_from_slice(&frame.right_mm_s.to_le_bytes());
+    out[offset::FLAGS] = frame.flags;
+    out[offset::RESERVED] = 0;
+    let crc = crc32(&out[offset::VERSION..offset::CRC]);
+    out[offset::CRC..FRAME_LEN].copy_from_slice(&crc.to_le_bytes());
+}
+
+fn u16_at(b: &[u8; FRAME_LEN], at: usize) -> u16 {
+    u16::from_le_bytes([b[at], b[at + 1]])
+}
+
+fn u32_at(b: &[u8; FRAME_LEN], at: usize) -> u32 {
+    u32::from_le_bytes([b[at], b[at + 1], b[at + 2], b[at + 3]])
+}
+
+/// Checks and decodes one whole frame: sync, then CRC, then version and reserved byte.
+pub fn decode(bytes: &[u8; FRAME_LEN]) -> Result<Frame, DecodeError> {
+    if bytes[offset::SYNC..offset::SYNC + 2] != SYNC {
+        return Err(DecodeError::BadSync);
+    }
+    let carried = u32_at(bytes, offset::CRC);
+    let computed = crc32(&bytes[offset::VERSION..offset::CRC]);
+    if carried != computed {
+        return Err(DecodeError::BadCrc { carried, computed });
+    }
+    if bytes[offset::VERSION] != VERSION {
+        return Err(DecodeError::BadVersion(bytes[offset::VERSION]));
+    }
+    if bytes[offset::RESERVED] != 0 {
+        return Err(DecodeError::BadReserved(bytes[offset::RESERVED]));
+    }
+    Ok(Frame {
+        port: bytes[offset::PORT],
+        service: u16_at(bytes, offset::SERVICE),
+        session: u32_at(bytes, offset::SESSION),
+        seq: u32_at(bytes, offset::SEQ),
+        frame_no: u32_at(bytes, offset::FRAME_NO),
+        ttl_ms: u16_at(bytes, offset::TTL_MS),
+        left_mm_s: u16_at(bytes, offset::LEFT_MM_S) as i16,
+        right_mm_s: u16_at(bytes, offset::RIGHT_MM_S) as i16,
+        flags: bytes[offset::FLAGS],
+    })
+}

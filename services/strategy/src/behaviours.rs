@@ -1,0 +1,690 @@
+//! The basic behaviours of §4 of the paper, which turn a role into wheel speeds: target
+//! reaching, ball shooting and obstacle avoidance, and on top of them the goalie, the goal
+//! area rule and the wall handling.
+//!
+//! The robot is a differential drive with two symmetric faces (a cube): it may drive either
+//! end first, and a heading and its opposite push the ball equally well. Wheel speeds are
+//! surface speeds in mm/s; `v = (l + r) / 2`, `ω = (r − l) / WHEEL_BASE_MM`.
+//!
+//! * **Target reaching** ([`reach`]): move along a travel direction that bends the straight
+//!   line to the target into a circular arc arriving along the desired direction (the arc
+//!   through robot and target tangent to that direction has chord angle `γ` half way between
+//!   start and end tangents, so the start tangent is `2γ − ψ`). The robot turns towards the
+//!   travel direction with a proportional law, drives forwards or backwards, whichever is the
+//!   smaller turn (with hysteresis), and brakes along a constant-deceleration profile to the
+//!   requested end speed. Within the position tolerance it stops translating and turns on
+//!   the spot to the requested facing; a second, wider tolerance keeps it from dithering at
+//!   the edge.
+//! * **Obstacle avoidance** ([`deflect`]): tangent-based. For every obstacle nearer than the
+//!   target whose safety circle the travel direction would cut, the direction is turned to
+//!   the circle's tangent on the side it already leans to; inside a safety circle the
+//!   component towards the obstacle is removed. Repeated a few passes for several obstacles.
+//! * **Ball shooting** ([`shoot`]): the imaginary shooting line runs through the ball and the
+//!   target point in the opponent's goal ([`choose_shot_target`] picks the point of the goal
+//!   mouth farthest from the opponents' robots). Until the robot is behind the ball inside a
+//!   cone around that line it goes to an aiming point [`AIM_BACK_MM`] behind the ball on the
+//!   line, arriving along the line and steering around the ball; once inside the cone it
+//!   drives through the ball along an arc that meets the line at the ball, at full speed.
+//!   Near a wall the line is tilted so that the aiming point stays on the field: the robot
+//!   then approaches along the wall.
+//! * **Goalie** ([`goalie`]): stays on a line just in front of our goal line, facing along y,
+//!   and tracks the ball's y (or where a ball moving towards our goal will cross the line),
+//!   clamped to the goal mouth. A slow ball inside our goal area is cleared.
+//! * Every robot but the goalie keeps its targets out of our own goal area.
+
+use core::f32::consts::{FRAC_PI_2, PI};
+
+use shared_types::{FieldGeometry, BALL_RADIUS_MM, MAX_TEAM_SIZE, ROBOT_SIZE_MM, WHEEL_BASE_MM};
+
+use crate::geom::{
+    clamp_to_field, clampf, in_own_goal_area, out_of_own_goal_area, wrap_angle,
+    wrap_half_turn, Vec2, ROBOT_HALF_MM, WALL_MARGIN_MM,
+};
+
+/// Distance of the aiming point behind the ball on the shooting line.
+pub const AIM_BACK_MM: f32 = 130.0;
+/// Largest lateral offset from the shooting line (plus 12 % of the distance behind the
+/// ball) at which the drive-through starts; it ends at twice that.
+pub const PUSH_LATERAL_MM: f32 = 18.0;
+/// Largest heading error (either face) from the shooting line at which the drive-through
+/// starts; it ends at twice that.
+pub const PUSH_HEADING_RAD: f32 = 0.3;
+/// Inset of the shot target range from each post, beyond the ball's radius.
+pub const POST_MARGIN_MM: f32 = 15.0;
+/// Centre-to-centre distance at which a robot touches the ball.
+pub const BALL_CONTACT_MM: f32 = ROBOT_HALF_MM + BALL_RADIUS_MM;
+/// Safety distance kept from other robots (centre to centre): two robots' half diagonals
+/// plus a margin.
+pub const ROBOT_SAFETY_MM: f32 = ROBOT_SIZE_MM * core::f32::consts::SQRT_2 + 40.0;
+/// Safety distance kept from the ball by robots that must not touch it.
+pub const BALL_SAFETY_MM: f32 = BALL_CONTACT_MM + 45.0;
+/// Clearance kept between non-goalie targets and our goal area.
+pub const GOAL_AREA_KEEP_OUT_MM: f32 = ROBOT_HALF_MM + 10.0;
+
+/// A robot's pose in the field frame.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Pose {
+    /// Centre.
+    pub pos: Vec2,
+    /// Heading, counter-clockwise from +x.
+    pub heading_rad: f32,
+}
+
+impl Pose {
+    /// A pose from its parts.
+    pub const fn new(x_mm: f32, y_mm: f32, heading_rad: f32) -> Pose {
+        Pose {
+            pos: Vec2::new(x_mm, y_mm),
+            heading_rad,
+        }
+    }
+}
+
+/// Wheel surface speeds.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Wheels {
+    /// Left wheel, positive forward.
+    pub left_mm_s: f32,
+    /// Right wheel, positive forward.
+    pub right_mm_s: f32,
+}
+
+impl Wheels {
+    /// Both wheels stopped.
+    pub const STOP: Wheels = Wheels {
+        left_mm_s: 0.0,
+        right_mm_s: 0.0,
+    };
+
+    /// Wheel speeds for forward speed `v_mm_s` and turn rate `omega_rad_s`, saturated to
+    /// `max_mm_s` per wheel. The turn keeps priority: the forward speed gives way first, so
+    /// a saturated command still turns as asked (up to the wheels' limit).
+    pub fn from_unicycle(v_mm_s: f32, omega_rad_s: f32, max_mm_s: f32) -> Wheels {
+        let max = clampf(max_mm_s, 0.0, f32::MAX);
+        let half = clampf(omega_rad_s * WHEEL_BASE_MM / 2.0, -max, max);
+        let room = max - half.abs();
+        let v = clampf(v_mm_s, -room, room);
+        Wheels {
+            left_mm_s: v - half,
+            right_mm_s: v + half,
+        }
+        .sanitized(max)
+    }
+
+    /// Non-finite speeds become 0, the rest are clamped to `±max_mm_s`.
+    pub fn sanitized(self, max_mm_s: f32) -> Wheels {
+        let max = clampf(max_mm_s, 0.0, f32::MAX);
+        let f = |w: f32| if w.is_finite() { clampf(w, -max, max) } else { 0.0 };
+        Wheels {
+            left_mm_s: f(self.left_mm_s),
+            right_mm_s: f(self.right_mm_s),
+        }
+    }
+
+    /// Forward speed.
+    pub fn v_mm_s(self) -> f32 {
+        (self.left_mm_s + self.right_mm_s) / 2.0
+    }
+
+    /// Turn rate.
+    pub fn omega_rad_s(self) -> f32 {
+        (self.right_mm_s - self.left_mm_s) / WHEEL_BASE_MM
+    }
+}
+
+/// Tuning of the drive controller.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DriveParams {
+    /// Wheel speed limit.
+    pub max_speed_mm_s: f32,
+    /// Deceleration assumed by the braking profile.
+    pub brake_mm_s2: f32,
+    /// Proportional gain from heading error to turn rate, 1/s.
+    pub turn_gain_per_s: f32,
+    /// Turn-rate limit.
+    pub max_turn_rad_s: f32,
+    /// Extra heading error (beyond a quarter turn) before switching which end leads.
+    pub reverse_hysteresis_rad: f32,
+    /// Default position tolerance for target reaching.
+    pub position_tolerance_mm: f32,
+    /// Default heading tolerance for target reaching.
+    pub heading_tolerance_rad: f32,
+}
+
+impl DriveParams {
+    /// Defaults for a MiroSot robot limited to `max_speed_mm_s`.
+    pub fn new(max_speed_mm_s: f32) -> DriveParams {
+        DriveParams {
+            max_speed_mm_s,
+            brake_mm_s2: 2500.0,
+            turn_gain_per_s: 9.0,
+            max_turn_rad_s: 18.0,
+            reverse_hysteresis_rad: 0.35,
+            position_tolerance_mm: 15.0,
+            heading_tolerance_rad: 0.08,
+        }
+    }
+}
+
+/// What a robot's controller remembers between frames (hysteresis only).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct DriveMemory {
+    /// Driving back end first.
+    pub reverse: bool,
+    /// Inside the position tolerance of the current target.
+    pub arrived: bool,
+    /// In the drive-through phase of ball shooting.
+    pub pushing: bool,
+}
+
+/// The facing wanted at a target.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Facing {
+    /// Any heading.
+    Free,
+    /// Along this direction, either end first (heading modulo π).
+    Axis(f32),
+    /// Exactly this heading.
+    Exact(f32),
+}
+
+/// A target for [`reach`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Target {
+    /// Where to go.
+    pub pos: Vec2,
+    /// Travel direction to arrive along (bends the path into an arc), if any.
+    pub arrive_along_rad: Option<f32>,
+    /// Facing once there.
+    pub facing: Facing,
+    /// Speed wanted on arrival: 0 to stop there, more to drive through.
+    pub end_speed_mm_s: f32,
+    /// Position tolerance (stop within it).
+    pub tolerance_mm: f32,
+    /// Heading tolerance once there.
+    pub heading_tolerance_rad: f32,
+}
+
+impl Target {
+    /// Stop at `pos` with the given facing, default tolerance.
+    pub fn stop_at(pos: Vec2, facing: Facing, p: &DriveParams) -> Target {
+        let arrive = match facing {
+            Facing::Free => None,
+            Facing::Axis(a) | Facing::Exact(a) => Some(a),
+        };
+        Target {
+            pos,
+            arrive_along_rad: arrive,
+            facing,
+            end_speed_mm_s: 0.0,
+            tolerance_mm: p.position_tolerance_mm,
+            heading_tolerance_rad: p.heading_tolerance_rad,
+        }
+    }
+}
+
+/// Largest number of obstacles: every other robot on the field and the ball.
+pub const MAX_OBSTACLES: usize = 2 * MAX_TEAM_SIZE + 1;
+
+/// A fixed-capacity set of circular obstacles (centre, safety radius).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Obstacles {
+    items: [(Vec2, f32); MAX_OBSTACLES],
+    len: usize,
+}
+
+impl Default for Obstacles {
+    fn default() -> Self {
+        Obstacles::new()
+    }
+}
+
+impl Obstacles {
+    /// No obstacles.
+    pub const fn new() -> Obstacles {
+        Obstacles {
+            items: [(Vec2::ZERO, 0.0); MAX_OBSTACLES],
+            len: 0,
+        }
+    }
+
+    /// Adds an obstacle; non-finite ones and those beyond the capacity are ignored.
+    pub fn push(&mut self, centre: Vec2, safety_mm: f32) {
+        if self.len < MAX_OBSTACLES && centre.is_finite() && safety_mm.is_finite() {
+            self.items[self.len] = (centre, safety_mm.max(0.0));
+            self.len += 1;
+        }
+    }
+
+    /// The obstacles.
+    pub fn as_slice(&self) -> &[(Vec2, f32)] {
+        &self.items[..self.len]
+    }
+
+    /// A copy with every safety radius scaled by `k` where the obstacle lies within
+    /// `radius_mm` of `near` (used to let the attacker fight for the ball).
+    pub fn scaled_near(&self, near: Vec2, radius_mm: f32, k: f32) -> Obstacles {
+        let mut out = *self;
+        for it in out.items[..out.len].iter_mut() {
+            if it.0.dist(near) < radius_mm {
+                it.1 *= k;
+            }
+        }
+        out
+    }
+}
+
+/// Turns the travel direction `dir_rad` from `pos` around the obstacles on the way to
+/// `target`. See the module docs. An obstacle's safety circle is shrunk so that it never
+/// contains the target (down to nothing): a target next to a robot stays reachable, and
+/// the robot then touches it rather than circling for ever.
+pub fn deflect(pos: Vec2, dir_rad: f32, target: Vec2, obstacles: &Obstacles) -> f32 {
+    let reach_mm = pos.dist(target);
+    let mut dir = dir_rad;
+    for _pass in 0..4 {
+        let mut changed = false;
+        for &(c, r) in obstacles.as_slice() {
+            let d = c - pos;
+            let dist = d.norm();
+            let r = r.min(c.dist(target) - 1.0);
+            if r <= 0.0 || !(dist - r < reach_mm) {
+                continue;
+            }
+            let to_obs = d.angle();
+            let rel = wrap_angle(dir - to_obs);
+            if dist <= r {
+                // Inside the safety circle: no component towards the obstacle.
+                if rel.abs() < FRAC_PI_2 {
+                    dir = to_obs + FRAC_PI_2.copysign(if rel == 0.0 { 1.0 } else { rel });
+                    changed = true;
+                }
+                continue;
+            }
+            let half = (r / dist).asin();
+            if rel.abs() < half - 1e-4 {
+                dir = to_obs + half.copysign(if rel == 0.0 { 1.0 } else { rel });
+                changed = true;
+            }
+        }
+        if !changed {
+            break;
+        }
+    }
+    wrap_angle(dir)
+}
+
+/// Drives along the travel direction `dir_rad` at up to `speed_mm_s`, either end first.
+pub fn drive_along(
+    pose: Pose,
+    dir_rad: f32,
+    speed_mm_s: f32,
+    mem: &mut DriveMemory,
+    p: &DriveParams,
+) -> Wheels {
+    let fwd_err = wrap_angle(dir_rad - pose.heading_rad);
+    let rev_err = wrap_angle(dir_rad - pose.heading_rad - PI);
+    let limit = FRAC_PI_2 + p.reverse_hysteresis_rad;
+    if mem.reverse && rev_err.abs() > limit {
+        mem.reverse = false;
+    } else if !mem.reverse && fwd_err.abs() > limit {
+        mem.reverse = true;
+    }
+    let (err, sign) = if mem.reverse {
+        (rev_err, -1.0)
+    } else {
+        (fwd_err, 1.0)
+    };
+    let along = err.cos().max(0.0);
+    let v = sign * speed_mm_s * along * along;
+    let omega = clampf(
+        p.turn_gain_per_s * err,
+        -p.max_turn_rad_s,
+        p.max_turn_rad_s,
+    );
+    Wheels::from_unicycle(v, omega, p.max_speed_mm_s)
+}
+
+/// Turns on the spot to `facing`; stops when within `tol_rad`.
+fn turn_to(pose: Pose, facing: Facing, tol_rad: f32, p: &DriveParams) -> Wheels {
+    let err = match facing {
+        Facing::Free => 0.0,
+        Facing::Axis(a) => wrap_half_turn(a - pose.heading_rad),
+        Facing::Exact(a) => wrap_angle(a - pose.heading_rad),
+    };
+    if err.abs() <= tol_rad {
+        return Wheels::STOP;
+    }
+    let omega = clampf(
+        p.turn_gain_per_s * err,
+        -p.max_turn_rad_s,
+        p.max_turn_rad_s,
+    );
+    Wheels::from_unicycle(0.0, omega, p.max_speed_mm_s)
+}
+
+/// The travel direction that bends the line from `pos` to `target` into an arc arriving
+/// along `along_rad` (bend limited to `max_bend_rad`).
+pub fn arc_direction(pos: Vec2, target: Vec2, along_rad: f32, max_bend_rad: f32) -> f32 {
+    let gamma = (target - pos).angle();
+    let delta = wrap_angle(gamma - along_rad);
+    wrap_angle(gamma + clampf(delta, -max_bend_rad, max_bend_rad))
+}
+
+/// Within this distance of a wall, a travel direction into the wall is turned along it.
+pub const WALL_SLIDE_MM: f32 = 30.0;
+
+/// `dir_rad` with its component into a wall removed when `pos` is within [`WALL_SLIDE_MM`]
+/// of where a robot centre meets that wall (the goal mouths are open).
+pub fn slide_along_walls(g: &FieldGeometry, pos: Vec2, dir_rad: f32) -> f32 {
+    let mut d = Vec2::from_angle(dir_rad);
+    let lim_x = g.half_length_mm() - ROBOT_HALF_MM - WALL_SLIDE_MM;
+    let lim_y = g.half_width_mm() - ROBOT_HALF_MM - WALL_SLIDE_MM;
+    if pos.y.abs() > lim_y && d.y * pos.y > 0.0 {
+        d.y = 0.0;
+    }
+    if pos.x.abs() > lim_x && d.x * pos.x > 0.0 && pos.y.abs() > g.goal_width_mm / 2.0 {
+        d.x = 0.0;
+    }
+    if d.norm() < 0.2 {
+        // Straight into the wall (or a corner): keep the original direction.
+        return dir_rad;
+    }
+    d.angle()
+}
+
+/// Target reaching: drives to `t`, around `obstacles`, sliding along walls. See the module
+/// docs.
+pub fn reach(
+    g: &FieldGeometry,
+    pose: Pose,
+    t: &Target,
+    obstacles: &Obstacles,
+    mem: &mut DriveMemory,
+    p: &DriveParams,
+) -> Wheels {
+    if !pose.pos.is_finite() || !pose.heading_rad.is_finite() || !t.pos.is_finite() {
+        return Wheels::STOP;
+    }
+    let to = t.pos - pose.pos;
+    let rho = to.norm();
+    let tol = t.tolerance_mm.max(1.0);
+    let stopping = t.end_speed_mm_s <= 0.0;
+    if stopping && (rho < tol || (mem.arrived && rho < 2.0 * tol)) {
+        mem.arrived = true;
+        return turn_to(pose, t.facing, t.heading_tolerance_rad, p);
+    }
+    mem.arrived = false;
+    let mut dir = match t.arrive_along_rad {
+        Some(a) if a.is_finite() => arc_direction(pose.pos, t.pos, a, 1.2),
+        _ => to.angle(),
+    };
+    dir = deflect(pose.pos, dir, t.pos, obstacles);
+    dir = slide_along_walls(g, pose.pos, dir);
+    let end = clampf(t.end_speed_mm_s, 0.0, p.max_speed_mm_s);
+    let run = (rho - if stopping { tol * 0.5 } else { 0.0 }).max(0.0);
+    let speed = (end * end + 2.0 * p.brake_mm_s2 * run).sqrt();
+    drive_along(pose, dir, speed.min(p.max_speed_mm_s), mem, p)
+}
+
+/// Where a shot goes: a point in the opponent's goal and the open width around it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ShotTarget {
+    /// The point aimed at.
+    pub point: Vec2,
+    /// Half the open stretch of the goal mouth around it (0: no opening, aim at the
+    /// centre anyway).
+    pub half_width_mm: f32,
+}
+
+/// The target point in the opponent's goal for a shot from `ball`: the middle of the widest
+/// open stretch of the goal mouth as seen from the ball. The ball's centre must pass
+/// between the posts (inset by the ball's radius and [`POST_MARGIN_MM`]); every opponent
+/// between the ball and the goal line casts a shadow on that stretch (its half diagonal
+/// plus the ball's radius, scaled by the distance ratio). With no open stretch, the goal
+/// centre. The point lies 20 mm behind the goal line.
+pub fn choose_shot_target(g: &FieldGeometry, ball: Vec2, opponents: &[Vec2]) -> ShotTarget {
+    let x = g.half_length_mm() + 20.0;
+    let half = (g.goal_width_mm / 2.0 - BALL_RADIUS_MM - POST_MARGIN_MM).max(0.0);
+    let centre = ShotTarget {
+        point: Vec2::new(x, 0.0),
+        half_width_mm: 0.0,
+    };
+    let depth = x - ball.x;
+    if !ball.is_finite() || depth < 1.0 {
+        return centre;
+    }
+    // Shadows on the goal line, [lo, hi], at most one per opponent.
+    let mut shadows = [(0.0_f32, 0.0_f32); MAX_TEAM_SIZE];
+    let mut n = 0;
+    for &o in opponents.iter().take(MAX_TEAM_SIZE) {
+        let ahead = o.x - ball.x;
+        if !o.is_finite() || ahead <= 0.0 || o.x > x + ROBOT_HALF_MM {
+            continue;
+        }
+        let k = depth / ahead.max(ROBOT_HALF_MM);
+        let y = ball.y + (o.y - ball.y) * k;
+        let w = (ROBOT_HALF_MM * core::f32::consts::SQRT_2 + BALL_RADIUS_MM) * k;
+        shadows[n] = (y - w, y + w);
+        n += 1;
+    }
+    // Sort the shadows by their low end (insertion sort on a fixed array).
+    let sh = &mut shadows[..n];
+    for i in 1..sh.len() {
+        let mut j = i;
+        while j > 0 && sh[j - 1].0 > sh[j].0 {
+            sh.swap(j - 1, j);
+            j -= 1;
+        }
+    }
+    // Sweep the mouth from -half to +half for the widest open gap.
+    let mut best: Option<(f32, f32)> = None;
+    let mut from = -half;
+    for &(lo, hi) in sh.iter().chain(core::iter::once(&(half, f32::INFINITY))) {
+        let to = lo.min(half);
+        if to > from && best.is_none_or(|(a, b)| to - from > b - a) {
+            best = Some((from, to));
+        }
+        from = from.max(hi);
+        if from >= half {
+            break;
+        }
+    }
+    match best {
+        Some((a, b)) => ShotTarget {
+            point: Vec2::new(x, (a + b) / 2.0),
+            half_width_mm: (b - a) / 2.0,
+        },
+        None => centre,
+    }
+}
+
+/// The shooting line's direction at `ball` towards `target`, tilted near the walls so that
+/// the aiming point stays on the field.
+pub fn shooting_direction(g: &FieldGeometry, ball: Vec2, target: Vec2) -> Vec2 {
+    let mut u = (target - ball).normalized_or(Vec2::new(1.0, 0.0));
+    let lim_y = g.half_width_mm() - ROBOT_HALF_MM - 5.0;
+    let lim_x = g.half_length_mm() - ROBOT_HALF_MM - 5.0;
+    let aim = ball - u * AIM_BACK_MM;
+    if aim.y.abs() > lim_y {
+        // Ball near a side wall: approach along the wall.
+        let s = aim.y.signum();
+        let uy = clampf((ball.y - s * lim_y) / AIM_BACK_MM, -1.0, 1.0);
+        let ux = (1.0 - uy * uy).max(0.0).sqrt().copysign(if u.x == 0.0 { 1.0 } else { u.x });
+        u = Vec2::new(ux, uy);
+    }
+    let aim = ball - u * AIM_BACK_MM;
+    if aim.x.abs() > lim_x {
+        // Ball near an end wall: approach along it; at our own end, push away from our goal.
+        let s = aim.x.signum();
+        let ux = clampf((ball.x - s * lim_x) / AIM_BACK_MM, -1.0, 1.0);
+        let away = if ball.y == 0.0 { 1.0 } else { ball.y.signum() };
+        let uy_sign = if s < 0.0 { away } else { -away };
+        let uy = (1.0 - ux * ux).max(0.0).sqrt() * uy_sign;
+        u = Vec2::new(ux, uy);
+    }
+    u
+}
+
+/// Where the ball will be in `t_s`, clamped to the field (a crude constant-velocity guess).
+pub fn predict_ball(g: &FieldGeometry, ball: Vec2, vel: Vec2, t_s: f32) -> Vec2 {
+    let v = if vel.is_finite() { vel } else { Vec2::ZERO };
+    clamp_to_field(g, ball + v * clampf(t_s, 0.0, 1.0), BALL_RADIUS_MM)
+}
+
+/// Ball shooting towards `target` (a point in the opponent's goal and the open width
+/// around it). `obstacles` holds the other robots (not the ball). `keep_out_of_goal_area`:
+/// false only for the goalie.
+#[allow(clippy::too_many_arguments)]
+pub fn shoot(
+    g: &FieldGeometry,
+    pose: Pose,
+    ball: Vec2,
+    ball_vel: Vec2,
+    target: ShotTarget,
+    obstacles: &Obstacles,
+    keep_out_of_goal_area: bool,
+    mem: &mut DriveMemory,
+    p: &DriveParams,
+) -> Wheels {
+    if !pose.pos.is_finite() || !pose.heading_rad.is_finite() || !ball.is_finite() {
+        return Wheels::STOP;
+    }
+    let lead_s = pose.pos.dist(ball) / p.max_speed_mm_s.max(100.0) * 0.6;
+    let b = predict_ball(g, ball, ball_vel, lead_s.min(0.4));
+    let u = shooting_direction(g, b, target.point);
+    let along = u.angle();
+    let rel = pose.pos - b;
+    let s = rel.dot(u);
+    let lateral = u.cross(rel);
+    let head_err = wrap_half_turn(pose.heading_rad - along).abs();
+    // The heading error the shot tolerates: a share of the opening's angular half-width,
+    // within limits; more while still far behind the ball (there is time to turn).
+    let range = b.dist(target.point).max(1.0);
+    let aim_tol = clampf(0.6 * (target.half_width_mm / range).atan(), 0.03, 0.2);
+    let far = clampf((-s - 100.0) / 300.0, 0.0, 1.0);
+    let enter_tol = aim_tol + 0.25 * far;
+    let enter = s < -0.8 * BALL_CONTACT_MM
+        && lateral.abs() < PUSH_LATERAL_MM + 0.12 * -s
+        && head_err < enter_tol;
+    let stay = mem.pushing
+        && s < 15.0
+        && lateral.abs() < 2.0 * PUSH_LATERAL_MM + 0.2 * (-s).max(0.0)
+        && head_err < 2.0 * enter_tol + 0.1;
+    mem.pushing = enter || stay;
+
+    // The attacker fights for the ball: opponents close to it shrink to contact size.
+    let obs = obstacles.scaled_near(b, 2.5 * ROBOT_SIZE_MM, 0.6);
+    let keep = |q: Vec2| {
+        let q = clamp_to_field(g, q, ROBOT_HALF_MM);
+        if keep_out_of_goal_area {
+            out_of_own_goal_area(g, q, GOAL_AREA_KEEP_OUT_MM)
+        } else {
+            q
+        }
+    };
+    if mem.pushing {
+        // Follow the shooting line through the ball. Close to the ball the heading alone
+        // decides where a flat face sends it, so the lateral correction fades out there,
+        // and the robot slows down while its heading is still off.
+        let look = (0.6 * -s).max(60.0);
+        let fade = clampf((-s - 80.0) / 150.0, 0.0, 1.0);
+        let mut dir = wrap_angle(along - fade * lateral.atan2(look));
+        dir = deflect(pose.pos, dir, b, &obs);
+        dir = slide_along_walls(g, pose.pos, dir);
+        let near = 1.0 - far;
+        let slow = clampf(1.0 - near * (head_err - aim_tol).max(0.0) / 0.15, 0.3, 1.0);
+        return drive_along(pose, dir, p.max_speed_mm_s * slow, mem, p);
+    }
+    let aim = keep(b - u * AIM_BACK_MM);
+    let mut obs_ball = obs;
+    obs_ball.push(b, BALL_SAFETY_MM);
+    let t = Target {
+        pos: aim,
+        arrive_along_rad: Some(along),
+        facing: Facing::Axis(along),
+        end_speed_mm_s: 0.0,
+        tolerance_mm: p.position_tolerance_mm,
+        heading_tolerance_rad: 0.7 * aim_tol,
+    };
+    reach(g, pose, &t, &obs_ball, mem, p)
+}
+
+/// The x of the goalie's line: just in front of our goal line.
+pub fn goalie_line_x(g: &FieldGeometry) -> f32 {
+    -g.half_length_mm() + ROBOT_HALF_MM + 15.0
+}
+
+/// The goalie: tracks the ball's y on its line, clamped to the goal mouth, facing along y;
+/// clears a slow ball from inside our goal area. `obstacles` holds the other robots.
+pub fn goalie(
+    g: &FieldGeometry,
+    pose: Pose,
+    ball: Vec2,
+    ball_vel: Vec2,
+    obstacles: &Obstacles,
+    mem: &mut DriveMemory,
+    p: &DriveParams,
+) -> Wheels {
+    if !pose.pos.is_finite() || !pose.heading_rad.is_finite() {
+        return Wheels::STOP;
+    }
+    let x = goalie_line_x(g);
+    let vel = if ball_vel.is_finite() {
+        ball_vel
+    } else {
+        Vec2::ZERO
+    };
+    let ball_ok = ball.is_finite();
+    let speed = vel.norm();
+    if ball_ok && in_own_goal_area(g, ball, 0.0) && ball.x > x - 10.0 && speed < 400.0 {
+        let side = if ball.y >= 0.0 { 1.0 } else { -1.0 };
+        let out = ShotTarget {
+            point: Vec2::new(0.0, side * g.half_width_mm() * 0.8),
+            half_width_mm: 300.0,
+        };
+        return shoot(g, pose, ball, vel, out, obstacles, false, mem, p);
+    }
+    mem.pushing = false;
+    let mut y = if ball_ok { ball.y } else { 0.0 };
+    if ball_ok && vel.x < -100.0 {
+        let t = (x - ball.x) / vel.x;
+        if (0.0..1.5).contains(&t) {
+            y = ball.y + vel.y * t;
+        }
+    }
+    let lim = g.goal_width_mm / 2.0 - ROBOT_HALF_MM / 2.0;
+    let target = Vec2::new(x, clampf(y, -lim, lim));
+    let t = Target {
+        pos: target,
+        arrive_along_rad: None,
+        facing: Facing::Axis(FRAC_PI_2),
+        end_speed_mm_s: 0.0,
+        tolerance_mm: 8.0,
+        heading_tolerance_rad: p.heading_tolerance_rad,
+    };
+    // The goalie drives along its line: aim at the target directly, no arc.
+    reach(g, pose, &t, obstacles, mem, p)
+}
+
+/// A helper or the defender: goes to its formation target (kept on the field and out of our
+/// goal area) with the given facing, around the other robots and the ball.
+pub fn position_at(
+    g: &FieldGeometry,
+    pose: Pose,
+    target: Vec2,
+    facing: Facing,
+    obstacles: &Obstacles,
+    mem: &mut DriveMemory,
+    p: &DriveParams,
+) -> Wheels {
+    let pos = out_of_own_goal_area(
+        g,
+        clamp_to_field(g, target, WALL_MARGIN_MM),
+        GOAL_AREA_KEEP_OUT_MM,
+    );
+    let mut t = Target::stop_at(pos, facing, p);
+    // Far from the target, arrive along the straight line; the facing is fixed on the spot.
+    t.arrive_along_rad = None;
+    t.tolerance_mm = 25.0;
+    reach(g, pose, &t, obstacles, mem, p)
+}

@@ -1,0 +1,8 @@
+//! The strategy process.
+
+#[global_allocator]
+static ALLOC: runtime::alloc::CountingAlloc = runtime::alloc::CountingAlloc;
+
+fn main() {
+    runtime::service::main("strategy", strategy::service::run)
+}

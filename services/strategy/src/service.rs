@@ -1,0 +1,103 @@
+//! strategy's process: detections in, team commands out.
+
+use std::time::Duration;
+
+use runtime::config::Trigger;
+use runtime::ipc::{Ipc, Qos};
+use runtime::looping::{sleep_until, LoopStats};
+use runtime::service::{mark_steady_after_warm_up, Context};
+use shared_types::services as names;
+use shared_types::time::monotonic_ns;
+use shared_types::{ControlStatus, Detections, GameState, TeamCommand};
+
+use crate::{Strategy, StrategyConfig};
+
+/// Runs strategy until shutdown.
+pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error>> {
+    let cfg = &ctx.config;
+    let s = &cfg.strategy;
+    runtime::rt::apply(
+        &ctx.name,
+        runtime::rt::RtRequest {
+            cpu: s.cpu,
+            timer_slack_ns: Some(cfg.stack.timer_slack_ns),
+        },
+    );
+    let strategy_cfg = StrategyConfig {
+        geometry: cfg.geometry(),
+        team_size: cfg.game.team_size,
+        max_speed_mm_s: cfg.control.max_speed_mm_s,
+    };
+    strategy_cfg.validate()?;
+    let mut strategy = Strategy::new(strategy_cfg);
+    let ipc = Ipc::new(&cfg.stack.prefix, &ctx.name)?;
+    let det_sub = ipc.subscriber::<Detections>(names::DETECTIONS, Qos::STREAM)?;
+    let game_sub = ipc.subscriber::<GameState>(names::GAME_STATE, Qos::STATE)?;
+    let control_sub = ipc.subscriber::<ControlStatus>(names::CONTROL_STATUS, Qos::STATE)?;
+    let team_pub = ipc.publisher::<TeamCommand>(names::TEAM_COMMAND, Qos::STREAM)?;
+    let deadline = Duration::from_nanos((s.deadline_ms * 1e6) as u64);
+    let poll_ns = (s.poll_period_ms * 1e6) as u64;
+    let started = monotonic_ns();
+    let mut stats = LoopStats::default();
+    let mut game = GameState::default();
+    let mut in_play_mask = 0u8;
+    let (mut decided, mut skipped, mut deadline_misses, mut port_errors) = (0u64, 0u64, 0u64, 0u64);
+    let mut formation_frames = [0u64; 3];
+    let mut defender_frames = [0u64; 3];
+    let mut attacker_changes = 0u64;
+
+    while !runtime::signals::requested() {
+        match s.trigger {
+            Trigger::Event => {
+                if !det_sub.wait(deadline) {
+                    deadline_misses += 1;
+                }
+            }
+            Trigger::Poll => sleep_until(monotonic_ns() + poll_ns),
+        }
+        stats.iterations += 1;
+        let recv_ns = monotonic_ns();
+        mark_steady_after_warm_up(started, recv_ns);
+        if let Ok(Some((g, _))) = game_sub.latest() {
+            game = g;
+        }
+        if let Ok(Some((c, _))) = control_sub.latest() {
+            in_play_mask = c.in_play_mask;
+        }
+        let (det, dropped) = match det_sub.latest() {
+            Ok(Some(d)) => d,
+            Ok(None) => continue,
+            Err(_) => {
+                port_errors += 1;
+                continue;
+            }
+        };
+        skipped += dropped as u64;
+        let mut cmd = strategy.decide(&det, &game, in_play_mask);
+        if strategy.attacker_changed() {
+            attacker_changes += 1;
+        }
+        formation_frames[(cmd.formation as usize).min(2)] += 1;
+        defender_frames[(cmd.defender_position as usize).min(2)] += 1;
+        cmd.stamp.recv_ns = recv_ns;
+        cmd.stamp.publish_ns = monotonic_ns();
+        match team_pub.publish(cmd) {
+            Ok(_) => decided += 1,
+            Err(_) => port_errors += 1,
+        }
+    }
+    Ok(serde_json::json!({
+        "loop": stats,
+        "commands": decided,
+        "detections_skipped": skipped,
+        "deadline_misses": deadline_misses,
+        "port_errors": port_errors,
+        "attacker_changes": attacker_changes,
+        "formation_frames": {
+            "attack": formation_frames[0], "normal": formation_frames[1], "defense": formation_frames[2],
+        },
+        "defender_position_frames": {
+            "left": defender_frames[0], "middle": defender_frames[1], "right": defender_frames[2],
+        },
+    }))
+}

@@ -1,0 +1,8 @@
+//! The vision process.
+
+#[global_allocator]
+static ALLOC: runtime::alloc::CountingAlloc = runtime::alloc::CountingAlloc;
+
+fn main() {
+    runtime::service::main("vision", vision::service::run)
+}
