@@ -121,6 +121,7 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
             }
         }
     }
+    runtime::alloc::end_steady();
     Ok(serde_json::json!({
         "loop": stats,
         "commands_in": commands_in,

@@ -32,7 +32,11 @@
 //!   robot's contact point (effective velocity plus `ω × r`) is reversed and scaled by the
 //!   restitution, so a moving face pushes and kicks the ball and a stationary robot only
 //!   takes energy away. A ball squeezed between two bodies (opposing contact normals in one
-//!   step) takes the mean velocity of the squeezing bodies, and robots are pushed off it.
+//!   step) does not bounce: it takes the mean contact velocity of the squeezing robots minus
+//!   any component into a wall, and the robots are pushed back off it (walls win over the
+//!   ball, the ball over robots). A ball bouncing in a closing gap can still reach
+//!   `(1 + e_r)/(1 − e_r·e_w)` ≈ 2.1× the closing speed before the gap closes, as a real one
+//!   would; that energy comes from the driven robot.
 //!
 //! Steps longer than [`PhysicsParams::max_substep_s`] are split into equal sub-steps; steps
 //! longer than 0.25 s are shortened to 0.25 s; a step of NaN, ∞ or ≤ 0 seconds does nothing.
@@ -339,10 +343,29 @@ struct Wall {
     len: f64,
 }
 
+/// Field dimensions used in the hot path, in `f64`.
+#[derive(Debug, Clone, Copy, Default)]
+struct Bounds {
+    /// Half length.
+    hl: f64,
+    /// Half width.
+    hw: f64,
+    /// Half the goal mouth.
+    gw: f64,
+    /// Goal depth.
+    depth: f64,
+    /// Corner triangle side.
+    corner: f64,
+}
+
 #[derive(Debug, Clone, Copy, Default)]
 struct Contact {
+    /// Normal, from the body to the ball.
     n: V2,
+    /// Velocity of the body's contact point.
     v: V2,
+    /// A robot (else a wall or post).
+    robot: bool,
 }
 
 /// Contacts of the ball within one sub-step, in a fixed array.
@@ -358,9 +381,9 @@ impl Contacts {
             len: 0,
         }
     }
-    fn push(&mut self, n: V2, v: V2) {
+    fn push(&mut self, n: V2, v: V2, robot: bool) {
         if self.len < MAX_CONTACTS {
-            self.list[self.len] = Contact { n, v };
+            self.list[self.len] = Contact { n, v, robot };
             self.len += 1;
         }
     }
@@ -375,6 +398,7 @@ pub struct Physics {
     geometry: FieldGeometry,
     params: PhysicsParams,
     team_size: usize,
+    bounds: Bounds,
     walls: [Wall; WALL_COUNT],
     vertices: [V2; WALL_COUNT],
     reflex: [bool; WALL_COUNT],
@@ -396,6 +420,9 @@ pub fn sanitize_wheel_ref(v: f32) -> f64 {
 
 /// Wraps an angle to (−π, π].
 pub fn wrap_angle(a: f64) -> f64 {
+    if a > -PI && a <= PI {
+        return a;
+    }
     if !a.is_finite() {
         return 0.0;
     }
@@ -470,7 +497,7 @@ impl Physics {
         team_size: usize,
         rng: &mut Rng,
     ) -> Physics {
-        let (vertices, walls, reflex) = Self::build_boundary(&geometry);
+        let (bounds, vertices, walls, reflex) = Self::build_boundary(&geometry);
         let mut gains = [[1.0; 2]; ROBOT_COUNT];
         let sigma = params.wheel_gain_sigma as f64;
         if sigma.is_finite() && sigma > 0.0 {
@@ -484,6 +511,7 @@ impl Physics {
             geometry,
             params,
             team_size: team_size.clamp(1, MAX_TEAM_SIZE),
+            bounds,
             walls,
             vertices,
             reflex,
@@ -502,7 +530,10 @@ impl Physics {
         physics
     }
 
-    fn build_boundary(g: &FieldGeometry) -> ([V2; WALL_COUNT], [Wall; WALL_COUNT], [bool; 16]) {
+    #[allow(clippy::type_complexity)]
+    fn build_boundary(
+        g: &FieldGeometry,
+    ) -> (Bounds, [V2; WALL_COUNT], [Wall; WALL_COUNT], [bool; 16]) {
         let hl = g.half_length_mm() as f64;
         let hw = g.half_width_mm() as f64;
         let c = (g.corner_mm as f64).clamp(0.0, hw.min(hl));
@@ -548,7 +579,14 @@ impl Physics {
             // A right turn on a counter-clockwise boundary: a corner sticking into the field.
             *r = prev.x * next.y - prev.y * next.x < -EPS;
         }
-        (v, walls, reflex)
+        let bounds = Bounds {
+            hl,
+            hw,
+            gw,
+            depth: d,
+            corner: c,
+        };
+        (bounds, v, walls, reflex)
     }
 
     /// The field.
@@ -631,7 +669,7 @@ impl Physics {
         self.ball_walls(&mut contacts, 0.0);
         for k in 0..ROBOT_COUNT {
             if self.is_active_slot(k) {
-                self.robot_off_ball(k);
+                self.robot_off_ball(k, None);
             }
         }
     }
@@ -705,12 +743,20 @@ impl Physics {
             let v = 0.5 * (l + rr);
             let om = (rr - l) / WHEEL_BASE;
             *p = V2::new(r.x_mm, r.y_mm);
-            let (s, c) = (r.heading_rad + 0.5 * om * h).sin_cos();
-            r.x_mm += v * h * c;
-            r.y_mm += v * h * s;
-            r.heading_rad = wrap_angle(r.heading_rad + om * h);
+            // Midpoint heading: rotate the current axis by half the turn (Taylor series to
+            // the 5th order; the half turn is below 0.18 rad at 10 ms, error < 1e-9).
+            let (cos0, sin0) = (self.axes[k].0.x, self.axes[k].0.y);
+            let half = 0.5 * om * h;
+            let h2 = half * half;
+            let sh = half * (1.0 - h2 / 6.0 * (1.0 - h2 / 20.0));
+            let ch = 1.0 - h2 / 2.0 * (1.0 - h2 / 12.0);
+            r.x_mm += v * h * (cos0 * ch - sin0 * sh);
+            r.y_mm += v * h * (sin0 * ch + cos0 * sh);
             r.omega_rad_s = om;
-            self.axes[k] = body_axes(r.heading_rad);
+            if om != 0.0 {
+                r.heading_rad = wrap_angle(r.heading_rad + om * h);
+                self.axes[k] = body_axes(r.heading_rad);
+            }
         }
         self.resolve_robot_contacts();
         for (k, p) in prev.iter().enumerate() {
@@ -725,25 +771,39 @@ impl Physics {
         self.keep_inside();
     }
 
+    /// Relaxation over robot–robot and robot–wall contacts. After the first pass only pairs
+    /// with a robot that moved in the previous pass, and walls against robots that a pair
+    /// moved in this pass, are looked at again.
     fn resolve_robot_contacts(&mut self) {
+        let mut active: u16 = 0;
+        for k in 0..ROBOT_COUNT {
+            if self.is_active_slot(k) {
+                active |= 1 << k;
+            }
+        }
+        let mut dirty = active;
         for _ in 0..CONSTRAINT_PASSES {
-            let mut moved = false;
+            let mut pushed: u16 = 0;
             for i in 0..ROBOT_COUNT {
-                if !self.is_active_slot(i) {
+                if active & (1 << i) == 0 {
                     continue;
                 }
                 for j in (i + 1)..ROBOT_COUNT {
-                    if self.is_active_slot(j) {
-                        moved |= self.separate_robots(i, j);
+                    let pair = (1 << i) | (1 << j);
+                    if active & (1 << j) != 0 && dirty & pair != 0 && self.separate_robots(i, j) {
+                        pushed |= pair;
                     }
                 }
             }
+            let check_walls = (dirty | pushed) & active;
+            let mut walled: u16 = 0;
             for k in 0..ROBOT_COUNT {
-                if self.is_active_slot(k) {
-                    moved |= self.robot_walls(k);
+                if check_walls & (1 << k) != 0 && self.robot_walls(k) {
+                    walled |= 1 << k;
                 }
             }
-            if !moved {
+            dirty = pushed | walled;
+            if dirty == 0 {
                 break;
             }
         }
@@ -751,9 +811,9 @@ impl Physics {
 
     /// Whether a body of radius `reach` at `p` may touch the boundary (false: certainly not).
     fn near_boundary(&self, p: V2, reach: f64) -> bool {
-        let hl = self.geometry.half_length_mm() as f64;
-        let hw = self.geometry.half_width_mm() as f64;
-        let c = (self.geometry.corner_mm as f64).max(0.0);
+        let Bounds {
+            hl, hw, corner: c, ..
+        } = self.bounds;
         let r = reach + 1.0;
         !(p.x.abs() < hl - r
             && p.y.abs() < hw - r
@@ -803,26 +863,32 @@ impl Physics {
             return false;
         }
         let mut c = c0;
+        let (hx, hy) = (ax * HALF, ay * HALF);
+        let corners = [hx + hy, hx - hy, hy - hx, -hx - hy];
+        let deep = ROBOT_SIZE_MM as f64;
         for w in &self.walls {
             if w.len <= EPS {
                 continue;
             }
             let rel = c - w.a;
-            let t = rel.dot(w.dir).clamp(0.0, w.len);
-            if (c - (w.a + w.dir * t)).norm2() >= HALF_DIAG * HALF_DIAG {
+            let s = rel.dot(w.n);
+            if s >= HALF_DIAG || s <= -deep - HALF_DIAG {
                 continue;
             }
+            let t = rel.dot(w.dir);
+            if t < -HALF_DIAG || t > w.len + HALF_DIAG {
+                continue;
+            }
+            // Deepest corner behind this wall, within its extent.
             let mut pen = 0.0;
-            for (sx, sy) in [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)] {
-                let corner = c + ax * (sx * HALF) + ay * (sy * HALF);
-                let rc = corner - w.a;
-                let tc = rc.dot(w.dir);
-                if tc < 0.0 || tc > w.len {
+            for o in &corners {
+                let sc = s + o.dot(w.n);
+                if sc >= 0.0 || sc <= -deep || -sc <= pen {
                     continue;
                 }
-                let s = rc.dot(w.n);
-                if s < 0.0 && s > -(ROBOT_SIZE_MM as f64) && -s > pen {
-                    pen = -s;
+                let tc = t + o.dot(w.dir);
+                if (0.0..=w.len).contains(&tc) {
+                    pen = -sc;
                 }
             }
             if pen > 0.0 {
@@ -831,7 +897,7 @@ impl Physics {
         }
         for v in &self.vertices {
             let dv = *v - c;
-            if dv.norm2() >= HALF_DIAG * HALF_DIAG {
+            if dv.x.abs() >= HALF_DIAG || dv.y.abs() >= HALF_DIAG {
                 continue;
             }
             let lx = dv.dot(ax);
@@ -870,18 +936,30 @@ impl Physics {
             }
         }
         if squeezed {
-            let mut sum = V2::ZERO;
-            for c in list {
+            // Squeezed: no bounce. The ball moves with the squeezing robots (their mean
+            // contact velocity) except into a wall: walls win, and robots are pushed back.
+            let mut v = V2::new(self.ball.vx_mm_s, self.ball.vy_mm_s);
+            let (mut sum, mut robots) = (V2::ZERO, 0usize);
+            for c in list.iter().filter(|c| c.robot) {
                 sum += c.v;
+                robots += 1;
             }
-            let mean = sum * (1.0 / list.len() as f64);
-            self.ball.vx_mm_s = mean.x;
-            self.ball.vy_mm_s = mean.y;
+            if robots > 0 {
+                v = sum * (1.0 / robots as f64);
+            }
+            for c in list.iter().filter(|c| !c.robot) {
+                let vn = v.dot(c.n);
+                if vn < 0.0 {
+                    v -= c.n * vn;
+                }
+            }
+            self.ball.vx_mm_s = v.x;
+            self.ball.vy_mm_s = v.y;
         }
         if contacts.len > 0 {
             for k in 0..ROBOT_COUNT {
                 if self.is_active_slot(k) {
-                    self.robot_off_ball(k);
+                    self.robot_off_ball(k, Some(h));
                 }
             }
         }
@@ -950,7 +1028,7 @@ impl Physics {
             if vn < 0.0 {
                 v -= w.n * ((1.0 + e) * vn);
             }
-            contacts.push(w.n, V2::ZERO);
+            contacts.push(w.n, V2::ZERO, false);
         }
         for (vertex, reflex) in self.vertices.iter().zip(self.reflex.iter()) {
             if !reflex {
@@ -967,7 +1045,7 @@ impl Physics {
             if vn < 0.0 {
                 v -= n * ((1.0 + e) * vn);
             }
-            contacts.push(n, V2::ZERO);
+            contacts.push(n, V2::ZERO, false);
         }
         self.ball = BallState {
             x_mm: p.x,
@@ -1001,12 +1079,13 @@ impl Physics {
             vx_mm_s: v.x,
             vy_mm_s: v.y,
         };
-        contacts.push(n, v_cp);
+        contacts.push(n, v_cp, true);
     }
 
     /// Moves robot `k` off the ball if they overlap (the ball is held by something else).
-    /// The robot must not end up in a wall for it: walls win over the ball.
-    fn robot_off_ball(&mut self, k: usize) {
+    /// The robot must not end up in a wall for it: walls win over the ball. With the
+    /// sub-step `h`, the robot's effective velocity is corrected for the move.
+    fn robot_off_ball(&mut self, k: usize, h: Option<f64>) {
         let c = V2::new(self.robots[k].x_mm, self.robots[k].y_mm);
         let (ax, ay) = self.axes[k];
         let b = V2::new(self.ball.x_mm, self.ball.y_mm);
@@ -1015,6 +1094,11 @@ impl Physics {
             self.robots[k].x_mm -= n.x * depth;
             self.robots[k].y_mm -= n.y * depth;
             self.robot_walls(k);
+            if let Some(h) = h {
+                let r = &mut self.robots[k];
+                r.vx_mm_s += (r.x_mm - c.x) / h;
+                r.vy_mm_s += (r.y_mm - c.y) / h;
+            }
         }
     }
 
@@ -1036,12 +1120,13 @@ impl Physics {
     /// Keeps a point `margin` inside the field's outline (goal boxes included), ignoring the
     /// goal posts. A safety net only; contacts normally keep bodies inside.
     fn clamp_inside(&self, p: V2, margin: f64) -> V2 {
-        let g = &self.geometry;
-        let hl = g.half_length_mm() as f64;
-        let hw = g.half_width_mm() as f64;
-        let gw = g.goal_width_mm as f64 / 2.0;
-        let d = (g.goal_depth_mm as f64).max(0.0);
-        let c = (g.corner_mm as f64).max(0.0);
+        let Bounds {
+            hl,
+            hw,
+            gw,
+            depth: d,
+            corner: c,
+        } = self.bounds;
         let mut x = if p.x.is_finite() { p.x } else { 0.0 };
         let mut y = if p.y.is_finite() { p.y } else { 0.0 };
         let ymax = (hw - margin).max(0.0);
@@ -1075,6 +1160,7 @@ impl Physics {
             r.y_mm = p.y;
             if !r.heading_rad.is_finite() {
                 r.heading_rad = 0.0;
+                self.axes[k] = body_axes(0.0);
             }
         }
         let p = self.clamp_inside(V2::new(self.ball.x_mm, self.ball.y_mm), 0.0);

@@ -201,6 +201,7 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
         }
     }
 
+    runtime::alloc::end_steady();
     drop(capture_tx);
     let rendered = camera_thread
         .join()

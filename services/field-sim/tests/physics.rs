@@ -402,3 +402,44 @@ fn bad_steps_do_nothing() {
     let b = p.ball();
     assert!(inside_field(b.x_mm, b.y_mm, 0.0) && b.vx_mm_s == 0.0);
 }
+
+#[test]
+fn a_ball_pinned_against_a_wall_or_a_robot_gains_no_speed() {
+    let hw = G.half_width_mm() as f64;
+    // Against the side wall, then between two robots driving at each other.
+    for between_robots in [false, true] {
+        let mut p = physics();
+        let mut ours = ZERO;
+        let mut theirs = ZERO;
+        if between_robots {
+            p.place_robot(Team::Us, 0, -200.0, 300.0, 0.0);
+            p.place_robot(Team::Them, 0, 200.0, 300.0, std::f64::consts::PI);
+            p.set_ball(ball(0.0, 300.0, 0.0, 0.0));
+            ours[0] = [1000.0, 1000.0];
+            theirs[0] = [1000.0, 1000.0];
+        } else {
+            p.place_robot(Team::Us, 0, 0.0, hw - 300.0, std::f64::consts::FRAC_PI_2);
+            p.set_ball(ball(0.0, hw - 200.0, 0.0, 0.0));
+            ours[0] = [1000.0, 1000.0];
+        }
+        let mut top = 0.0f64;
+        for step in 0..2000 {
+            if step == 1000 {
+                // Back off: the ball must stay where it was squeezed.
+                ours[0] = [-1000.0, -1000.0];
+                theirs[0] = [-1000.0, -1000.0];
+            }
+            p.step(DT, &ours, &theirs);
+            let b = *p.ball();
+            top = top.max(speed(&b));
+            assert!(inside_field(b.x_mm, b.y_mm, -BALL_RADIUS_MM as f64 + 0.01));
+        }
+        // A ball bouncing in a closing gap may reach (1 + e_r)/(1 − e_r·e_w) of the closing
+        // speed (energy from the driven robot); never more.
+        assert!(
+            top <= 1.5 / (1.0 - 0.5 * 0.6) * 1000.0 + 1.0,
+            "pinned ball reached {top}"
+        );
+        assert!(speed(p.ball()) < 200.0, "ball left at {:?}", p.ball());
+    }
+}

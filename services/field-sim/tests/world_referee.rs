@@ -292,11 +292,11 @@ fn bad_configs_are_refused() {
     }
     let mut cfg = WorldConfig::new(5, OpponentKind::Still, 0);
     cfg.physics.motor_time_constant_s = f32::NAN;
-    let err = World::new(cfg).err().expect("refused");
+    let err = World::new(cfg).expect_err("refused");
     assert!(err.to_string().contains("motor_time_constant_s"), "{err}");
     let mut cfg = WorldConfig::new(5, OpponentKind::Still, 0);
     cfg.referee.free_ball_window_s = -1.0;
-    let err = World::new(cfg).err().expect("refused");
+    let err = World::new(cfg).expect_err("refused");
     assert!(err.to_string().contains("free_ball_window_s"), "{err}");
     let mut cfg = WorldConfig::new(5, OpponentKind::Still, 0);
     cfg.geometry.goal_width_mm = 5000.0;

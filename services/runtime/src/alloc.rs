@@ -7,6 +7,9 @@
 //!
 //! and calls [`mark_steady`] once its warm-up is over; [`steady_allocs`] is then the number of
 //! heap allocations (including reallocations) the whole process made since.
+//!
+//! Debugging aid: with `SOCCER_ALLOC_TRACE=N` in the environment, the first N steady-state
+//! allocations print a backtrace to stderr, so the allocating call site can be found.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -14,6 +17,42 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 static ALLOCS: AtomicU64 = AtomicU64::new(0);
 static STEADY_MARK: AtomicU64 = AtomicU64::new(0);
 static STEADY: AtomicBool = AtomicBool::new(false);
+static TRACE_LEFT: AtomicU64 = AtomicU64::new(0);
+static STEADY_END: AtomicU64 = AtomicU64::new(u64::MAX);
+static LOANS: AtomicU64 = AtomicU64::new(0);
+static LOANS_MARK: AtomicU64 = AtomicU64::new(0);
+static LOANS_END: AtomicU64 = AtomicU64::new(u64::MAX);
+
+thread_local! {
+    static IN_TRACE: core::cell::Cell<bool> = const { core::cell::Cell::new(false) };
+}
+
+fn count() {
+    ALLOCS.fetch_add(1, Ordering::Relaxed);
+    if STEADY.load(Ordering::Relaxed) && TRACE_LEFT.load(Ordering::Relaxed) > 0 {
+        trace();
+    }
+}
+
+#[cold]
+fn trace() {
+    let _ = IN_TRACE.try_with(|busy| {
+        if busy.get() {
+            return;
+        }
+        busy.set(true);
+        if TRACE_LEFT
+            .fetch_update(Ordering::Relaxed, Ordering::Relaxed, |n| n.checked_sub(1))
+            .is_ok()
+        {
+            eprintln!(
+                "steady-state allocation:\n{}",
+                std::backtrace::Backtrace::force_capture()
+            );
+        }
+        busy.set(false);
+    });
+}
 
 /// The system allocator, counting allocations.
 pub struct CountingAlloc;
@@ -21,18 +60,18 @@ pub struct CountingAlloc;
 // SAFETY: forwards to the system allocator unchanged; the counter is a relaxed atomic.
 unsafe impl GlobalAlloc for CountingAlloc {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        count();
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        count();
         unsafe { System.alloc_zeroed(layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        count();
         unsafe { System.realloc(ptr, layout, new_size) }
     }
 }
@@ -44,8 +83,46 @@ pub fn total_allocs() -> u64 {
 
 /// Marks the end of warm-up: allocations from now on are steady-state allocations.
 pub fn mark_steady() {
+    let trace = std::env::var("SOCCER_ALLOC_TRACE")
+        .ok()
+        .and_then(|v| v.parse::<u64>().ok())
+        .unwrap_or(0);
+    TRACE_LEFT.store(trace, Ordering::Relaxed);
     STEADY_MARK.store(ALLOCS.load(Ordering::Relaxed), Ordering::Relaxed);
+    LOANS_MARK.store(LOANS.load(Ordering::Relaxed), Ordering::Relaxed);
     STEADY.store(true, Ordering::Relaxed);
+}
+
+/// Marks the end of the steady state (the service's loop has ended; shutdown allocates
+/// freely). Allocations after this are not steady-state allocations.
+/// Only the first call counts.
+pub fn end_steady() {
+    if STEADY.load(Ordering::Relaxed) {
+        let now = ALLOCS.load(Ordering::Relaxed);
+        if STEADY_END
+            .compare_exchange(u64::MAX, now, Ordering::Relaxed, Ordering::Relaxed)
+            .is_ok()
+        {
+            LOANS_END.store(LOANS.load(Ordering::Relaxed), Ordering::Relaxed);
+            TRACE_LEFT.store(0, Ordering::Relaxed);
+        }
+    }
+}
+
+/// Counts one iceoryx2 sample loan. iceoryx2 0.10 allocates one small reference-counted
+/// block per loaned sample (`ChunkMutSharedState`), so the runtime counts loans to tell
+/// those allocations apart from the services' own.
+pub fn count_loan() {
+    LOANS.fetch_add(1, Ordering::Relaxed);
+}
+
+/// iceoryx2 sample loans during the steady state.
+pub fn steady_loans() -> u64 {
+    if !STEADY.load(Ordering::Relaxed) {
+        return 0;
+    }
+    LOANS.load(Ordering::Relaxed).min(LOANS_END.load(Ordering::Relaxed))
+        - LOANS_MARK.load(Ordering::Relaxed)
 }
 
 /// Allocations since [`mark_steady`] (0 if it was never called).
@@ -53,7 +130,8 @@ pub fn steady_allocs() -> u64 {
     if !STEADY.load(Ordering::Relaxed) {
         return 0;
     }
-    ALLOCS.load(Ordering::Relaxed) - STEADY_MARK.load(Ordering::Relaxed)
+    ALLOCS.load(Ordering::Relaxed).min(STEADY_END.load(Ordering::Relaxed))
+        - STEADY_MARK.load(Ordering::Relaxed)
 }
 
 /// Whether [`mark_steady`] was called.

@@ -346,6 +346,7 @@ impl<T: Debug + Copy + ZeroCopySend + 'static> Publisher<T> {
     /// Writes `value` into a loaned sample, sends it and notifies. Returns the number of
     /// subscribers reached.
     pub fn publish(&self, value: T) -> Result<usize, PortError> {
+        crate::alloc::count_loan();
         let sample = self.port.loan_uninit().map_err(|_| PortError::Loan)?;
         let reached = sample
             .write_payload(value)
@@ -419,6 +420,7 @@ impl FramePublisher {
         if len > self.max_bytes {
             return Err(PortError::TooLarge);
         }
+        crate::alloc::count_loan();
         let uninit = self.port.loan_slice_uninit(len).map_err(|_| PortError::Loan)?;
         // Shared memory is zero-filled when the data segment is created and only ever holds
         // bytes, so it is initialised; writing the pixels below overwrites every byte.

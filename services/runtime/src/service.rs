@@ -57,6 +57,7 @@ pub fn main(
         name,
     };
     let result = body(&ctx);
+    crate::alloc::end_steady();
     let (code, mut report) = match result {
         Ok(v) => (0, v),
         Err(e) => {
@@ -68,7 +69,11 @@ pub fn main(
         obj.insert("name".into(), ctx.name.clone().into());
         obj.insert("pid".into(), std::process::id().into());
         obj.insert("exit_code".into(), code.into());
-        obj.insert("steady_allocs".into(), crate::alloc::steady_allocs().into());
+        let steady = crate::alloc::steady_allocs();
+        let loans = crate::alloc::steady_loans();
+        obj.insert("steady_allocs".into(), steady.into());
+        obj.insert("steady_ipc_loans".into(), loans.into());
+        obj.insert("steady_allocs_own".into(), steady.saturating_sub(loans).into());
         obj.insert("total_allocs".into(), crate::alloc::total_allocs().into());
         obj.insert("steady_marked".into(), crate::alloc::is_steady().into());
     }

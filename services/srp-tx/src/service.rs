@@ -200,6 +200,7 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
         }
     }
 
+    runtime::alloc::end_steady();
     // Shutdown: stop frames, then one closing frame, then close.
     let mut goodbye_frames = 0u32;
     if machine.handle(Event::Shutdown) == Action::CloseGracefully {

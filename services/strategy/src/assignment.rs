@@ -31,7 +31,8 @@
 //! [`TaskAssigner`] adds what the game loop needs on top of the pure rule [`assign`]: the
 //! current formation and defender position (set by the learner), detection of an attacker
 //! change, and an optional hysteresis that lets the current attacker keep its role against a
-//! challenger that is only marginally closer (0 by default: the paper's rule exactly).
+//! challenger that is only marginally closer, and keep the good side while only marginally
+//! off it (0 by default: the paper's rule exactly).
 
 use shared_types::{
     DefenderPosition, Detections, FieldGeometry, Formation, Role, MAX_TEAM_SIZE, ROBOT_SIZE_MM,
@@ -122,10 +123,16 @@ impl Assignment {
     }
 }
 
+/// How far (mm) `robot` is into the attacker's good side of the ball: its coordinate along
+/// the frame's x-axis (from the opponent's goal centre through the ball), origin at the ball.
+pub fn good_side_depth(g: &FieldGeometry, ball: Vec2, robot: Vec2) -> f32 {
+    let axis = (ball - Vec2::from_array(g.their_goal_mm())).normalized_or(Vec2::new(-1.0, 0.0));
+    (robot - ball).dot(axis)
+}
+
 /// Whether `robot` is on the attacker's good side of the ball (rule 1 in the module docs).
 pub fn on_good_side(g: &FieldGeometry, ball: Vec2, robot: Vec2) -> bool {
-    let axis = (ball - Vec2::from_array(g.their_goal_mm())).normalized_or(Vec2::new(-1.0, 0.0));
-    (robot - ball).dot(axis) > 0.0
+    good_side_depth(g, ball, robot) > 0.0
 }
 
 /// The two helper positions of `formation` around an attacker at `attacker`, `[left, right]`
@@ -233,9 +240,9 @@ pub fn assign(
     assign_with_incumbent(g, scene, formation, defender_position, None)
 }
 
-/// [`assign`], with the current attacker's distance to the ball reduced by `margin_mm` in
-/// the comparison (within its side class: a good-side challenger still beats a bad-side
-/// incumbent). `incumbent` is `(id, margin_mm)`.
+/// [`assign`] with hysteresis for the current attacker `incumbent = (id, margin_mm)`: its
+/// distance to the ball counts `margin_mm` less, and it still counts as on the good side
+/// while less than `margin_mm` beyond it.
 pub fn assign_with_incumbent(
     g: &FieldGeometry,
     scene: &Scene,
@@ -255,9 +262,12 @@ pub fn assign_with_incumbent(
         .map(|(id, m)| (id as usize, m));
     let mut taken = [false; MAX_TEAM_SIZE];
 
-    // 1. Attacker.
-    let attacker = closest(ours, ball, |_, p| on_good_side(g, ball, p), bonus)
-        .or_else(|| closest(ours, ball, |_, _| true, bonus));
+    // 1. Attacker. The incumbent also keeps the good side while within the margin of it.
+    let good = |id: usize, p: Vec2| match bonus {
+        Some((inc, m)) if inc == id => good_side_depth(g, ball, p) > -m,
+        _ => on_good_side(g, ball, p),
+    };
+    let attacker = closest(ours, ball, good, bonus).or_else(|| closest(ours, ball, |_, _| true, bonus));
     let Some(att) = attacker else {
         return out;
     };

@@ -34,7 +34,9 @@
 
 use core::f32::consts::{FRAC_PI_2, PI};
 
-use shared_types::{FieldGeometry, BALL_RADIUS_MM, MAX_TEAM_SIZE, ROBOT_SIZE_MM, WHEEL_BASE_MM};
+use shared_types::{
+    FieldGeometry, BALL_RADIUS_MM, MAX_TEAM_SIZE, MAX_WHEEL_SPEED_MM_S, ROBOT_SIZE_MM, WHEEL_BASE_MM,
+};
 
 use crate::geom::{
     clamp_to_field, clampf, in_own_goal_area, out_of_own_goal_area, wrap_angle,
@@ -49,6 +51,13 @@ pub const PUSH_LATERAL_MM: f32 = 18.0;
 /// Largest heading error (either face) from the shooting line at which the drive-through
 /// starts; it ends at twice that.
 pub const PUSH_HEADING_RAD: f32 = 0.3;
+/// Speed at the aiming point, as a fraction of the speed limit: the robot does not stop
+/// there but runs on into the drive-through.
+pub const AIM_END_SPEED_FRACTION: f32 = 0.0;
+/// Speed at the aiming point when in a hurry ([`ShotTarget::hurry`]).
+pub const HURRY_END_SPEED_FRACTION: f32 = 0.4;
+/// Least heading tolerance of a shot when in a hurry.
+pub const HURRY_HEADING_RAD: f32 = 0.12;
 /// Inset of the shot target range from each post, beyond the ball's radius.
 pub const POST_MARGIN_MM: f32 = 15.0;
 /// Centre-to-centre distance at which a robot touches the ball.
@@ -370,6 +379,30 @@ pub fn arc_direction(pos: Vec2, target: Vec2, along_rad: f32, max_bend_rad: f32)
     wrap_angle(gamma + clampf(delta, -max_bend_rad, max_bend_rad))
 }
 
+/// How far ahead [`arc_direction_inside`] checks that an arc stays on the field.
+pub const ARC_PROBE_MM: f32 = 100.0;
+
+/// [`arc_direction`], with the bend halved (then dropped) while the direction would take the
+/// robot off the field within [`ARC_PROBE_MM`]: an arc must not run into a wall.
+pub fn arc_direction_inside(
+    g: &FieldGeometry,
+    pos: Vec2,
+    target: Vec2,
+    along_rad: f32,
+    max_bend_rad: f32,
+) -> f32 {
+    let lim_x = g.half_length_mm() - ROBOT_HALF_MM;
+    let lim_y = g.half_width_mm() - ROBOT_HALF_MM;
+    for k in [1.0, 0.5] {
+        let dir = arc_direction(pos, target, along_rad, max_bend_rad * k);
+        let probe = pos + Vec2::from_angle(dir) * ARC_PROBE_MM;
+        if probe.x.abs() <= lim_x && probe.y.abs() <= lim_y {
+            return dir;
+        }
+    }
+    (target - pos).angle()
+}
+
 /// Within this distance of a wall, a travel direction into the wall is turned along it.
 pub const WALL_SLIDE_MM: f32 = 30.0;
 
@@ -382,7 +415,8 @@ pub fn slide_along_walls(g: &FieldGeometry, pos: Vec2, dir_rad: f32) -> f32 {
     if pos.y.abs() > lim_y && d.y * pos.y > 0.0 {
         d.y = 0.0;
     }
-    if pos.x.abs() > lim_x && d.x * pos.x > 0.0 && pos.y.abs() > g.goal_width_mm / 2.0 {
+    // Robots have no business in the goals: the end walls count as closed.
+    if pos.x.abs() > lim_x && d.x * pos.x > 0.0 {
         d.x = 0.0;
     }
     if d.norm() < 0.2 {
@@ -415,7 +449,7 @@ pub fn reach(
     }
     mem.arrived = false;
     let mut dir = match t.arrive_along_rad {
-        Some(a) if a.is_finite() => arc_direction(pose.pos, t.pos, a, 1.2),
+        Some(a) if a.is_finite() => arc_direction_inside(g, pose.pos, t.pos, a, 1.2),
         _ => to.angle(),
     };
     dir = deflect(pose.pos, dir, t.pos, obstacles);
@@ -434,6 +468,9 @@ pub struct ShotTarget {
     /// Half the open stretch of the goal mouth around it (0: no opening, aim at the
     /// centre anyway).
     pub half_width_mm: f32,
+    /// An opponent is close to the ball: trade accuracy for speed (do not stop at the
+    /// aiming point, accept a larger heading error).
+    pub hurry: bool,
 }
 
 /// The target point in the opponent's goal for a shot from `ball`: the middle of the widest
@@ -448,6 +485,7 @@ pub fn choose_shot_target(g: &FieldGeometry, ball: Vec2, opponents: &[Vec2]) -> 
     let centre = ShotTarget {
         point: Vec2::new(x, 0.0),
         half_width_mm: 0.0,
+        hurry: false,
     };
     let depth = x - ball.x;
     if !ball.is_finite() || depth < 1.0 {
@@ -490,12 +528,128 @@ pub fn choose_shot_target(g: &FieldGeometry, ball: Vec2, opponents: &[Vec2]) -> 
         }
     }
     match best {
-        Some((a, b)) => ShotTarget {
+        Some((a, b)) if b - a >= BALL_RADIUS_MM => ShotTarget {
             point: Vec2::new(x, (a + b) / 2.0),
             half_width_mm: (b - a) / 2.0,
+            hurry: false,
         },
-        None => centre,
+        _ => sidestep_target(g, ball, opponents).unwrap_or(centre),
     }
+}
+
+/// The older target choice: of seven points over the goal mouth, the one whose line from the
+/// ball passes farthest from every opponent (clearance capped at 200 mm), central on ties.
+pub fn choose_shot_target_by_clearance(g: &FieldGeometry, ball: Vec2, opponents: &[Vec2]) -> ShotTarget {
+    const N: usize = 7;
+    let x = g.half_length_mm() + 20.0;
+    let half = (g.goal_width_mm / 2.0 - BALL_RADIUS_MM - 25.0).max(0.0);
+    let mut best = Vec2::new(x, 0.0);
+    let mut best_score = f32::NEG_INFINITY;
+    for k in 0..N {
+        let i = (k as i32 + 1) / 2 * if k % 2 == 1 { 1 } else { -1 };
+        let y = half * i as f32 / ((N / 2) as f32);
+        let cand = Vec2::new(x, y);
+        let mut clear = 200.0_f32;
+        for &o in opponents {
+            if o.is_finite() {
+                let d = crate::geom::dist_to_segment(o, ball, cand) - ROBOT_HALF_MM;
+                clear = clear.min(d.max(0.0));
+            }
+        }
+        let score = clear - 0.02 * y.abs();
+        if score > best_score + 1e-3 {
+            best_score = score;
+            best = cand;
+        }
+    }
+    ShotTarget { point: best, half_width_mm: 60.0, hurry: false }
+}
+
+/// Least angle by which [`sidestep_target`] turns away from the line to the goal.
+pub const SIDESTEP_RAD: f32 = 0.9;
+/// Opponents nearer the ball than this, in front of it, count as blocking it.
+pub const BLOCKER_RANGE_MM: f32 = 250.0;
+
+/// When an opponent stands right in front of the ball (within [`BLOCKER_RANGE_MM`], towards
+/// the goal), a target beside it: the line to the goal centre turned away from the blocker
+/// (towards the field if a wall is in the way) by enough for the ball to pass it, at least
+/// [`SIDESTEP_RAD`], 400 mm out. `None` when no
+/// opponent blocks.
+pub fn sidestep_target(g: &FieldGeometry, ball: Vec2, opponents: &[Vec2]) -> Option<ShotTarget> {
+    let goal = Vec2::from_array(g.their_goal_mm());
+    let to_goal = (goal - ball).normalized_or(Vec2::new(1.0, 0.0));
+    let mut blocker: Option<(Vec2, f32)> = None;
+    for &o in opponents.iter().take(MAX_TEAM_SIZE) {
+        if !o.is_finite() {
+            continue;
+        }
+        let d = o.dist(ball);
+        if d < BLOCKER_RANGE_MM
+            && (o - ball).dot(to_goal) > 0.0
+            && blocker.is_none_or(|(_, bd)| d < bd)
+        {
+            blocker = Some((o, d));
+        }
+    }
+    let (o, d) = blocker?;
+    let left = to_goal.cross(o - ball) > 0.0;
+    let mut side = if left { -1.0 } else { 1.0 };
+    // Turn far enough that the ball passes the blocker: its half diagonal, the ball's radius
+    // and a margin, seen from the ball.
+    let clear = ROBOT_HALF_MM * core::f32::consts::SQRT_2 + BALL_RADIUS_MM + 15.0;
+    let angle = clampf((clear / d.max(1.0)).min(1.0).asin() + 0.2, SIDESTEP_RAD, 1.7);
+    let turn = |side: f32| {
+        let (sn, c) = (side * angle).sin_cos();
+        Vec2::new(to_goal.x * c - to_goal.y * sn, to_goal.x * sn + to_goal.y * c)
+    };
+    let room = g.half_width_mm() - ROBOT_SIZE_MM;
+    if (ball + turn(side) * 300.0).y.abs() > room {
+        side = -side;
+    }
+    Some(ShotTarget {
+        point: ball + turn(side) * 400.0,
+        half_width_mm: 120.0,
+        hurry: false,
+    })
+}
+
+/// If the ball rolls towards our goal and would reach the goal line inside the mouth (plus
+/// a robot's width) before stopping, the point on its path where a robot at `from` can
+/// meet it.
+pub fn threat_block_point(g: &FieldGeometry, from: Vec2, ball: Vec2, vel: Vec2) -> Option<Vec2> {
+    if !(ball.is_finite() && vel.is_finite()) || vel.x > -300.0 {
+        return None;
+    }
+    let line_x = -g.half_length_mm();
+    let t = (line_x - ball.x) / vel.x;
+    let y = ball.y + vel.y * t;
+    let speed = vel.norm();
+    let stop = speed * speed / (2.0 * BALL_DECEL_MM_S2);
+    let reaches = ball.dist(Vec2::new(line_x, y)) < stop;
+    if !(reaches && y.abs() < g.goal_width_mm / 2.0 + ROBOT_SIZE_MM) {
+        return None;
+    }
+    let at = intercept_ball(g, from, ball, vel, 0.8 * MAX_WHEEL_SPEED_MM_S, 0.0);
+    Some(Vec2::new(at.x.max(goalie_line_x(g)), at.y))
+}
+
+/// The attacker's answer to a shot at our goal: stand on the ball's path where it can meet
+/// it, across the path (our goal area allowed).
+#[allow(clippy::too_many_arguments)]
+pub fn block(
+    g: &FieldGeometry,
+    pose: Pose,
+    at: Vec2,
+    vel: Vec2,
+    obstacles: &Obstacles,
+    mem: &mut DriveMemory,
+    p: &DriveParams,
+) -> Wheels {
+    let across = vel.angle() + FRAC_PI_2;
+    let mut t = Target::stop_at(at, Facing::Axis(across), p);
+    t.arrive_along_rad = None;
+    t.tolerance_mm = 20.0;
+    reach(g, pose, &t, obstacles, mem, p)
 }
 
 /// The shooting line's direction at `ball` towards `target`, tilted near the walls so that
@@ -525,10 +679,64 @@ pub fn shooting_direction(g: &FieldGeometry, ball: Vec2, target: Vec2) -> Vec2 {
     u
 }
 
-/// Where the ball will be in `t_s`, clamped to the field (a crude constant-velocity guess).
+/// The shooting direction `u` at `ball`, turned (in steps of 0.2 rad, up to 1.4 rad either
+/// way, the smaller turn first) until its aiming point lies outside our goal area, for the
+/// robots that must stay out of it; unchanged if it already does or no turn helps.
+pub fn line_clear_of_goal_area(g: &FieldGeometry, ball: Vec2, u: Vec2) -> Vec2 {
+    let clear = |d: Vec2| !in_own_goal_area(g, ball - d * AIM_BACK_MM, GOAL_AREA_KEEP_OUT_MM);
+    if clear(u) {
+        return u;
+    }
+    let base = u.angle();
+    for k in 1..=7 {
+        for sign in [1.0, -1.0] {
+            let d = Vec2::from_angle(base + sign * 0.2 * k as f32);
+            if clear(d) {
+                return d;
+            }
+        }
+    }
+    u
+}
+
+const CLEAR_LINE: bool = false;
+/// Deceleration assumed for a rolling ball when predicting it.
+pub const BALL_DECEL_MM_S2: f32 = 400.0;
+
+/// Where the ball will be in `t_s` (at most 2 s): rolling straight with the constant
+/// deceleration [`BALL_DECEL_MM_S2`] until it stops, clamped to the field (wall bounces are
+/// not modelled).
 pub fn predict_ball(g: &FieldGeometry, ball: Vec2, vel: Vec2, t_s: f32) -> Vec2 {
     let v = if vel.is_finite() { vel } else { Vec2::ZERO };
-    clamp_to_field(g, ball + v * clampf(t_s, 0.0, 1.0), BALL_RADIUS_MM)
+    let speed = v.norm();
+    let t = clampf(t_s, 0.0, 2.0).min(speed / BALL_DECEL_MM_S2);
+    let travel = speed * t - 0.5 * BALL_DECEL_MM_S2 * t * t;
+    let dir = v.normalized_or(Vec2::ZERO);
+    clamp_to_field(g, ball + dir * travel, BALL_RADIUS_MM)
+}
+
+/// Where a robot at `from` can meet a rolling ball: the ball's predicted position at the
+/// earliest time (in 40 ms steps up to 2 s) at which the robot, at `speed_mm_s` on average
+/// and `extra_mm` further to go, gets there; the ball's resting place if never.
+pub fn intercept_ball(
+    g: &FieldGeometry,
+    from: Vec2,
+    ball: Vec2,
+    vel: Vec2,
+    speed_mm_s: f32,
+    extra_mm: f32,
+) -> Vec2 {
+    let speed = speed_mm_s.max(100.0);
+    let mut t = 0.0;
+    let mut at = ball;
+    for _ in 0..50 {
+        at = predict_ball(g, ball, vel, t);
+        if (from.dist(at) + extra_mm) / speed <= t {
+            return at;
+        }
+        t += 0.04;
+    }
+    at
 }
 
 /// Ball shooting towards `target` (a point in the opponent's goal and the open width
@@ -549,9 +757,19 @@ pub fn shoot(
     if !pose.pos.is_finite() || !pose.heading_rad.is_finite() || !ball.is_finite() {
         return Wheels::STOP;
     }
-    let lead_s = pose.pos.dist(ball) / p.max_speed_mm_s.max(100.0) * 0.6;
-    let b = predict_ball(g, ball, ball_vel, lead_s.min(0.4));
-    let u = shooting_direction(g, b, target.point);
+    let b = if crate::tune::get("linear_lead") > 0.5 {
+        let lead_s = pose.pos.dist(ball) / p.max_speed_mm_s.max(100.0) * 0.6;
+        clamp_to_field(g, ball + ball_vel * lead_s.min(0.4), BALL_RADIUS_MM)
+    } else {
+        intercept_ball(g, pose.pos, ball, ball_vel, 0.6 * p.max_speed_mm_s, AIM_BACK_MM)
+    };
+    if crate::tune::get("quick") > 0.5 {
+        return shoot_quick(g, pose, b, target, obstacles, keep_out_of_goal_area, mem, p);
+    }
+    let mut u = shooting_direction(g, b, target.point);
+    if keep_out_of_goal_area && CLEAR_LINE {
+        u = line_clear_of_goal_area(g, b, u);
+    }
     let along = u.angle();
     let rel = pose.pos - b;
     let s = rel.dot(u);
@@ -560,7 +778,8 @@ pub fn shoot(
     // The heading error the shot tolerates: a share of the opening's angular half-width,
     // within limits; more while still far behind the ball (there is time to turn).
     let range = b.dist(target.point).max(1.0);
-    let aim_tol = clampf(0.6 * (target.half_width_mm / range).atan(), 0.03, 0.2);
+    let floor = if target.hurry { HURRY_HEADING_RAD } else { 0.03 };
+    let aim_tol = clampf(0.6 * (target.half_width_mm / range).atan(), floor, 0.2);
     let far = clampf((-s - 100.0) / 300.0, 0.0, 1.0);
     let enter_tol = aim_tol + 0.25 * far;
     let enter = s < -0.8 * BALL_CONTACT_MM
@@ -602,9 +821,70 @@ pub fn shoot(
         pos: aim,
         arrive_along_rad: Some(along),
         facing: Facing::Axis(along),
-        end_speed_mm_s: 0.0,
+        end_speed_mm_s: if target.hurry {
+            HURRY_END_SPEED_FRACTION * p.max_speed_mm_s
+        } else {
+            AIM_END_SPEED_FRACTION * p.max_speed_mm_s
+        },
         tolerance_mm: p.position_tolerance_mm,
         heading_tolerance_rad: 0.7 * aim_tol,
+    };
+    reach(g, pose, &t, &obs_ball, mem, p)
+}
+
+/// The quick variant of [`shoot`]: arc straight at the ball once inside a cone behind it.
+#[allow(clippy::too_many_arguments)]
+fn shoot_quick(
+    g: &FieldGeometry,
+    pose: Pose,
+    b: Vec2,
+    target: ShotTarget,
+    obstacles: &Obstacles,
+    keep_out_of_goal_area: bool,
+    mem: &mut DriveMemory,
+    p: &DriveParams,
+) -> Wheels {
+    let u = shooting_direction(g, b, target.point);
+    let along = u.angle();
+    let to_ball = b - pose.pos;
+    let dist = to_ball.norm();
+    let rel = pose.pos - b;
+    let s = rel.dot(u);
+    let off_line = wrap_angle(to_ball.angle() - along).abs();
+    let cone = if mem.pushing { 0.75 } else { crate::tune::get_or("cone", 0.45) };
+    let behind = s < -0.5 * BALL_CONTACT_MM;
+    let touching = dist < BALL_CONTACT_MM + 25.0 && s < 0.0 && off_line < 1.1;
+    mem.pushing = (behind && off_line < cone) || (mem.pushing && touching);
+    let obs = obstacles.scaled_near(b, 2.5 * ROBOT_SIZE_MM, 0.6);
+    let keep = |q: Vec2| {
+        let q = clamp_to_field(g, q, ROBOT_HALF_MM);
+        if keep_out_of_goal_area {
+            out_of_own_goal_area(g, q, GOAL_AREA_KEEP_OUT_MM)
+        } else {
+            q
+        }
+    };
+    if mem.pushing {
+        let through = keep(b + u * (BALL_CONTACT_MM + 60.0));
+        let mut dir = if dist > BALL_CONTACT_MM + 10.0 {
+            arc_direction(pose.pos, b, along, 0.6)
+        } else {
+            (through - pose.pos).angle()
+        };
+        dir = deflect(pose.pos, dir, b, &obs);
+        dir = slide_along_walls(g, pose.pos, dir);
+        return drive_along(pose, dir, p.max_speed_mm_s, mem, p);
+    }
+    let aim = keep(b - u * AIM_BACK_MM);
+    let mut obs_ball = obs;
+    obs_ball.push(b, BALL_SAFETY_MM);
+    let t = Target {
+        pos: aim,
+        arrive_along_rad: Some(along),
+        facing: Facing::Axis(along),
+        end_speed_mm_s: crate::tune::get_or("quick_end", 0.5) * p.max_speed_mm_s,
+        tolerance_mm: p.position_tolerance_mm,
+        heading_tolerance_rad: p.heading_tolerance_rad,
     };
     reach(g, pose, &t, &obs_ball, mem, p)
 }
@@ -641,6 +921,7 @@ pub fn goalie(
         let out = ShotTarget {
             point: Vec2::new(0.0, side * g.half_width_mm() * 0.8),
             half_width_mm: 300.0,
+            hurry: true,
         };
         return shoot(g, pose, ball, vel, out, obstacles, false, mem, p);
     }

@@ -24,6 +24,8 @@
 pub mod assignment;
 pub mod behaviours;
 pub mod geom;
+#[doc(hidden)]
+pub mod tune;
 pub mod service;
 
 use core::f32::consts::FRAC_PI_2;
@@ -35,8 +37,8 @@ use shared_types::{
 
 use assignment::{Assignment, Scene, TaskAssigner};
 use behaviours::{
-    choose_shot_target, goalie, position_at, shoot, DriveMemory, DriveParams, Facing,
-    Obstacles, Pose, Wheels, BALL_SAFETY_MM, ROBOT_SAFETY_MM,
+    block, choose_shot_target, predict_ball, goalie, position_at, shoot, threat_block_point, DriveMemory, DriveParams, Facing,
+    Obstacles, Pose, ShotTarget, Wheels, BALL_SAFETY_MM, ROBOT_SAFETY_MM,
 };
 use geom::Vec2;
 
@@ -104,11 +106,70 @@ pub struct Strategy {
     last_roles: [Role; MAX_TEAM_SIZE],
     last_ball: Vec2,
     last_assignment: Assignment,
+    last_wheels: [Wheels; MAX_TEAM_SIZE],
+    latency_s: f32,
+    stall: [StallWatch; MAX_TEAM_SIZE],
 }
+
+/// Frames a robot may be commanded to drive without moving before it backs off (≈ 0.7 s at
+/// 60 Hz).
+pub const STALL_FRAMES: u16 = 40;
+/// Frames a stalled robot backs off for (≈ 0.33 s at 60 Hz).
+pub const BACKOFF_FRAMES: u16 = 20;
+/// A robot that stays within this distance counts as not moving.
+pub const STALL_RADIUS_MM: f32 = 15.0;
+/// Commanded forward speeds below this do not count towards a stall.
+pub const STALL_MIN_SPEED_MM_S: f32 = 250.0;
+
+/// Detects a robot that is commanded to drive but does not move (pushing another robot, a
+/// wall, a squeezed ball) and makes it back off, straight and opposite to what it was
+/// commanded, for [`BACKOFF_FRAMES`].
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct StallWatch {
+    anchor: Vec2,
+    frames: u16,
+    backoff: u16,
+    backoff_v_mm_s: f32,
+}
+
+impl StallWatch {
+    fn update(&mut self, pos: Vec2, cmd: Wheels, max_mm_s: f32) -> Wheels {
+        if self.backoff > 0 {
+            self.backoff -= 1;
+            self.anchor = pos;
+            self.frames = 0;
+            return Wheels {
+                left_mm_s: self.backoff_v_mm_s,
+                right_mm_s: self.backoff_v_mm_s,
+            };
+        }
+        let v = cmd.v_mm_s();
+        if v.abs() > STALL_MIN_SPEED_MM_S && pos.dist(self.anchor) < STALL_RADIUS_MM {
+            self.frames = self.frames.saturating_add(1);
+        } else {
+            self.anchor = pos;
+            self.frames = 0;
+        }
+        if self.frames >= STALL_FRAMES {
+            self.frames = 0;
+            self.backoff = BACKOFF_FRAMES;
+            self.backoff_v_mm_s = -v.signum() * 0.6 * max_mm_s;
+        }
+        cmd
+    }
+}
+
+/// Default look-ahead of [`Strategy::set_latency_compensation_s`]: about camera exposure to
+/// wheels (pipeline, radio, motor lag).
+pub const DEFAULT_LATENCY_COMPENSATION_S: f32 = 0.05;
+/// An opponent this close to the ball makes the attacker hurry ([`ShotTarget::hurry`]).
+pub const HURRY_RANGE_MM: f32 = 0.0;
+/// Tracker velocities above this are not trusted (treated as unknown).
+pub const MAX_TRACKED_SPEED_MM_S: f32 = 8000.0;
 
 /// Default attacker hysteresis used by [`Strategy`] (see
 /// [`TaskAssigner::set_attacker_hysteresis_mm`]).
-pub const DEFAULT_ATTACKER_HYSTERESIS_MM: f32 = 40.0;
+pub const DEFAULT_ATTACKER_HYSTERESIS_MM: f32 = 100.0;
 
 impl Strategy {
     /// A strategy with the Normal formation and the Middle defender position.
@@ -120,7 +181,7 @@ impl Strategy {
             0.0
         };
         let mut assigner = TaskAssigner::new(config.geometry);
-        assigner.set_attacker_hysteresis_mm(DEFAULT_ATTACKER_HYSTERESIS_MM);
+        assigner.set_attacker_hysteresis_mm(tune::get_or("hyst", DEFAULT_ATTACKER_HYSTERESIS_MM));
         Strategy {
             geometry: config.geometry,
             team_size: config.team_size.min(MAX_TEAM_SIZE),
@@ -130,6 +191,43 @@ impl Strategy {
             last_roles: [Role::None; MAX_TEAM_SIZE],
             last_ball: Vec2::ZERO,
             last_assignment: Assignment::empty(Formation::Normal, DefenderPosition::Middle),
+            last_wheels: [Wheels::STOP; MAX_TEAM_SIZE],
+            latency_s: tune::get_or("latency", DEFAULT_LATENCY_COMPENSATION_S),
+            stall: [StallWatch::default(); MAX_TEAM_SIZE],
+        }
+    }
+
+    /// How far ahead (s) the behaviours look: robots and ball are moved forward by this much
+    /// before deciding (robots by the mean of the tracker's velocity and the last command,
+    /// the ball by [`behaviours::predict_ball`]). 0 disables it; clamped to 0..=0.5 s.
+    pub fn set_latency_compensation_s(&mut self, latency_s: f32) {
+        self.latency_s = if latency_s.is_finite() {
+            latency_s.clamp(0.0, 0.5)
+        } else {
+            0.0
+        };
+    }
+
+    /// A robot's pose moved forward by the latency compensation.
+    fn predicted_pose(&self, id: usize, pos: Vec2, r: &shared_types::DetectedRobot) -> Pose {
+        let heading = r.heading_rad;
+        let cmd = self.last_wheels[id];
+        let cmd_v = Vec2::from_angle(heading) * cmd.v_mm_s();
+        let cmd_w = cmd.omega_rad_s();
+        let tracked = Vec2::new(r.vx_mm_s, r.vy_mm_s);
+        let (v, w) = if tracked.is_finite()
+            && tracked.norm() < MAX_TRACKED_SPEED_MM_S
+            && r.omega_rad_s.is_finite()
+            && r.omega_rad_s.abs() < 100.0
+        {
+            ((tracked + cmd_v) * 0.5, 0.5 * (r.omega_rad_s + cmd_w))
+        } else {
+            (cmd_v, cmd_w)
+        };
+        let t = self.latency_s;
+        Pose {
+            pos: pos + v * t,
+            heading_rad: geom::wrap_angle(heading + w * t),
         }
     }
 
@@ -191,6 +289,7 @@ impl Strategy {
         if det.calibrated == 0 {
             self.last_assignment = Assignment::empty(self.formation(), self.defender_position());
             self.last_roles = [Role::None; MAX_TEAM_SIZE];
+            self.last_wheels = [Wheels::STOP; MAX_TEAM_SIZE];
             return out;
         }
 
@@ -200,15 +299,18 @@ impl Strategy {
         if ball_ok {
             self.last_ball = raw_ball;
         }
-        let ball = self.last_ball;
+        let seen_ball = self.last_ball;
         let ball_vel = Vec2::new(det.ball.vx_mm_s, det.ball.vy_mm_s);
-        let ball_vel = if ball_ok && ball_vel.is_finite() {
+        let ball_vel = if ball_ok && ball_vel.is_finite() && ball_vel.norm() < MAX_TRACKED_SPEED_MM_S
+        {
             ball_vel
         } else {
             Vec2::ZERO
         };
+        // Behaviours act on where things will be when the command takes effect.
+        let ball = predict_ball(&g, seen_ball, ball_vel, self.latency_s);
 
-        let scene = Scene::from_detections(det, in_play_mask, self.team_size, ball);
+        let scene = Scene::from_detections(det, in_play_mask, self.team_size, seen_ball);
         let a = self.assigner.assign(&scene);
         self.last_assignment = a;
         out.attacker = a.attacker.unwrap_or(NONE_U8);
@@ -220,7 +322,14 @@ impl Strategy {
                 *o = Vec2::new(r.x_mm, r.y_mm);
             }
         }
-        let shot_target = choose_shot_target(&g, ball, &opponents);
+        let mut shot_target = if tune::get("clearance_target") > 0.5 {
+            behaviours::choose_shot_target_by_clearance(&g, ball, &opponents)
+        } else {
+            choose_shot_target(&g, ball, &opponents)
+        };
+        shot_target.hurry = opponents
+            .iter()
+            .any(|o| o.is_finite() && o.dist(ball) < HURRY_RANGE_MM);
 
         for id in 0..MAX_TEAM_SIZE {
             let role = a.roles[id];
@@ -228,12 +337,10 @@ impl Strategy {
                 self.memory[id] = DriveMemory::default();
             }
             self.last_roles[id] = role;
+            self.last_wheels[id] = Wheels::STOP;
             let Some(pos) = scene.ours[id] else { continue };
             let r = &det.ours[id];
-            let pose = Pose {
-                pos,
-                heading_rad: r.heading_rad,
-            };
+            let pose = self.predicted_pose(id, pos, r);
             let mut wheels = Wheels::STOP;
             if play && pose.heading_rad.is_finite() {
                 let mut obs = Obstacles::new();
@@ -248,9 +355,12 @@ impl Strategy {
                 let mem = &mut self.memory[id];
                 let p = &self.params;
                 wheels = match role {
-                    Role::Attacker => {
-                        shoot(&g, pose, ball, ball_vel, shot_target, &obs, true, mem, p)
-                    }
+                    Role::Attacker => match threat_block_point(&g, pos, ball, ball_vel)
+                        .filter(|_| tune::get("no_block") < 0.5)
+                    {
+                        Some(at) => block(&g, pose, at, ball_vel, &obs, mem, p),
+                        None => shoot(&g, pose, ball, ball_vel, shot_target, &obs, true, mem, p),
+                    },
                     Role::Goalie => goalie(&g, pose, ball, ball_vel, &obs, mem, p),
                     Role::Helper | Role::Defender => {
                         obs.push(ball, BALL_SAFETY_MM);
@@ -265,7 +375,13 @@ impl Strategy {
                     Role::None => Wheels::STOP,
                 };
             }
+            if play && tune::get("no_stall") < 0.5 {
+                wheels = self.stall[id].update(pos, wheels, self.params.max_speed_mm_s);
+            } else {
+                self.stall[id] = StallWatch::default();
+            }
             let w = wheels.sanitized(self.params.max_speed_mm_s);
+            self.last_wheels[id] = w;
             out.robots[id] = WheelCommand {
                 left_mm_s: w.left_mm_s,
                 right_mm_s: w.right_mm_s,

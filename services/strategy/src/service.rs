@@ -86,6 +86,7 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
             Err(_) => port_errors += 1,
         }
     }
+    runtime::alloc::end_steady();
     Ok(serde_json::json!({
         "loop": stats,
         "commands": decided,

@@ -118,6 +118,7 @@ fn ball_shooting_reaches_the_ball_from_behind_on_the_shooting_line() {
     let target = ShotTarget {
         point: Vec2::new(1120.0, 0.0),
         half_width_mm: 150.0,
+        hurry: false,
     };
     let u = (target.point - ball).normalized_or(Vec2::ZERO);
     let starts = [

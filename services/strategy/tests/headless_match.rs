@@ -150,8 +150,8 @@ impl Harness {
             t.ball.vy_mm_s,
             a.attacker
         );
-        for r in &t.ours[..n] {
-            print!(" ({:.0},{:.0},{:.1})", r.x_mm, r.y_mm, r.heading_rad);
+        for (r, w) in t.ours[..n].iter().zip(self.wheels.iter()) {
+            print!(" ({:.0},{:.0},{:.1} w{:.0}/{:.0})", r.x_mm, r.y_mm, r.heading_rad, w[0], w[1]);
         }
         print!(" | them");
         for r in &t.theirs[..n] {
@@ -252,7 +252,8 @@ fn shot_drill() {
     let only: Option<u64> = std::env::var("DRILL_TRIAL").ok().and_then(|s| s.parse().ok());
     for k in 0..trials {
         let verbose = only == Some(k);
-        let mut h = Harness::new(OpponentKind::Still, 1, k + 1);
+        let size: usize = std::env::var("DRILL_SIZE").ok().and_then(|s| s.parse().ok()).unwrap_or(1);
+        let mut h = Harness::new(OpponentKind::Still, size, k + 1);
         while h.world.phase() != shared_types::GamePhase::Play {
             h.step();
         }
@@ -262,15 +263,23 @@ fn shot_drill() {
         let d = 150.0 + 400.0 * rnd();
         let rx = bx + d * a.cos();
         let ry = by + d * a.sin();
+        let th = rnd() * 6.283;
+        let (bx, by, rx, ry, th) = match std::env::var("DRILL_AT") {
+            Ok(v) => {
+                let f: Vec<f32> = v.split(',').map(|x| x.parse().unwrap()).collect();
+                (f[0], f[1], f[2], f[3], f[4])
+            }
+            Err(_) => (bx, by, rx, ry, th),
+        };
         h.world.place_ball(bx, by, 0.0, 0.0);
-        h.world.place_robot(Team::Us, 0, rx, ry, rnd() * 6.283);
+        h.world.place_robot(Team::Us, 0, rx, ry, th);
         if only.is_some_and(|o| o != k) {
             continue;
         }
         let mut scored = None;
         for ms in 0..5000 {
             let ev = h.step();
-            if verbose && ms % 50 == 0 {
+            if verbose && ms % 20 == 0 {
                 h.trace(&ev);
             }
             if ev.goal.is_some() || h.world.phase() != shared_types::GamePhase::Play {

@@ -73,6 +73,7 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
             calibrated_at_frame = det.stamp.frame_no;
         }
     }
+    runtime::alloc::end_steady();
     let s = vision.stats();
     Ok(serde_json::json!({
         "loop": stats,

@@ -14,6 +14,17 @@ use shared_types::{GroundTruth, TruthRobot, BALL_RADIUS_MM, MAX_TEAM_SIZE, ROBOT
 #[test]
 fn random_scenes_are_detected_accurately_after_calibration() {
     let mut rng = Rng::new(2024);
+    let t0 = Instant::now();
+    let camera =
+        field_sim::camera::Camera::new(field_sim::camera::CameraConfig::default()).unwrap();
+    let t1 = Instant::now();
+    let vision = vision::Vision::new(vision::VisionConfig::default()).unwrap();
+    eprintln!(
+        "construction: Camera::new {:.1} ms, Vision::new {:.1} ms",
+        (t1 - t0).as_secs_f64() * 1e3,
+        t1.elapsed().as_secs_f64() * 1e3
+    );
+    drop((camera, vision));
     let mut rig = Rig::new(7);
     let g = rig.camera.config().geometry;
     let frames = rig.calibrate(&mut rng, 300);

@@ -1,0 +1,70 @@
+//! The IPC hot path allocates nothing of its own once ports exist: receive and wait make no
+//! allocation; publish makes exactly one, the reference-counted sample state that iceoryx2
+//! 0.10 creates inside every loan (`ChunkMutSharedState`), which `count_loan` accounts for.
+
+use std::time::Duration;
+
+use runtime::ipc::{Ipc, Qos};
+use shared_types::{RobotCommand, TeamCommand};
+
+#[global_allocator]
+static ALLOC: runtime::alloc::CountingAlloc = runtime::alloc::CountingAlloc;
+
+fn count<R>(f: impl FnOnce() -> R) -> (R, u64) {
+    let before = runtime::alloc::total_allocs();
+    let r = f();
+    (r, runtime::alloc::total_allocs() - before)
+}
+
+#[test]
+fn publish_receive_and_wait_do_not_allocate() {
+    let prefix = format!("noalloc{}", std::process::id());
+    let ipc = Ipc::new(&prefix, "test").unwrap();
+    let p = ipc.publisher::<TeamCommand>("t/team", Qos::STREAM).unwrap();
+    let s = ipc.subscriber::<TeamCommand>("t/team", Qos::STREAM).unwrap();
+    let p2 = ipc.publisher::<RobotCommand>("t/robot", Qos::STATE).unwrap();
+    let s2 = ipc.subscriber::<RobotCommand>("t/robot", Qos::STATE).unwrap();
+    let frames = ipc.frame_publisher("t/frame", 1 << 20).unwrap();
+    let fs = ipc.frame_subscriber("t/frame").unwrap();
+    // Warm up.
+    for _ in 0..10 {
+        p.publish(TeamCommand::default()).unwrap();
+        p2.publish(RobotCommand::default()).unwrap();
+        frames.publish_with(1000, |_, px| px.fill(1)).unwrap();
+        s.wait(Duration::from_millis(1));
+        s.latest().unwrap();
+        s2.latest().unwrap();
+        fs.latest().unwrap();
+    }
+    let (_, a) = count(|| {
+        for _ in 0..100 {
+            p.publish(TeamCommand::default()).unwrap();
+        }
+    });
+    let (_, b) = count(|| {
+        for _ in 0..100 {
+            s.next().unwrap();
+        }
+    });
+    let (_, c) = count(|| {
+        for _ in 0..100 {
+            s.wait(Duration::from_micros(10));
+        }
+    });
+    let (_, d) = count(|| {
+        for _ in 0..100 {
+            frames.publish_with(1000, |_, px| px.fill(2)).unwrap();
+            let _ = fs.latest().unwrap();
+        }
+    });
+    let (_, e) = count(|| {
+        for _ in 0..100 {
+            s2.latest().unwrap();
+        }
+    });
+    drop((p, s, p2, s2, frames, fs));
+    drop(ipc);
+    runtime::ipc::remove_stack_resources(&prefix);
+    assert_eq!((b, c, e), (0, 0, 0), "next, wait, latest(empty)");
+    assert_eq!((a, d), (100, 100), "one iceoryx2 loan allocation per publish, nothing else");
+}
