@@ -304,7 +304,11 @@ mod tests {
         Some(LinkStatus {
             t_ns: t,
             robot_id: id,
-            state: if up { LinkState::Connected } else { LinkState::Lost } as u8,
+            state: if up {
+                LinkState::Connected
+            } else {
+                LinkState::Lost
+            } as u8,
             ..Default::default()
         })
     }
@@ -346,10 +350,16 @@ mod tests {
     #[test]
     fn waits_for_links_then_forwards() {
         let mut c = Control::new(cfg(), 0);
-        let o = c.step(10 * MS, &inputs(10 * MS, Some(team(10 * MS, 100.0)), [true, false]));
+        let o = c.step(
+            10 * MS,
+            &inputs(10 * MS, Some(team(10 * MS, 100.0)), [true, false]),
+        );
         assert_eq!(c.mode(), ControlMode::Connecting);
         assert_eq!(o.commands[0].unwrap().left_mm_s, 0.0);
-        let o = c.step(20 * MS, &inputs(20 * MS, Some(team(20 * MS, 100.0)), [true, true]));
+        let o = c.step(
+            20 * MS,
+            &inputs(20 * MS, Some(team(20 * MS, 100.0)), [true, true]),
+        );
         assert_eq!(c.mode(), ControlMode::Strategy);
         assert_eq!(o.status.ready, 1);
         assert_eq!(o.commands[0].unwrap().left_mm_s, 100.0);
@@ -358,7 +368,10 @@ mod tests {
     #[test]
     fn plays_with_who_is_up_after_the_link_timeout() {
         let mut c = Control::new(cfg(), 0);
-        let o = c.step(1001 * MS, &inputs(1001 * MS, Some(team(1001 * MS, 100.0)), [true, false]));
+        let o = c.step(
+            1001 * MS,
+            &inputs(1001 * MS, Some(team(1001 * MS, 100.0)), [true, false]),
+        );
         assert_eq!(o.status.ready, 1);
         assert_eq!(o.status.in_play_mask, 0b01);
         assert_eq!(o.commands[0].unwrap().left_mm_s, 100.0);
@@ -369,8 +382,14 @@ mod tests {
     #[test]
     fn never_forwards_a_command_older_than_the_limit() {
         let mut c = Control::new(cfg(), 0);
-        c.step(10 * MS, &inputs(10 * MS, Some(team(10 * MS, 100.0)), [true, true]));
-        let o = c.step(200 * MS, &inputs(200 * MS, Some(team(90 * MS, 100.0)), [true, true]));
+        c.step(
+            10 * MS,
+            &inputs(10 * MS, Some(team(10 * MS, 100.0)), [true, true]),
+        );
+        let o = c.step(
+            200 * MS,
+            &inputs(200 * MS, Some(team(90 * MS, 100.0)), [true, true]),
+        );
         assert_eq!(o.commands[0].unwrap().left_mm_s, 0.0);
         assert_eq!(o.status.stale_dropped, 1);
         assert_eq!(c.mode(), ControlMode::Safe);
@@ -379,7 +398,10 @@ mod tests {
     #[test]
     fn takes_over_when_strategy_is_silent_and_hands_back_with_hysteresis() {
         let mut c = Control::new(cfg(), 0);
-        c.step(10 * MS, &inputs(10 * MS, Some(team(10 * MS, 100.0)), [true, true]));
+        c.step(
+            10 * MS,
+            &inputs(10 * MS, Some(team(10 * MS, 100.0)), [true, true]),
+        );
         assert_eq!(c.mode(), ControlMode::Strategy);
         // A supervision tick 70 ms later without a command: stale, take over.
         let o = c.step(80 * MS, &inputs(80 * MS, None, [true, true]));
@@ -435,7 +457,10 @@ mod tests {
     fn estop_is_final() {
         let mut c = Control::new(cfg(), 0);
         c.estop();
-        let o = c.step(10 * MS, &inputs(10 * MS, Some(team(10 * MS, 100.0)), [true, true]));
+        let o = c.step(
+            10 * MS,
+            &inputs(10 * MS, Some(team(10 * MS, 100.0)), [true, true]),
+        );
         assert_eq!(c.mode(), ControlMode::EStop);
         assert_eq!(o.commands[0].unwrap().left_mm_s, 0.0);
     }

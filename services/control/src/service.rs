@@ -8,7 +8,9 @@ use runtime::looping::{sleep_until, LoopStats};
 use runtime::service::{mark_steady_after_warm_up, Context};
 use shared_types::services as names;
 use shared_types::time::monotonic_ns;
-use shared_types::{ControlStatus, GameState, LinkStatus, RobotCommand, TeamCommand, MAX_TEAM_SIZE};
+use shared_types::{
+    ControlStatus, GameState, LinkStatus, RobotCommand, TeamCommand, MAX_TEAM_SIZE,
+};
 
 use crate::{Control, ControlConfig, Inputs};
 
@@ -98,7 +100,12 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
         }
         let out = control.step(now, &inputs);
         let publish_ns = monotonic_ns();
-        for (id, cmd) in out.commands.iter().enumerate().take(MAX_TEAM_SIZE.min(team_size)) {
+        for (id, cmd) in out
+            .commands
+            .iter()
+            .enumerate()
+            .take(MAX_TEAM_SIZE.min(team_size))
+        {
             if let Some(mut cmd) = *cmd {
                 cmd.stamp.publish_ns = publish_ns;
                 match cmd_pubs[id].publish(cmd) {

@@ -11,9 +11,7 @@ use runtime::looping::Periodic;
 use runtime::service::{mark_steady_after_warm_up, Context};
 use shared_types::services as names;
 use shared_types::time::monotonic_ns;
-use shared_types::{
-    ControlStatus, GameState, GroundTruth, SimTelemetry, MAX_TEAM_SIZE,
-};
+use shared_types::{ControlStatus, GameState, GroundTruth, SimTelemetry, MAX_TEAM_SIZE};
 
 use crate::camera::{Camera, CameraConfig};
 use crate::firmware::{FirmwareConfig, FirmwareHandle};
@@ -44,7 +42,9 @@ fn world_config(cfg: &StackConfig) -> WorldConfig {
     w
 }
 
-fn spawn_firmware(cfg: &StackConfig) -> Result<Vec<Option<FirmwareHandle>>, Box<dyn std::error::Error>> {
+fn spawn_firmware(
+    cfg: &StackConfig,
+) -> Result<Vec<Option<FirmwareHandle>>, Box<dyn std::error::Error>> {
     let mut handles = Vec::with_capacity(MAX_TEAM_SIZE);
     for id in 0..cfg.game.team_size as u8 {
         let robot = cfg.robot(id).ok_or_else(|| format!("robot {id} missing"))?;
@@ -151,7 +151,10 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
                 command_frames[id] = w.frame_no;
                 if w.left_mm_s != 0 || w.right_mm_s != 0 {
                     let captured = capture_ns_of[w.frame_no as usize % CAPTURE_RING];
-                    if w.frame_no == 0 || captured == 0 || now.saturating_sub(captured) > violation_age_ns {
+                    if w.frame_no == 0
+                        || captured == 0
+                        || now.saturating_sub(captured) > violation_age_ns
+                    {
                         violating = true;
                     }
                 }

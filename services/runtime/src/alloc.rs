@@ -121,7 +121,9 @@ pub fn steady_loans() -> u64 {
     if !STEADY.load(Ordering::Relaxed) {
         return 0;
     }
-    LOANS.load(Ordering::Relaxed).min(LOANS_END.load(Ordering::Relaxed))
+    LOANS
+        .load(Ordering::Relaxed)
+        .min(LOANS_END.load(Ordering::Relaxed))
         - LOANS_MARK.load(Ordering::Relaxed)
 }
 
@@ -130,7 +132,9 @@ pub fn steady_allocs() -> u64 {
     if !STEADY.load(Ordering::Relaxed) {
         return 0;
     }
-    ALLOCS.load(Ordering::Relaxed).min(STEADY_END.load(Ordering::Relaxed))
+    ALLOCS
+        .load(Ordering::Relaxed)
+        .min(STEADY_END.load(Ordering::Relaxed))
         - STEADY_MARK.load(Ordering::Relaxed)
 }
 

@@ -315,7 +315,11 @@ impl StackConfig {
             ));
         }
         positive(file, "match.half_minutes", self.game.half_minutes)?;
-        positive(file, "match.pre_game_timeout_s", self.game.pre_game_timeout_s)?;
+        positive(
+            file,
+            "match.pre_game_timeout_s",
+            self.game.pre_game_timeout_s,
+        )?;
         if self.physics.rate_hz < 500 || self.physics.rate_hz > 10_000 {
             return Err(bad(
                 "physics.rate_hz",
@@ -363,7 +367,10 @@ impl StackConfig {
         if c.max_speed_mm_s > shared_types::MAX_WHEEL_SPEED_MM_S {
             return Err(bad(
                 "control.max_speed_mm_s",
-                format!("exceeds the robots' {} mm/s", shared_types::MAX_WHEEL_SPEED_MM_S),
+                format!(
+                    "exceeds the robots' {} mm/s",
+                    shared_types::MAX_WHEEL_SPEED_MM_S
+                ),
             ));
         }
         positive(file, "srp.cycle_ms", self.srp.cycle_ms)?;
@@ -394,11 +401,18 @@ impl StackConfig {
         if self.robots.len() != n {
             return Err(bad(
                 "robots",
-                format!("{} robots listed but match.team_size is {n}", self.robots.len()),
+                format!(
+                    "{} robots listed but match.team_size is {n}",
+                    self.robots.len()
+                ),
             ));
         }
-        let (mut ids, mut ports, mut services, mut endpoints) =
-            (HashSet::new(), HashSet::new(), HashSet::new(), HashSet::new());
+        let (mut ids, mut ports, mut services, mut endpoints) = (
+            HashSet::new(),
+            HashSet::new(),
+            HashSet::new(),
+            HashSet::new(),
+        );
         for (i, r) in self.robots.iter().enumerate() {
             if r.id as usize >= n {
                 return Err(bad(
@@ -407,7 +421,10 @@ impl StackConfig {
                 ));
             }
             if !ids.insert(r.id) {
-                return Err(bad(&format!("robots[{i}].id"), format!("duplicate id {}", r.id)));
+                return Err(bad(
+                    &format!("robots[{i}].id"),
+                    format!("duplicate id {}", r.id),
+                ));
             }
             if !ports.insert(r.port) {
                 return Err(bad(
@@ -489,8 +506,11 @@ mod tests {
     use super::*;
 
     fn default_text() -> String {
-        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../config/stack.toml"))
-            .expect("config/stack.toml")
+        std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../config/stack.toml"
+        ))
+        .expect("config/stack.toml")
     }
 
     fn err(text: &str) -> String {
@@ -528,7 +548,10 @@ mod tests {
     fn duplicate_ports_are_refused() {
         let t = default_text().replace("port = 11", "port = 10");
         let e = err(&t);
-        assert!(e.contains("robots[1].port") && e.contains("duplicate"), "{e}");
+        assert!(
+            e.contains("robots[1].port") && e.contains("duplicate"),
+            "{e}"
+        );
     }
 
     #[test]
@@ -541,7 +564,9 @@ mod tests {
     #[test]
     fn a_missing_file_is_named() {
         let e = StackConfig::load(Path::new("/nonexistent/stack.toml")).unwrap_err();
-        assert!(e.to_string().starts_with("/nonexistent/stack.toml: cannot read"));
+        assert!(e
+            .to_string()
+            .starts_with("/nonexistent/stack.toml: cannot read"));
     }
 
     #[test]

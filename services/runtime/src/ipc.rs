@@ -421,7 +421,10 @@ impl FramePublisher {
             return Err(PortError::TooLarge);
         }
         crate::alloc::count_loan();
-        let uninit = self.port.loan_slice_uninit(len).map_err(|_| PortError::Loan)?;
+        let uninit = self
+            .port
+            .loan_slice_uninit(len)
+            .map_err(|_| PortError::Loan)?;
         // Shared memory is zero-filled when the data segment is created and only ever holds
         // bytes, so it is initialised; writing the pixels below overwrites every byte.
         // SAFETY: every bit pattern is a valid u8.
@@ -476,7 +479,12 @@ pub fn stack_resources(stack_prefix: &str) -> Vec<std::path::PathBuf> {
     let prefix = resource_prefix(stack_prefix);
     let mut found = Vec::new();
     collect(std::path::Path::new("/dev/shm"), &prefix, false, &mut found);
-    collect(std::path::Path::new(ICEORYX2_ROOT), &prefix, true, &mut found);
+    collect(
+        std::path::Path::new(ICEORYX2_ROOT),
+        &prefix,
+        true,
+        &mut found,
+    );
     found
 }
 

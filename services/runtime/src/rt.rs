@@ -18,7 +18,9 @@ pub fn apply(process: &str, req: RtRequest) -> Vec<String> {
         match cores.into_iter().find(|c| c.id == cpu) {
             Some(core) => {
                 if !core_affinity::set_for_current(core) {
-                    warnings.push(format!("{process}: cannot pin to cpu {cpu}; running unpinned"));
+                    warnings.push(format!(
+                        "{process}: cannot pin to cpu {cpu}; running unpinned"
+                    ));
                 }
             }
             None => warnings.push(format!(

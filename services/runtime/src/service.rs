@@ -73,7 +73,10 @@ pub fn main(
         let loans = crate::alloc::steady_loans();
         obj.insert("steady_allocs".into(), steady.into());
         obj.insert("steady_ipc_loans".into(), loans.into());
-        obj.insert("steady_allocs_own".into(), steady.saturating_sub(loans).into());
+        obj.insert(
+            "steady_allocs_own".into(),
+            steady.saturating_sub(loans).into(),
+        );
         obj.insert("total_allocs".into(), crate::alloc::total_allocs().into());
         obj.insert("steady_marked".into(), crate::alloc::is_steady().into());
     }

@@ -21,9 +21,15 @@ fn publish_receive_and_wait_do_not_allocate() {
     let prefix = format!("noalloc{}", std::process::id());
     let ipc = Ipc::new(&prefix, "test").unwrap();
     let p = ipc.publisher::<TeamCommand>("t/team", Qos::STREAM).unwrap();
-    let s = ipc.subscriber::<TeamCommand>("t/team", Qos::STREAM).unwrap();
-    let p2 = ipc.publisher::<RobotCommand>("t/robot", Qos::STATE).unwrap();
-    let s2 = ipc.subscriber::<RobotCommand>("t/robot", Qos::STATE).unwrap();
+    let s = ipc
+        .subscriber::<TeamCommand>("t/team", Qos::STREAM)
+        .unwrap();
+    let p2 = ipc
+        .publisher::<RobotCommand>("t/robot", Qos::STATE)
+        .unwrap();
+    let s2 = ipc
+        .subscriber::<RobotCommand>("t/robot", Qos::STATE)
+        .unwrap();
     let frames = ipc.frame_publisher("t/frame", 1 << 20).unwrap();
     let fs = ipc.frame_subscriber("t/frame").unwrap();
     // Warm up.
@@ -66,5 +72,9 @@ fn publish_receive_and_wait_do_not_allocate() {
     drop(ipc);
     runtime::ipc::remove_stack_resources(&prefix);
     assert_eq!((b, c, e), (0, 0, 0), "next, wait, latest(empty)");
-    assert_eq!((a, d), (100, 100), "one iceoryx2 loan allocation per publish, nothing else");
+    assert_eq!(
+        (a, d),
+        (100, 100),
+        "one iceoryx2 loan allocation per publish, nothing else"
+    );
 }

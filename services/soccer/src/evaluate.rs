@@ -105,7 +105,10 @@ impl Evaluator {
             if dr.valid == 1 && dr.frames_unseen == 0 {
                 let e = (dr.x_mm - tr.x_mm).hypot(dr.y_mm - tr.y_mm);
                 Self::record(&mut self.robot_um, e);
-                Self::record(&mut self.heading_mdeg, wrap_deg(dr.heading_rad - tr.heading_rad));
+                Self::record(
+                    &mut self.heading_mdeg,
+                    wrap_deg(dr.heading_rad - tr.heading_rad),
+                );
             } else {
                 self.robots_missed += 1;
             }
@@ -121,7 +124,10 @@ impl Evaluator {
             match best {
                 Some((e, r)) if e < 100.0 => {
                     Self::record(&mut self.robot_um, e);
-                    Self::record(&mut self.heading_mdeg, wrap_deg(r.heading_rad - tr.heading_rad));
+                    Self::record(
+                        &mut self.heading_mdeg,
+                        wrap_deg(r.heading_rad - tr.heading_rad),
+                    );
                 }
                 _ => self.robots_missed += 1,
             }

@@ -141,7 +141,11 @@ fn default_out() -> PathBuf {
 fn service_list(config: &StackConfig) -> Vec<Service> {
     let mut list = vec![Service::new("field-sim", "field-sim", None)];
     for r in &config.robots {
-        list.push(Service::new(&format!("srp-tx-{}", r.id), "srp-tx", Some(r.id)));
+        list.push(Service::new(
+            &format!("srp-tx-{}", r.id),
+            "srp-tx",
+            Some(r.id),
+        ));
     }
     for (name, bin) in [
         ("control", "control"),
@@ -255,7 +259,10 @@ fn stop_group(services: &mut [Service], group: &[&str], grace: Duration) {
         if monotonic_ns() >= deadline {
             for s in services.iter_mut().filter(|s| selected(s)) {
                 if s.child.is_some() {
-                    eprintln!("warning: {} did not stop within {grace:?}; killing it", s.name);
+                    eprintln!(
+                        "warning: {} did not stop within {grace:?}; killing it",
+                        s.name
+                    );
                     s.signal(libc::SIGKILL);
                     if let Some(c) = s.child.as_mut() {
                         let _ = c.wait();
@@ -298,7 +305,11 @@ fn run(config: &StackConfig, args: &RunArgs) -> anyhow::Result<i32> {
 
     // Ordered stop: the producers of commands first, then the transmitters (they send stop
     // frames before closing their links), then the world.
-    stop_group(&mut services, &["vision", "strategy", "control"], Duration::from_millis(600));
+    stop_group(
+        &mut services,
+        &["vision", "strategy", "control"],
+        Duration::from_millis(600),
+    );
     stop_group(&mut services, &["srp-tx"], Duration::from_millis(600));
     stop_group(&mut services, &["field-sim"], Duration::from_millis(600));
     let wall_s = (monotonic_ns() - started) as f64 * 1e-9;

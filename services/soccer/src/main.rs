@@ -5,7 +5,11 @@ use std::path::PathBuf;
 use clap::{Parser, Subcommand};
 
 #[derive(Debug, Parser)]
-#[command(name = "soccer", version, about = "A zero-copy real-time control stack for a team of wheeled soccer robots")]
+#[command(
+    name = "soccer",
+    version,
+    about = "A zero-copy real-time control stack for a team of wheeled soccer robots"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

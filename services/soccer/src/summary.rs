@@ -74,7 +74,8 @@ pub fn build(i: Inputs<'_>) -> Value {
         Some(list) => list
             .iter()
             .map(|r| {
-                let rejected = u(r, "rejected_corrupt") + u(r, "rejected_foreign") + u(r, "rejected_stale");
+                let rejected =
+                    u(r, "rejected_corrupt") + u(r, "rejected_foreign") + u(r, "rejected_stale");
                 json!({
                     "id": u(r, "id"),
                     "accepted": u(r, "accepted"),

@@ -67,9 +67,18 @@ pub struct Scene {
 impl Scene {
     /// The scene of one detection message: the ball as given, our robots in play by the
     /// rule in the module docs. `team_size` above [`MAX_TEAM_SIZE`] counts as the maximum.
-    pub fn from_detections(det: &Detections, in_play_mask: u8, team_size: usize, ball: Vec2) -> Scene {
+    pub fn from_detections(
+        det: &Detections,
+        in_play_mask: u8,
+        team_size: usize,
+        ball: Vec2,
+    ) -> Scene {
         let mut ours = [None; MAX_TEAM_SIZE];
-        for (id, slot) in ours.iter_mut().enumerate().take(team_size.min(MAX_TEAM_SIZE)) {
+        for (id, slot) in ours
+            .iter_mut()
+            .enumerate()
+            .take(team_size.min(MAX_TEAM_SIZE))
+        {
             let r = &det.ours[id];
             let p = Vec2::new(r.x_mm, r.y_mm);
             if in_play_mask & (1 << id) != 0 && r.valid != 0 && p.is_finite() {
@@ -165,9 +174,8 @@ pub fn helper_positions(g: &FieldGeometry, attacker: Vec2, formation: Formation)
     if right < -ymax {
         right = ay + 2.0 * off;
     }
-    [Vec2::new(x, left), Vec2::new(x, right)].map(|p| {
-        out_of_own_goal_area(g, clamp_to_field(g, p, WALL_MARGIN_MM), GOAL_AREA_MARGIN_MM)
-    })
+    [Vec2::new(x, left), Vec2::new(x, right)]
+        .map(|p| out_of_own_goal_area(g, clamp_to_field(g, p, WALL_MARGIN_MM), GOAL_AREA_MARGIN_MM))
 }
 
 /// The x of the defender's line: [`DEFENDER_LINE_GAP_MM`] in front of our goal area
@@ -267,7 +275,8 @@ pub fn assign_with_incumbent(
         Some((inc, m)) if inc == id => good_side_depth(g, ball, p) > -m,
         _ => on_good_side(g, ball, p),
     };
-    let attacker = closest(ours, ball, good, bonus).or_else(|| closest(ours, ball, |_, _| true, bonus));
+    let attacker =
+        closest(ours, ball, good, bonus).or_else(|| closest(ours, ball, |_, _| true, bonus));
     let Some(att) = attacker else {
         return out;
     };

@@ -35,12 +35,13 @@
 use core::f32::consts::{FRAC_PI_2, PI};
 
 use shared_types::{
-    FieldGeometry, BALL_RADIUS_MM, MAX_TEAM_SIZE, MAX_WHEEL_SPEED_MM_S, ROBOT_SIZE_MM, WHEEL_BASE_MM,
+    FieldGeometry, BALL_RADIUS_MM, MAX_TEAM_SIZE, MAX_WHEEL_SPEED_MM_S, ROBOT_SIZE_MM,
+    WHEEL_BASE_MM,
 };
 
 use crate::geom::{
-    clamp_to_field, clampf, in_own_goal_area, out_of_own_goal_area, wrap_angle,
-    wrap_half_turn, Vec2, ROBOT_HALF_MM, WALL_MARGIN_MM,
+    clamp_to_field, clampf, in_own_goal_area, out_of_own_goal_area, wrap_angle, wrap_half_turn,
+    Vec2, ROBOT_HALF_MM, WALL_MARGIN_MM,
 };
 
 /// Distance of the aiming point behind the ball on the shooting line.
@@ -123,7 +124,13 @@ impl Wheels {
     /// Non-finite speeds become 0, the rest are clamped to `±max_mm_s`.
     pub fn sanitized(self, max_mm_s: f32) -> Wheels {
         let max = clampf(max_mm_s, 0.0, f32::MAX);
-        let f = |w: f32| if w.is_finite() { clampf(w, -max, max) } else { 0.0 };
+        let f = |w: f32| {
+            if w.is_finite() {
+                clampf(w, -max, max)
+            } else {
+                0.0
+            }
+        };
         Wheels {
             left_mm_s: f(self.left_mm_s),
             right_mm_s: f(self.right_mm_s),
@@ -345,11 +352,7 @@ pub fn drive_along(
     };
     let along = err.cos().max(0.0);
     let v = sign * speed_mm_s * along * along;
-    let omega = clampf(
-        p.turn_gain_per_s * err,
-        -p.max_turn_rad_s,
-        p.max_turn_rad_s,
-    );
+    let omega = clampf(p.turn_gain_per_s * err, -p.max_turn_rad_s, p.max_turn_rad_s);
     Wheels::from_unicycle(v, omega, p.max_speed_mm_s)
 }
 
@@ -363,11 +366,7 @@ fn turn_to(pose: Pose, facing: Facing, tol_rad: f32, p: &DriveParams) -> Wheels 
     if err.abs() <= tol_rad {
         return Wheels::STOP;
     }
-    let omega = clampf(
-        p.turn_gain_per_s * err,
-        -p.max_turn_rad_s,
-        p.max_turn_rad_s,
-    );
+    let omega = clampf(p.turn_gain_per_s * err, -p.max_turn_rad_s, p.max_turn_rad_s);
     Wheels::from_unicycle(0.0, omega, p.max_speed_mm_s)
 }
 
@@ -539,7 +538,11 @@ pub fn choose_shot_target(g: &FieldGeometry, ball: Vec2, opponents: &[Vec2]) -> 
 
 /// The older target choice: of seven points over the goal mouth, the one whose line from the
 /// ball passes farthest from every opponent (clearance capped at 200 mm), central on ties.
-pub fn choose_shot_target_by_clearance(g: &FieldGeometry, ball: Vec2, opponents: &[Vec2]) -> ShotTarget {
+pub fn choose_shot_target_by_clearance(
+    g: &FieldGeometry,
+    ball: Vec2,
+    opponents: &[Vec2],
+) -> ShotTarget {
     const N: usize = 7;
     let x = g.half_length_mm() + 20.0;
     let half = (g.goal_width_mm / 2.0 - BALL_RADIUS_MM - 25.0).max(0.0);
@@ -562,7 +565,16 @@ pub fn choose_shot_target_by_clearance(g: &FieldGeometry, ball: Vec2, opponents:
             best = cand;
         }
     }
-    ShotTarget { point: best, half_width_mm: 60.0, hurry: false }
+    if best_score < 5.0 && crate::tune::get("sidestep") > 0.5 {
+        if let Some(t) = sidestep_target(g, ball, opponents) {
+            return t;
+        }
+    }
+    ShotTarget {
+        point: best,
+        half_width_mm: 60.0,
+        hurry: false,
+    }
 }
 
 /// Least angle by which [`sidestep_target`] turns away from the line to the goal.
@@ -597,10 +609,17 @@ pub fn sidestep_target(g: &FieldGeometry, ball: Vec2, opponents: &[Vec2]) -> Opt
     // Turn far enough that the ball passes the blocker: its half diagonal, the ball's radius
     // and a margin, seen from the ball.
     let clear = ROBOT_HALF_MM * core::f32::consts::SQRT_2 + BALL_RADIUS_MM + 15.0;
-    let angle = clampf((clear / d.max(1.0)).min(1.0).asin() + 0.2, SIDESTEP_RAD, 1.7);
+    let angle = clampf(
+        (clear / d.max(1.0)).min(1.0).asin() + 0.2,
+        SIDESTEP_RAD,
+        1.7,
+    );
     let turn = |side: f32| {
         let (sn, c) = (side * angle).sin_cos();
-        Vec2::new(to_goal.x * c - to_goal.y * sn, to_goal.x * sn + to_goal.y * c)
+        Vec2::new(
+            to_goal.x * c - to_goal.y * sn,
+            to_goal.x * sn + to_goal.y * c,
+        )
     };
     let room = g.half_width_mm() - ROBOT_SIZE_MM;
     if (ball + turn(side) * 300.0).y.abs() > room {
@@ -663,7 +682,10 @@ pub fn shooting_direction(g: &FieldGeometry, ball: Vec2, target: Vec2) -> Vec2 {
         // Ball near a side wall: approach along the wall.
         let s = aim.y.signum();
         let uy = clampf((ball.y - s * lim_y) / AIM_BACK_MM, -1.0, 1.0);
-        let ux = (1.0 - uy * uy).max(0.0).sqrt().copysign(if u.x == 0.0 { 1.0 } else { u.x });
+        let ux = (1.0 - uy * uy)
+            .max(0.0)
+            .sqrt()
+            .copysign(if u.x == 0.0 { 1.0 } else { u.x });
         u = Vec2::new(ux, uy);
     }
     let aim = ball - u * AIM_BACK_MM;
@@ -761,7 +783,14 @@ pub fn shoot(
         let lead_s = pose.pos.dist(ball) / p.max_speed_mm_s.max(100.0) * 0.6;
         clamp_to_field(g, ball + ball_vel * lead_s.min(0.4), BALL_RADIUS_MM)
     } else {
-        intercept_ball(g, pose.pos, ball, ball_vel, 0.6 * p.max_speed_mm_s, AIM_BACK_MM)
+        intercept_ball(
+            g,
+            pose.pos,
+            ball,
+            ball_vel,
+            0.6 * p.max_speed_mm_s,
+            AIM_BACK_MM,
+        )
     };
     if crate::tune::get("quick") > 0.5 {
         return shoot_quick(g, pose, b, target, obstacles, keep_out_of_goal_area, mem, p);
@@ -778,7 +807,11 @@ pub fn shoot(
     // The heading error the shot tolerates: a share of the opening's angular half-width,
     // within limits; more while still far behind the ball (there is time to turn).
     let range = b.dist(target.point).max(1.0);
-    let floor = if target.hurry { HURRY_HEADING_RAD } else { 0.03 };
+    let floor = if target.hurry {
+        HURRY_HEADING_RAD
+    } else {
+        0.03
+    };
     let aim_tol = clampf(0.6 * (target.half_width_mm / range).atan(), floor, 0.2);
     let far = clampf((-s - 100.0) / 300.0, 0.0, 1.0);
     let enter_tol = aim_tol + 0.25 * far;
@@ -851,7 +884,11 @@ fn shoot_quick(
     let rel = pose.pos - b;
     let s = rel.dot(u);
     let off_line = wrap_angle(to_ball.angle() - along).abs();
-    let cone = if mem.pushing { 0.75 } else { crate::tune::get_or("cone", 0.45) };
+    let cone = if mem.pushing {
+        0.75
+    } else {
+        crate::tune::get_or("cone", 0.45)
+    };
     let behind = s < -0.5 * BALL_CONTACT_MM;
     let touching = dist < BALL_CONTACT_MM + 25.0 && s < 0.0 && off_line < 1.1;
     mem.pushing = (behind && off_line < cone) || (mem.pushing && touching);

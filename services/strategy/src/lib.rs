@@ -24,9 +24,9 @@
 pub mod assignment;
 pub mod behaviours;
 pub mod geom;
+pub mod service;
 #[doc(hidden)]
 pub mod tune;
-pub mod service;
 
 use core::f32::consts::FRAC_PI_2;
 
@@ -37,8 +37,9 @@ use shared_types::{
 
 use assignment::{Assignment, Scene, TaskAssigner};
 use behaviours::{
-    block, choose_shot_target, predict_ball, goalie, position_at, shoot, threat_block_point, DriveMemory, DriveParams, Facing,
-    Obstacles, Pose, ShotTarget, Wheels, BALL_SAFETY_MM, ROBOT_SAFETY_MM,
+    block, choose_shot_target, goalie, position_at, predict_ball, shoot, threat_block_point,
+    DriveMemory, DriveParams, Facing, Obstacles, Pose, ShotTarget, Wheels, BALL_SAFETY_MM,
+    ROBOT_SAFETY_MM,
 };
 use geom::Vec2;
 
@@ -301,12 +302,12 @@ impl Strategy {
         }
         let seen_ball = self.last_ball;
         let ball_vel = Vec2::new(det.ball.vx_mm_s, det.ball.vy_mm_s);
-        let ball_vel = if ball_ok && ball_vel.is_finite() && ball_vel.norm() < MAX_TRACKED_SPEED_MM_S
-        {
-            ball_vel
-        } else {
-            Vec2::ZERO
-        };
+        let ball_vel =
+            if ball_ok && ball_vel.is_finite() && ball_vel.norm() < MAX_TRACKED_SPEED_MM_S {
+                ball_vel
+            } else {
+                Vec2::ZERO
+            };
         // Behaviours act on where things will be when the command takes effect.
         let ball = predict_ball(&g, seen_ball, ball_vel, self.latency_s);
 

@@ -17,7 +17,10 @@ fn values() -> &'static [(String, f32)] {
 }
 
 pub fn get_or(key: &str, default: f32) -> f32 {
-    values().iter().find(|(k, _)| k == key).map_or(default, |(_, v)| *v)
+    values()
+        .iter()
+        .find(|(k, _)| k == key)
+        .map_or(default, |(_, v)| *v)
 }
 
 pub fn get(key: &str) -> f32 {

@@ -94,7 +94,10 @@ fn no_robot_on_good_side_closest_robot_attacks() {
 /// Ties go to the lowest id (documented rule).
 #[test]
 fn attacker_ties_go_to_lowest_id() {
-    let s = scene([0.0, 0.0], &[[500.0, 0.0], [-200.0, 100.0], [-200.0, -100.0]]);
+    let s = scene(
+        [0.0, 0.0],
+        &[[500.0, 0.0], [-200.0, 100.0], [-200.0, -100.0]],
+    );
     assert_eq!(normal(&s).attacker, Some(1));
 }
 
@@ -143,8 +146,16 @@ fn helpers_take_the_formation_positions_nearest_free_robot_each() {
         assert_eq!(a.helpers, [Some(3), Some(2)], "{formation:?}");
         assert_eq!(a.roles[2], Role::Helper);
         assert_eq!(a.roles[3], Role::Helper);
-        assert!(close(a.targets[3].unwrap(), left), "{formation:?} {:?}", a.targets[3]);
-        assert!(close(a.targets[2].unwrap(), right), "{formation:?} {:?}", a.targets[2]);
+        assert!(
+            close(a.targets[3].unwrap(), left),
+            "{formation:?} {:?}",
+            a.targets[3]
+        );
+        assert!(
+            close(a.targets[2].unwrap(), right),
+            "{formation:?} {:?}",
+            a.targets[2]
+        );
         assert_eq!(a.formation, formation);
     }
 }
@@ -152,9 +163,16 @@ fn helpers_take_the_formation_positions_nearest_free_robot_each() {
 /// Rule 3 near a wall: a position that would leave the field folds to the other side.
 #[test]
 fn helper_position_off_the_field_folds_to_the_other_side() {
-    let s = scene([150.0, 750.0], &[[0.0, 750.0], [-1000.0, 0.0], [0.0, 0.0], [0.0, -100.0]]);
+    let s = scene(
+        [150.0, 750.0],
+        &[[0.0, 750.0], [-1000.0, 0.0], [0.0, 0.0], [0.0, -100.0]],
+    );
     let a = normal(&s);
-    let mut ys: Vec<f32> = a.helpers.iter().map(|h| a.targets[h.unwrap() as usize].unwrap().y).collect();
+    let mut ys: Vec<f32> = a
+        .helpers
+        .iter()
+        .map(|h| a.targets[h.unwrap() as usize].unwrap().y)
+        .collect();
     ys.sort_by(f32::total_cmp);
     assert!((ys[0] - (750.0 - 900.0)).abs() < 0.01, "{ys:?}");
     assert!((ys[1] - 300.0).abs() < 0.01, "{ys:?}");
@@ -173,7 +191,13 @@ fn single_helper_takes_the_nearer_position() {
 /// the line 100 mm in front of our goal area (x = −850 mm).
 #[test]
 fn defender_takes_each_of_its_three_positions() {
-    let robots = [[-200.0, 0.0], [-1000.0, 0.0], [-100.0, 600.0], [-100.0, -600.0], [-700.0, 50.0]];
+    let robots = [
+        [-200.0, 0.0],
+        [-1000.0, 0.0],
+        [-100.0, 600.0],
+        [-100.0, -600.0],
+        [-700.0, 50.0],
+    ];
     let ball = [-100.0, 500.0];
     // Middle: where the line from the ball to our goal centre crosses x = −850:
     // t = 250 / 1000, y = 500 · 0.25 = 125.
@@ -185,7 +209,11 @@ fn defender_takes_each_of_its_three_positions() {
         let a = assign(&G, &scene(ball, &robots), Formation::Normal, pos);
         assert_eq!(a.defender, Some(4), "{pos:?}");
         assert_eq!(a.roles[4], Role::Defender);
-        assert!(close(a.targets[4].unwrap(), want), "{pos:?}: {:?}", a.targets[4]);
+        assert!(
+            close(a.targets[4].unwrap(), want),
+            "{pos:?}: {:?}",
+            a.targets[4]
+        );
         assert_eq!(a.defender_position, pos);
     }
     // Middle is clamped to the goal mouth.
@@ -195,14 +223,23 @@ fn defender_takes_each_of_its_three_positions() {
         Formation::Normal,
         DefenderPosition::Middle,
     );
-    assert!(close(a.targets[a.defender.unwrap() as usize].unwrap(), [-850.0, 200.0]));
+    assert!(close(
+        a.targets[a.defender.unwrap() as usize].unwrap(),
+        [-850.0, 200.0]
+    ));
 }
 
 /// Robots whose link is down, or whose detection is invalid, are left out and the roles are
 /// re-assigned among the rest.
 #[test]
 fn robots_not_in_play_are_left_out_and_roles_reassigned() {
-    let robots = [[-200.0, 0.0], [-1000.0, 0.0], [-100.0, 600.0], [-100.0, -600.0], [-700.0, 50.0]];
+    let robots = [
+        [-200.0, 0.0],
+        [-1000.0, 0.0],
+        [-100.0, 600.0],
+        [-100.0, -600.0],
+        [-700.0, 50.0],
+    ];
     let mut s = Strategy::new(StrategyConfig {
         geometry: G,
         team_size: 5,
@@ -212,7 +249,13 @@ fn robots_not_in_play_are_left_out_and_roles_reassigned() {
     let all = s.decide(&det, &play(), 0b1_1111);
     assert_eq!(
         roles_of(&all),
-        [Role::Attacker, Role::Goalie, Role::Helper, Role::Helper, Role::Defender]
+        [
+            Role::Attacker,
+            Role::Goalie,
+            Role::Helper,
+            Role::Helper,
+            Role::Defender
+        ]
     );
 
     // Attacker (0) and goalie (1) lose their links. Robots 2, 3 and 4 are all behind the
@@ -224,7 +267,10 @@ fn robots_not_in_play_are_left_out_and_roles_reassigned() {
     assert_eq!(roles[1], Role::None);
     assert_eq!(cmd.robots[0].active, 0);
     assert_eq!(cmd.robots[1].active, 0);
-    assert_eq!((cmd.robots[0].left_mm_s, cmd.robots[0].right_mm_s), (0.0, 0.0));
+    assert_eq!(
+        (cmd.robots[0].left_mm_s, cmd.robots[0].right_mm_s),
+        (0.0, 0.0)
+    );
     assert_eq!(cmd.attacker, 2);
     assert_eq!(roles[2], Role::Attacker);
     assert_eq!(roles[4], Role::Goalie);
@@ -246,8 +292,20 @@ fn robots_not_in_play_are_left_out_and_roles_reassigned() {
 /// With fewer robots in play the roles go in the paper's order as far as the robots go.
 #[test]
 fn team_sizes_one_to_five_assign_roles_in_order() {
-    let robots = [[-200.0, 0.0], [-1000.0, 0.0], [-100.0, 600.0], [-100.0, -600.0], [-700.0, 50.0]];
-    let order = [Role::Attacker, Role::Goalie, Role::Helper, Role::Helper, Role::Defender];
+    let robots = [
+        [-200.0, 0.0],
+        [-1000.0, 0.0],
+        [-100.0, 600.0],
+        [-100.0, -600.0],
+        [-700.0, 50.0],
+    ];
+    let order = [
+        Role::Attacker,
+        Role::Goalie,
+        Role::Helper,
+        Role::Helper,
+        Role::Defender,
+    ];
     for n in 0..=MAX_TEAM_SIZE {
         let mut s = Strategy::new(StrategyConfig {
             geometry: G,
@@ -255,7 +313,10 @@ fn team_sizes_one_to_five_assign_roles_in_order() {
             max_speed_mm_s: 1000.0,
         });
         let cmd = s.decide(&detections([0.0, 0.0], &robots), &play(), 0xff);
-        let mut roles: Vec<Role> = roles_of(&cmd).into_iter().filter(|r| *r != Role::None).collect();
+        let mut roles: Vec<Role> = roles_of(&cmd)
+            .into_iter()
+            .filter(|r| *r != Role::None)
+            .collect();
         roles.sort_by_key(|r| *r as u8);
         let mut want = order[..n].to_vec();
         want.sort_by_key(|r| *r as u8);
@@ -283,7 +344,10 @@ fn assigner_reports_attacker_changes_and_uses_setters() {
     t.set_formation(Formation::Attack);
     t.set_defender_position(DefenderPosition::Left);
     let a = t.assign(&s2);
-    assert_eq!((a.formation, a.defender_position), (Formation::Attack, DefenderPosition::Left));
+    assert_eq!(
+        (a.formation, a.defender_position),
+        (Formation::Attack, DefenderPosition::Left)
+    );
 
     // Hysteresis: a challenger only marginally closer does not take over.
     t.set_attacker_hysteresis_mm(50.0);

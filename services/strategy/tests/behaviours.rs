@@ -3,13 +3,11 @@
 //! from a pose one control period old (like the camera pipeline).
 
 use shared_types::{
-    Detections, FieldGeometry, GamePhase, GameState, MAX_TEAM_SIZE,
-    ROBOT_SIZE_MM, WHEEL_BASE_MM,
+    Detections, FieldGeometry, GamePhase, GameState, MAX_TEAM_SIZE, ROBOT_SIZE_MM, WHEEL_BASE_MM,
 };
 use strategy::behaviours::{
     deflect, reach, shoot, DriveMemory, DriveParams, Facing, Obstacles, Pose, ShotTarget, Target,
-    Wheels,
-    BALL_CONTACT_MM, ROBOT_SAFETY_MM,
+    Wheels, BALL_CONTACT_MM, ROBOT_SAFETY_MM,
 };
 use strategy::geom::{wrap_angle, wrap_half_turn, Vec2};
 use strategy::{Strategy, StrategyConfig};
@@ -101,8 +99,14 @@ fn target_reaching_converges_to_a_pose() {
         let err = end.pose.pos.dist(goal);
         let herr = wrap_angle(end.pose.heading_rad - heading).abs();
         assert!(err < 2.0 * p.position_tolerance_mm, "{start:?}: {err} mm");
-        assert!(herr < 2.0 * p.heading_tolerance_rad, "{start:?}: {herr} rad");
-        assert!(end.left.abs() < 5.0 && end.right.abs() < 5.0, "still moving at the end");
+        assert!(
+            herr < 2.0 * p.heading_tolerance_rad,
+            "{start:?}: {herr} rad"
+        );
+        assert!(
+            end.left.abs() < 5.0 && end.right.abs() < 5.0,
+            "still moving at the end"
+        );
         if start.pose.pos == Vec2::new(-200.0, 200.0) {
             assert!(reversed, "should back up to a target behind it");
         }
@@ -158,9 +162,15 @@ fn ball_shooting_reaches_the_ball_from_behind_on_the_shooting_line() {
         let behind = rel.dot(u);
         let lateral = u.cross(rel).abs();
         let along = wrap_half_turn(pose.heading_rad - u.angle()).abs();
-        assert!(behind < -BALL_CONTACT_MM * 0.8, "{start:?}: not behind ({behind})");
+        assert!(
+            behind < -BALL_CONTACT_MM * 0.8,
+            "{start:?}: not behind ({behind})"
+        );
         assert!(lateral < 25.0, "{start:?}: off the line by {lateral} mm");
-        assert!(along < 0.3, "{start:?}: heading off the line by {along} rad");
+        assert!(
+            along < 0.3,
+            "{start:?}: heading off the line by {along} rad"
+        );
         // Moving towards the ball: forwards if facing along u, backwards if facing away.
         let facing = Vec2::from_angle(pose.heading_rad).dot(u).signum();
         assert!(v * facing > 200.0, "{start:?}: arrived at {v} mm/s");
@@ -192,7 +202,11 @@ fn obstacle_avoidance_keeps_clearance_from_a_robot_on_the_path() {
         // Two 75 mm cubes touch at most at their half diagonals: 106 mm.
         let touch = ROBOT_SIZE_MM * core::f32::consts::SQRT_2;
         assert!(min_d > touch + 10.0, "{start:?}: came within {min_d} mm");
-        assert!(end.pose.pos.dist(goal) < 40.0, "{start:?}: ended {:?}", end.pose.pos);
+        assert!(
+            end.pose.pos.dist(goal) < 40.0,
+            "{start:?}: ended {:?}",
+            end.pose.pos
+        );
     }
 }
 
@@ -236,7 +250,11 @@ fn outputs_are_bounded_and_finite_for_any_input() {
                 team_size,
                 max_speed_mm_s: max,
             });
-            let limit = if max.is_finite() { max.clamp(0.0, 1200.0) } else { 0.0 };
+            let limit = if max.is_finite() {
+                max.clamp(0.0, 1200.0)
+            } else {
+                0.0
+            };
             for _ in 0..400 {
                 let val = |r: u64| -> f32 {
                     if r % 7 == 0 {
@@ -271,7 +289,10 @@ fn outputs_are_bounded_and_finite_for_any_input() {
                     }
                 }
                 if game.phase != GamePhase::Play as u8 {
-                    assert!(cmd.robots.iter().all(|w| w.left_mm_s == 0.0 && w.right_mm_s == 0.0));
+                    assert!(cmd
+                        .robots
+                        .iter()
+                        .all(|w| w.left_mm_s == 0.0 && w.right_mm_s == 0.0));
                 }
                 if d.calibrated == 0 {
                     assert!(cmd.robots.iter().all(|w| w.active == 0));
@@ -291,7 +312,14 @@ fn wheel_speeds_respect_the_limit_while_turning() {
         let th = k as f32 * 0.1;
         let mut mem = DriveMemory::default();
         let t = Target::stop_at(Vec2::new(1000.0, 0.0), Facing::Free, &p);
-        let w = reach(&G, Pose::new(-800.0, 300.0, th), &t, &Obstacles::new(), &mut mem, &p);
+        let w = reach(
+            &G,
+            Pose::new(-800.0, 300.0, th),
+            &t,
+            &Obstacles::new(),
+            &mut mem,
+            &p,
+        );
         assert!(w.left_mm_s.abs() <= 800.0 + 1e-3 && w.right_mm_s.abs() <= 800.0 + 1e-3);
     }
 }

@@ -151,7 +151,10 @@ impl Harness {
             a.attacker
         );
         for (r, w) in t.ours[..n].iter().zip(self.wheels.iter()) {
-            print!(" ({:.0},{:.0},{:.1} w{:.0}/{:.0})", r.x_mm, r.y_mm, r.heading_rad, w[0], w[1]);
+            print!(
+                " ({:.0},{:.0},{:.1} w{:.0}/{:.0})",
+                r.x_mm, r.y_mm, r.heading_rad, w[0], w[1]
+            );
         }
         print!(" | them");
         for r in &t.theirs[..n] {
@@ -194,7 +197,10 @@ fn play_match(opponent: OpponentKind, team_size: usize, seed: u64, seconds: u64)
 #[test]
 fn scores_against_the_still_opponent() {
     let o = play_match(OpponentKind::Still, 5, 1, 60);
-    println!("vs still, 60 s: {} : {} ({} free balls)", o.us, o.them, o.free_balls);
+    println!(
+        "vs still, 60 s: {} : {} ({} free balls)",
+        o.us, o.them, o.free_balls
+    );
     assert!(o.us >= 3, "{o:?}");
     assert_eq!(o.them, 0, "{o:?}");
 }
@@ -203,7 +209,10 @@ fn scores_against_the_still_opponent() {
 #[test]
 fn wins_against_the_basic_opponent() {
     let o = play_match(OpponentKind::Basic, 5, 1, 60);
-    println!("vs basic, 60 s: {} : {} ({} free balls)", o.us, o.them, o.free_balls);
+    println!(
+        "vs basic, 60 s: {} : {} ({} free balls)",
+        o.us, o.them, o.free_balls
+    );
     assert!(o.us > o.them, "{o:?}");
 }
 
@@ -214,11 +223,20 @@ fn survey() {
     for opponent in OpponentKind::ALL {
         for team_size in [5, 3] {
             let mut total = (0, 0);
-            let seeds: u64 = std::env::var("SURVEY_SEEDS").ok().and_then(|s| s.parse().ok()).unwrap_or(4);
-            let only: Option<u64> = std::env::var("SURVEY_SEED").ok().and_then(|s| s.parse().ok());
+            let seeds: u64 = std::env::var("SURVEY_SEEDS")
+                .ok()
+                .and_then(|s| s.parse().ok())
+                .unwrap_or(4);
+            let only: Option<u64> = std::env::var("SURVEY_SEED")
+                .ok()
+                .and_then(|s| s.parse().ok());
             let only_kind = std::env::var("SURVEY_OPPONENT").ok();
-            let only_size: Option<usize> = std::env::var("SURVEY_SIZE").ok().and_then(|s| s.parse().ok());
-            if only_kind.as_deref().is_some_and(|k| k != opponent.name()) || only_size.is_some_and(|n| n != team_size) {
+            let only_size: Option<usize> = std::env::var("SURVEY_SIZE")
+                .ok()
+                .and_then(|s| s.parse().ok());
+            if only_kind.as_deref().is_some_and(|k| k != opponent.name())
+                || only_size.is_some_and(|n| n != team_size)
+            {
                 continue;
             }
             for seed in 1..=seeds {
@@ -226,11 +244,17 @@ fn survey() {
                     continue;
                 }
                 let o = play_match(opponent, team_size, seed, 60);
-                println!("{opponent} {team_size}v{team_size} seed {seed}: {} : {} ({} free balls)", o.us, o.them, o.free_balls);
+                println!(
+                    "{opponent} {team_size}v{team_size} seed {seed}: {} : {} ({} free balls)",
+                    o.us, o.them, o.free_balls
+                );
                 total.0 += o.us;
                 total.1 += o.them;
             }
-            println!("{opponent} {team_size}v{team_size} total: {} : {}", total.0, total.1);
+            println!(
+                "{opponent} {team_size}v{team_size} total: {} : {}",
+                total.0, total.1
+            );
         }
     }
 }
@@ -249,10 +273,15 @@ fn shot_drill() {
     };
     let trials = 60;
     let (mut goals, mut total_ms) = (0, 0u64);
-    let only: Option<u64> = std::env::var("DRILL_TRIAL").ok().and_then(|s| s.parse().ok());
+    let only: Option<u64> = std::env::var("DRILL_TRIAL")
+        .ok()
+        .and_then(|s| s.parse().ok());
     for k in 0..trials {
         let verbose = only == Some(k);
-        let size: usize = std::env::var("DRILL_SIZE").ok().and_then(|s| s.parse().ok()).unwrap_or(1);
+        let size: usize = std::env::var("DRILL_SIZE")
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(1);
         let mut h = Harness::new(OpponentKind::Still, size, k + 1);
         while h.world.phase() != shared_types::GamePhase::Play {
             h.step();
@@ -295,5 +324,8 @@ fn shot_drill() {
         }
         println!("trial {k}: ball ({bx:.0},{by:.0}) robot ({rx:.0},{ry:.0}) -> {scored:?}");
     }
-    println!("drill: {goals}/{trials} scored, mean {} ms", total_ms / goals.max(1) as u64);
+    println!(
+        "drill: {goals}/{trials} scored, mean {} ms",
+        total_ms / goals.max(1) as u64
+    );
 }

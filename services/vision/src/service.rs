@@ -37,7 +37,8 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
     let poll_ns = (v.poll_period_ms * 1e6) as u64;
     let started = monotonic_ns();
     let mut stats = LoopStats::default();
-    let (mut processed, mut skipped, mut deadline_misses, mut port_errors) = (0u64, 0u64, 0u64, 0u64);
+    let (mut processed, mut skipped, mut deadline_misses, mut port_errors) =
+        (0u64, 0u64, 0u64, 0u64);
     let mut calibrated_at_frame = 0u64;
 
     while !runtime::signals::requested() {

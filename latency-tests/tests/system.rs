@@ -1,0 +1,197 @@
+//! System tests: the real processes, started by the real `soccer` binary. They run one at a
+//! time (the machine has two cores), each stack under its own prefix, and clean up whatever
+//! happens. They assert behaviour, never a timing.
+
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+use latency_tests::{soccer_bin, unique_prefix, workspace_root};
+use serde_json::Value;
+
+static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+fn read_summary(dir: &Path) -> Value {
+    let bytes = std::fs::read(dir.join("summary.json")).expect("summary.json written");
+    serde_json::from_slice(&bytes).expect("summary.json is JSON")
+}
+
+/// Removes whatever a failed run may have left of its stack.
+struct Cleanup(String);
+impl Drop for Cleanup {
+    fn drop(&mut self) {
+        runtime::ipc::remove_stack_resources(&self.0);
+    }
+}
+
+#[test]
+fn a_short_match_runs_every_process_and_leaves_nothing_behind() {
+    let _one = serial();
+    let out = tempfile::tempdir().unwrap();
+    let prefix = unique_prefix("run");
+    let _cleanup = Cleanup(prefix.clone());
+    let status = Command::new(soccer_bin())
+        .current_dir(workspace_root())
+        .args([
+            "run",
+            "--duration",
+            "12",
+            "--opponent",
+            "still",
+            "--prefix",
+            &prefix,
+        ])
+        .arg("--out")
+        .arg(out.path())
+        .status()
+        .expect("soccer runs");
+    assert!(status.success(), "soccer run exited with {status}");
+    let s = read_summary(out.path());
+    let processes = s["processes"].as_array().unwrap();
+    assert_eq!(
+        processes.len(),
+        1 + 5 + 3,
+        "field-sim, five srp-tx, control, strategy, vision"
+    );
+    let mut pids: Vec<u64> = processes
+        .iter()
+        .map(|p| p["pid"].as_u64().unwrap())
+        .collect();
+    pids.sort();
+    pids.dedup();
+    assert_eq!(
+        pids.len(),
+        processes.len(),
+        "each service is its own OS process"
+    );
+    for p in processes {
+        assert_eq!(p["exit_code"], 0, "{p}");
+        assert_eq!(p["report"], true, "{p}");
+    }
+    let rendered = s["frames"]["rendered"].as_u64().unwrap();
+    let processed = s["frames"]["processed"].as_u64().unwrap();
+    assert!(rendered > 0);
+    assert!(
+        processed * 100 >= rendered * 90,
+        "vision processed {processed} of {rendered}"
+    );
+    for r in s["robots"].as_array().unwrap() {
+        assert!(
+            r["accepted"].as_u64().unwrap() > 0,
+            "robot accepted commands: {r}"
+        );
+        assert_eq!(r["rejected"], 0, "{r}");
+    }
+    assert_eq!(s["robots"].as_array().unwrap().len(), 5);
+    assert_eq!(s["safety_violations"], 0);
+    assert_eq!(s["iceoryx2"]["files_left"], 0);
+    assert!(runtime::ipc::stack_resources(&prefix).is_empty());
+    // Vision against ground truth (an accuracy, not a timing).
+    assert!(
+        s["vision_error"]["ball_mm_p99"].as_f64().unwrap() <= 10.0,
+        "{}",
+        s["vision_error"]
+    );
+    assert!(
+        s["vision_error"]["robot_mm_p99"].as_f64().unwrap() <= 10.0,
+        "{}",
+        s["vision_error"]
+    );
+    assert!(
+        s["vision_error"]["heading_deg_p99"].as_f64().unwrap() <= 5.0,
+        "{}",
+        s["vision_error"]
+    );
+    assert!(s["vision_error"]["frames_matched"].as_u64().unwrap() > 0);
+}
+
+#[test]
+fn ctrl_c_stops_everything_and_still_writes_the_summary() {
+    let _one = serial();
+    let out = tempfile::tempdir().unwrap();
+    let prefix = unique_prefix("int");
+    let _cleanup = Cleanup(prefix.clone());
+    let mut child = Command::new(soccer_bin())
+        .current_dir(workspace_root())
+        .args(["run", "--prefix", &prefix])
+        .arg("--out")
+        .arg(out.path())
+        .stdout(Stdio::null())
+        .spawn()
+        .expect("soccer runs");
+    std::thread::sleep(Duration::from_secs(6));
+    // SAFETY: signalling our own child.
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    let asked = Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        assert!(
+            asked.elapsed() < Duration::from_secs(30),
+            "soccer did not stop after Ctrl-C"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    eprintln!("stopped {:?} after SIGINT", asked.elapsed());
+    assert!(status.success(), "{status}");
+    let s = read_summary(out.path());
+    assert_eq!(s["interrupted"], true);
+    for p in s["processes"].as_array().unwrap() {
+        assert_eq!(p["exit_code"], 0, "every service stopped cleanly: {p}");
+    }
+    assert!(runtime::ipc::stack_resources(&prefix).is_empty());
+}
+
+#[test]
+fn a_misspelt_config_key_is_one_line_naming_file_and_key_and_exit_code_2() {
+    let _one = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let good = std::fs::read_to_string(workspace_root().join("config/stack.toml")).unwrap();
+    let bad = dir.path().join("stack.toml");
+    std::fs::write(
+        &bad,
+        good.replace("max_command_age_ms", "max_comand_age_ms"),
+    )
+    .unwrap();
+    let out = Command::new(soccer_bin())
+        .args(["run", "--duration", "1"])
+        .arg("--config")
+        .arg(&bad)
+        .arg("--out")
+        .arg(dir.path().join("out"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    let lines: Vec<&str> = err.lines().collect();
+    assert_eq!(lines.len(), 1, "{err}");
+    assert!(lines[0].contains(&bad.display().to_string()), "{err}");
+    assert!(
+        lines[0].contains("control") && lines[0].contains("max_comand_age_ms"),
+        "{err}"
+    );
+    assert!(!dir.path().join("out").exists(), "nothing started");
+}
+
+#[test]
+fn a_service_started_alone_with_a_bad_config_exits_2() {
+    let _one = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let good = std::fs::read_to_string(workspace_root().join("config/stack.toml")).unwrap();
+    let bad = dir.path().join("stack.toml");
+    std::fs::write(&bad, good.replace("port = 11", "port = 10")).unwrap();
+    let bin = latency_tests::bin_dir().join("control");
+    let out = Command::new(bin)
+        .arg("--config")
+        .arg(&bad)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("robots[1].port"));
+}
