@@ -169,8 +169,8 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
                 let mut truth = world.truth();
                 truth.frame_no = frame_no;
                 truth.capture_ns = now;
-                for id in 0..team_size {
-                    truth.ours[id].command_frame_no = command_frames[id];
+                for (robot, frame) in truth.ours.iter_mut().zip(command_frames).take(team_size) {
+                    robot.command_frame_no = frame;
                 }
                 capture_ns_of[frame_no as usize % CAPTURE_RING] = now;
                 if capture_tx.try_send(Capture { truth }).is_err() {

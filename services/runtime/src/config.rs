@@ -343,13 +343,13 @@ impl StackConfig {
                 ),
             ));
         }
-        if !(self.camera.noise_sigma >= 0.0 && self.camera.noise_sigma <= 50.0) {
+        if !(0.0..=50.0).contains(&self.camera.noise_sigma) {
             return Err(bad("camera.noise_sigma", "must be in 0..=50".into()));
         }
-        if !(self.camera.lighting_gradient >= 0.0 && self.camera.lighting_gradient < 0.8) {
+        if !(0.0..0.8).contains(&self.camera.lighting_gradient) {
             return Err(bad("camera.lighting_gradient", "must be in 0..0.8".into()));
         }
-        if !(self.camera.distortion_k1.abs() <= 0.3) {
+        if !(-0.3..=0.3).contains(&self.camera.distortion_k1) {
             return Err(bad("camera.distortion_k1", "must be in -0.3..=0.3".into()));
         }
         for (name, s) in [("vision", &self.vision), ("strategy", &self.strategy)] {

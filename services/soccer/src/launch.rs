@@ -316,10 +316,7 @@ fn run(config: &StackConfig, args: &RunArgs) -> anyhow::Result<i32> {
     let removed = runtime::ipc::remove_stack_resources(&prefix);
     let leftover = runtime::ipc::stack_resources(&prefix).len();
 
-    let (outcome, evaluation, last_game) = match result {
-        Ok(v) => v,
-        Err(e) => return Err(e),
-    };
+    let (outcome, evaluation, last_game) = result?;
     let s = summary::build(summary::Inputs {
         config,
         out: &out,

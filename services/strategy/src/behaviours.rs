@@ -303,7 +303,7 @@ pub fn deflect(pos: Vec2, dir_rad: f32, target: Vec2, obstacles: &Obstacles) -> 
             let d = c - pos;
             let dist = d.norm();
             let r = r.min(c.dist(target) - 1.0);
-            if r <= 0.0 || !(dist - r < reach_mm) {
+            if r <= 0.0 || (dist - r).partial_cmp(&reach_mm) != Some(core::cmp::Ordering::Less) {
                 continue;
             }
             let to_obs = d.angle();

@@ -38,8 +38,7 @@ use shared_types::{
 use assignment::{Assignment, Scene, TaskAssigner};
 use behaviours::{
     block, choose_shot_target, goalie, position_at, predict_ball, shoot, threat_block_point,
-    DriveMemory, DriveParams, Facing, Obstacles, Pose, ShotTarget, Wheels, BALL_SAFETY_MM,
-    ROBOT_SAFETY_MM,
+    DriveMemory, DriveParams, Facing, Obstacles, Pose, Wheels, BALL_SAFETY_MM, ROBOT_SAFETY_MM,
 };
 use geom::Vec2;
 

@@ -257,7 +257,7 @@ fn outputs_are_bounded_and_finite_for_any_input() {
             };
             for _ in 0..400 {
                 let val = |r: u64| -> f32 {
-                    if r % 7 == 0 {
+                    if r.is_multiple_of(7) {
                         weird[(r / 7 % weird.len() as u64) as usize]
                     } else {
                         ((r >> 16) % 2600) as f32 - 1300.0

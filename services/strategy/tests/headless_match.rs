@@ -174,7 +174,7 @@ fn play_match(opponent: OpponentKind, team_size: usize, seed: u64, seconds: u64)
         let ev = h.step();
         if let Some(every) = trace_every {
             let ms = h.world.sim_time_ns() / 1_000_000;
-            if ev.goal.is_some() || ev.free_ball || ms % every.max(1) == 0 {
+            if ev.goal.is_some() || ev.free_ball || ms.is_multiple_of(every.max(1)) {
                 h.trace(&ev);
             }
         }
@@ -288,11 +288,11 @@ fn shot_drill() {
         }
         let bx = -300.0 + 1200.0 * rnd();
         let by = -800.0 + 1600.0 * rnd();
-        let a = rnd() * 6.283;
+        let a = rnd() * std::f32::consts::TAU;
         let d = 150.0 + 400.0 * rnd();
         let rx = bx + d * a.cos();
         let ry = by + d * a.sin();
-        let th = rnd() * 6.283;
+        let th = rnd() * std::f32::consts::TAU;
         let (bx, by, rx, ry, th) = match std::env::var("DRILL_AT") {
             Ok(v) => {
                 let f: Vec<f32> = v.split(',').map(|x| x.parse().unwrap()).collect();
