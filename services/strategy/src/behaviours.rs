@@ -9,27 +9,35 @@
 //! * **Target reaching** ([`reach`]): move along a travel direction that bends the straight
 //!   line to the target into a circular arc arriving along the desired direction (the arc
 //!   through robot and target tangent to that direction has chord angle `γ` half way between
-//!   start and end tangents, so the start tangent is `2γ − ψ`). The robot turns towards the
-//!   travel direction with a proportional law, drives forwards or backwards, whichever is the
-//!   smaller turn (with hysteresis), and brakes along a constant-deceleration profile to the
-//!   requested end speed. Within the position tolerance it stops translating and turns on
-//!   the spot to the requested facing; a second, wider tolerance keeps it from dithering at
-//!   the edge.
+//!   start and end tangents, so the start tangent is `2γ − ψ`); the bend is reduced where the
+//!   arc would leave the field. The robot turns towards the travel direction with a
+//!   proportional law, drives forwards or backwards, whichever is the smaller turn (with
+//!   hysteresis), and brakes along a constant-deceleration profile to the requested end
+//!   speed. Within the position tolerance it stops translating and turns on the spot to the
+//!   requested facing; a second, wider tolerance keeps it from dithering at the edge.
 //! * **Obstacle avoidance** ([`deflect`]): tangent-based. For every obstacle nearer than the
 //!   target whose safety circle the travel direction would cut, the direction is turned to
 //!   the circle's tangent on the side it already leans to; inside a safety circle the
 //!   component towards the obstacle is removed. Repeated a few passes for several obstacles.
-//! * **Ball shooting** ([`shoot`]): the imaginary shooting line runs through the ball and the
-//!   target point in the opponent's goal ([`choose_shot_target`] picks the point of the goal
-//!   mouth farthest from the opponents' robots). Until the robot is behind the ball inside a
-//!   cone around that line it goes to an aiming point [`AIM_BACK_MM`] behind the ball on the
-//!   line, arriving along the line and steering around the ball; once inside the cone it
-//!   drives through the ball along an arc that meets the line at the ball, at full speed.
-//!   Near a wall the line is tilted so that the aiming point stays on the field: the robot
-//!   then approaches along the wall.
+//!   A safety circle never covers the target (it shrinks), so a target next to a robot stays
+//!   reachable.
+//! * **Walls** ([`slide_along_walls`]): next to a wall the component of the travel direction
+//!   into it is removed, so a robot slides along instead of pushing; the goals count as
+//!   walls for robots.
+//! * **Ball shooting** ([`shoot`]): the imaginary shooting line runs through the (led) ball
+//!   and the target point in the opponent's goal ([`choose_shot_target`]: the point of the
+//!   goal mouth whose line passes farthest from the opponents, e.g. away from their goalie).
+//!   Until the robot is behind the ball inside a cone around that line it goes to an aiming
+//!   point [`AIM_BACK_MM`] behind the ball on the line, arriving along the line and steering
+//!   around the ball; once inside the cone it drives through the ball along an arc that
+//!   meets the line at the ball, at full speed. Near a wall the line is tilted so that the
+//!   aiming point stays on the field ([`shooting_direction`]): the robot then approaches
+//!   along the wall.
+//! * **Blocking** ([`block`]): an attacker facing a ball that rolls into our goal stands on
+//!   its path instead ([`threat_block_point`]).
 //! * **Goalie** ([`goalie`]): stays on a line just in front of our goal line, facing along y,
 //!   and tracks the ball's y (or where a ball moving towards our goal will cross the line),
-//!   clamped to the goal mouth. A slow ball inside our goal area is cleared.
+//!   clamped to the goal mouth. A slow ball inside our goal area is cleared to the side.
 //! * Every robot but the goalie keeps its targets out of our own goal area.
 
 use core::f32::consts::{FRAC_PI_2, PI};
@@ -40,27 +48,29 @@ use shared_types::{
 };
 
 use crate::geom::{
-    clamp_to_field, clampf, in_own_goal_area, out_of_own_goal_area, wrap_angle, wrap_half_turn,
-    Vec2, ROBOT_HALF_MM, WALL_MARGIN_MM,
+    clamp_to_field, clampf, dist_to_segment, in_own_goal_area, out_of_own_goal_area, wrap_angle,
+    wrap_half_turn, Vec2, ROBOT_HALF_MM, WALL_MARGIN_MM,
 };
 
 /// Distance of the aiming point behind the ball on the shooting line.
 pub const AIM_BACK_MM: f32 = 130.0;
-/// Largest lateral offset from the shooting line (plus 12 % of the distance behind the
-/// ball) at which the drive-through starts; it ends at twice that.
-pub const PUSH_LATERAL_MM: f32 = 18.0;
-/// Largest heading error (either face) from the shooting line at which the drive-through
-/// starts; it ends at twice that.
-pub const PUSH_HEADING_RAD: f32 = 0.3;
 /// Speed at the aiming point, as a fraction of the speed limit: the robot does not stop
 /// there but runs on into the drive-through.
-pub const AIM_END_SPEED_FRACTION: f32 = 0.0;
-/// Speed at the aiming point when in a hurry ([`ShotTarget::hurry`]).
-pub const HURRY_END_SPEED_FRACTION: f32 = 0.4;
-/// Least heading tolerance of a shot when in a hurry.
-pub const HURRY_HEADING_RAD: f32 = 0.12;
+pub const AIM_END_SPEED_FRACTION: f32 = 0.5;
+/// Half-angle of the cone behind the ball (seen from the robot, around the shooting line)
+/// in which the drive-through starts.
+pub const PUSH_CONE_RAD: f32 = 0.45;
+/// Half-angle of that cone once the drive-through has started.
+pub const PUSH_CONE_KEEP_RAD: f32 = 0.75;
+/// Share of the robot's travel time (at full speed) by which the ball is led.
+pub const LEAD_FRACTION: f32 = 0.6;
+/// Longest lead.
+pub const MAX_LEAD_S: f32 = 0.4;
 /// Inset of the shot target range from each post, beyond the ball's radius.
-pub const POST_MARGIN_MM: f32 = 15.0;
+pub const POST_MARGIN_MM: f32 = 25.0;
+/// Clearance between a shot line and an opponent's edge beyond which lines count as equally
+/// clear.
+pub const SHOT_CLEARANCE_CAP_MM: f32 = 200.0;
 /// Centre-to-centre distance at which a robot touches the ball.
 pub const BALL_CONTACT_MM: f32 = ROBOT_HALF_MM + BALL_RADIUS_MM;
 /// Safety distance kept from other robots (centre to centre): two robots' half diagonals
@@ -459,184 +469,48 @@ pub fn reach(
     drive_along(pose, dir, speed.min(p.max_speed_mm_s), mem, p)
 }
 
-/// Where a shot goes: a point in the opponent's goal and the open width around it.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ShotTarget {
-    /// The point aimed at.
-    pub point: Vec2,
-    /// Half the open stretch of the goal mouth around it (0: no opening, aim at the
-    /// centre anyway).
-    pub half_width_mm: f32,
-    /// An opponent is close to the ball: trade accuracy for speed (do not stop at the
-    /// aiming point, accept a larger heading error).
-    pub hurry: bool,
-}
-
-/// The target point in the opponent's goal for a shot from `ball`: the middle of the widest
-/// open stretch of the goal mouth as seen from the ball. The ball's centre must pass
-/// between the posts (inset by the ball's radius and [`POST_MARGIN_MM`]); every opponent
-/// between the ball and the goal line casts a shadow on that stretch (its half diagonal
-/// plus the ball's radius, scaled by the distance ratio). With no open stretch, the goal
-/// centre. The point lies 20 mm behind the goal line.
-pub fn choose_shot_target(g: &FieldGeometry, ball: Vec2, opponents: &[Vec2]) -> ShotTarget {
-    let x = g.half_length_mm() + 20.0;
-    let half = (g.goal_width_mm / 2.0 - BALL_RADIUS_MM - POST_MARGIN_MM).max(0.0);
-    let centre = ShotTarget {
-        point: Vec2::new(x, 0.0),
-        half_width_mm: 0.0,
-        hurry: false,
-    };
-    let depth = x - ball.x;
-    if !ball.is_finite() || depth < 1.0 {
-        return centre;
-    }
-    // Shadows on the goal line, [lo, hi], at most one per opponent.
-    let mut shadows = [(0.0_f32, 0.0_f32); MAX_TEAM_SIZE];
-    let mut n = 0;
-    for &o in opponents.iter().take(MAX_TEAM_SIZE) {
-        let ahead = o.x - ball.x;
-        if !o.is_finite() || ahead <= 0.0 || o.x > x + ROBOT_HALF_MM {
-            continue;
-        }
-        let k = depth / ahead.max(ROBOT_HALF_MM);
-        let y = ball.y + (o.y - ball.y) * k;
-        let w = (ROBOT_HALF_MM * core::f32::consts::SQRT_2 + BALL_RADIUS_MM) * k;
-        shadows[n] = (y - w, y + w);
-        n += 1;
-    }
-    // Sort the shadows by their low end (insertion sort on a fixed array).
-    let sh = &mut shadows[..n];
-    for i in 1..sh.len() {
-        let mut j = i;
-        while j > 0 && sh[j - 1].0 > sh[j].0 {
-            sh.swap(j - 1, j);
-            j -= 1;
-        }
-    }
-    // Sweep the mouth from -half to +half for the widest open gap.
-    let mut best: Option<(f32, f32)> = None;
-    let mut from = -half;
-    for &(lo, hi) in sh.iter().chain(core::iter::once(&(half, f32::INFINITY))) {
-        let to = lo.min(half);
-        if to > from && best.is_none_or(|(a, b)| to - from > b - a) {
-            best = Some((from, to));
-        }
-        from = from.max(hi);
-        if from >= half {
-            break;
-        }
-    }
-    match best {
-        Some((a, b)) if b - a >= BALL_RADIUS_MM => ShotTarget {
-            point: Vec2::new(x, (a + b) / 2.0),
-            half_width_mm: (b - a) / 2.0,
-            hurry: false,
-        },
-        _ => sidestep_target(g, ball, opponents).unwrap_or(centre),
-    }
-}
-
-/// The older target choice: of seven points over the goal mouth, the one whose line from the
-/// ball passes farthest from every opponent (clearance capped at 200 mm), central on ties.
-pub fn choose_shot_target_by_clearance(
-    g: &FieldGeometry,
-    ball: Vec2,
-    opponents: &[Vec2],
-) -> ShotTarget {
+/// The target point in the opponent's goal for a shot from `ball`: of seven points spread
+/// evenly over the goal mouth (inside the posts by the ball's radius and
+/// [`POST_MARGIN_MM`], 20 mm behind the goal line), the one whose line from the ball passes
+/// farthest from every opponent (the clearance from the robot's edge counts up to
+/// [`SHOT_CLEARANCE_CAP_MM`]; beyond that all lines are equally clear). Ties go to the most
+/// central point, the +y one first.
+pub fn choose_shot_target(g: &FieldGeometry, ball: Vec2, opponents: &[Vec2]) -> Vec2 {
     const N: usize = 7;
     let x = g.half_length_mm() + 20.0;
-    let half = (g.goal_width_mm / 2.0 - BALL_RADIUS_MM - 25.0).max(0.0);
+    let half = (g.goal_width_mm / 2.0 - BALL_RADIUS_MM - POST_MARGIN_MM).max(0.0);
     let mut best = Vec2::new(x, 0.0);
+    if !ball.is_finite() {
+        return best;
+    }
     let mut best_score = f32::NEG_INFINITY;
+    // Centre first, then alternately outwards (+y first), so that ties go to the centre.
     for k in 0..N {
         let i = (k as i32 + 1) / 2 * if k % 2 == 1 { 1 } else { -1 };
         let y = half * i as f32 / ((N / 2) as f32);
         let cand = Vec2::new(x, y);
-        let mut clear = 200.0_f32;
-        for &o in opponents {
+        let mut clear = SHOT_CLEARANCE_CAP_MM;
+        for &o in opponents.iter().take(MAX_TEAM_SIZE) {
             if o.is_finite() {
-                let d = crate::geom::dist_to_segment(o, ball, cand) - ROBOT_HALF_MM;
+                let d = dist_to_segment(o, ball, cand) - ROBOT_HALF_MM;
                 clear = clear.min(d.max(0.0));
             }
         }
+        // A slight preference for the centre among equally clear lines.
         let score = clear - 0.02 * y.abs();
         if score > best_score + 1e-3 {
             best_score = score;
             best = cand;
         }
     }
-    if best_score < 5.0 && crate::tune::get("sidestep") > 0.5 {
-        if let Some(t) = sidestep_target(g, ball, opponents) {
-            return t;
-        }
-    }
-    ShotTarget {
-        point: best,
-        half_width_mm: 60.0,
-        hurry: false,
-    }
-}
-
-/// Least angle by which [`sidestep_target`] turns away from the line to the goal.
-pub const SIDESTEP_RAD: f32 = 0.9;
-/// Opponents nearer the ball than this, in front of it, count as blocking it.
-pub const BLOCKER_RANGE_MM: f32 = 250.0;
-
-/// When an opponent stands right in front of the ball (within [`BLOCKER_RANGE_MM`], towards
-/// the goal), a target beside it: the line to the goal centre turned away from the blocker
-/// (towards the field if a wall is in the way) by enough for the ball to pass it, at least
-/// [`SIDESTEP_RAD`], 400 mm out. `None` when no
-/// opponent blocks.
-pub fn sidestep_target(g: &FieldGeometry, ball: Vec2, opponents: &[Vec2]) -> Option<ShotTarget> {
-    let goal = Vec2::from_array(g.their_goal_mm());
-    let to_goal = (goal - ball).normalized_or(Vec2::new(1.0, 0.0));
-    let mut blocker: Option<(Vec2, f32)> = None;
-    for &o in opponents.iter().take(MAX_TEAM_SIZE) {
-        if !o.is_finite() {
-            continue;
-        }
-        let d = o.dist(ball);
-        if d < BLOCKER_RANGE_MM
-            && (o - ball).dot(to_goal) > 0.0
-            && blocker.is_none_or(|(_, bd)| d < bd)
-        {
-            blocker = Some((o, d));
-        }
-    }
-    let (o, d) = blocker?;
-    let left = to_goal.cross(o - ball) > 0.0;
-    let mut side = if left { -1.0 } else { 1.0 };
-    // Turn far enough that the ball passes the blocker: its half diagonal, the ball's radius
-    // and a margin, seen from the ball.
-    let clear = ROBOT_HALF_MM * core::f32::consts::SQRT_2 + BALL_RADIUS_MM + 15.0;
-    let angle = clampf(
-        (clear / d.max(1.0)).min(1.0).asin() + 0.2,
-        SIDESTEP_RAD,
-        1.7,
-    );
-    let turn = |side: f32| {
-        let (sn, c) = (side * angle).sin_cos();
-        Vec2::new(
-            to_goal.x * c - to_goal.y * sn,
-            to_goal.x * sn + to_goal.y * c,
-        )
-    };
-    let room = g.half_width_mm() - ROBOT_SIZE_MM;
-    if (ball + turn(side) * 300.0).y.abs() > room {
-        side = -side;
-    }
-    Some(ShotTarget {
-        point: ball + turn(side) * 400.0,
-        half_width_mm: 120.0,
-        hurry: false,
-    })
+    best
 }
 
 /// If the ball rolls towards our goal and would reach the goal line inside the mouth (plus
 /// a robot's width) before stopping, the point on its path where a robot at `from` can
-/// meet it.
+/// meet it (never behind the goalie's line).
 pub fn threat_block_point(g: &FieldGeometry, from: Vec2, ball: Vec2, vel: Vec2) -> Option<Vec2> {
-    if !(ball.is_finite() && vel.is_finite()) || vel.x > -300.0 {
+    if !(ball.is_finite() && vel.is_finite() && from.is_finite()) || vel.x > -300.0 {
         return None;
     }
     let line_x = -g.half_length_mm();
@@ -652,9 +526,8 @@ pub fn threat_block_point(g: &FieldGeometry, from: Vec2, ball: Vec2, vel: Vec2) 
     Some(Vec2::new(at.x.max(goalie_line_x(g)), at.y))
 }
 
-/// The attacker's answer to a shot at our goal: stand on the ball's path where it can meet
-/// it, across the path (our goal area allowed).
-#[allow(clippy::too_many_arguments)]
+/// The attacker's answer to a shot at our goal: stand on the ball's path at `at` (from
+/// [`threat_block_point`]), across the path; our goal area is allowed.
 pub fn block(
     g: &FieldGeometry,
     pose: Pose,
@@ -664,6 +537,7 @@ pub fn block(
     mem: &mut DriveMemory,
     p: &DriveParams,
 ) -> Wheels {
+    mem.pushing = false;
     let across = vel.angle() + FRAC_PI_2;
     let mut t = Target::stop_at(at, Facing::Axis(across), p);
     t.arrive_along_rad = None;
@@ -672,14 +546,15 @@ pub fn block(
 }
 
 /// The shooting line's direction at `ball` towards `target`, tilted near the walls so that
-/// the aiming point stays on the field.
+/// the aiming point stays on the field: along a side wall the robot approaches along the
+/// wall; along an end wall it approaches along that wall, and at our own end pushes away
+/// from our goal.
 pub fn shooting_direction(g: &FieldGeometry, ball: Vec2, target: Vec2) -> Vec2 {
     let mut u = (target - ball).normalized_or(Vec2::new(1.0, 0.0));
     let lim_y = g.half_width_mm() - ROBOT_HALF_MM - 5.0;
     let lim_x = g.half_length_mm() - ROBOT_HALF_MM - 5.0;
     let aim = ball - u * AIM_BACK_MM;
     if aim.y.abs() > lim_y {
-        // Ball near a side wall: approach along the wall.
         let s = aim.y.signum();
         let uy = clampf((ball.y - s * lim_y) / AIM_BACK_MM, -1.0, 1.0);
         let ux = (1.0 - uy * uy)
@@ -690,7 +565,6 @@ pub fn shooting_direction(g: &FieldGeometry, ball: Vec2, target: Vec2) -> Vec2 {
     }
     let aim = ball - u * AIM_BACK_MM;
     if aim.x.abs() > lim_x {
-        // Ball near an end wall: approach along it; at our own end, push away from our goal.
         let s = aim.x.signum();
         let ux = clampf((ball.x - s * lim_x) / AIM_BACK_MM, -1.0, 1.0);
         let away = if ball.y == 0.0 { 1.0 } else { ball.y.signum() };
@@ -701,27 +575,6 @@ pub fn shooting_direction(g: &FieldGeometry, ball: Vec2, target: Vec2) -> Vec2 {
     u
 }
 
-/// The shooting direction `u` at `ball`, turned (in steps of 0.2 rad, up to 1.4 rad either
-/// way, the smaller turn first) until its aiming point lies outside our goal area, for the
-/// robots that must stay out of it; unchanged if it already does or no turn helps.
-pub fn line_clear_of_goal_area(g: &FieldGeometry, ball: Vec2, u: Vec2) -> Vec2 {
-    let clear = |d: Vec2| !in_own_goal_area(g, ball - d * AIM_BACK_MM, GOAL_AREA_KEEP_OUT_MM);
-    if clear(u) {
-        return u;
-    }
-    let base = u.angle();
-    for k in 1..=7 {
-        for sign in [1.0, -1.0] {
-            let d = Vec2::from_angle(base + sign * 0.2 * k as f32);
-            if clear(d) {
-                return d;
-            }
-        }
-    }
-    u
-}
-
-const CLEAR_LINE: bool = false;
 /// Deceleration assumed for a rolling ball when predicting it.
 pub const BALL_DECEL_MM_S2: f32 = 400.0;
 
@@ -761,16 +614,24 @@ pub fn intercept_ball(
     at
 }
 
-/// Ball shooting towards `target` (a point in the opponent's goal and the open width
-/// around it). `obstacles` holds the other robots (not the ball). `keep_out_of_goal_area`:
-/// false only for the goalie.
+/// Ball shooting towards `target` (a point in the opponent's goal). `obstacles` holds the
+/// other robots (not the ball). `keep_out_of_goal_area`: false only for the goalie.
+///
+/// The ball is led by its velocity times a share of the robot's travel time
+/// ([`LEAD_FRACTION`], at most [`MAX_LEAD_S`]). Inside the cone behind the ball (half-angle
+/// [`PUSH_CONE_RAD`], widened to [`PUSH_CONE_KEEP_RAD`] once pushing, or touching it from
+/// behind) the robot drives through the ball at full speed along the arc that meets the
+/// shooting line at the ball. Elsewhere it goes to the aiming point [`AIM_BACK_MM`] behind
+/// the ball on the line, arriving along the line at [`AIM_END_SPEED_FRACTION`] of full speed,
+/// around the ball and the other robots; robots near the ball count smaller (the attacker
+/// fights for it).
 #[allow(clippy::too_many_arguments)]
 pub fn shoot(
     g: &FieldGeometry,
     pose: Pose,
     ball: Vec2,
     ball_vel: Vec2,
-    target: ShotTarget,
+    target: Vec2,
     obstacles: &Obstacles,
     keep_out_of_goal_area: bool,
     mem: &mut DriveMemory,
@@ -779,119 +640,29 @@ pub fn shoot(
     if !pose.pos.is_finite() || !pose.heading_rad.is_finite() || !ball.is_finite() {
         return Wheels::STOP;
     }
-    let b = if crate::tune::get("linear_lead") > 0.5 {
-        let lead_s = pose.pos.dist(ball) / p.max_speed_mm_s.max(100.0) * 0.6;
-        clamp_to_field(g, ball + ball_vel * lead_s.min(0.4), BALL_RADIUS_MM)
+    let vel = if ball_vel.is_finite() {
+        ball_vel
     } else {
-        intercept_ball(
-            g,
-            pose.pos,
-            ball,
-            ball_vel,
-            0.6 * p.max_speed_mm_s,
-            AIM_BACK_MM,
-        )
+        Vec2::ZERO
     };
-    if crate::tune::get("quick") > 0.5 {
-        return shoot_quick(g, pose, b, target, obstacles, keep_out_of_goal_area, mem, p);
-    }
-    let mut u = shooting_direction(g, b, target.point);
-    if keep_out_of_goal_area && CLEAR_LINE {
-        u = line_clear_of_goal_area(g, b, u);
-    }
-    let along = u.angle();
-    let rel = pose.pos - b;
-    let s = rel.dot(u);
-    let lateral = u.cross(rel);
-    let head_err = wrap_half_turn(pose.heading_rad - along).abs();
-    // The heading error the shot tolerates: a share of the opening's angular half-width,
-    // within limits; more while still far behind the ball (there is time to turn).
-    let range = b.dist(target.point).max(1.0);
-    let floor = if target.hurry {
-        HURRY_HEADING_RAD
-    } else {
-        0.03
-    };
-    let aim_tol = clampf(0.6 * (target.half_width_mm / range).atan(), floor, 0.2);
-    let far = clampf((-s - 100.0) / 300.0, 0.0, 1.0);
-    let enter_tol = aim_tol + 0.25 * far;
-    let enter = s < -0.8 * BALL_CONTACT_MM
-        && lateral.abs() < PUSH_LATERAL_MM + 0.12 * -s
-        && head_err < enter_tol;
-    let stay = mem.pushing
-        && s < 15.0
-        && lateral.abs() < 2.0 * PUSH_LATERAL_MM + 0.2 * (-s).max(0.0)
-        && head_err < 2.0 * enter_tol + 0.1;
-    mem.pushing = enter || stay;
-
-    // The attacker fights for the ball: opponents close to it shrink to contact size.
-    let obs = obstacles.scaled_near(b, 2.5 * ROBOT_SIZE_MM, 0.6);
-    let keep = |q: Vec2| {
-        let q = clamp_to_field(g, q, ROBOT_HALF_MM);
-        if keep_out_of_goal_area {
-            out_of_own_goal_area(g, q, GOAL_AREA_KEEP_OUT_MM)
-        } else {
-            q
-        }
-    };
-    if mem.pushing {
-        // Follow the shooting line through the ball. Close to the ball the heading alone
-        // decides where a flat face sends it, so the lateral correction fades out there,
-        // and the robot slows down while its heading is still off.
-        let look = (0.6 * -s).max(60.0);
-        let fade = clampf((-s - 80.0) / 150.0, 0.0, 1.0);
-        let mut dir = wrap_angle(along - fade * lateral.atan2(look));
-        dir = deflect(pose.pos, dir, b, &obs);
-        dir = slide_along_walls(g, pose.pos, dir);
-        let near = 1.0 - far;
-        let slow = clampf(1.0 - near * (head_err - aim_tol).max(0.0) / 0.15, 0.3, 1.0);
-        return drive_along(pose, dir, p.max_speed_mm_s * slow, mem, p);
-    }
-    let aim = keep(b - u * AIM_BACK_MM);
-    let mut obs_ball = obs;
-    obs_ball.push(b, BALL_SAFETY_MM);
-    let t = Target {
-        pos: aim,
-        arrive_along_rad: Some(along),
-        facing: Facing::Axis(along),
-        end_speed_mm_s: if target.hurry {
-            HURRY_END_SPEED_FRACTION * p.max_speed_mm_s
-        } else {
-            AIM_END_SPEED_FRACTION * p.max_speed_mm_s
-        },
-        tolerance_mm: p.position_tolerance_mm,
-        heading_tolerance_rad: 0.7 * aim_tol,
-    };
-    reach(g, pose, &t, &obs_ball, mem, p)
-}
-
-/// The quick variant of [`shoot`]: arc straight at the ball once inside a cone behind it.
-#[allow(clippy::too_many_arguments)]
-fn shoot_quick(
-    g: &FieldGeometry,
-    pose: Pose,
-    b: Vec2,
-    target: ShotTarget,
-    obstacles: &Obstacles,
-    keep_out_of_goal_area: bool,
-    mem: &mut DriveMemory,
-    p: &DriveParams,
-) -> Wheels {
-    let u = shooting_direction(g, b, target.point);
+    let lead_s =
+        (pose.pos.dist(ball) / p.max_speed_mm_s.max(100.0) * LEAD_FRACTION).min(MAX_LEAD_S);
+    let b = clamp_to_field(g, ball + vel * lead_s, BALL_RADIUS_MM);
+    let u = shooting_direction(g, b, target);
     let along = u.angle();
     let to_ball = b - pose.pos;
     let dist = to_ball.norm();
-    let rel = pose.pos - b;
-    let s = rel.dot(u);
+    let s = (pose.pos - b).dot(u);
     let off_line = wrap_angle(to_ball.angle() - along).abs();
     let cone = if mem.pushing {
-        0.75
+        PUSH_CONE_KEEP_RAD
     } else {
-        crate::tune::get_or("cone", 0.45)
+        PUSH_CONE_RAD
     };
     let behind = s < -0.5 * BALL_CONTACT_MM;
     let touching = dist < BALL_CONTACT_MM + 25.0 && s < 0.0 && off_line < 1.1;
     mem.pushing = (behind && off_line < cone) || (mem.pushing && touching);
+
     let obs = obstacles.scaled_near(b, 2.5 * ROBOT_SIZE_MM, 0.6);
     let keep = |q: Vec2| {
         let q = clamp_to_field(g, q, ROBOT_HALF_MM);
@@ -919,7 +690,7 @@ fn shoot_quick(
         pos: aim,
         arrive_along_rad: Some(along),
         facing: Facing::Axis(along),
-        end_speed_mm_s: crate::tune::get_or("quick_end", 0.5) * p.max_speed_mm_s,
+        end_speed_mm_s: AIM_END_SPEED_FRACTION * p.max_speed_mm_s,
         tolerance_mm: p.position_tolerance_mm,
         heading_tolerance_rad: p.heading_tolerance_rad,
     };
@@ -955,11 +726,7 @@ pub fn goalie(
     let speed = vel.norm();
     if ball_ok && in_own_goal_area(g, ball, 0.0) && ball.x > x - 10.0 && speed < 400.0 {
         let side = if ball.y >= 0.0 { 1.0 } else { -1.0 };
-        let out = ShotTarget {
-            point: Vec2::new(0.0, side * g.half_width_mm() * 0.8),
-            half_width_mm: 300.0,
-            hurry: true,
-        };
+        let out = Vec2::new(0.0, side * g.half_width_mm() * 0.8);
         return shoot(g, pose, ball, vel, out, obstacles, false, mem, p);
     }
     mem.pushing = false;

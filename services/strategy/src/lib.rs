@@ -8,7 +8,15 @@
 //! 0 to [`MAX_TEAM_SIZE`] (larger ones count as the maximum).
 //!
 //! What it must never do: read the simulator's ground truth, block, or hold state beyond the
-//! small per-robot hysteresis the behaviours need and the last seen ball.
+//! small per-robot memory the behaviours need (drive hysteresis, the last command, a stall
+//! watch), the current attacker (assignment hysteresis) and the last seen ball.
+//!
+//! Between perception and behaviours sit two small pieces of control engineering:
+//! * **Latency compensation**: behaviours act on robots and ball moved forward by
+//!   [`DEFAULT_LATENCY_COMPENSATION_S`] (camera exposure to wheels); the assignment uses the
+//!   positions as seen, as the paper's rules say.
+//! * **Stall watch**: a robot commanded to drive that does not move for [`STALL_FRAMES`]
+//!   frames (pushing a robot, a wall or a squeezed ball) backs off for [`BACKOFF_FRAMES`].
 //!
 //! Output rules:
 //! * The output stamp is a copy of the detections' stamp (the IPC glue sets the receive and
@@ -25,8 +33,6 @@ pub mod assignment;
 pub mod behaviours;
 pub mod geom;
 pub mod service;
-#[doc(hidden)]
-pub mod tune;
 
 use core::f32::consts::FRAC_PI_2;
 
@@ -161,15 +167,13 @@ impl StallWatch {
 
 /// Default look-ahead of [`Strategy::set_latency_compensation_s`]: about camera exposure to
 /// wheels (pipeline, radio, motor lag).
-pub const DEFAULT_LATENCY_COMPENSATION_S: f32 = 0.05;
-/// An opponent this close to the ball makes the attacker hurry ([`ShotTarget::hurry`]).
-pub const HURRY_RANGE_MM: f32 = 0.0;
+pub const DEFAULT_LATENCY_COMPENSATION_S: f32 = 0.06;
 /// Tracker velocities above this are not trusted (treated as unknown).
 pub const MAX_TRACKED_SPEED_MM_S: f32 = 8000.0;
 
 /// Default attacker hysteresis used by [`Strategy`] (see
 /// [`TaskAssigner::set_attacker_hysteresis_mm`]).
-pub const DEFAULT_ATTACKER_HYSTERESIS_MM: f32 = 100.0;
+pub const DEFAULT_ATTACKER_HYSTERESIS_MM: f32 = 70.0;
 
 impl Strategy {
     /// A strategy with the Normal formation and the Middle defender position.
@@ -181,7 +185,7 @@ impl Strategy {
             0.0
         };
         let mut assigner = TaskAssigner::new(config.geometry);
-        assigner.set_attacker_hysteresis_mm(tune::get_or("hyst", DEFAULT_ATTACKER_HYSTERESIS_MM));
+        assigner.set_attacker_hysteresis_mm(DEFAULT_ATTACKER_HYSTERESIS_MM);
         Strategy {
             geometry: config.geometry,
             team_size: config.team_size.min(MAX_TEAM_SIZE),
@@ -192,7 +196,7 @@ impl Strategy {
             last_ball: Vec2::ZERO,
             last_assignment: Assignment::empty(Formation::Normal, DefenderPosition::Middle),
             last_wheels: [Wheels::STOP; MAX_TEAM_SIZE],
-            latency_s: tune::get_or("latency", DEFAULT_LATENCY_COMPENSATION_S),
+            latency_s: DEFAULT_LATENCY_COMPENSATION_S,
             stall: [StallWatch::default(); MAX_TEAM_SIZE],
         }
     }
@@ -322,14 +326,7 @@ impl Strategy {
                 *o = Vec2::new(r.x_mm, r.y_mm);
             }
         }
-        let mut shot_target = if tune::get("clearance_target") > 0.5 {
-            behaviours::choose_shot_target_by_clearance(&g, ball, &opponents)
-        } else {
-            choose_shot_target(&g, ball, &opponents)
-        };
-        shot_target.hurry = opponents
-            .iter()
-            .any(|o| o.is_finite() && o.dist(ball) < HURRY_RANGE_MM);
+        let shot_target = choose_shot_target(&g, ball, &opponents);
 
         for id in 0..MAX_TEAM_SIZE {
             let role = a.roles[id];
@@ -338,7 +335,10 @@ impl Strategy {
             }
             self.last_roles[id] = role;
             self.last_wheels[id] = Wheels::STOP;
-            let Some(pos) = scene.ours[id] else { continue };
+            let Some(pos) = scene.ours[id] else {
+                self.stall[id] = StallWatch::default();
+                continue;
+            };
             let r = &det.ours[id];
             let pose = self.predicted_pose(id, pos, r);
             let mut wheels = Wheels::STOP;
@@ -355,9 +355,7 @@ impl Strategy {
                 let mem = &mut self.memory[id];
                 let p = &self.params;
                 wheels = match role {
-                    Role::Attacker => match threat_block_point(&g, pos, ball, ball_vel)
-                        .filter(|_| tune::get("no_block") < 0.5)
-                    {
+                    Role::Attacker => match threat_block_point(&g, pos, ball, ball_vel) {
                         Some(at) => block(&g, pose, at, ball_vel, &obs, mem, p),
                         None => shoot(&g, pose, ball, ball_vel, shot_target, &obs, true, mem, p),
                     },
@@ -375,7 +373,7 @@ impl Strategy {
                     Role::None => Wheels::STOP,
                 };
             }
-            if play && tune::get("no_stall") < 0.5 {
+            if play {
                 wheels = self.stall[id].update(pos, wheels, self.params.max_speed_mm_s);
             } else {
                 self.stall[id] = StallWatch::default();

@@ -6,8 +6,8 @@ use shared_types::{
     Detections, FieldGeometry, GamePhase, GameState, MAX_TEAM_SIZE, ROBOT_SIZE_MM, WHEEL_BASE_MM,
 };
 use strategy::behaviours::{
-    deflect, reach, shoot, DriveMemory, DriveParams, Facing, Obstacles, Pose, ShotTarget, Target,
-    Wheels, BALL_CONTACT_MM, ROBOT_SAFETY_MM,
+    deflect, reach, shoot, DriveMemory, DriveParams, Facing, Obstacles, Pose, Target, Wheels,
+    BALL_CONTACT_MM, ROBOT_SAFETY_MM,
 };
 use strategy::geom::{wrap_angle, wrap_half_turn, Vec2};
 use strategy::{Strategy, StrategyConfig};
@@ -119,12 +119,8 @@ fn target_reaching_converges_to_a_pose() {
 fn ball_shooting_reaches_the_ball_from_behind_on_the_shooting_line() {
     let p = DriveParams::new(1000.0);
     let ball = Vec2::new(200.0, -150.0);
-    let target = ShotTarget {
-        point: Vec2::new(1120.0, 0.0),
-        half_width_mm: 150.0,
-        hurry: false,
-    };
-    let u = (target.point - ball).normalized_or(Vec2::ZERO);
+    let target = Vec2::new(1120.0, 0.0);
+    let u = (target - ball).normalized_or(Vec2::ZERO);
     let starts = [
         Bot::new(600.0, -100.0, 1.0), // in front of the ball (between ball and goal)
         Bot::new(200.0, 400.0, 0.0),  // beside

@@ -205,15 +205,22 @@ fn scores_against_the_still_opponent() {
     assert_eq!(o.them, 0, "{o:?}");
 }
 
-/// 60 simulated seconds against `basic` (the Lingo stand-in): positive goal difference.
+/// Against `basic` (the Lingo stand-in): a positive goal difference over four 60 s matches
+/// (seeds 1 to 4; `basic` defends well, so a single minute often ends 0 : 0 or 1 : 0).
 #[test]
 fn wins_against_the_basic_opponent() {
-    let o = play_match(OpponentKind::Basic, 5, 1, 60);
-    println!(
-        "vs basic, 60 s: {} : {} ({} free balls)",
-        o.us, o.them, o.free_balls
-    );
-    assert!(o.us > o.them, "{o:?}");
+    let (mut us, mut them) = (0, 0);
+    for seed in 1..=4 {
+        let o = play_match(OpponentKind::Basic, 5, seed, 60);
+        println!(
+            "vs basic, seed {seed}, 60 s: {} : {} ({} free balls)",
+            o.us, o.them, o.free_balls
+        );
+        us += o.us;
+        them += o.them;
+    }
+    println!("vs basic, 4 x 60 s: {us} : {them}");
+    assert!(us > them, "{us} : {them}");
 }
 
 /// Tuning aid, not run by default: several seeds, both opponents, both team sizes.
