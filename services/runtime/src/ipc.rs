@@ -63,6 +63,13 @@ pub enum IpcError {
     },
 }
 
+fn port_error(service: &str, e: impl Debug) -> IpcError {
+    IpcError::Port {
+        service: service.to_string(),
+        reason: format!("{e:?}"),
+    }
+}
+
 /// A failure of a port operation in a steady-state loop. `Copy` and allocation-free, so a
 /// loop can count it and go on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
@@ -209,27 +216,33 @@ impl Ipc {
             })
     }
 
+    fn notifier(&self, name: &str) -> Result<Notifier<ipc::Service>, IpcError> {
+        self.event(name)?
+            .notifier_builder()
+            .create()
+            .map_err(|e| port_error(name, e))
+    }
+
+    fn listener(&self, name: &str) -> Result<Listener<ipc::Service>, IpcError> {
+        self.event(name)?
+            .listener_builder()
+            .create()
+            .map_err(|e| port_error(name, e))
+    }
+
     /// A publisher of `T` on `name`, with its notifier.
     pub fn publisher<T: Debug + Copy + ZeroCopySend + 'static>(
         &self,
         name: &str,
         qos: Qos,
     ) -> Result<Publisher<T>, IpcError> {
-        let port_err = |e: String| IpcError::Port {
-            service: name.to_string(),
-            reason: e,
-        };
         let port = self
             .pubsub::<T>(name, qos)?
             .publisher_builder()
             .max_loaned_samples(2)
             .create()
-            .map_err(|e| port_err(format!("{e:?}")))?;
-        let notifier = self
-            .event(name)?
-            .notifier_builder()
-            .create()
-            .map_err(|e| port_err(format!("{e:?}")))?;
+            .map_err(|e| port_error(name, e))?;
+        let notifier = self.notifier(name)?;
         Ok(Publisher { port, notifier })
     }
 
@@ -239,21 +252,13 @@ impl Ipc {
         name: &str,
         qos: Qos,
     ) -> Result<Subscriber<T>, IpcError> {
-        let port_err = |e: String| IpcError::Port {
-            service: name.to_string(),
-            reason: e,
-        };
         let port = self
             .pubsub::<T>(name, qos)?
             .subscriber_builder()
             .buffer_size(qos.buffer)
             .create()
-            .map_err(|e| port_err(format!("{e:?}")))?;
-        let listener = self
-            .event(name)?
-            .listener_builder()
-            .create()
-            .map_err(|e| port_err(format!("{e:?}")))?;
+            .map_err(|e| port_error(name, e))?;
+        let listener = self.listener(name)?;
         Ok(Subscriber { port, listener })
     }
 
@@ -291,10 +296,6 @@ impl Ipc {
         name: &str,
         max_bytes: usize,
     ) -> Result<FramePublisher, IpcError> {
-        let port_err = |e: String| IpcError::Port {
-            service: name.to_string(),
-            reason: e,
-        };
         let port = self
             .frame_service(name)?
             .publisher_builder()
@@ -302,12 +303,8 @@ impl Ipc {
             .allocation_strategy(AllocationStrategy::Static)
             .max_loaned_samples(1)
             .create()
-            .map_err(|e| port_err(format!("{e:?}")))?;
-        let notifier = self
-            .event(name)?
-            .notifier_builder()
-            .create()
-            .map_err(|e| port_err(format!("{e:?}")))?;
+            .map_err(|e| port_error(name, e))?;
+        let notifier = self.notifier(name)?;
         Ok(FramePublisher {
             port,
             notifier,
@@ -317,21 +314,13 @@ impl Ipc {
 
     /// The camera-frame subscriber on `name`.
     pub fn frame_subscriber(&self, name: &str) -> Result<FrameSubscriber, IpcError> {
-        let port_err = |e: String| IpcError::Port {
-            service: name.to_string(),
-            reason: e,
-        };
         let port = self
             .frame_service(name)?
             .subscriber_builder()
             .buffer_size(2)
             .create()
-            .map_err(|e| port_err(format!("{e:?}")))?;
-        let listener = self
-            .event(name)?
-            .listener_builder()
-            .create()
-            .map_err(|e| port_err(format!("{e:?}")))?;
+            .map_err(|e| port_error(name, e))?;
+        let listener = self.listener(name)?;
         Ok(FrameSubscriber { port, listener })
     }
 }
