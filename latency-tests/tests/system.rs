@@ -195,3 +195,78 @@ fn a_service_started_alone_with_a_bad_config_exits_2() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("robots[1].port"));
 }
+
+/// Reads SRP frames from `stream` until `n` decoded or the deadline; returns them.
+fn read_frames(stream: &mut std::os::unix::net::UnixStream, n: usize) -> Vec<srp::Frame> {
+    use std::io::Read;
+    stream
+        .set_read_timeout(Some(Duration::from_millis(200)))
+        .unwrap();
+    let mut dec = srp::Decoder::new();
+    let mut frames = Vec::new();
+    let deadline = Instant::now() + Duration::from_secs(10);
+    let mut buf = [0u8; 256];
+    while frames.len() < n && Instant::now() < deadline {
+        match stream.read(&mut buf) {
+            Ok(0) => break,
+            Ok(k) => frames.extend(dec.feed(&buf[..k]).filter_map(Result::ok)),
+            Err(_) => continue,
+        }
+    }
+    frames
+}
+
+#[test]
+fn a_transmitter_reconnects_with_a_new_session_when_its_link_breaks() {
+    let _one = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let prefix = unique_prefix("tx");
+    let _cleanup = Cleanup(prefix.clone());
+    let config = std::fs::read_to_string(workspace_root().join("config/stack.toml"))
+        .unwrap()
+        .replace("prefix = \"soccer\"", &format!("prefix = \"{prefix}\""))
+        .replace(
+            "run_dir = \"/tmp/soccer-stack\"",
+            &format!("run_dir = \"{}\"", dir.path().display()),
+        );
+    let config_file = dir.path().join("stack.toml");
+    std::fs::write(&config_file, config).unwrap();
+    let stack_dir = dir.path().join(&prefix);
+    std::fs::create_dir_all(&stack_dir).unwrap();
+    // The test plays robot 0's end of the link.
+    let listener = std::os::unix::net::UnixListener::bind(stack_dir.join("robot0.sock")).unwrap();
+    let mut tx = Command::new(latency_tests::bin_dir().join("srp-tx"))
+        .arg("--config")
+        .arg(&config_file)
+        .arg("--out")
+        .arg(dir.path().join("out"))
+        .args(["--robot", "0"])
+        .spawn()
+        .unwrap();
+    let (mut first, _) = listener.accept().unwrap();
+    let a = read_frames(&mut first, 5);
+    assert_eq!(a.len(), 5, "frames stream in, repeatedly");
+    assert!(a.iter().all(|f| f.port == 10 && f.service == 4096));
+    assert!(
+        a.iter().all(|f| f.is_stop()),
+        "no command from control: stop, never drive"
+    );
+    assert!(a.windows(2).all(|w| srp::seq_newer(w[1].seq, w[0].seq)));
+    drop(first); // the link breaks
+    let (mut second, _) = listener.accept().unwrap();
+    let b = read_frames(&mut second, 3);
+    assert_eq!(b.len(), 3, "streaming again after reconnecting");
+    assert_ne!(a[0].session, b[0].session, "a new link session");
+    // SAFETY: signalling our own child.
+    unsafe { libc::kill(tx.id() as i32, libc::SIGTERM) };
+    let goodbye = read_frames(&mut second, 64);
+    assert!(
+        goodbye.iter().any(|f| f.is_closing()),
+        "stop frames, then closing, at shutdown"
+    );
+    assert!(tx.wait().unwrap().success());
+    let report: Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("out/proc/srp-tx-0.json")).unwrap())
+            .unwrap();
+    assert!(report["connects"].as_u64().unwrap() >= 2, "{report}");
+}
