@@ -270,3 +270,75 @@ fn a_transmitter_reconnects_with_a_new_session_when_its_link_breaks() {
             .unwrap();
     assert!(report["connects"].as_u64().unwrap() >= 2, "{report}");
 }
+
+/// Pids of live processes whose command line mentions `needle`.
+fn processes_mentioning(needle: &str) -> Vec<i32> {
+    let mut pids = Vec::new();
+    for e in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<i32>() else {
+            continue;
+        };
+        let Ok(cmd) = std::fs::read(e.path().join("cmdline")) else {
+            continue;
+        };
+        let stat = std::fs::read_to_string(e.path().join("stat")).unwrap_or_default();
+        let zombie = stat
+            .rsplit(')')
+            .next()
+            .is_some_and(|r| r.trim_start().starts_with('Z'));
+        if !zombie && String::from_utf8_lossy(&cmd).contains(needle) {
+            pids.push(pid);
+        }
+    }
+    pids
+}
+
+#[test]
+fn killing_the_launcher_takes_its_services_down_and_the_prefix_starts_again() {
+    let _one = serial();
+    let out = tempfile::tempdir().unwrap();
+    let prefix = unique_prefix("k9");
+    let _cleanup = Cleanup(prefix.clone());
+    let needle = out.path().join("first").display().to_string();
+    let mut soccer = Command::new(soccer_bin())
+        .current_dir(workspace_root())
+        .args(["run", "--prefix", &prefix, "--out", &needle])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_secs(4));
+    assert!(
+        processes_mentioning(&needle).len() >= 9,
+        "the services are running"
+    );
+    soccer.kill().unwrap(); // SIGKILL: no chance to stop anything in order
+    soccer.wait().unwrap();
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while !processes_mentioning(&needle).is_empty() {
+        assert!(
+            Instant::now() < deadline,
+            "orphaned services: {:?}",
+            processes_mentioning(&needle)
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    // The same prefix starts again, cleaning what the killed run left.
+    let second = out.path().join("second");
+    let status = Command::new(soccer_bin())
+        .current_dir(workspace_root())
+        .args(["run", "--duration", "4", "--prefix", &prefix])
+        .arg("--out")
+        .arg(&second)
+        .stdout(Stdio::null())
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let s = read_summary(&second);
+    assert!(s["processes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|p| p["exit_code"] == 0));
+    assert!(runtime::ipc::stack_resources(&prefix).is_empty());
+}

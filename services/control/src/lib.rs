@@ -107,8 +107,10 @@ impl Control {
         ((1u16 << self.cfg.team_size) - 1) as u8
     }
 
+    /// Young enough to forward: within both the staleness limit and `max_command_age`.
     fn is_fresh(&self, t: &TeamCommand, now_ns: u64) -> bool {
-        now_ns.saturating_sub(t.stamp.capture_ns) <= self.cfg.stale_after_ns
+        let limit = self.cfg.stale_after_ns.min(self.cfg.max_command_age_ns);
+        now_ns.saturating_sub(t.stamp.capture_ns) <= limit
     }
 
     /// One step: on a new team command or on the supervision tick.
@@ -393,6 +395,27 @@ mod tests {
         assert_eq!(o.commands[0].unwrap().left_mm_s, 0.0);
         assert_eq!(o.status.stale_dropped, 1);
         assert_eq!(c.mode(), ControlMode::Safe);
+    }
+
+    #[test]
+    fn max_command_age_bounds_forwarding_even_with_a_lax_staleness_limit() {
+        let mut lax = cfg();
+        lax.stale_after_ns = 150 * MS;
+        let mut c = Control::new(lax, 0);
+        c.step(
+            10 * MS,
+            &inputs(10 * MS, Some(team(10 * MS, 100.0)), [true, true]),
+        );
+        let o = c.step(
+            140 * MS,
+            &inputs(140 * MS, Some(team(20 * MS, 100.0)), [true, true]),
+        );
+        assert_eq!(
+            o.commands[0].unwrap().left_mm_s,
+            0.0,
+            "120 ms old > max age 100 ms"
+        );
+        assert_eq!(o.status.stale_dropped, 1);
     }
 
     #[test]

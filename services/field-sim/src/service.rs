@@ -110,7 +110,7 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
     let violation_age_ns =
         ((cfg.control.max_command_age_ms + cfg.srp.watchdog_ms as f64) * 1e6) as u64;
 
-    let mut capture_ns_of = vec![0u64; CAPTURE_RING].into_boxed_slice();
+    let mut captures = vec![(0u32, 0u64); CAPTURE_RING].into_boxed_slice();
     let mut periodic = Periodic::new(step_ns);
     let started = monotonic_ns();
     let mut sim_elapsed_ns = 0u64;
@@ -150,9 +150,10 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
                 refs[id] = [f32::from(w.left_mm_s), f32::from(w.right_mm_s)];
                 command_frames[id] = w.frame_no;
                 if w.left_mm_s != 0 || w.right_mm_s != 0 {
-                    let captured = capture_ns_of[w.frame_no as usize % CAPTURE_RING];
+                    // A frame no longer in the ring is older than 17 s: a violation.
+                    let (ring_frame, captured) = captures[w.frame_no as usize % CAPTURE_RING];
                     if w.frame_no == 0
-                        || captured == 0
+                        || ring_frame != w.frame_no
                         || now.saturating_sub(captured) > violation_age_ns
                     {
                         violating = true;
@@ -172,7 +173,7 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
                 for (robot, frame) in truth.ours.iter_mut().zip(command_frames).take(team_size) {
                     robot.command_frame_no = frame;
                 }
-                capture_ns_of[frame_no as usize % CAPTURE_RING] = now;
+                captures[frame_no as usize % CAPTURE_RING] = (frame_no as u32, now);
                 if capture_tx.try_send(Capture { truth }).is_err() {
                     frames_dropped += 1;
                 }
@@ -275,6 +276,8 @@ fn camera_loop(
             Err(channel::RecvTimeoutError::Disconnected) => break,
         };
         let t = c.truth;
+        // Truth first, so the evaluator holds it before vision's detection of this frame.
+        let _ = truth_pub.publish(t);
         let sent = frames.publish_with(len, |header, pixels| {
             *header = camera.frame_header(t.frame_no, t.capture_ns);
             if camera.render(&t, pixels).is_err() {
@@ -284,7 +287,6 @@ fn camera_loop(
         if sent.is_ok() {
             rendered += 1;
         }
-        let _ = truth_pub.publish(t);
     }
     Ok(rendered)
 }

@@ -296,15 +296,11 @@ impl StackConfig {
             reason,
         };
         let p = &self.stack.prefix;
-        if p.is_empty()
-            || p.len() > 32
-            || !p
-                .chars()
-                .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+        if p.is_empty() || p.len() > 32 || !p.chars().all(|c| c.is_ascii_alphanumeric() || c == '-')
         {
             return Err(bad(
                 "stack.prefix",
-                format!("{p:?} must be 1..32 letters, digits, '_' or '-'"),
+                format!("{p:?} must be 1..32 letters, digits or '-'"),
             ));
         }
         let n = self.game.team_size;
@@ -559,6 +555,13 @@ mod tests {
         let t = default_text().replace("id = 1\n", "id = 0\n");
         let e = err(&t);
         assert!(e.contains("robots[1].id"), "{e}");
+    }
+
+    #[test]
+    fn a_prefix_with_an_underscore_is_refused() {
+        // `iox2_a_` would also match the files of a stack named `a_b`.
+        let t = default_text().replace("prefix = \"soccer\"", "prefix = \"soc_cer\"");
+        assert!(err(&t).contains("stack.prefix"));
     }
 
     #[test]

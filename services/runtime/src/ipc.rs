@@ -21,7 +21,8 @@ use iceoryx2::sample::Sample;
 use shared_types::FrameHeader;
 
 /// The iceoryx2 resource prefix of a stack named `stack_prefix`: every file the stack
-/// creates in /dev/shm and /tmp/iceoryx2 starts with it.
+/// creates in /dev/shm and /tmp/iceoryx2 starts with it. Stack prefixes cannot contain
+/// `_`, so the prefix of stack `a` never matches the files of stack `a_b`.
 pub fn resource_prefix(stack_prefix: &str) -> String {
     format!("iox2_{stack_prefix}_")
 }
@@ -31,7 +32,7 @@ pub fn resource_prefix(stack_prefix: &str) -> String {
 #[derive(Debug, thiserror::Error)]
 pub enum IpcError {
     /// The stack prefix is not a valid file-name prefix.
-    #[error("invalid stack prefix {prefix:?}: only letters, digits, '_', '-' and '.' are allowed")]
+    #[error("invalid stack prefix {prefix:?}: only letters, digits and '-' are allowed")]
     Prefix {
         /// The prefix given.
         prefix: String,
@@ -134,7 +135,7 @@ impl Ipc {
         if stack_prefix.is_empty()
             || !stack_prefix
                 .chars()
-                .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-' || c == '.')
+                .all(|c| c.is_ascii_alphanumeric() || c == '-')
         {
             return Err(prefix_err());
         }

@@ -119,15 +119,18 @@ mod tests {
     }
 
     #[test]
-    fn a_late_loop_counts_an_overrun_and_skips() {
+    fn a_late_loop_counts_an_overrun_and_skips_instead_of_catching_up() {
         let mut p = Periodic::new(1_000_000);
         p.wait();
         std::thread::sleep(std::time::Duration::from_millis(5));
-        p.wait();
+        let (scheduled, lateness) = p.wait();
         let s = p.stats();
-        assert_eq!(s.overruns, 1);
-        assert!(s.skipped_ticks >= 3);
-        assert!(p.next_deadline_ns() > monotonic_ns() - 1_000_000);
+        // However loaded the machine, the second tick woke at least 5 ms late.
+        assert!(lateness >= 4_000_000, "{lateness}");
+        assert!(s.overruns >= 1);
+        assert!(s.skipped_ticks >= 4);
+        // The next deadline lies beyond the late wake-up: no burst of catch-up ticks.
+        assert!(p.next_deadline_ns() > scheduled + lateness);
     }
 
     #[test]

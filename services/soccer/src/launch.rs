@@ -197,6 +197,19 @@ impl Service {
         if let Some(id) = self.robot {
             cmd.arg("--robot").arg(id.to_string());
         }
+        // A child must not outlive the launcher: if soccer dies (even by kill -9), the kernel
+        // sends the child SIGTERM and it stops as on Ctrl-C.
+        let parent = std::process::id() as libc::pid_t;
+        // SAFETY: prctl, getppid and _exit are async-signal-safe; nothing is allocated.
+        unsafe {
+            cmd.pre_exec(move || {
+                libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
+                if libc::getppid() != parent {
+                    libc::_exit(1);
+                }
+                Ok(())
+            });
+        }
         let child = cmd
             .spawn()
             .with_context(|| format!("cannot start {}", exe.display()))?;
@@ -370,7 +383,7 @@ fn supervise(
     let start = monotonic_ns();
     let end = args
         .duration_s
-        .map(|d| start + (d * 1e9) as u64)
+        .map(|d| start.saturating_add((d * 1e9) as u64))
         .unwrap_or(u64::MAX);
     let mut outcome = Outcome::default();
     eprintln!(
