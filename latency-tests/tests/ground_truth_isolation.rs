@@ -30,7 +30,6 @@ fn no_control_path_source_names_the_ground_truth() {
         "GroundTruth",
         "TruthRobot",
         "TruthBall",
-        "EVALUATION_ONLY",
     ];
     let mut checked = 0;
     for krate in CONTROL_PATH {

@@ -25,6 +25,3 @@ pub fn robot_command(id: u8) -> String {
 pub fn link_status(id: u8) -> String {
     format!("soccer/robot/{id}/link")
 }
-
-/// Every service the control path must never open.
-pub const EVALUATION_ONLY: &[&str] = &[GROUND_TRUTH];

@@ -11,8 +11,3 @@ pub fn monotonic_ns() -> u64 {
     unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
     ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
 }
-
-/// Milliseconds to nanoseconds.
-pub const fn ms_to_ns(ms: u64) -> u64 {
-    ms * 1_000_000
-}

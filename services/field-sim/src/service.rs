@@ -25,12 +25,6 @@ const MAX_CATCH_UP_STEPS: u32 = 10;
 /// Telemetry and game-state period.
 const TELEMETRY_PERIOD_NS: u64 = 100_000_000;
 
-/// A world state captured for the camera.
-#[derive(Clone, Copy)]
-struct Capture {
-    truth: GroundTruth,
-}
-
 fn world_config(cfg: &StackConfig) -> WorldConfig {
     let opponent = match cfg.game.opponent {
         ConfigOpponent::Still => OpponentKind::Still,
@@ -96,7 +90,7 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
     let control_sub = ipc.subscriber::<ControlStatus>(names::CONTROL_STATUS, Qos::STATE)?;
 
     // The camera thread owns its own node and ports.
-    let (capture_tx, capture_rx) = channel::bounded::<Capture>(1);
+    let (capture_tx, capture_rx) = channel::bounded::<GroundTruth>(1);
     let prefix = cfg.stack.prefix.clone();
     let camera_name = format!("{}-camera", ctx.name);
     let camera_thread = std::thread::Builder::new()
@@ -174,7 +168,7 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
                     robot.command_frame_no = frame;
                 }
                 captures[frame_no as usize % CAPTURE_RING] = (frame_no as u32, now);
-                if capture_tx.try_send(Capture { truth }).is_err() {
+                if capture_tx.try_send(truth).is_err() {
                     frames_dropped += 1;
                 }
             }
@@ -253,7 +247,7 @@ fn camera_loop(
     prefix: &str,
     node_name: &str,
     mut camera: Camera,
-    captures: channel::Receiver<Capture>,
+    captures: channel::Receiver<GroundTruth>,
 ) -> Result<u64, Box<dyn std::error::Error + Send + Sync>> {
     let ipc = Ipc::new(prefix, node_name).map_err(|e| e.to_string())?;
     let frames = ipc
@@ -265,8 +259,8 @@ fn camera_loop(
     let len = camera.frame_bytes();
     let mut rendered = 0u64;
     loop {
-        let c = match captures.recv_timeout(Duration::from_millis(100)) {
-            Ok(c) => c,
+        let t = match captures.recv_timeout(Duration::from_millis(100)) {
+            Ok(t) => t,
             Err(channel::RecvTimeoutError::Timeout) => {
                 if runtime::signals::requested() {
                     break;
@@ -275,7 +269,6 @@ fn camera_loop(
             }
             Err(channel::RecvTimeoutError::Disconnected) => break,
         };
-        let t = c.truth;
         // Truth first, so the evaluator holds it before vision's detection of this frame.
         let _ = truth_pub.publish(t);
         let sent = frames.publish_with(len, |header, pixels| {

@@ -122,7 +122,6 @@ impl Qos {
 /// One process's iceoryx2 node.
 pub struct Ipc {
     node: Node<ipc::Service>,
-    stack_prefix: String,
 }
 
 impl Ipc {
@@ -154,20 +153,7 @@ impl Ipc {
             .create::<ipc::Service>()
             .map_err(|e| node_err(format!("{e:?}")))?;
         node.try_cleanup_dead_nodes();
-        Ok(Ipc {
-            node,
-            stack_prefix: stack_prefix.to_string(),
-        })
-    }
-
-    /// The stack prefix this node belongs to.
-    pub fn stack_prefix(&self) -> &str {
-        &self.stack_prefix
-    }
-
-    /// Removes the resources of dead nodes of this stack; returns how many were cleaned.
-    pub fn cleanup_dead_nodes(&self) -> u64 {
-        self.node.try_cleanup_dead_nodes().cleanups
+        Ok(Ipc { node })
     }
 
     fn service_name(name: &str) -> Result<ServiceName, IpcError> {
@@ -381,11 +367,6 @@ impl<T: Debug + Copy + ZeroCopySend + 'static> Subscriber<T> {
     /// notification. Samples may already be waiting: call [`Subscriber::next`] first.
     pub fn wait(&self, timeout: Duration) -> bool {
         matches!(self.listener.timed_wait(|_| {}, timeout), Ok(n) if n > 0)
-    }
-
-    /// Consumes pending notifications without sleeping.
-    pub fn clear_wakeups(&self) {
-        let _ = self.listener.try_wait(|_| {});
     }
 }
 
