@@ -5,7 +5,7 @@ use std::time::Duration;
 use runtime::config::Trigger;
 use runtime::ipc::{Ipc, Qos};
 use runtime::looping::{sleep_until, LoopStats};
-use runtime::service::{mark_steady_after_warm_up, Context};
+use runtime::service::{Context, WarmUp};
 use shared_types::services as names;
 use shared_types::time::monotonic_ns;
 use shared_types::{
@@ -42,6 +42,7 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
     let status_pub = ipc.publisher::<ControlStatus>(names::CONTROL_STATUS, Qos::STATE)?;
 
     let started = monotonic_ns();
+    let mut warm_up = WarmUp::new(ctx, started);
     let mut control = Control::new(
         ControlConfig {
             team_size,
@@ -73,7 +74,7 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
             Trigger::Poll => sleep_until(monotonic_ns() + poll_ns),
         }
         let now = monotonic_ns();
-        mark_steady_after_warm_up(started, now);
+        warm_up.tick(now);
         stats.iterations += 1;
         inputs.team = match team_sub.latest() {
             Ok(Some((t, _))) => {

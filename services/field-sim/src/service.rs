@@ -8,7 +8,7 @@ use crossbeam::channel;
 use runtime::config::{LinkKind, OpponentKind as ConfigOpponent, StackConfig};
 use runtime::ipc::{Ipc, Qos};
 use runtime::looping::Periodic;
-use runtime::service::{mark_steady_after_warm_up, Context};
+use runtime::service::{Context, WarmUp};
 use shared_types::services as names;
 use shared_types::time::monotonic_ns;
 use shared_types::{ControlStatus, GameState, GroundTruth, SimTelemetry, MAX_TEAM_SIZE};
@@ -107,6 +107,7 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
     let mut captures = vec![(0u32, 0u64); CAPTURE_RING].into_boxed_slice();
     let mut periodic = Periodic::new(step_ns);
     let started = monotonic_ns();
+    let mut warm_up = WarmUp::new(ctx, started);
     let mut sim_elapsed_ns = 0u64;
     let mut next_capture_sim_ns = frame_period_ns;
     let mut frame_no = 0u64;
@@ -122,7 +123,7 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
     while !runtime::signals::requested() {
         periodic.wait();
         let now = monotonic_ns();
-        mark_steady_after_warm_up(started, now);
+        warm_up.tick(now);
         if !team_ready {
             if let Ok(Some((s, _))) = control_sub.latest() {
                 if s.ready == 1 {

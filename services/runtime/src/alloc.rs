@@ -19,9 +19,7 @@ static STEADY_MARK: AtomicU64 = AtomicU64::new(0);
 static STEADY: AtomicBool = AtomicBool::new(false);
 static TRACE_LEFT: AtomicU64 = AtomicU64::new(0);
 static STEADY_END: AtomicU64 = AtomicU64::new(u64::MAX);
-static LOANS: AtomicU64 = AtomicU64::new(0);
-static LOANS_MARK: AtomicU64 = AtomicU64::new(0);
-static LOANS_END: AtomicU64 = AtomicU64::new(u64::MAX);
+static ENDED: AtomicBool = AtomicBool::new(false);
 
 thread_local! {
     static IN_TRACE: core::cell::Cell<bool> = const { core::cell::Cell::new(false) };
@@ -83,13 +81,15 @@ pub fn total_allocs() -> u64 {
 
 /// Marks the end of warm-up: allocations from now on are steady-state allocations.
 pub fn mark_steady() {
+    if ENDED.load(Ordering::Relaxed) {
+        return;
+    }
     let trace = std::env::var("SOCCER_ALLOC_TRACE")
         .ok()
         .and_then(|v| v.parse::<u64>().ok())
         .unwrap_or(0);
     TRACE_LEFT.store(trace, Ordering::Relaxed);
     STEADY_MARK.store(ALLOCS.load(Ordering::Relaxed), Ordering::Relaxed);
-    LOANS_MARK.store(LOANS.load(Ordering::Relaxed), Ordering::Relaxed);
     STEADY.store(true, Ordering::Relaxed);
 }
 
@@ -97,34 +97,16 @@ pub fn mark_steady() {
 /// freely). Allocations after this are not steady-state allocations.
 /// Only the first call counts.
 pub fn end_steady() {
+    ENDED.store(true, Ordering::Relaxed);
     if STEADY.load(Ordering::Relaxed) {
         let now = ALLOCS.load(Ordering::Relaxed);
         if STEADY_END
             .compare_exchange(u64::MAX, now, Ordering::Relaxed, Ordering::Relaxed)
             .is_ok()
         {
-            LOANS_END.store(LOANS.load(Ordering::Relaxed), Ordering::Relaxed);
             TRACE_LEFT.store(0, Ordering::Relaxed);
         }
     }
-}
-
-/// Counts one iceoryx2 sample loan. iceoryx2 0.10 allocates one small reference-counted
-/// block per loaned sample (`ChunkMutSharedState`), so the runtime counts loans to tell
-/// those allocations apart from the services' own.
-pub fn count_loan() {
-    LOANS.fetch_add(1, Ordering::Relaxed);
-}
-
-/// iceoryx2 sample loans during the steady state.
-pub fn steady_loans() -> u64 {
-    if !STEADY.load(Ordering::Relaxed) {
-        return 0;
-    }
-    LOANS
-        .load(Ordering::Relaxed)
-        .min(LOANS_END.load(Ordering::Relaxed))
-        - LOANS_MARK.load(Ordering::Relaxed)
 }
 
 /// Allocations since [`mark_steady`] (0 if it was never called).

@@ -20,6 +20,8 @@ use iceoryx2::prelude::*;
 use iceoryx2::sample::Sample;
 use shared_types::FrameHeader;
 
+use crate::stack_service::Service as StackService;
+
 /// The iceoryx2 resource prefix of a stack named `stack_prefix`: every file the stack
 /// creates in /dev/shm and /tmp/iceoryx2 starts with it. Stack prefixes cannot contain
 /// `_`, so the prefix of stack `a` never matches the files of stack `a_b`.
@@ -121,7 +123,7 @@ impl Qos {
 
 /// One process's iceoryx2 node.
 pub struct Ipc {
-    node: Node<ipc::Service>,
+    node: Node<StackService>,
 }
 
 impl Ipc {
@@ -150,7 +152,7 @@ impl Ipc {
             .name(&name)
             .config(&config)
             .signal_handling_mode(SignalHandlingMode::Disabled)
-            .create::<ipc::Service>()
+            .create::<StackService>()
             .map_err(|e| node_err(format!("{e:?}")))?;
         node.try_cleanup_dead_nodes();
         Ok(Ipc { node })
@@ -166,7 +168,7 @@ impl Ipc {
     fn event(
         &self,
         name: &str,
-    ) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, IpcError> {
+    ) -> Result<iceoryx2::service::port_factory::event::PortFactory<StackService>, IpcError> {
         self.node
             .service_builder(&Self::service_name(name)?)
             .event()
@@ -184,7 +186,7 @@ impl Ipc {
         name: &str,
         qos: Qos,
     ) -> Result<
-        iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>,
+        iceoryx2::service::port_factory::publish_subscribe::PortFactory<StackService, T, ()>,
         IpcError,
     > {
         self.node
@@ -203,14 +205,14 @@ impl Ipc {
             })
     }
 
-    fn notifier(&self, name: &str) -> Result<Notifier<ipc::Service>, IpcError> {
+    fn notifier(&self, name: &str) -> Result<Notifier<StackService>, IpcError> {
         self.event(name)?
             .notifier_builder()
             .create()
             .map_err(|e| port_error(name, e))
     }
 
-    fn listener(&self, name: &str) -> Result<Listener<ipc::Service>, IpcError> {
+    fn listener(&self, name: &str) -> Result<Listener<StackService>, IpcError> {
         self.event(name)?
             .listener_builder()
             .create()
@@ -254,7 +256,7 @@ impl Ipc {
         name: &str,
     ) -> Result<
         iceoryx2::service::port_factory::publish_subscribe::PortFactory<
-            ipc::Service,
+            StackService,
             [u8],
             FrameHeader,
         >,
@@ -314,15 +316,14 @@ impl Ipc {
 
 /// Publishes `T` and wakes the subscribers' listeners.
 pub struct Publisher<T: Debug + Copy + ZeroCopySend + 'static> {
-    port: iceoryx2::port::publisher::Publisher<ipc::Service, T, ()>,
-    notifier: Notifier<ipc::Service>,
+    port: iceoryx2::port::publisher::Publisher<StackService, T, ()>,
+    notifier: Notifier<StackService>,
 }
 
 impl<T: Debug + Copy + ZeroCopySend + 'static> Publisher<T> {
     /// Writes `value` into a loaned sample, sends it and notifies. Returns the number of
     /// subscribers reached.
     pub fn publish(&self, value: T) -> Result<usize, PortError> {
-        crate::alloc::count_loan();
         let sample = self.port.loan_uninit().map_err(|_| PortError::Loan)?;
         let reached = sample
             .write_payload(value)
@@ -336,8 +337,8 @@ impl<T: Debug + Copy + ZeroCopySend + 'static> Publisher<T> {
 
 /// Receives `T`; can sleep until a publisher notifies.
 pub struct Subscriber<T: Debug + Copy + ZeroCopySend + 'static> {
-    port: iceoryx2::port::subscriber::Subscriber<ipc::Service, T, ()>,
-    listener: Listener<ipc::Service>,
+    port: iceoryx2::port::subscriber::Subscriber<StackService, T, ()>,
+    listener: Listener<StackService>,
 }
 
 impl<T: Debug + Copy + ZeroCopySend + 'static> Subscriber<T> {
@@ -371,12 +372,12 @@ impl<T: Debug + Copy + ZeroCopySend + 'static> Subscriber<T> {
 }
 
 /// A received camera frame: the header and the pixels, still in shared memory.
-pub type FrameSample = Sample<ipc::Service, [u8], FrameHeader>;
+pub type FrameSample = Sample<StackService, [u8], FrameHeader>;
 
 /// Publishes camera frames, zero-copy.
 pub struct FramePublisher {
-    port: iceoryx2::port::publisher::Publisher<ipc::Service, [u8], FrameHeader>,
-    notifier: Notifier<ipc::Service>,
+    port: iceoryx2::port::publisher::Publisher<StackService, [u8], FrameHeader>,
+    notifier: Notifier<StackService>,
     max_bytes: usize,
 }
 
@@ -391,7 +392,6 @@ impl FramePublisher {
         if len > self.max_bytes {
             return Err(PortError::TooLarge);
         }
-        crate::alloc::count_loan();
         let uninit = self
             .port
             .loan_slice_uninit(len)
@@ -412,8 +412,8 @@ impl FramePublisher {
 
 /// Receives camera frames.
 pub struct FrameSubscriber {
-    port: iceoryx2::port::subscriber::Subscriber<ipc::Service, [u8], FrameHeader>,
-    listener: Listener<ipc::Service>,
+    port: iceoryx2::port::subscriber::Subscriber<StackService, [u8], FrameHeader>,
+    listener: Listener<StackService>,
 }
 
 impl FrameSubscriber {

@@ -14,3 +14,4 @@ pub mod report;
 pub mod rt;
 pub mod service;
 pub mod signals;
+pub mod stack_service;

@@ -9,8 +9,7 @@ use clap::Parser;
 use crate::args::ServiceArgs;
 use crate::config::{StackConfig, EXIT_BAD_CONFIG};
 
-/// Warm-up after which a service counts steady-state allocations: long enough for every
-/// process of the stack to have started and connected its ports.
+/// Least warm-up after which a service counts steady-state allocations (see [`WarmUp`]).
 pub const WARM_UP_NS: u64 = 3_000_000_000;
 
 /// What a service body gets.
@@ -69,13 +68,9 @@ pub fn main(
         obj.insert("name".into(), ctx.name.clone().into());
         obj.insert("pid".into(), std::process::id().into());
         obj.insert("exit_code".into(), code.into());
-        let steady = crate::alloc::steady_allocs();
-        let loans = crate::alloc::steady_loans();
-        obj.insert("steady_allocs".into(), steady.into());
-        obj.insert("steady_ipc_loans".into(), loans.into());
         obj.insert(
-            "steady_allocs_own".into(),
-            steady.saturating_sub(loans).into(),
+            "steady_allocs".into(),
+            crate::alloc::steady_allocs().into(),
         );
         obj.insert("total_allocs".into(), crate::alloc::total_allocs().into());
         obj.insert("steady_marked".into(), crate::alloc::is_steady().into());
@@ -86,10 +81,69 @@ pub fn main(
     std::process::exit(code)
 }
 
-/// Marks the end of warm-up once `WARM_UP_NS` have passed since `started_ns`. Cheap enough to
-/// call every iteration.
-pub fn mark_steady_after_warm_up(started_ns: u64, now_ns: u64) {
-    if !crate::alloc::is_steady() && now_ns.saturating_sub(started_ns) >= WARM_UP_NS {
-        crate::alloc::mark_steady();
+/// Decides when a service's steady state starts: [`WARM_UP_NS`] after its loop started
+/// and one second after the whole stack is assembled. A process joining or leaving makes
+/// every iceoryx2 notifier of its services rebuild its listener list (one heap allocation),
+/// so steady state means "nobody is still joining".
+///
+/// On its first tick a service writes `DIR/proc/<name>.ready` (its ports exist by then); the
+/// launcher writes `DIR/proc/stack.ready` once every service has. Until steady state the
+/// service looks for that file at most every 100 ms (a `stat`, never after warm-up). A
+/// service started without the launcher marks steady [`STANDALONE_WARM_UP_NS`] after start.
+pub struct WarmUp {
+    started_ns: u64,
+    stack_ready_ns: Option<u64>,
+    next_check_ns: u64,
+    own_file: Option<PathBuf>,
+    stack_file: PathBuf,
+}
+
+/// Warm-up of a service whose launcher never announces the stack.
+pub const STANDALONE_WARM_UP_NS: u64 = 10_000_000_000;
+
+/// Name of the file the launcher writes once every service is ready.
+pub const STACK_READY: &str = "stack.ready";
+
+/// The readiness file of service `name` in the run folder `out`.
+pub fn ready_file(out: &std::path::Path, name: &str) -> PathBuf {
+    out.join("proc").join(format!("{name}.ready"))
+}
+
+impl WarmUp {
+    /// Warm-up of the service `ctx` whose loop started at `started_ns`.
+    pub fn new(ctx: &Context, started_ns: u64) -> WarmUp {
+        WarmUp {
+            started_ns,
+            stack_ready_ns: None,
+            next_check_ns: 0,
+            own_file: Some(ready_file(&ctx.out, &ctx.name)),
+            stack_file: ctx.out.join("proc").join(STACK_READY),
+        }
+    }
+
+    /// Call every loop iteration; cheap once steady.
+    pub fn tick(&mut self, now_ns: u64) {
+        if crate::alloc::is_steady() {
+            return;
+        }
+        if let Some(own) = self.own_file.take() {
+            if let Err(e) = crate::report::write_atomic(&own, b"") {
+                eprintln!("warning: cannot write {}: {e}", own.display());
+            }
+        }
+        if self.stack_ready_ns.is_none() && now_ns >= self.next_check_ns {
+            if self.stack_file.exists() {
+                self.stack_ready_ns = Some(now_ns);
+            }
+            self.next_check_ns = now_ns + 100_000_000;
+        }
+        let since_start = now_ns.saturating_sub(self.started_ns);
+        let assembled = match self.stack_ready_ns {
+            Some(t) => now_ns.saturating_sub(t) >= 1_000_000_000,
+            None => since_start >= STANDALONE_WARM_UP_NS,
+        };
+        if since_start >= WARM_UP_NS && assembled {
+            crate::alloc::mark_steady();
+        }
     }
 }

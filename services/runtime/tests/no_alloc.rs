@@ -1,6 +1,6 @@
-//! The IPC hot path allocates nothing of its own once ports exist: receive and wait make no
-//! allocation; publish makes exactly one, the reference-counted sample state that iceoryx2
-//! 0.10 creates inside every loan (`ChunkMutSharedState`), which `count_loan` accounts for.
+//! The IPC hot path allocates nothing once ports exist: publish (a loan), receive, wait and
+//! frame publish make no heap allocation. With iceoryx2's stock `ipc::Service` every loan
+//! would allocate one block; `runtime::stack_service` pools those blocks.
 
 use std::time::Duration;
 
@@ -71,10 +71,9 @@ fn publish_receive_and_wait_do_not_allocate() {
     drop((p, s, p2, s2, frames, fs));
     drop(ipc);
     runtime::ipc::remove_stack_resources(&prefix);
-    assert_eq!((b, c, e), (0, 0, 0), "next, wait, latest(empty)");
     assert_eq!(
-        (a, d),
-        (100, 100),
-        "one iceoryx2 loan allocation per publish, nothing else"
+        (a, b, c, d, e),
+        (0, 0, 0, 0, 0),
+        "publish, next, wait, frame publish+receive, latest(empty)"
     );
 }

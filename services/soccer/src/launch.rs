@@ -9,6 +9,7 @@ use std::time::Duration;
 use anyhow::{bail, Context as _};
 use runtime::config::{OpponentKind, StackConfig, EXIT_BAD_CONFIG};
 use runtime::ipc::{Ipc, Qos};
+use runtime::service::{ready_file, STACK_READY};
 use shared_types::services as names;
 use shared_types::time::monotonic_ns;
 use shared_types::{Detections, GameState, GroundTruth};
@@ -308,6 +309,15 @@ fn run(config: &StackConfig, args: &RunArgs) -> anyhow::Result<i32> {
     if stale > 0 {
         eprintln!("removed {stale} stale iceoryx2 files of stack {prefix:?}");
     }
+    // Readiness files of an earlier run into the same folder would announce this stack
+    // assembled before it is.
+    let proc_dir = out.join("proc");
+    runtime::report::create_private_dir(&proc_dir)?;
+    for entry in fs::read_dir(&proc_dir)?.flatten() {
+        if entry.path().extension().is_some_and(|e| e == "ready") {
+            fs::remove_file(entry.path())?;
+        }
+    }
     let config_file = out.join("stack.toml");
     runtime::report::write_atomic(&config_file, toml::to_string(config)?.as_bytes())?;
 
@@ -386,6 +396,7 @@ fn supervise(
         .map(|d| start.saturating_add((d * 1e9) as u64))
         .unwrap_or(u64::MAX);
     let mut outcome = Outcome::default();
+    let mut stack_ready = false;
     eprintln!(
         "stack {:?} running: {} processes, opponent {}, report in {}{}",
         config.stack.prefix,
@@ -428,7 +439,18 @@ fn supervise(
         if outcome.failed.is_some() {
             break;
         }
+        if !stack_ready && services.iter().all(|s| ready_file(out, &s.name).exists()) {
+            // Every service has its ports: from here on nobody joins, and each service's
+            // steady state may begin (runtime::service::WarmUp).
+            runtime::report::write_atomic(&out.join("proc").join(STACK_READY), b"")?;
+            stack_ready = true;
+        }
         std::thread::sleep(Duration::from_millis(5));
+    }
+    // The steady state of every service ends before anyone leaves (while this process
+    // still holds its ports, too).
+    for s in services.iter_mut() {
+        s.signal(runtime::signals::STACK_STOPPING);
     }
     // Drain what is left in the buffers.
     while let Ok(Some(t)) = truth_sub.next() {

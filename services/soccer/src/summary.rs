@@ -59,8 +59,6 @@ pub fn build(i: Inputs<'_>) -> Value {
                 "exit_code": s.exit_code,
                 "restarts": s.restarts,
                 "steady_allocs": r.get("steady_allocs").cloned().unwrap_or(Value::Null),
-                "steady_ipc_loans": r.get("steady_ipc_loans").cloned().unwrap_or(Value::Null),
-                "steady_allocs_own": r.get("steady_allocs_own").cloned().unwrap_or(Value::Null),
                 "report": !r.is_null(),
             })
         })
@@ -161,13 +159,11 @@ pub fn print(s: &Value, out: &Path) {
     if let Some(ps) = s.get("processes").and_then(Value::as_array) {
         for p in ps {
             println!(
-                "process {:<10} pid {:<7} exit {:<4} steady allocations {} ({} in iceoryx2 loans, {} own)",
+                "process {:<10} pid {:<7} exit {:<4} steady allocations {}",
                 p["name"].as_str().unwrap_or("?"),
                 p["pid"],
                 p["exit_code"],
-                p["steady_allocs"],
-                p["steady_ipc_loans"],
-                p["steady_allocs_own"]
+                p["steady_allocs"]
             );
         }
     }

@@ -5,7 +5,7 @@ use std::time::Duration;
 use runtime::config::LinkKind;
 use runtime::ipc::{Ipc, Qos};
 use runtime::looping::Periodic;
-use runtime::service::{mark_steady_after_warm_up, Context};
+use runtime::service::{Context, WarmUp};
 use shared_types::services as names;
 use shared_types::time::monotonic_ns;
 use shared_types::{LinkState, LinkStatus, RobotCommand};
@@ -121,11 +121,12 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
     let mut last_status_ns = 0u64;
     let (mut stop_frames, mut port_errors) = (0u64, 0u64);
     let started = monotonic_ns();
+    let mut warm_up = WarmUp::new(ctx, started);
 
     while !runtime::signals::requested() {
         periodic.wait();
         let now = monotonic_ns();
-        mark_steady_after_warm_up(started, now);
+        warm_up.tick(now);
         match cmd_sub.latest() {
             Ok(Some((c, _))) => latest = Some(c),
             Ok(None) => {}

@@ -5,7 +5,7 @@ use std::time::Duration;
 use runtime::config::Trigger;
 use runtime::ipc::{Ipc, Qos};
 use runtime::looping::{sleep_until, LoopStats};
-use runtime::service::{mark_steady_after_warm_up, Context};
+use runtime::service::{Context, WarmUp};
 use shared_types::services as names;
 use shared_types::time::monotonic_ns;
 use shared_types::{ControlStatus, Detections, GameState, TeamCommand};
@@ -38,6 +38,7 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
     let deadline = Duration::from_nanos((s.deadline_ms * 1e6) as u64);
     let poll_ns = (s.poll_period_ms * 1e6) as u64;
     let started = monotonic_ns();
+    let mut warm_up = WarmUp::new(ctx, started);
     let mut stats = LoopStats::default();
     let mut game = GameState::default();
     let mut in_play_mask = 0u8;
@@ -57,7 +58,7 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
         }
         stats.iterations += 1;
         let recv_ns = monotonic_ns();
-        mark_steady_after_warm_up(started, recv_ns);
+        warm_up.tick(recv_ns);
         if let Ok(Some((g, _))) = game_sub.latest() {
             game = g;
         }

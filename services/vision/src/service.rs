@@ -6,7 +6,7 @@ use std::time::Duration;
 use runtime::config::Trigger;
 use runtime::ipc::{Ipc, Qos};
 use runtime::looping::{sleep_until, LoopStats};
-use runtime::service::{mark_steady_after_warm_up, Context};
+use runtime::service::{Context, WarmUp};
 use shared_types::services as names;
 use shared_types::time::monotonic_ns;
 use shared_types::Detections;
@@ -36,6 +36,7 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
     let deadline = Duration::from_nanos((v.deadline_ms * 1e6) as u64);
     let poll_ns = (v.poll_period_ms * 1e6) as u64;
     let started = monotonic_ns();
+    let mut warm_up = WarmUp::new(ctx, started);
     let mut stats = LoopStats::default();
     let (mut processed, mut skipped, mut deadline_misses, mut port_errors) =
         (0u64, 0u64, 0u64, 0u64);
@@ -52,7 +53,7 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
         }
         stats.iterations += 1;
         let recv_ns = monotonic_ns();
-        mark_steady_after_warm_up(started, recv_ns);
+        warm_up.tick(recv_ns);
         let (sample, dropped) = match frames.latest() {
             Ok(Some(s)) => s,
             Ok(None) => continue,

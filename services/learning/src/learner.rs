@@ -1,0 +1,441 @@
+//! What every learner offers: the [`Learner`] trait, the transition it learns from, the
+//! hyperparameters, and the persistence that comes with any value function.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::policy::{Policy, PolicyError, PolicyFileError, PolicySpec};
+use crate::rng::Rng;
+use crate::value::{ShapeError, ValueFunction};
+
+/// Which learning rule produced a policy.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Algorithm {
+    /// [`ZeroSumQLambda`](crate::ZeroSumQLambda): the paper's Fig. 5.
+    ZeroSumQLambda,
+    /// [`WatkinsQLambda`](crate::WatkinsQLambda).
+    WatkinsQLambda,
+    /// [`MinimaxQ`](crate::MinimaxQ) (Littman 1994).
+    MinimaxQ,
+}
+
+impl Algorithm {
+    /// The name used in policy files.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Algorithm::ZeroSumQLambda => "zero_sum_q_lambda",
+            Algorithm::WatkinsQLambda => "watkins_q_lambda",
+            Algorithm::MinimaxQ => "minimax_q",
+        }
+    }
+}
+
+impl std::fmt::Display for Algorithm {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// One step of experience, from the learner's side: in `state` it took `action` while the
+/// opponent took `opponent_action`; it received `reward` and the game moved to
+/// `next_state`, which is `terminal` if the episode ended there.
+#[derive(Debug)]
+pub struct Transition<'a, S: ?Sized> {
+    /// Where the step started.
+    pub state: &'a S,
+    /// The learner's action.
+    pub action: usize,
+    /// The opponent's action, observed after the step.
+    pub opponent_action: usize,
+    /// The reward to the learner.
+    pub reward: f64,
+    /// Where the step ended.
+    pub next_state: &'a S,
+    /// Whether `next_state` ends the episode (its value is then taken as 0).
+    pub terminal: bool,
+}
+
+impl<S: ?Sized> Clone for Transition<'_, S> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+
+impl<S: ?Sized> Copy for Transition<'_, S> {}
+
+/// An online learner in a two-player game: asked for an action, then told what happened.
+///
+/// The usual loop is `act(s)`, the opponent acts, the world steps, `update(transition)`,
+/// repeated; [`start_episode`](Learner::start_episode) when an episode begins without the
+/// previous one having ended in a terminal transition. `act` and `update` of the tabular
+/// learners never allocate.
+pub trait Learner {
+    /// What a state is: `usize` for a table, `[f64]` for a CMAC.
+    type State: ?Sized;
+    /// The value function learnt.
+    type Values: ValueFunction<Input = Self::State>;
+
+    /// The learning rule.
+    fn algorithm(&self) -> Algorithm;
+
+    /// The value function.
+    fn values(&self) -> &Self::Values;
+
+    /// The value function, mutable (to set values by hand, e.g. in tests). Changing it does
+    /// not reset eligibility traces.
+    fn values_mut(&mut self) -> &mut Self::Values;
+
+    /// Whether the learner uses the opponent's action (`false` for Watkins Q(λ), which
+    /// learns `Q(s, a)` and ignores it).
+    fn models_opponent(&self) -> bool {
+        true
+    }
+
+    /// The action to take in `state`, exploring as the learner's parameters say.
+    fn act(&mut self, state: &Self::State, rng: &mut Rng) -> usize;
+
+    /// The action the learnt policy takes in `state`, without exploration (for a mixed
+    /// policy, a sample of it). `rng` breaks ties and samples.
+    fn greedy_action(&mut self, state: &Self::State, rng: &mut Rng) -> usize;
+
+    /// Learns from one step.
+    ///
+    /// # Panics
+    /// If a state is outside the value function or an action out of range.
+    fn update(&mut self, transition: &Transition<'_, Self::State>);
+
+    /// Forgets the current episode (clears eligibility traces). Terminal transitions do this
+    /// by themselves.
+    fn start_episode(&mut self);
+
+    /// [`update`](Learner::update) with the transition spelt out.
+    fn observe(
+        &mut self,
+        state: &Self::State,
+        action: usize,
+        opponent_action: usize,
+        reward: f64,
+        next_state: &Self::State,
+        terminal: bool,
+    ) {
+        self.update(&Transition {
+            state,
+            action,
+            opponent_action,
+            reward,
+            next_state,
+            terminal,
+        });
+    }
+
+    /// Own actions.
+    fn n_actions(&self) -> usize {
+        self.values().n_actions()
+    }
+
+    /// Opponent actions the value function distinguishes (1 for Watkins Q(λ)).
+    fn n_opponent_actions(&self) -> usize {
+        self.values().n_opponent_actions()
+    }
+
+    /// What a policy of this learner must match, with the caller's `encoding` id (the name
+    /// of the state and action encoding, opaque to this crate).
+    fn policy_spec(&self, encoding: &str) -> PolicySpec {
+        let v = self.values();
+        PolicySpec {
+            algorithm: self.algorithm(),
+            encoding: encoding.to_owned(),
+            layout: v.layout(),
+            n_states: v.n_rows(),
+            n_actions: v.n_actions(),
+            n_opponent_actions: v.n_opponent_actions(),
+        }
+    }
+
+    /// The learnt values as a policy.
+    fn to_policy(&self, encoding: &str) -> Policy {
+        Policy::new(self.policy_spec(encoding), self.values().weights().to_vec())
+    }
+
+    /// Replaces the learnt values by `policy`'s, if it matches this learner and `encoding`;
+    /// clears the traces.
+    fn apply_policy(&mut self, policy: &Policy, encoding: &str) -> Result<(), PolicyError> {
+        policy.check(&self.policy_spec(encoding))?;
+        self.values_mut()
+            .weights_mut()
+            .copy_from_slice(&policy.values);
+        self.start_episode();
+        Ok(())
+    }
+
+    /// Saves the learnt values to `path`.
+    fn save_policy(&self, path: &Path, encoding: &str) -> Result<(), PolicyFileError> {
+        self.to_policy(encoding).save(path)
+    }
+
+    /// Loads the values saved at `path`, refusing a file that does not match this learner
+    /// and `encoding`.
+    fn load_policy(&mut self, path: &Path, encoding: &str) -> Result<(), PolicyFileError> {
+        let policy = Policy::load(path, &self.policy_spec(encoding))?;
+        self.apply_policy(&policy, encoding)
+            .map_err(|error| PolicyFileError {
+                path: path.to_owned(),
+                error,
+            })
+    }
+}
+
+/// Hyperparameters of the two Q(λ) learners. Defaults are this crate's choice: the paper
+/// gives no values.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct QLambdaParams {
+    /// Learning rate α, in (0, 1]. Default 0.1.
+    pub alpha: f64,
+    /// Factor α is multiplied by after every update, in (0, 1]. Default 1 (constant α, as
+    /// in the paper).
+    pub alpha_decay: f64,
+    /// Discount γ, in [0, 1]. Default 0.9.
+    pub gamma: f64,
+    /// Trace decay λ, in [0, 1]. Default 0.8.
+    pub lambda: f64,
+    /// Exploration: probability of a uniformly random action, in [0, 1]. Default 0.1.
+    pub epsilon: f64,
+    /// Most weights traced at once (the bounded trace list; at least the rows one input
+    /// activates). Default 1024.
+    pub trace_capacity: usize,
+    /// Traces that decay below this are dropped, in (0, 1). Default 1e-4.
+    pub trace_cutoff: f64,
+}
+
+impl Default for QLambdaParams {
+    fn default() -> Self {
+        QLambdaParams {
+            alpha: 0.1,
+            alpha_decay: 1.0,
+            gamma: 0.9,
+            lambda: 0.8,
+            epsilon: 0.1,
+            trace_capacity: 1024,
+            trace_cutoff: 1e-4,
+        }
+    }
+}
+
+impl QLambdaParams {
+    /// Checks every range, for a value function that activates up to `active_rows` rows.
+    pub fn validate(&self, active_rows: usize) -> Result<(), BuildError> {
+        check_open_closed("alpha", self.alpha)?;
+        check_open_closed("alpha_decay", self.alpha_decay)?;
+        check_unit("gamma", self.gamma)?;
+        check_unit("lambda", self.lambda)?;
+        check_unit("epsilon", self.epsilon)?;
+        if !(self.trace_cutoff > 0.0 && self.trace_cutoff < 1.0) {
+            return Err(BuildError::OutOfRange {
+                name: "trace_cutoff",
+                value: self.trace_cutoff,
+                range: "(0, 1)",
+            });
+        }
+        if self.trace_capacity < active_rows.max(1) {
+            return Err(BuildError::TraceCapacity {
+                found: self.trace_capacity,
+                needed: active_rows.max(1),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// Hyperparameters of minimax-Q. Defaults are Littman's (1994) soccer experiment: α starts
+/// at 1 and is multiplied by `alpha_decay = 10^(log10(0.01) / 10^6) ≈ 0.9999954` after
+/// every update, so it reaches 0.01 after a million updates; γ = 0.9; ε = 0.2. (Littman also
+/// initialised `Q` to 1; pass that to the value function's constructor to reproduce it.)
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MinimaxQParams {
+    /// Initial learning rate α, in (0, 1]. Default 1.
+    pub alpha: f64,
+    /// Factor α is multiplied by after every update, in (0, 1]. Default 0.9999954.
+    pub alpha_decay: f64,
+    /// Discount γ, in [0, 1]. Default 0.9.
+    pub gamma: f64,
+    /// Exploration: probability of a uniformly random action instead of a sample of π(s),
+    /// in [0, 1]. Default 0.2.
+    pub epsilon: f64,
+}
+
+impl Default for MinimaxQParams {
+    fn default() -> Self {
+        MinimaxQParams {
+            alpha: 1.0,
+            alpha_decay: 0.999_995_4,
+            gamma: 0.9,
+            epsilon: 0.2,
+        }
+    }
+}
+
+impl MinimaxQParams {
+    /// The decay that takes α from `from` to `to` in `updates` updates:
+    /// `(to / from)^(1 / updates)`. (Uses `powf`, so only the parameter, not the learning,
+    /// depends on the platform's `libm`; store the result to pin it.)
+    pub fn decay_over(from: f64, to: f64, updates: u64) -> f64 {
+        (to / from).powf(1.0 / updates as f64)
+    }
+
+    /// Checks every range.
+    pub fn validate(&self) -> Result<(), BuildError> {
+        check_open_closed("alpha", self.alpha)?;
+        check_open_closed("alpha_decay", self.alpha_decay)?;
+        check_unit("gamma", self.gamma)?;
+        check_unit("epsilon", self.epsilon)
+    }
+}
+
+fn check_unit(name: &'static str, value: f64) -> Result<(), BuildError> {
+    if (0.0..=1.0).contains(&value) {
+        Ok(())
+    } else {
+        Err(BuildError::OutOfRange {
+            name,
+            value,
+            range: "[0, 1]",
+        })
+    }
+}
+
+fn check_open_closed(name: &'static str, value: f64) -> Result<(), BuildError> {
+    if value > 0.0 && value <= 1.0 {
+        Ok(())
+    } else {
+        Err(BuildError::OutOfRange {
+            name,
+            value,
+            range: "(0, 1]",
+        })
+    }
+}
+
+/// Why a learner cannot be built.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum BuildError {
+    /// A hyperparameter is outside its range (NaN is outside every range).
+    #[error("{name} = {value} is outside {range}")]
+    OutOfRange {
+        /// The parameter.
+        name: &'static str,
+        /// Its value.
+        value: f64,
+        /// The allowed range.
+        range: &'static str,
+    },
+    /// The trace list cannot hold the entries one step traces.
+    #[error("trace_capacity = {found} cannot hold the {needed} entries one step traces")]
+    TraceCapacity {
+        /// `trace_capacity`.
+        found: usize,
+        /// Rows one input activates.
+        needed: usize,
+    },
+    /// Watkins Q(λ) was given a value function of `Q(s, a, o)`.
+    #[error(
+        "Watkins Q(lambda) learns Q(s, a): its value function must have 1 opponent action, not {0}"
+    )]
+    OpponentActions(usize),
+    /// The value function could not be built.
+    #[error(transparent)]
+    Shape(#[from] ShapeError),
+}
+
+/// The index of the largest of `values` and that value; ties are broken uniformly at random
+/// (a draw from `rng` only when there is a tie). NaNs are never chosen unless all are NaN.
+pub(crate) fn argmax(values: impl Iterator<Item = f64>, rng: &mut Rng) -> (usize, f64) {
+    let mut best = (0, f64::NEG_INFINITY);
+    let mut ties = 0;
+    for (i, v) in values.enumerate() {
+        if v > best.1 {
+            best = (i, v);
+            ties = 1;
+        } else if v == best.1 {
+            ties += 1;
+            if rng.below(ties) == 0 {
+                best.0 = i;
+            }
+        }
+    }
+    best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid_and_bad_values_are_named() {
+        assert_eq!(QLambdaParams::default().validate(32), Ok(()));
+        assert_eq!(MinimaxQParams::default().validate(), Ok(()));
+        let p = QLambdaParams {
+            lambda: 1.5,
+            ..QLambdaParams::default()
+        };
+        let err = p.validate(1).unwrap_err();
+        assert_eq!(err.to_string(), "lambda = 1.5 is outside [0, 1]");
+        let p = QLambdaParams {
+            alpha: f64::NAN,
+            ..QLambdaParams::default()
+        };
+        assert!(matches!(
+            p.validate(1),
+            Err(BuildError::OutOfRange { name: "alpha", .. })
+        ));
+        let p = QLambdaParams {
+            trace_capacity: 4,
+            ..QLambdaParams::default()
+        };
+        assert!(matches!(
+            p.validate(8),
+            Err(BuildError::TraceCapacity {
+                found: 4,
+                needed: 8
+            })
+        ));
+        let p = MinimaxQParams {
+            alpha_decay: 0.0,
+            ..MinimaxQParams::default()
+        };
+        assert!(p.validate().is_err());
+    }
+
+    #[test]
+    fn littmans_decay_reaches_a_hundredth_after_a_million_updates() {
+        let d = MinimaxQParams::default().alpha_decay;
+        let after = d.powi(1_000_000);
+        assert!((after - 0.01).abs() < 0.0002, "{after}");
+        let computed = MinimaxQParams::decay_over(1.0, 0.01, 1_000_000);
+        assert!((computed - d).abs() < 1e-7);
+    }
+
+    #[test]
+    fn params_deserialise_strictly_with_defaults() {
+        let p: QLambdaParams = serde_json::from_str(r#"{"alpha":0.5}"#).unwrap();
+        assert_eq!(p.alpha, 0.5);
+        assert_eq!(p.gamma, 0.9);
+        let err = serde_json::from_str::<QLambdaParams>(r#"{"lamda":0.5}"#).unwrap_err();
+        assert!(err.to_string().contains("lamda"), "{err}");
+    }
+
+    #[test]
+    fn argmax_breaks_ties_at_random_and_skips_nan() {
+        let mut rng = Rng::seed_from(2);
+        let mut counts = [0; 3];
+        for _ in 0..3000 {
+            counts[argmax([1.0, 0.0, 1.0].into_iter(), &mut rng).0] += 1;
+        }
+        assert_eq!(counts[1], 0);
+        assert!(counts[0] > 1300 && counts[2] > 1300, "{counts:?}");
+        assert_eq!(argmax([f64::NAN, 2.0].into_iter(), &mut rng), (1, 2.0));
+    }
+}

@@ -1,0 +1,145 @@
+//! `act` and `update` never allocate: counted by a global allocator, on this thread only.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+use learning::{
+    Cmac, CmacDimension, CmacShape, Learner, MinimaxQ, MinimaxQParams, QLambdaParams, Rng,
+    WatkinsQLambda, ZeroSumQLambda,
+};
+
+struct Counting;
+
+thread_local! {
+    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
+}
+
+// SAFETY: forwards every call to the system allocator unchanged; it only counts.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.with(|c| c.set(c.get() + 1));
+        // SAFETY: same contract as the caller's.
+        unsafe { System.alloc(layout) }
+    }
+
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: same contract as the caller's.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.with(|c| c.set(c.get() + 1));
+        // SAFETY: same contract as the caller's.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn allocations() -> u64 {
+    ALLOCATIONS.with(Cell::get)
+}
+
+/// Allocations made by 20 000 steps of `learner` on a random 10-state game, long enough to
+/// fill and evict a small trace list.
+fn count_tabular<L: Learner<State = usize>>(mut learner: L) -> u64 {
+    let mut rng = Rng::seed_from(1);
+    let n_o = 4;
+    let before = allocations();
+    let mut s = 0;
+    for i in 0..20_000 {
+        let a = learner.act(&s, &mut rng);
+        let o = rng.below(n_o);
+        let next = rng.below(10);
+        let terminal = i % 97 == 96;
+        learner.observe(&s, a, o, (a + o) as f64 - 3.0, &next, terminal);
+        s = next;
+    }
+    allocations() - before
+}
+
+fn count_cmac<L: Learner<State = [f64]>>(mut learner: L) -> u64 {
+    let mut rng = Rng::seed_from(2);
+    let before = allocations();
+    let mut x = [0.5, 0.5];
+    for _ in 0..5_000 {
+        let a = learner.act(&x, &mut rng);
+        let o = rng.below(4);
+        let next = [rng.next_f64(), rng.next_f64()];
+        learner.observe(&x, a, o, x[0] - x[1], &next, false);
+        x = next;
+    }
+    allocations() - before
+}
+
+fn small_traces() -> QLambdaParams {
+    QLambdaParams {
+        lambda: 0.99,
+        gamma: 0.99,
+        trace_capacity: 16,
+        ..QLambdaParams::default()
+    }
+}
+
+fn cmac(n_o: usize) -> Cmac {
+    let shape = CmacShape {
+        dimensions: vec![
+            CmacDimension {
+                lower: 0.0,
+                upper: 1.0,
+                tiles: 8,
+            };
+            2
+        ],
+        n_tilings: 8,
+        hash_size: None,
+    };
+    Cmac::new(shape, 5, n_o, 0.0).unwrap()
+}
+
+#[test]
+fn learning_steps_do_not_allocate() {
+    assert_eq!(
+        count_tabular(ZeroSumQLambda::tabular(10, 5, 4, small_traces()).unwrap()),
+        0,
+        "Zero-Sum Q(lambda)"
+    );
+    assert_eq!(
+        count_tabular(WatkinsQLambda::tabular(10, 5, small_traces()).unwrap()),
+        0,
+        "Watkins Q(lambda)"
+    );
+    assert_eq!(
+        count_tabular(MinimaxQ::tabular(10, 5, 4, MinimaxQParams::default()).unwrap()),
+        0,
+        "minimax-Q"
+    );
+    let params = QLambdaParams {
+        trace_capacity: 64,
+        ..small_traces()
+    };
+    assert_eq!(
+        count_cmac(ZeroSumQLambda::new(cmac(4), params).unwrap()),
+        0,
+        "Zero-Sum Q(lambda) on a CMAC"
+    );
+    assert_eq!(
+        count_cmac(WatkinsQLambda::new(cmac(1), params).unwrap()),
+        0,
+        "Watkins Q(lambda) on a CMAC"
+    );
+    assert_eq!(
+        count_cmac(MinimaxQ::new(cmac(4), MinimaxQParams::default()).unwrap()),
+        0,
+        "minimax-Q on a CMAC"
+    );
+}
+
+#[test]
+fn the_counter_counts() {
+    let before = allocations();
+    let v = vec![1u8; 10];
+    assert!(allocations() > before);
+    drop(v);
+}
