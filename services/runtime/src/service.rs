@@ -68,10 +68,7 @@ pub fn main(
         obj.insert("name".into(), ctx.name.clone().into());
         obj.insert("pid".into(), std::process::id().into());
         obj.insert("exit_code".into(), code.into());
-        obj.insert(
-            "steady_allocs".into(),
-            crate::alloc::steady_allocs().into(),
-        );
+        obj.insert("steady_allocs".into(), crate::alloc::steady_allocs().into());
         obj.insert("total_allocs".into(), crate::alloc::total_allocs().into());
         obj.insert("steady_marked".into(), crate::alloc::is_steady().into());
     }
