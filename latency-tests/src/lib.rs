@@ -46,3 +46,5 @@ pub fn workspace_root() -> PathBuf {
 pub fn unique_prefix(tag: &str) -> String {
     format!("t{}{tag}", std::process::id())
 }
+
+pub mod bench;

@@ -12,6 +12,7 @@
 //!   left when looking along +x, heading counter-clockwise from +x.
 
 pub mod geometry;
+pub mod hops;
 pub mod markings;
 pub mod payloads;
 pub mod services;

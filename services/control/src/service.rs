@@ -4,8 +4,10 @@ use std::time::Duration;
 
 use runtime::config::Trigger;
 use runtime::ipc::{Ipc, Qos};
+use runtime::latency::LatencyLog;
 use runtime::looping::{sleep_until, LoopStats};
 use runtime::service::{Context, WarmUp};
+use shared_types::hops;
 use shared_types::services as names;
 use shared_types::time::monotonic_ns;
 use shared_types::{
@@ -13,6 +15,12 @@ use shared_types::{
 };
 
 use crate::{Control, ControlConfig, Inputs};
+
+/// What control records; the indices below name them.
+static HOPS: [&str; 3] = [hops::STRATEGY_TO_CONTROL, hops::CONTROL, hops::LOOP_CONTROL];
+const H_STRATEGY_TO_CONTROL: usize = 0;
+const H_CONTROL: usize = 1;
+const H_LOOP: usize = 2;
 
 fn ms_ns(ms: f64) -> u64 {
     (ms * 1e6) as u64
@@ -22,13 +30,7 @@ fn ms_ns(ms: f64) -> u64 {
 pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error>> {
     let cfg = &ctx.config;
     let c = &cfg.control;
-    runtime::rt::apply(
-        &ctx.name,
-        runtime::rt::RtRequest {
-            cpu: c.cpu,
-            timer_slack_ns: Some(cfg.stack.timer_slack_ns),
-        },
-    );
+    runtime::rt::apply(&ctx.name, runtime::rt::RtRequest::from_config(cfg, c.cpu));
     let team_size = cfg.game.team_size;
     let ipc = Ipc::new(&cfg.stack.prefix, &ctx.name)?;
     let team_sub = ipc.subscriber::<TeamCommand>(names::TEAM_COMMAND, Qos::STREAM)?;
@@ -41,6 +43,8 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
     }
     let status_pub = ipc.publisher::<ControlStatus>(names::CONTROL_STATUS, Qos::STATE)?;
 
+    let latency = LatencyLog::create(&ctx.out, &ctx.name)?;
+    let mut rec = latency.recorder(&HOPS)?;
     let started = monotonic_ns();
     let mut warm_up = WarmUp::new(ctx, started);
     let mut control = Control::new(
@@ -75,10 +79,15 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
         }
         let now = monotonic_ns();
         warm_up.tick(now);
+        rec.tick(now);
         stats.iterations += 1;
         inputs.team = match team_sub.latest() {
             Ok(Some((t, _))) => {
                 commands_in += 1;
+                rec.record(
+                    H_STRATEGY_TO_CONTROL,
+                    now.saturating_sub(t.stamp.publish_ns),
+                );
                 Some(t)
             }
             Ok(None) => None,
@@ -101,6 +110,9 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
         }
         let out = control.step(now, &inputs);
         let publish_ns = monotonic_ns();
+        if inputs.team.is_some() {
+            rec.record(H_CONTROL, publish_ns - now);
+        }
         for (id, cmd) in out
             .commands
             .iter()
@@ -117,6 +129,7 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
         }
         if tick_due {
             let late = now - next_tick;
+            rec.record_corrected(H_LOOP, late, tick_ns);
             stats.max_lateness_ns = stats.max_lateness_ns.max(late);
             if late >= tick_ns {
                 stats.overruns += 1;
@@ -130,8 +143,11 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
         }
     }
     runtime::alloc::end_steady();
+    rec.finish(monotonic_ns());
+    let latency = latency.close()?;
     Ok(serde_json::json!({
         "loop": stats,
+        "latency": latency,
         "commands_in": commands_in,
         "commands_out": commands_out,
         "port_errors": port_errors,

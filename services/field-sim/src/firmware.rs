@@ -206,6 +206,15 @@ impl FirmwareHandle {
     /// Binds the robot's socket (removing a stale socket file first, mode 0600) and starts
     /// its listener thread.
     pub fn spawn(config: FirmwareConfig) -> Result<FirmwareHandle, FirmwareError> {
+        Self::spawn_traced(config, None)
+    }
+
+    /// [`FirmwareHandle::spawn`], recording each accepted frame's link time (bytes read →
+    /// accepted) as hop 0 of `trace`.
+    pub fn spawn_traced(
+        config: FirmwareConfig,
+        trace: Option<runtime::latency::Recorder>,
+    ) -> Result<FirmwareHandle, FirmwareError> {
         let robot_id = config.robot_id;
         if config.baud == 0 {
             return Err(FirmwareError::InvalidConfig {
@@ -235,6 +244,7 @@ impl FirmwareHandle {
             generation: 0,
             byte_ns: 10_000_000_000u64.div_ceil(u64::from(config.baud)),
             radio_free_ns: 0,
+            trace,
         };
         let thread = std::thread::Builder::new()
             .name(format!("firmware-{robot_id}"))
@@ -372,12 +382,17 @@ struct Listen {
     byte_ns: u64,
     /// Delivery time of the last byte on the radio.
     radio_free_ns: u64,
+    /// Link-time recorder (hop 0), if the process traces latency.
+    trace: Option<runtime::latency::Recorder>,
 }
 
 impl Listen {
     fn run(mut self) {
         let mut buf = [0u8; READ_CHUNK];
         while !self.shared.stop.load(Ordering::Acquire) {
+            if let Some(t) = self.trace.as_mut() {
+                t.tick(monotonic_ns());
+            }
             self.check_power_cycle();
             let (listener_ready, conn_ready) = self.poll();
             if listener_ready {
@@ -485,7 +500,7 @@ impl Listen {
             self.radio_free_ns = self.radio_free_ns.max(t_read) + self.byte_ns;
             if let Some(result) = self.decoder.push(b) {
                 self.wait_until(self.radio_free_ns)?;
-                self.judge(result);
+                self.judge(result, t_read);
             }
         }
         self.publish_garbage();
@@ -509,7 +524,7 @@ impl Listen {
         }
     }
 
-    fn judge(&mut self, result: Result<Frame, DecodeError>) {
+    fn judge(&mut self, result: Result<Frame, DecodeError>, t_read: u64) {
         let mut st = self.shared.lock();
         if st.generation != self.generation {
             // Powered off while the frame was in the air.
@@ -531,11 +546,15 @@ impl Listen {
                     st.counters.sessions += 1;
                 }
                 st.counters.last_frame_no = frame.frame_no;
+                let accepted_ns = monotonic_ns();
+                if let Some(t) = self.trace.as_mut() {
+                    t.record(0, accepted_ns.saturating_sub(t_read));
+                }
                 st.command = Some(Command {
                     left_mm_s: frame.left_mm_s,
                     right_mm_s: frame.right_mm_s,
                     frame_no: frame.frame_no,
-                    accepted_ns: monotonic_ns(),
+                    accepted_ns,
                     ttl_ns: u64::from(frame.ttl_ms) * 1_000_000,
                     stops_now: frame.stops_now(),
                 });

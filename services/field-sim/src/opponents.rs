@@ -7,6 +7,12 @@
 //!   (robot 0, when the team has two or more robots) follows the ball's y on its goal line;
 //!   the field robot nearest the ball chases it and pushes it toward our goal; the others
 //!   hold their kickoff positions. All use [`go_to_point`].
+//! * `rule-based`: a stronger hand-written team in the spirit of the paper's rule-based
+//!   opponent ("hand code C", which had beaten Lingo), described at [`RuleBasedParams`]:
+//!   fixed roles by a cost each step (goalie, attacker, defender, two helpers), a fixed
+//!   formation around the ball, an attacker that predicts the ball, gets behind it on the
+//!   line to the open side of our goal and shoots, a goalie that intercepts the ball's
+//!   path and clears it out of its goal area, and a back-off for robots that are stuck.
 
 use core::f32::consts::{FRAC_PI_2, PI};
 use core::fmt;
@@ -29,17 +35,24 @@ pub enum OpponentKind {
     Still,
     /// A ball-chasing team with a goalie.
     Basic,
+    /// Roles, a fixed formation, positioning and shooting: stronger than `basic`.
+    RuleBased,
 }
 
 impl OpponentKind {
     /// Every kind, in order.
-    pub const ALL: [OpponentKind; 2] = [OpponentKind::Still, OpponentKind::Basic];
+    pub const ALL: [OpponentKind; 3] = [
+        OpponentKind::Still,
+        OpponentKind::Basic,
+        OpponentKind::RuleBased,
+    ];
 
     /// The config name.
     pub fn name(self) -> &'static str {
         match self {
             OpponentKind::Still => "still",
             OpponentKind::Basic => "basic",
+            OpponentKind::RuleBased => "rule-based",
         }
     }
 }
@@ -52,7 +65,7 @@ impl fmt::Display for OpponentKind {
 
 /// An opponent name that is not one of [`OpponentKind::ALL`].
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("unknown opponent `{0}`: expected one of still, basic")]
+#[error("unknown opponent `{0}`: expected one of still, basic, rule-based")]
 pub struct UnknownOpponent(pub String);
 
 impl FromStr for OpponentKind {
@@ -163,6 +176,7 @@ pub struct Opponents {
     team_size: usize,
     chaser: Option<usize>,
     go_to: GoToParams,
+    rule: RuleBasedState,
 }
 
 fn pose(r: &TruthRobot) -> [f32; 3] {
@@ -178,6 +192,7 @@ impl Opponents {
             team_size: team_size.clamp(1, MAX_TEAM_SIZE),
             chaser: None,
             go_to: GoToParams::default(),
+            rule: RuleBasedState::new(RuleBasedParams::default()),
         }
     }
 
@@ -186,9 +201,14 @@ impl Opponents {
         self.kind
     }
 
-    /// The robot currently chasing the ball (`basic` only).
+    /// The robot currently chasing the ball (`basic`), or the attacker (`rule-based`).
     pub fn chaser(&self) -> Option<usize> {
         self.chaser
+    }
+
+    /// The roles of the `rule-based` team of the last step, by robot index.
+    pub fn rule_based_roles(&self) -> &[RuleRole; MAX_TEAM_SIZE] {
+        &self.rule.roles
     }
 
     /// Wheel references of the opponents (`truth.theirs` order) for this step.
@@ -200,6 +220,7 @@ impl Opponents {
         match self.kind {
             OpponentKind::Still => {}
             OpponentKind::Basic => self.basic(truth, &mut refs),
+            OpponentKind::RuleBased => self.rule_based(truth, &mut refs),
         }
         refs
     }
@@ -304,6 +325,462 @@ impl Opponents {
         }
     }
 }
+
+/// A role of the `rule-based` team.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum RuleRole {
+    /// Not in the team (index ≥ team size).
+    #[default]
+    None,
+    /// Robot 0 (with two or more robots): on its goal line.
+    Goalie,
+    /// Goes for the ball and shoots.
+    Attacker,
+    /// On a line in front of its goal area, between the ball and its goal.
+    Defender,
+    /// At one of the two formation spots.
+    Helper,
+}
+
+/// How the `rule-based` team plays (it defends +x and attacks −x). Each physics step:
+///
+/// 1. **Roles.** Robot 0 is the goalie (with two or more robots). Of the others, the
+///    attacker is the robot with the lowest cost: its distance to the shooting spot behind
+///    the ball, plus [`Self::wrong_side_penalty_mm`] if it is level with or in front of the
+///    ball (it must go round), minus [`Self::attacker_hysteresis_mm`] for the current
+///    attacker. Of the rest, the one nearest the defender's spot defends; the last two take
+///    the two helper spots, closest pair first.
+/// 2. **Attacker.** Aims at the side of our goal away from our goalie (the robot of ours
+///    nearest our goal, if within 250 mm of the goal line and the ball in our half), at
+///    [`Self::aim_offset_mm`] from the centre; otherwise at the centre. It predicts the
+///    ball ahead by its distance / 1 m/s (at most 0.6 s), goes round the ball on its own
+///    side if level with or in front of it, then to a spot behind it on the line to the aim
+///    point, and pushes through it at full speed once aligned (within 22 mm and 0.35 rad).
+/// 3. **Goalie.** On its goal line, at the y where the ball's path crosses it when the ball
+///    comes towards the goal (within 2 s), else level with the ball; clamped to the mouth.
+///    A slow ball in front of it inside its goal area is cleared out, away from the goal.
+/// 4. **Defender.** On a line [`Self::defender_line_mm`] in front of its goal line, where
+///    the line from the ball to its goal centre crosses it.
+/// 5. **Helpers** (the fixed formation): one [`Self::helper_forward_mm`] ahead of the ball
+///    (towards our goal), [`Self::helper_lateral_mm`] to the field's inner side, for
+///    rebounds; one [`Self::helper_back_mm`] behind it, between the ball and its goal.
+/// 6. Everyone but the attacker detours round the ball rather than pushing it, and a robot
+///    commanded to drive that has not moved [`Self::stall_radius_mm`] in
+///    [`Self::stall_s`] backs off for [`Self::backoff_s`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RuleBasedParams {
+    /// Margin the current attacker keeps its role by. Default 80 mm.
+    pub attacker_hysteresis_mm: f32,
+    /// Added to the attacker cost of a robot that must go round the ball. Default 250 mm.
+    pub wrong_side_penalty_mm: f32,
+    /// Distance of the defender's line from its goal line. Default 300 mm.
+    pub defender_line_mm: f32,
+    /// Forward helper's distance ahead of the ball. Default 350 mm.
+    pub helper_forward_mm: f32,
+    /// Back helper's distance behind the ball. Default 450 mm.
+    pub helper_back_mm: f32,
+    /// Forward helper's lateral offset. Default 380 mm.
+    pub helper_lateral_mm: f32,
+    /// Aim point's distance from the goal centre when our goalie is home. Default 120 mm.
+    pub aim_offset_mm: f32,
+    /// Stuck for this long means stalled. Default 0.6 s.
+    pub stall_s: f32,
+    /// Moving less than this counts as stuck. Default 15 mm.
+    pub stall_radius_mm: f32,
+    /// Back-off time of a stalled robot. Default 0.3 s.
+    pub backoff_s: f32,
+}
+
+impl Default for RuleBasedParams {
+    fn default() -> Self {
+        RuleBasedParams {
+            attacker_hysteresis_mm: 80.0,
+            wrong_side_penalty_mm: 250.0,
+            defender_line_mm: 300.0,
+            helper_forward_mm: 350.0,
+            helper_back_mm: 450.0,
+            helper_lateral_mm: 380.0,
+            aim_offset_mm: 120.0,
+            stall_s: 0.6,
+            stall_radius_mm: 15.0,
+            backoff_s: 0.3,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, Default)]
+struct Stall {
+    anchor: [f32; 2],
+    since_ns: u64,
+    backoff_until_ns: u64,
+    backoff_v: f32,
+}
+
+#[derive(Debug, Clone)]
+struct RuleBasedState {
+    params: RuleBasedParams,
+    roles: [RuleRole; MAX_TEAM_SIZE],
+    attacker: Option<usize>,
+    stall: [Stall; MAX_TEAM_SIZE],
+}
+
+impl RuleBasedState {
+    fn new(params: RuleBasedParams) -> RuleBasedState {
+        RuleBasedState {
+            params,
+            roles: [RuleRole::None; MAX_TEAM_SIZE],
+            attacker: None,
+            stall: [Stall::default(); MAX_TEAM_SIZE],
+        }
+    }
+}
+
+/// Ball radius plus half a robot: centre distance at contact along a face.
+const CONTACT_MM: f32 = ROBOT_SIZE_MM / 2.0 + BALL_RADIUS_MM;
+
+fn sub(a: [f32; 2], b: [f32; 2]) -> [f32; 2] {
+    [a[0] - b[0], a[1] - b[1]]
+}
+
+fn dot(a: [f32; 2], b: [f32; 2]) -> f32 {
+    a[0] * b[0] + a[1] * b[1]
+}
+
+fn dist(a: [f32; 2], b: [f32; 2]) -> f32 {
+    let d = sub(a, b);
+    dot(d, d).sqrt()
+}
+
+fn unit_or(v: [f32; 2], fallback: [f32; 2]) -> [f32; 2] {
+    let n = dot(v, v).sqrt();
+    if n > 1.0 && n.is_finite() {
+        [v[0] / n, v[1] / n]
+    } else {
+        fallback
+    }
+}
+
+fn along(origin: [f32; 2], u: [f32; 2], k: f32) -> [f32; 2] {
+    [origin[0] + u[0] * k, origin[1] + u[1] * k]
+}
+
+impl Opponents {
+    fn clamp_in(&self, p: [f32; 2], margin: f32) -> [f32; 2] {
+        let g = &self.geometry;
+        let (hl, hw) = (g.half_length_mm() - margin, g.half_width_mm() - margin);
+        [p[0].clamp(-hl, hl), p[1].clamp(-hw, hw)]
+    }
+
+    fn rule_based(&mut self, truth: &GroundTruth, refs: &mut [[f32; 2]; MAX_TEAM_SIZE]) {
+        let n = self.team_size;
+        let p = self.rule.params;
+        let ball = [truth.ball.x_mm, truth.ball.y_mm];
+        let bv = [truth.ball.vx_mm_s, truth.ball.vy_mm_s];
+        if !(ball.iter().chain(bv.iter()).all(|v| v.is_finite())) {
+            return;
+        }
+        let aim = self.rule_aim(truth, ball);
+        let u = unit_or(sub(aim, ball), [-1.0, 0.0]);
+        let spot = along(ball, u, -(CONTACT_MM + 40.0));
+        let pos = |i: usize| [truth.theirs[i].x_mm, truth.theirs[i].y_mm];
+
+        // 1. Roles.
+        let mut roles = [RuleRole::None; MAX_TEAM_SIZE];
+        let first_field = if n >= 2 {
+            roles[0] = RuleRole::Goalie;
+            1
+        } else {
+            0
+        };
+        let cost = |i: usize| {
+            let r = pos(i);
+            let behind = dot(sub(r, ball), u) < -CONTACT_MM;
+            let mut c = dist(r, spot) + if behind { 0.0 } else { p.wrong_side_penalty_mm };
+            if self.rule.attacker == Some(i) {
+                c -= p.attacker_hysteresis_mm;
+            }
+            c
+        };
+        let mut attacker = first_field;
+        for i in first_field..n {
+            if cost(i) < cost(attacker) {
+                attacker = i;
+            }
+        }
+        roles[attacker] = RuleRole::Attacker;
+        self.rule.attacker = Some(attacker);
+        self.chaser = Some(attacker);
+
+        let def_spot = self.rule_defender_spot(ball);
+        let mut defender = None;
+        for i in first_field..n {
+            if roles[i] == RuleRole::None
+                && defender.is_none_or(|d: usize| dist(pos(i), def_spot) < dist(pos(d), def_spot))
+            {
+                defender = Some(i);
+            }
+        }
+        if let Some(d) = defender {
+            roles[d] = RuleRole::Defender;
+        }
+        let helper_spots = self.rule_helper_spots(ball);
+        let mut helper_target = [None; MAX_TEAM_SIZE];
+        let mut spot_free = [true; 2];
+        for _ in 0..2 {
+            let mut best: Option<(usize, usize, f32)> = None;
+            for i in first_field..n {
+                if roles[i] != RuleRole::None {
+                    continue;
+                }
+                for (k, s) in helper_spots.iter().enumerate() {
+                    let d = dist(pos(i), *s);
+                    if spot_free[k] && best.is_none_or(|(_, _, bd)| d < bd) {
+                        best = Some((i, k, d));
+                    }
+                }
+            }
+            let Some((i, k, _)) = best else { break };
+            roles[i] = RuleRole::Helper;
+            spot_free[k] = false;
+            helper_target[i] = Some(helper_spots[k]);
+        }
+        self.rule.roles = roles;
+
+        // 2.–5. Behaviours.
+        let fast = GoToParams {
+            max_speed_mm_s: MAX_WHEEL_SPEED_MM_S,
+            k_distance_per_s: 6.0,
+            k_angle_per_s: 12.0,
+            ..self.go_to
+        };
+        for i in 0..n {
+            let r = &truth.theirs[i];
+            let here = [r.x_mm, r.y_mm];
+            refs[i] = match roles[i] {
+                RuleRole::None => [0.0; 2],
+                RuleRole::Attacker => {
+                    let lead = (dist(here, ball) / 1500.0).min(0.3);
+                    let bp = self.clamp_in([ball[0] + bv[0] * lead, ball[1] + bv[1] * lead], 25.0);
+                    self.rule_shoot(r, bp, aim, &fast)
+                }
+                RuleRole::Goalie => self.rule_goalie(r, ball, bv, &fast),
+                RuleRole::Defender if self.rule_danger(ball) => {
+                    // The ball close to its goal: a second robot on it, clearing it out.
+                    let hw = self.geometry.half_width_mm();
+                    let away = [ball[0] - 600.0, (ball[1] * 1.5).clamp(-hw, hw)];
+                    self.rule_shoot(r, ball, away, &fast)
+                }
+                RuleRole::Defender => {
+                    let t = self.rule_avoid_ball(here, def_spot, ball);
+                    go_to_point(pose(r), t, Some(FRAC_PI_2), &fast)
+                }
+                RuleRole::Helper => {
+                    let t = helper_target[i].unwrap_or(here);
+                    let t = self.rule_avoid_ball(here, t, ball);
+                    go_to_point(pose(r), t, Some(0.0), &fast)
+                }
+            };
+        }
+
+        // 6. Stall watch.
+        let now = truth.sim_time_ns;
+        let stall_ns = (p.stall_s.max(0.0) as f64 * 1e9) as u64;
+        let backoff_ns = (p.backoff_s.max(0.0) as f64 * 1e9) as u64;
+        for i in 0..n {
+            let here = pos(i);
+            let st = &mut self.rule.stall[i];
+            if now < st.backoff_until_ns {
+                refs[i] = [st.backoff_v; 2];
+                st.anchor = here;
+                st.since_ns = now;
+                continue;
+            }
+            let v = 0.5 * (refs[i][0] + refs[i][1]);
+            if v.abs() < 250.0 || dist(here, st.anchor) > p.stall_radius_mm || now < st.since_ns {
+                st.anchor = here;
+                st.since_ns = now;
+            } else if now - st.since_ns >= stall_ns {
+                st.backoff_until_ns = now + backoff_ns;
+                st.backoff_v = -v.signum() * 700.0;
+                refs[i] = [st.backoff_v; 2];
+            }
+        }
+    }
+
+    /// Where the attacker aims: our goal, on the side away from our goalie; along the wall
+    /// for a ball on a side wall (there is no spot behind it on the line to the goal).
+    fn rule_aim(&self, truth: &GroundTruth, ball: [f32; 2]) -> [f32; 2] {
+        let g = &self.geometry;
+        let goal = g.our_goal_mm();
+        let (hl, hw) = (g.half_length_mm(), g.half_width_mm());
+        if ball[0] > hl - 80.0 {
+            // On its own end wall: sideways, away from its goal.
+            return [ball[0] - 60.0, ball[1].signum() * hw];
+        }
+        if ball[0] < -hl + 80.0 {
+            // On our end wall: along it, into the goal mouth.
+            return [ball[0] + 30.0, 0.0];
+        }
+        if ball[1].abs() > hw - 90.0 && ball[0] > goal[0] + 250.0 {
+            return [ball[0] - 400.0, ball[1].signum() * (hw - 160.0)];
+        }
+        if ball[0] > 0.0 {
+            return goal;
+        }
+        let mut keeper: Option<[f32; 2]> = None;
+        for r in truth.ours.iter().take(truth.team_size as usize) {
+            let q = [r.x_mm, r.y_mm];
+            if q[0] < goal[0] + 250.0
+                && q[1].abs() < g.goal_width_mm
+                && keeper.is_none_or(|k| dist(q, goal) < dist(k, goal))
+            {
+                keeper = Some(q);
+            }
+        }
+        match keeper {
+            Some(k) => {
+                let side = if k[1] >= 0.0 { -1.0 } else { 1.0 };
+                // The full offset only close in, where a shot is accurate enough for it.
+                let near = ball[0] < goal[0] + 600.0;
+                let offset = self.rule.params.aim_offset_mm * if near { 1.0 } else { 0.5 };
+                [goal[0], goal[1] + side * offset]
+            }
+            None => goal,
+        }
+    }
+
+    /// The ball within reach of its goal, outside the goal area (the goalie's).
+    fn rule_danger(&self, ball: [f32; 2]) -> bool {
+        let g = &self.geometry;
+        let hl = g.half_length_mm();
+        let in_area =
+            ball[0] > hl - g.goal_area_depth_mm && ball[1].abs() < g.goal_area_width_mm / 2.0;
+        ball[0] > hl - 450.0 && !in_area
+    }
+
+    fn rule_defender_spot(&self, ball: [f32; 2]) -> [f32; 2] {
+        let g = &self.geometry;
+        let hl = g.half_length_mm();
+        let x = hl - self.rule.params.defender_line_mm;
+        let reach = g.goal_area_width_mm / 2.0 + 40.0;
+        let y = if ball[0] < x - 30.0 {
+            ball[1] * (hl - x) / (hl - ball[0])
+        } else {
+            ball[1] * 0.5
+        };
+        [x, y.clamp(-reach, reach)]
+    }
+
+    fn rule_helper_spots(&self, ball: [f32; 2]) -> [[f32; 2]; 2] {
+        let g = &self.geometry;
+        let p = &self.rule.params;
+        let (hl, hw) = (g.half_length_mm(), g.half_width_mm());
+        let inward = if ball[1] > 0.0 { -1.0 } else { 1.0 };
+        let forward = [
+            (ball[0] - p.helper_forward_mm).clamp(-hl + 250.0, hl - 350.0),
+            (ball[1] + inward * p.helper_lateral_mm).clamp(-hw + 100.0, hw - 100.0),
+        ];
+        let back = [
+            (ball[0] + p.helper_back_mm).clamp(-hl + 400.0, hl - 450.0),
+            (ball[1] * 0.4).clamp(-hw + 100.0, hw - 100.0),
+        ];
+        [forward, back]
+    }
+
+    /// A waypoint round the ball when the straight way to `target` passes it.
+    fn rule_avoid_ball(&self, here: [f32; 2], target: [f32; 2], ball: [f32; 2]) -> [f32; 2] {
+        let d = sub(target, here);
+        let len = dot(d, d).sqrt();
+        if len < 1.0 {
+            return target;
+        }
+        let u = [d[0] / len, d[1] / len];
+        let rel = sub(ball, here);
+        let t = dot(rel, u);
+        let side = rel[0] * u[1] - rel[1] * u[0];
+        let clear = CONTACT_MM + 30.0;
+        if t <= 0.0 || t >= len || side.abs() >= clear {
+            return target;
+        }
+        // Pass the ball on the side the robot already is on.
+        let s = if side >= 0.0 { 1.0 } else { -1.0 };
+        let perp = [u[1] * s, -u[0] * s];
+        self.clamp_in(along(ball, perp, -(clear + 60.0)), 45.0)
+    }
+
+    /// Behind the ball on its line to `aim`, then through it.
+    fn rule_shoot(&self, r: &TruthRobot, bp: [f32; 2], aim: [f32; 2], fast: &GoToParams) -> [f32; 2] {
+        let u = unit_or(sub(aim, bp), [-1.0, 0.0]);
+        let perp = [-u[1], u[0]];
+        let here = [r.x_mm, r.y_mm];
+        let rel = sub(here, bp);
+        let a = dot(rel, u);
+        let lateral = dot(rel, perp);
+        let push_heading = u[1].atan2(u[0]);
+        let heading_err = wrap_angle((push_heading - r.heading_rad) as f64).abs() as f32;
+        let forward = GoToParams {
+            allow_reverse: false,
+            ..*fast
+        };
+        let behind = self.clamp_in(along(bp, u, -(CONTACT_MM + 35.0)), 40.0);
+        if a <= -CONTACT_MM + 8.0 {
+            if a > -CONTACT_MM - 60.0 && lateral.abs() < 22.0 && heading_err < 0.35 {
+                let push = GoToParams {
+                    k_distance_per_s: 20.0,
+                    ..forward
+                };
+                go_to_point(pose(r), along(bp, u, 250.0), None, &push)
+            } else {
+                go_to_point(pose(r), behind, Some(push_heading), &forward)
+            }
+        } else {
+            // Beside or in front of the ball: round it on this side, to a point level with
+            // it (in front) or behind it (beside), then behind it.
+            let side = if lateral >= 0.0 { 1.0 } else { -1.0 };
+            let out = CONTACT_MM + 70.0;
+            let back = if a > 0.0 { 0.0 } else { CONTACT_MM + 40.0 };
+            let t = [
+                bp[0] - u[0] * back + perp[0] * side * out,
+                bp[1] - u[1] * back + perp[1] * side * out,
+            ];
+            let t = self.clamp_in(t, 45.0);
+            if dist(here, t) < 30.0 {
+                // The way round is blocked by a wall: straight for the spot behind.
+                go_to_point(pose(r), behind, Some(push_heading), &forward)
+            } else {
+                go_to_point(pose(r), t, None, fast)
+            }
+        }
+    }
+
+    fn rule_goalie(&self, r: &TruthRobot, ball: [f32; 2], bv: [f32; 2], fast: &GoToParams) -> [f32; 2] {
+        let g = &self.geometry;
+        let hl = g.half_length_mm();
+        let x = hl - (ROBOT_SIZE_MM / 2.0 + 15.0);
+        // A slow ball in front of the goalie inside its goal area: clear it.
+        let in_area = ball[0] > hl - g.goal_area_depth_mm - 10.0
+            && ball[1].abs() < g.goal_area_width_mm / 2.0;
+        let slow = dot(bv, bv) < 400.0 * 400.0;
+        if in_area && slow && ball[0] < r.x_mm - 10.0 {
+            let away = [hl - 700.0, (ball[1] * 3.0).clamp(-600.0, 600.0)];
+            return self.rule_shoot(r, ball, away, fast);
+        }
+        let reach = (g.goal_width_mm / 2.0 - 15.0).max(0.0);
+        let y = if bv[0] > 50.0 && ball[0] < x {
+            let t = (x - ball[0]) / bv[0];
+            if t < 2.0 {
+                ball[1] + bv[1] * t
+            } else {
+                ball[1]
+            }
+        } else {
+            ball[1]
+        };
+        let y = if y.is_finite() { y.clamp(-reach, reach) } else { 0.0 };
+        go_to_point(pose(r), [x, y], Some(FRAC_PI_2), fast)
+    }
+}
+
 
 #[cfg(test)]
 mod tests {

@@ -407,6 +407,140 @@ pub struct Physics {
     /// Body axes (x, y) of each robot, refreshed after each kinematic update.
     axes: [(V2, V2); ROBOT_COUNT],
     ball: BallState,
+    /// Bit `k` set: slot `k` is active.
+    active: u16,
+    /// Which walls and vertices a robot near the boundary can touch, by region.
+    wall_grid: WallGrid,
+    /// The exponentials of the last sub-step length.
+    step_cache: StepCache,
+}
+
+/// `1 − e^(−h/τ)` (motor lag) and `e^(−k·h)` (ball rolling) for one sub-step length `h`:
+/// a fixed step computes its exponentials once. The values are exactly those computed
+/// in place.
+#[derive(Debug, Clone, Copy)]
+struct StepCache {
+    h: f64,
+    alpha: f64,
+    roll_decay: f64,
+}
+
+/// Margin (mm) a robot may be pushed by walls within one [`Physics::robot_walls`] before
+/// the candidates of its starting cell no longer cover it (then every wall is checked).
+const WALL_GRID_SLACK_MM: f64 = 20.0;
+
+/// For each cell of a grid over the field, the walls and vertices whose contact test in
+/// [`Physics::robot_walls`] can pass for a robot centre anywhere in the cell (dilated by
+/// [`WALL_GRID_SLACK_MM`]). Every other wall and vertex would be skipped by that test's
+/// own early exits, so skipping them by the grid gives exactly the same result.
+#[derive(Debug, Clone)]
+struct WallGrid {
+    x0: f64,
+    y0: f64,
+    inv_cell: f64,
+    nx: usize,
+    ny: usize,
+    /// Per cell: wall bits (low 16) and vertex bits (high 16).
+    masks: Vec<u32>,
+}
+
+impl WallGrid {
+    fn build(bounds: &Bounds, walls: &[Wall; WALL_COUNT], vertices: &[V2; WALL_COUNT]) -> WallGrid {
+        let margin = 2.0 * HALF_DIAG + 10.0;
+        let x0 = -(bounds.hl + bounds.depth) - margin;
+        let y0 = -bounds.hw - margin;
+        let w = 2.0 * (bounds.hl + bounds.depth + margin);
+        let h = 2.0 * (bounds.hw + margin);
+        let cell = (w.max(h) / 64.0).max(25.0);
+        let nx = (w / cell).ceil() as usize;
+        let ny = (h / cell).ceil() as usize;
+        let mut masks = vec![0u32; nx * ny];
+        let eps = 1e-6;
+        let deep = ROBOT_SIZE_MM as f64;
+        for iy in 0..ny {
+            for ix in 0..nx {
+                let slack = WALL_GRID_SLACK_MM + eps;
+                let bx0 = x0 + ix as f64 * cell - slack;
+                let by0 = y0 + iy as f64 * cell - slack;
+                let bx1 = x0 + (ix + 1) as f64 * cell + slack;
+                let by1 = y0 + (iy + 1) as f64 * cell + slack;
+                let corners = [
+                    V2::new(bx0, by0),
+                    V2::new(bx1, by0),
+                    V2::new(bx0, by1),
+                    V2::new(bx1, by1),
+                ];
+                let mut m = 0u32;
+                for (i, wall) in walls.iter().enumerate() {
+                    if wall.len <= EPS {
+                        continue;
+                    }
+                    // The test passes where -deep-HD < s < HD and -HD <= t <= len+HD: a
+                    // rectangle in the wall's frame. Separating axes: dir, n, x, y.
+                    let (s_lo, s_hi) = (-deep - HALF_DIAG - eps, HALF_DIAG + eps);
+                    let (t_lo, t_hi) = (-HALF_DIAG - eps, wall.len + HALF_DIAG + eps);
+                    let proj = |u: V2| {
+                        corners.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), c| {
+                            let v = (*c - wall.a).dot(u);
+                            (lo.min(v), hi.max(v))
+                        })
+                    };
+                    let (sl, sh) = proj(wall.n);
+                    let (tl, th) = proj(wall.dir);
+                    if sh < s_lo || sl > s_hi || th < t_lo || tl > t_hi {
+                        continue;
+                    }
+                    // The rectangle's own extent along x and y.
+                    let rect = [
+                        wall.a + wall.n * s_lo + wall.dir * t_lo,
+                        wall.a + wall.n * s_lo + wall.dir * t_hi,
+                        wall.a + wall.n * s_hi + wall.dir * t_lo,
+                        wall.a + wall.n * s_hi + wall.dir * t_hi,
+                    ];
+                    let rx0 = rect.iter().map(|p| p.x).fold(f64::INFINITY, f64::min);
+                    let rx1 = rect.iter().map(|p| p.x).fold(f64::NEG_INFINITY, f64::max);
+                    let ry0 = rect.iter().map(|p| p.y).fold(f64::INFINITY, f64::min);
+                    let ry1 = rect.iter().map(|p| p.y).fold(f64::NEG_INFINITY, f64::max);
+                    if rx1 < bx0 || rx0 > bx1 || ry1 < by0 || ry0 > by1 {
+                        continue;
+                    }
+                    m |= 1 << i;
+                }
+                for (i, v) in vertices.iter().enumerate() {
+                    // The test passes where |v - c| < HD on both axes.
+                    if v.x + HALF_DIAG + eps < bx0
+                        || v.x - HALF_DIAG - eps > bx1
+                        || v.y + HALF_DIAG + eps < by0
+                        || v.y - HALF_DIAG - eps > by1
+                    {
+                        continue;
+                    }
+                    m |= 1 << (16 + i);
+                }
+                masks[iy * nx + ix] = m;
+            }
+        }
+        WallGrid {
+            x0,
+            y0,
+            inv_cell: 1.0 / cell,
+            nx,
+            ny,
+            masks,
+        }
+    }
+
+    /// The candidates at `p`; every wall and vertex outside the grid. (A point rounded into
+    /// a neighbouring cell is still covered: the cells are dilated by the slack.)
+    fn candidates(&self, p: V2) -> u32 {
+        let fx = (p.x - self.x0) * self.inv_cell;
+        let fy = (p.y - self.y0) * self.inv_cell;
+        if fx >= 0.0 && fy >= 0.0 && (fx as usize) < self.nx && (fy as usize) < self.ny {
+            self.masks[fy as usize * self.nx + fx as usize]
+        } else {
+            u32::MAX
+        }
+    }
 }
 
 /// Sanitises one wheel reference: NaN → 0, clamp to ±max (infinities included).
@@ -519,7 +653,19 @@ impl Physics {
             gains,
             axes: [body_axes(0.0); ROBOT_COUNT],
             ball: BallState::default(),
+            active: 0,
+            wall_grid: WallGrid::build(&bounds, &walls, &vertices),
+            step_cache: StepCache {
+                h: f64::NAN,
+                alpha: 0.0,
+                roll_decay: 0.0,
+            },
         };
+        for k in 0..ROBOT_COUNT {
+            if physics.is_active_slot(k) {
+                physics.active |= 1 << k;
+            }
+        }
         // Parked in a row along the −y wall, ours on the −x half, until placed.
         let y = -(geometry.half_width_mm() as f64) + HALF + 20.0;
         for i in 0..MAX_TEAM_SIZE {
@@ -711,20 +857,42 @@ impl Physics {
         }
     }
 
+    /// The exponentials of a sub-step of `h`, computed once per distinct `h`.
+    fn step_cache(&mut self, h: f64) -> StepCache {
+        if self.step_cache.h != h {
+            let tau = self.params.motor_time_constant_s as f64;
+            let alpha = if tau > 0.0 {
+                1.0 - (-h / tau).exp()
+            } else {
+                1.0
+            };
+            let k = self.params.ball_viscous_per_s.max(0.0) as f64;
+            self.step_cache = StepCache {
+                h,
+                alpha,
+                roll_decay: (-k * h).exp(),
+            };
+        }
+        self.step_cache
+    }
+
     fn substep(&mut self, h: f64) {
-        let tau = self.params.motor_time_constant_s as f64;
-        let alpha = if tau > 0.0 {
-            1.0 - (-h / tau).exp()
-        } else {
-            1.0
-        };
+        let alpha = self.step_cache(h).alpha;
         let mut prev = [V2::ZERO; ROBOT_COUNT];
         for (k, p) in prev.iter_mut().enumerate() {
-            if !self.is_active_slot(k) {
+            if self.active & (1 << k) == 0 {
                 continue;
             }
             let gains = self.gains[k];
             let r = &mut self.robots[k];
+            if r.wheel_mm_s == [0.0; 2] && r.wheel_ref_mm_s == [0.0; 2] {
+                // At rest and told to stay: the update below would leave everything as
+                // it is (wheels 0, no motion, no turn).
+                r.wheel_mm_s = [0.0; 2];
+                r.omega_rad_s = 0.0;
+                *p = V2::new(r.x_mm, r.y_mm);
+                continue;
+            }
             for ((wheel, reference), gain) in r
                 .wheel_mm_s
                 .iter_mut()
@@ -760,7 +928,7 @@ impl Physics {
         }
         self.resolve_robot_contacts();
         for (k, p) in prev.iter().enumerate() {
-            if !self.is_active_slot(k) {
+            if self.active & (1 << k) == 0 {
                 continue;
             }
             let r = &mut self.robots[k];
@@ -775,12 +943,7 @@ impl Physics {
     /// with a robot that moved in the previous pass, and walls against robots that a pair
     /// moved in this pass, are looked at again.
     fn resolve_robot_contacts(&mut self) {
-        let mut active: u16 = 0;
-        for k in 0..ROBOT_COUNT {
-            if self.is_active_slot(k) {
-                active |= 1 << k;
-            }
-        }
+        let active = self.active;
         let mut dirty = active;
         for _ in 0..CONSTRAINT_PASSES {
             let mut pushed: u16 = 0;
@@ -788,10 +951,20 @@ impl Physics {
                 if active & (1 << i) == 0 {
                     continue;
                 }
-                for j in (i + 1)..ROBOT_COUNT {
-                    let pair = (1 << i) | (1 << j);
-                    if active & (1 << j) != 0 && dirty & pair != 0 && self.separate_robots(i, j) {
-                        pushed |= pair;
+                // The pairs (i, j > i) to look at, in order of j: both active, one dirty.
+                let mut todo = active & !((2u16 << i) - 1);
+                if dirty & (1 << i) == 0 {
+                    todo &= dirty;
+                }
+                // Only those within reach: the others fail `separate_robots`' first test.
+                let mut near = self.near_mask(i, todo);
+                while near != 0 {
+                    let j = near.trailing_zeros() as usize;
+                    near &= near - 1;
+                    if self.separate_robots(i, j) {
+                        pushed |= (1 << i) | (1 << j);
+                        // Robot i moved: the rest of its row from its new position.
+                        near = self.near_mask(i, todo & !((2u16 << j) - 1));
                     }
                 }
             }
@@ -807,6 +980,23 @@ impl Physics {
                 break;
             }
         }
+    }
+
+    /// The robots of `candidates` closer than two circumradii to robot `i` on both axes,
+    /// exactly as the first test of [`Self::separate_robots`] computes it.
+    fn near_mask(&self, i: usize, candidates: u16) -> u16 {
+        if candidates == 0 {
+            return 0;
+        }
+        let (xi, yi) = (self.robots[i].x_mm, self.robots[i].y_mm);
+        // Branch-free over every slot, then masked.
+        let mut out = 0u16;
+        for (j, r) in self.robots.iter().enumerate() {
+            let near = ((r.x_mm - xi).abs() < 2.0 * HALF_DIAG)
+                & ((r.y_mm - yi).abs() < 2.0 * HALF_DIAG);
+            out |= (near as u16) << j;
+        }
+        out & candidates
     }
 
     /// Whether a body of radius `reach` at `p` may touch the boundary (false: certainly not).
@@ -826,6 +1016,11 @@ impl Physics {
         let pi = V2::new(self.robots[i].x_mm, self.robots[i].y_mm);
         let pj = V2::new(self.robots[j].x_mm, self.robots[j].y_mm);
         let d = pj - pi;
+        // Farther apart than two circumradii on one axis is farther apart in norm: the
+        // same early exit, without the multiplications.
+        if d.x.abs() >= 2.0 * HALF_DIAG || d.y.abs() >= 2.0 * HALF_DIAG {
+            return false;
+        }
         if d.norm2() >= 4.0 * HALF_DIAG * HALF_DIAG {
             return false;
         }
@@ -856,17 +1051,40 @@ impl Physics {
 
     /// Pushes robot `k` out of the boundary: its corners out of the wall half-planes, then
     /// the boundary's vertices (goal posts) out of its square. Returns whether it moved.
+    #[inline(always)]
     fn robot_walls(&mut self, k: usize) -> bool {
-        let (ax, ay) = self.axes[k];
         let c0 = V2::new(self.robots[k].x_mm, self.robots[k].y_mm);
         if !self.near_boundary(c0, HALF_DIAG) {
             return false;
         }
+        self.robot_walls_near(k, c0)
+    }
+
+    /// [`Self::robot_walls`] for a robot at `c0` near the boundary.
+    #[inline(never)]
+    fn robot_walls_near(&mut self, k: usize, c0: V2) -> bool {
+        let (ax, ay) = self.axes[k];
         let mut c = c0;
         let (hx, hy) = (ax * HALF, ay * HALF);
         let corners = [hx + hy, hx - hy, hy - hx, -hx - hy];
         let deep = ROBOT_SIZE_MM as f64;
-        for w in &self.walls {
+        let candidates = self.wall_grid.candidates(c0);
+        // Still within the slack of the starting cell: the grid's candidates cover `c`.
+        let covered = |c: V2| {
+            (c.x - c0.x).abs() <= WALL_GRID_SLACK_MM && (c.y - c0.y).abs() <= WALL_GRID_SLACK_MM
+        };
+        let mut i = 0;
+        while i < WALL_COUNT {
+            if covered(c) {
+                // Straight to the next candidate wall.
+                let rest = (candidates & 0xFFFF) >> i;
+                if rest == 0 {
+                    break;
+                }
+                i += rest.trailing_zeros() as usize;
+            }
+            let w = &self.walls[i];
+            i += 1;
             if w.len <= EPS {
                 continue;
             }
@@ -895,7 +1113,17 @@ impl Physics {
                 c += w.n * pen;
             }
         }
-        for v in &self.vertices {
+        let mut i = 0;
+        while i < WALL_COUNT {
+            if covered(c) {
+                let rest = (candidates >> 16) >> i;
+                if rest == 0 {
+                    break;
+                }
+                i += rest.trailing_zeros() as usize;
+            }
+            let v = &self.vertices[i];
+            i += 1;
             let dv = *v - c;
             if dv.x.abs() >= HALF_DIAG || dv.y.abs() >= HALF_DIAG {
                 continue;
@@ -922,7 +1150,7 @@ impl Physics {
         let mut contacts = Contacts::new();
         self.ball_walls(&mut contacts, self.params.ball_wall_restitution as f64);
         for k in 0..ROBOT_COUNT {
-            if self.is_active_slot(k) {
+            if self.active & (1 << k) != 0 {
                 self.ball_robot(k, &mut contacts);
             }
         }
@@ -958,7 +1186,7 @@ impl Physics {
         }
         if contacts.len > 0 {
             for k in 0..ROBOT_COUNT {
-                if self.is_active_slot(k) {
+                if self.active & (1 << k) != 0 {
                     self.robot_off_ball(k, Some(h));
                 }
             }
@@ -968,6 +1196,7 @@ impl Physics {
 
     /// Rolling resistance: exact speed decay, trapezoid-rule position.
     fn roll_ball(&mut self, h: f64) {
+        let decay = self.step_cache(h).roll_decay;
         let b = &mut self.ball;
         let speed = (b.vx_mm_s * b.vx_mm_s + b.vy_mm_s * b.vy_mm_s).sqrt();
         if speed.is_nan() || speed <= EPS {
@@ -979,7 +1208,7 @@ impl Physics {
         let k = self.params.ball_viscous_per_s.max(0.0) as f64;
         let (next, travel_time) = if k > EPS {
             let q = a / k;
-            let next = (speed + q) * (-k * h).exp() - q;
+            let next = (speed + q) * decay - q;
             if next > 0.0 {
                 (next, h)
             } else {
@@ -1150,22 +1379,30 @@ impl Physics {
     /// Safety net after every sub-step: non-finite state reset, centres inside the outline.
     fn keep_inside(&mut self) {
         for k in 0..ROBOT_COUNT {
-            if !self.is_active_slot(k) {
+            if self.active & (1 << k) == 0 {
                 continue;
             }
             let r = self.robots[k];
-            let p = self.clamp_inside(V2::new(r.x_mm, r.y_mm), 0.0);
+            let c = V2::new(r.x_mm, r.y_mm);
+            // Away from the boundary the clamp returns the point itself.
+            if self.near_boundary(c, 0.0) {
+                let p = self.clamp_inside(c, 0.0);
+                let r = &mut self.robots[k];
+                r.x_mm = p.x;
+                r.y_mm = p.y;
+            }
             let r = &mut self.robots[k];
-            r.x_mm = p.x;
-            r.y_mm = p.y;
             if !r.heading_rad.is_finite() {
                 r.heading_rad = 0.0;
                 self.axes[k] = body_axes(0.0);
             }
         }
-        let p = self.clamp_inside(V2::new(self.ball.x_mm, self.ball.y_mm), 0.0);
-        self.ball.x_mm = p.x;
-        self.ball.y_mm = p.y;
+        let b = V2::new(self.ball.x_mm, self.ball.y_mm);
+        if self.near_boundary(b, 0.0) {
+            let p = self.clamp_inside(b, 0.0);
+            self.ball.x_mm = p.x;
+            self.ball.y_mm = p.y;
+        }
         self.cap_ball_speed();
     }
 }

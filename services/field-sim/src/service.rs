@@ -7,8 +7,10 @@ use std::time::Duration;
 use crossbeam::channel;
 use runtime::config::{LinkKind, OpponentKind as ConfigOpponent, StackConfig};
 use runtime::ipc::{Ipc, Qos};
+use runtime::latency::{LatencyLog, Recorder};
 use runtime::looping::Periodic;
 use runtime::service::{Context, WarmUp};
+use shared_types::hops;
 use shared_types::services as names;
 use shared_types::time::monotonic_ns;
 use shared_types::{ControlStatus, GameState, GroundTruth, SimTelemetry, MAX_TEAM_SIZE};
@@ -25,10 +27,20 @@ const MAX_CATCH_UP_STEPS: u32 = 10;
 /// Telemetry and game-state period.
 const TELEMETRY_PERIOD_NS: u64 = 100_000_000;
 
+/// What the physics loop records.
+static LOOP_HOPS: [&str; 2] = [hops::CAPTURE_TO_ROBOT, hops::LOOP_PHYSICS];
+const H_CAPTURE_TO_ROBOT: usize = 0;
+const H_LOOP: usize = 1;
+/// What the camera thread records.
+static CAMERA_HOPS: [&str; 1] = [hops::CAMERA];
+/// What each firmware thread records.
+static LINK_HOPS: [&str; 1] = [hops::LINK];
+
 fn world_config(cfg: &StackConfig) -> WorldConfig {
     let opponent = match cfg.game.opponent {
         ConfigOpponent::Still => OpponentKind::Still,
         ConfigOpponent::Basic => OpponentKind::Basic,
+        ConfigOpponent::RuleBased => OpponentKind::RuleBased,
     };
     let mut w = WorldConfig::new(cfg.game.team_size, opponent, cfg.game.seed);
     w.referee.pregame_timeout_s = cfg.game.pre_game_timeout_s as f32;
@@ -38,6 +50,7 @@ fn world_config(cfg: &StackConfig) -> WorldConfig {
 
 fn spawn_firmware(
     cfg: &StackConfig,
+    latency: &LatencyLog,
 ) -> Result<Vec<Option<FirmwareHandle>>, Box<dyn std::error::Error>> {
     let mut handles = Vec::with_capacity(MAX_TEAM_SIZE);
     for id in 0..cfg.game.team_size as u8 {
@@ -47,14 +60,17 @@ fn spawn_firmware(
             handles.push(None);
             continue;
         }
-        let h = FirmwareHandle::spawn(FirmwareConfig {
-            robot_id: id,
-            port: robot.port,
-            service: robot.service,
-            socket_path: cfg.endpoint_path(robot),
-            baud: cfg.srp.baud,
-            watchdog_ms: cfg.srp.watchdog_ms,
-        })?;
+        let h = FirmwareHandle::spawn_traced(
+            FirmwareConfig {
+                robot_id: id,
+                port: robot.port,
+                service: robot.service,
+                socket_path: cfg.endpoint_path(robot),
+                baud: cfg.srp.baud,
+                watchdog_ms: cfg.srp.watchdog_ms,
+            },
+            Some(latency.recorder(&LINK_HOPS)?),
+        )?;
         handles.push(Some(h));
     }
     Ok(handles)
@@ -65,10 +81,7 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
     let cfg = &ctx.config;
     runtime::rt::apply(
         &ctx.name,
-        runtime::rt::RtRequest {
-            cpu: cfg.physics.cpu,
-            timer_slack_ns: Some(cfg.stack.timer_slack_ns),
-        },
+        runtime::rt::RtRequest::from_config(cfg, cfg.physics.cpu),
     );
     runtime::report::create_private_dir(&cfg.stack_dir())?;
     let mut world = World::new(world_config(cfg))?;
@@ -82,7 +95,10 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
         geometry: cfg.geometry(),
         ..CameraConfig::default()
     })?;
-    let mut firmware = spawn_firmware(cfg)?;
+    let latency = LatencyLog::create(&ctx.out, &ctx.name)?;
+    let mut firmware = spawn_firmware(cfg, &latency)?;
+    let mut rec = latency.recorder(&LOOP_HOPS)?;
+    let camera_rec = latency.recorder(&CAMERA_HOPS)?;
 
     let ipc = Ipc::new(&cfg.stack.prefix, &ctx.name)?;
     let game_pub = ipc.publisher::<GameState>(names::GAME_STATE, Qos::STATE)?;
@@ -95,7 +111,7 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
     let camera_name = format!("{}-camera", ctx.name);
     let camera_thread = std::thread::Builder::new()
         .name("camera".into())
-        .spawn(move || camera_loop(&prefix, &camera_name, camera, capture_rx))?;
+        .spawn(move || camera_loop(&prefix, &camera_name, camera, capture_rx, camera_rec))?;
 
     let team_size = cfg.game.team_size;
     let step_ns = 1_000_000_000 / cfg.physics.rate_hz as u64;
@@ -121,9 +137,11 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
     let mut team_ready = false;
 
     while !runtime::signals::requested() {
-        periodic.wait();
+        let (_, lateness) = periodic.wait();
+        rec.record_corrected(H_LOOP, lateness, step_ns);
         let now = monotonic_ns();
         warm_up.tick(now);
+        rec.tick(now);
         if !team_ready {
             if let Ok(Some((s, _))) = control_sub.latest() {
                 if s.ready == 1 {
@@ -143,6 +161,13 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
                 let Some(fw) = fw else { continue };
                 let w = fw.wheel_ref(now);
                 refs[id] = [f32::from(w.left_mm_s), f32::from(w.right_mm_s)];
+                if w.frame_no != 0 && w.frame_no != command_frames[id] {
+                    // The first acceptance of a command computed from this frame.
+                    let (ring_frame, captured) = captures[w.frame_no as usize % CAPTURE_RING];
+                    if ring_frame == w.frame_no {
+                        rec.record(H_CAPTURE_TO_ROBOT, w.accepted_ns.saturating_sub(captured));
+                    }
+                }
                 command_frames[id] = w.frame_no;
                 if w.left_mm_s != 0 || w.right_mm_s != 0 {
                     // A frame no longer in the ring is older than 17 s: a violation.
@@ -201,6 +226,7 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
     }
 
     runtime::alloc::end_steady();
+    rec.finish(monotonic_ns());
     drop(capture_tx);
     let rendered = camera_thread
         .join()
@@ -226,8 +252,11 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
             let _ = fw.shutdown();
         }
     }
+    drop(firmware);
+    let latency = latency.close()?;
     Ok(serde_json::json!({
         "loop": periodic.stats(),
+        "latency": latency,
         "physics_steps": sim_elapsed_ns / step_ns,
         "frames_captured": frame_no,
         "frames_rendered": rendered,
@@ -249,6 +278,7 @@ fn camera_loop(
     node_name: &str,
     mut camera: Camera,
     captures: channel::Receiver<GroundTruth>,
+    mut rec: Recorder,
 ) -> Result<u64, Box<dyn std::error::Error + Send + Sync>> {
     let ipc = Ipc::new(prefix, node_name).map_err(|e| e.to_string())?;
     let frames = ipc
@@ -260,6 +290,7 @@ fn camera_loop(
     let len = camera.frame_bytes();
     let mut rendered = 0u64;
     loop {
+        rec.tick(monotonic_ns());
         let t = match captures.recv_timeout(Duration::from_millis(100)) {
             Ok(t) => t,
             Err(channel::RecvTimeoutError::Timeout) => {
@@ -277,10 +308,13 @@ fn camera_loop(
             if camera.render(&t, pixels).is_err() {
                 header.frame_no = 0;
             }
+            // Capture → rendered; the frame's publish_ns is stamped right after.
+            rec.record(0, monotonic_ns().saturating_sub(t.capture_ns));
         });
         if sent.is_ok() {
             rendered += 1;
         }
     }
+    rec.finish(monotonic_ns());
     Ok(rendered)
 }

@@ -183,7 +183,8 @@ impl World {
             return StepEvents::default();
         }
         let phase = self.referee.phase();
-        self.their_refs = if phase == GamePhase::Play {
+        // `still` commands zero: no need to build its view of the world.
+        self.their_refs = if phase == GamePhase::Play && self.config.opponent != OpponentKind::Still {
             let truth = self.truth();
             self.opponents.wheel_refs(&truth, phase)
         } else {

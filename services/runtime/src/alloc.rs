@@ -23,9 +23,20 @@ static ENDED: AtomicBool = AtomicBool::new(false);
 
 thread_local! {
     static IN_TRACE: core::cell::Cell<bool> = const { core::cell::Cell::new(false) };
+    static EXEMPT: core::cell::Cell<bool> = const { core::cell::Cell::new(false) };
+}
+
+/// Stops counting the calling thread's allocations: for helper threads whose job is to
+/// allocate off the loops (the latency log writer compresses histograms). Loop threads never
+/// call this.
+pub fn exempt_current_thread() {
+    let _ = EXEMPT.try_with(|e| e.set(true));
 }
 
 fn count() {
+    if EXEMPT.try_with(|e| e.get()).unwrap_or(false) {
+        return;
+    }
     ALLOCS.fetch_add(1, Ordering::Relaxed);
     if STEADY.load(Ordering::Relaxed) && TRACE_LEFT.load(Ordering::Relaxed) > 0 {
         trace();

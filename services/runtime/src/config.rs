@@ -62,6 +62,8 @@ pub enum OpponentKind {
     Still,
     /// Chases the ball, with a goalie (stands in for the FIRA default strategy).
     Basic,
+    /// Roles, a fixed formation, positioning and shooting (stronger than `basic`).
+    RuleBased,
 }
 
 impl OpponentKind {
@@ -70,6 +72,7 @@ impl OpponentKind {
         match s {
             "still" => Some(OpponentKind::Still),
             "basic" => Some(OpponentKind::Basic),
+            "rule-based" => Some(OpponentKind::RuleBased),
             _ => None,
         }
     }
@@ -79,6 +82,7 @@ impl OpponentKind {
         match self {
             OpponentKind::Still => "still",
             OpponentKind::Basic => "basic",
+            OpponentKind::RuleBased => "rule-based",
         }
     }
 }
@@ -95,6 +99,37 @@ pub struct StackSection {
     /// Timer slack for every service thread, ns.
     #[serde(default = "default_timer_slack")]
     pub timer_slack_ns: u64,
+    /// SCHED_FIFO priority of every service thread, 1..=[`MAX_RT_PRIORITY`]; 0 keeps the
+    /// normal scheduler. No loop of the stack busy-polls, so FIFO cannot starve the machine.
+    #[serde(default)]
+    pub rt_priority: u8,
+    /// Lock every service's memory (mlockall) so no page fault stalls a loop.
+    #[serde(default)]
+    pub mlockall: bool,
+}
+
+/// Highest SCHED_FIFO priority a service may ask for: below the kernel's own threaded
+/// interrupt handlers (50), so the stack never outranks the machine's I/O.
+pub const MAX_RT_PRIORITY: u8 = 49;
+
+/// When srp-tx sends.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SrpMode {
+    /// The paper's round robin: once per cycle, in the robot's own slot.
+    Slotted,
+    /// As soon as a new command arrives, and again in the slot.
+    Immediate,
+}
+
+impl SrpMode {
+    /// The config spelling.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            SrpMode::Slotted => "slotted",
+            SrpMode::Immediate => "immediate",
+        }
+    }
 }
 
 fn default_timer_slack() -> u64 {
@@ -189,6 +224,8 @@ pub struct ControlSection {
 #[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct SrpSection {
+    /// Slotted round robin, or immediate plus the slot.
+    pub mode: SrpMode,
     /// Round-robin cycle: each robot's transmitter sends once per cycle, in its own slot.
     pub cycle_ms: f64,
     /// Radio link rate (8N1).
@@ -301,6 +338,15 @@ impl StackConfig {
             return Err(bad(
                 "stack.prefix",
                 format!("{p:?} must be 1..32 letters, digits or '-'"),
+            ));
+        }
+        if self.stack.rt_priority > MAX_RT_PRIORITY {
+            return Err(bad(
+                "stack.rt_priority",
+                format!(
+                    "{} is above the cap {MAX_RT_PRIORITY} (0 = normal scheduling)",
+                    self.stack.rt_priority
+                ),
             ));
         }
         let n = self.game.team_size;

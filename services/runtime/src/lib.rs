@@ -9,6 +9,7 @@ pub mod alloc;
 pub mod args;
 pub mod config;
 pub mod ipc;
+pub mod latency;
 pub mod looping;
 pub mod report;
 pub mod rt;

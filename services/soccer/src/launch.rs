@@ -32,6 +32,10 @@ pub struct RunArgs {
     pub prefix: Option<String>,
 }
 
+/// File in the stack's runtime folder (`<run_dir>/<prefix>/`) naming the report folder of
+/// the stack's current (or last) run.
+pub const RUN_DIR_FILE: &str = "run-dir";
+
 /// One supervised service process.
 pub struct Service {
     /// Process name (`srp-tx-2`).
@@ -65,7 +69,7 @@ pub fn run_command(args: RunArgs) -> i32 {
         match OpponentKind::parse(o) {
             Some(k) => config.game.opponent = k,
             None => {
-                eprintln!("error: --opponent {o:?}: expected still or basic");
+                eprintln!("error: --opponent {o:?}: expected still, basic or rule-based");
                 return EXIT_BAD_CONFIG;
             }
         }
@@ -318,6 +322,14 @@ fn run(config: &StackConfig, args: &RunArgs) -> anyhow::Result<i32> {
             fs::remove_file(entry.path())?;
         }
     }
+    // Where this stack reports, for `soccer top` and other tools that attach by prefix.
+    runtime::report::write_atomic(
+        &stack_dir.join(RUN_DIR_FILE),
+        out.canonicalize()
+            .unwrap_or(out.clone())
+            .as_os_str()
+            .as_encoded_bytes(),
+    )?;
     let config_file = out.join("stack.toml");
     runtime::report::write_atomic(&config_file, toml::to_string(config)?.as_bytes())?;
 
@@ -340,7 +352,7 @@ fn run(config: &StackConfig, args: &RunArgs) -> anyhow::Result<i32> {
     let leftover = runtime::ipc::stack_resources(&prefix).len();
 
     let (outcome, evaluation, last_game) = result?;
-    let s = summary::build(summary::Inputs {
+    let mut s = summary::build(summary::Inputs {
         config,
         out: &out,
         wall_s,
@@ -351,8 +363,24 @@ fn run(config: &StackConfig, args: &RunArgs) -> anyhow::Result<i32> {
         iceoryx2_files_removed: removed,
         iceoryx2_files_left: leftover,
     });
+    let latency = match crate::latency_report::run_report(&out) {
+        Ok(r) => Some(r),
+        Err(e) => {
+            eprintln!("warning: latency report: {e}");
+            None
+        }
+    };
+    if let (Some(r), Some(obj)) = (&latency, s.as_object_mut()) {
+        let mut l = r.summary_json();
+        let loops = l.as_object_mut().and_then(|m| m.remove("loops"));
+        obj.insert("loops".into(), loops.unwrap_or_default());
+        obj.insert("latency_us".into(), l);
+    }
     runtime::report::write_json_atomic(&out.join("summary.json"), &s)?;
     summary::print(&s, &out);
+    if let Some(r) = &latency {
+        print!("{}", r.table());
+    }
     Ok(if outcome.failed.is_some() { 1 } else { 0 })
 }
 

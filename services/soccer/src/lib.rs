@@ -7,5 +7,10 @@
 //! so only to evaluate; it never sends anything to the robots.
 
 pub mod evaluate;
+pub mod experiment;
+pub mod headless;
+pub mod latency_report;
 pub mod launch;
+pub mod plot;
 pub mod summary;
+pub mod train;

@@ -25,7 +25,7 @@ enum Command {
         /// Stop after this many seconds (default: run until Ctrl-C).
         #[arg(long)]
         duration: Option<f64>,
-        /// The opposing team: still | basic (overrides match.opponent).
+        /// The opposing team: still | basic | rule-based (overrides match.opponent).
         #[arg(long)]
         opponent: Option<String>,
         /// The report folder (default: out/run-<unix time>).
@@ -34,6 +34,34 @@ enum Command {
         /// The stack prefix (overrides stack.prefix); two stacks need two prefixes.
         #[arg(long)]
         prefix: Option<String>,
+    },
+    /// Rebuild a run's latency report from its interval logs alone: DIR/latency/<hop>.hgrm,
+    /// DIR/latency/latency.svg and the table (works on a run that was killed).
+    Report {
+        /// The run's report folder.
+        dir: PathBuf,
+    },
+    /// Train the formation learners headless (field-sim and strategy in one process, no
+    /// clock) and write DIR/scores.csv, DIR/policy.*.json, DIR/curve.svg, DIR/summary.json.
+    Train {
+        /// The learning rule.
+        #[arg(long, value_enum)]
+        algo: soccer::train::AlgoArg,
+        /// The opposing team.
+        #[arg(long, value_enum)]
+        opponent: soccer::train::OpponentArg,
+        /// Rounds to play.
+        #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+        rounds: u32,
+        /// Match clock per round, minutes.
+        #[arg(long, default_value_t = 10.0)]
+        round_minutes: f64,
+        /// Seed of everything (same seed, same scores).
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// The output folder.
+        #[arg(long)]
+        out: PathBuf,
     },
 }
 
@@ -58,6 +86,22 @@ fn main() {
             opponent,
             out,
             prefix,
+        }),
+        Command::Report { dir } => soccer::latency_report::report_command(&dir),
+        Command::Train {
+            algo,
+            opponent,
+            rounds,
+            round_minutes,
+            seed,
+            out,
+        } => soccer::train::train_command(soccer::train::TrainArgs {
+            algo: algo.into(),
+            opponent: opponent.into(),
+            rounds,
+            round_minutes,
+            seed,
+            out,
         }),
     };
     std::process::exit(code)

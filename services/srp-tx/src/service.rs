@@ -2,10 +2,12 @@
 
 use std::time::Duration;
 
-use runtime::config::LinkKind;
+use runtime::config::{LinkKind, SrpMode};
 use runtime::ipc::{Ipc, Qos};
+use runtime::latency::{LatencyLog, Recorder};
 use runtime::looping::Periodic;
 use runtime::service::{Context, WarmUp};
+use shared_types::hops;
 use shared_types::services as names;
 use shared_types::time::monotonic_ns;
 use shared_types::{LinkState, LinkStatus, RobotCommand};
@@ -16,6 +18,20 @@ use crate::outgoing;
 
 /// Publish the link status at least this often.
 const STATUS_PERIOD_NS: u64 = 100_000_000;
+
+/// What srp-tx records; the indices below name them.
+static HOPS: [&str; 5] = [
+    hops::CONTROL_TO_TX,
+    hops::TX_SLOT_WAIT,
+    hops::TX_WRITE,
+    hops::END_TO_END,
+    hops::LOOP_SRP_TX,
+];
+const H_CONTROL_TO_TX: usize = 0;
+const H_SLOT_WAIT: usize = 1;
+const H_WRITE: usize = 2;
+const H_END_TO_END: usize = 3;
+const H_LOOP: usize = 4;
 
 fn random_u32() -> u32 {
     let mut b = [0u8; 4];
@@ -34,6 +50,43 @@ struct Tx {
     session: u32,
     seq: u32,
     buf: [u8; srp::FRAME_LEN],
+}
+
+/// The command in hand and what the latency trace needs to know about it.
+#[derive(Default)]
+struct Held {
+    command: Option<RobotCommand>,
+    /// When this process read it.
+    recv_ns: u64,
+    /// Frame of the last command whose first transmission was recorded.
+    traced_frame: u32,
+}
+
+impl Held {
+    /// Takes the newest command, if a new one arrived, stamping its arrival.
+    fn take(
+        &mut self,
+        sub: &runtime::ipc::Subscriber<RobotCommand>,
+        rec: &mut Recorder,
+    ) -> Result<bool, ()> {
+        match sub.latest() {
+            Ok(Some((c, _))) => {
+                let now = monotonic_ns();
+                rec.record(H_CONTROL_TO_TX, now.saturating_sub(c.stamp.publish_ns));
+                self.command = Some(c);
+                self.recv_ns = now;
+                Ok(true)
+            }
+            Ok(None) => Ok(false),
+            Err(_) => Err(()),
+        }
+    }
+
+    /// True while the command in hand was never transmitted.
+    fn untraced(&self) -> bool {
+        self.command
+            .is_some_and(|c| c.stamp.frame_no as u32 != self.traced_frame)
+    }
 }
 
 impl Tx {
@@ -78,10 +131,7 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
         .ok_or_else(|| format!("robot {id} is not in the config"))?;
     runtime::rt::apply(
         &ctx.name,
-        runtime::rt::RtRequest {
-            cpu: robot.cpu,
-            timer_slack_ns: Some(cfg.stack.timer_slack_ns),
-        },
+        runtime::rt::RtRequest::from_config(cfg, robot.cpu),
     );
     let endpoint = cfg.endpoint_path(robot);
     let spec = match robot.link {
@@ -101,6 +151,9 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
     let max_age_ns = (cfg.control.max_command_age_ms * 1e6) as u64;
     let stall = Duration::from_nanos((cfg.srp.stall_timeout_ms * 1e6) as u64);
     let mut periodic = Periodic::with_phase(cycle_ns, slot_index * slot_ns);
+    let immediate = cfg.srp.mode == SrpMode::Immediate;
+    let latency = LatencyLog::create(&ctx.out, &ctx.name)?;
+    let mut rec = latency.recorder(&HOPS)?;
 
     let mut machine = Machine::new(random_u32() as u64 | 1);
     let mut link: Option<Link> = None;
@@ -113,7 +166,7 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
         seq: 0,
         buf: [0; srp::FRAME_LEN],
     };
-    let mut latest: Option<RobotCommand> = None;
+    let mut held = Held::default();
     let mut status = LinkStatus {
         robot_id: id,
         ..Default::default()
@@ -124,13 +177,48 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
     let mut warm_up = WarmUp::new(ctx, started);
 
     while !runtime::signals::requested() {
-        periodic.wait();
+        // Until the slot: wake on every new command to stamp its arrival and, in immediate
+        // mode, send it at once.
+        loop {
+            let now = monotonic_ns();
+            let slot = periodic.next_deadline_ns();
+            if now >= slot || runtime::signals::requested() {
+                break;
+            }
+            if !cmd_sub.wait(Duration::from_nanos(slot - now)) {
+                continue;
+            }
+            match held.take(&cmd_sub, &mut rec) {
+                Ok(true) if immediate && held.untraced() => {
+                    if let Some(l) = link
+                        .as_mut()
+                        .filter(|_| machine.state() == LinkState::Connected)
+                    {
+                        if let Err(e) = send(
+                            &mut tx,
+                            l,
+                            &mut held,
+                            &mut status,
+                            &mut stop_frames,
+                            &mut rec,
+                            max_age_ns,
+                            stall,
+                        ) {
+                            action = machine.handle(fail_event(&e));
+                        }
+                    }
+                }
+                Ok(_) => {}
+                Err(()) => port_errors += 1,
+            }
+        }
+        let (_, lateness) = periodic.wait();
+        rec.record_corrected(H_LOOP, lateness, cycle_ns);
         let now = monotonic_ns();
         warm_up.tick(now);
-        match cmd_sub.latest() {
-            Ok(Some((c, _))) => latest = Some(c),
-            Ok(None) => {}
-            Err(_) => port_errors += 1,
+        rec.tick(now);
+        if held.take(&cmd_sub, &mut rec).is_err() {
+            port_errors += 1;
         }
         // Carry out what the connection machine asked for, feeding back what happened.
         loop {
@@ -173,20 +261,17 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
         // Stream in our slot.
         if machine.state() == LinkState::Connected {
             if let Some(l) = link.as_mut() {
-                let o = outgoing(latest.as_ref(), monotonic_ns(), max_age_ns);
-                let bytes = tx.frame(o, false);
-                match l.write_frame(bytes, stall) {
-                    Ok(()) => {
-                        status.frames_sent += 1;
-                        status.bytes_sent += srp::FRAME_LEN as u64;
-                        status.last_frame_no = o.frame_no;
-                        if o.stop {
-                            stop_frames += 1;
-                        }
-                    }
-                    Err(e) => {
-                        action = machine.handle(fail_event(&e));
-                    }
+                if let Err(e) = send(
+                    &mut tx,
+                    l,
+                    &mut held,
+                    &mut status,
+                    &mut stop_frames,
+                    &mut rec,
+                    max_age_ns,
+                    stall,
+                ) {
+                    action = machine.handle(fail_event(&e));
                 }
             }
         }
@@ -202,6 +287,8 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
     }
 
     runtime::alloc::end_steady();
+    rec.finish(monotonic_ns());
+    let latency = latency.close()?;
     // Shutdown: stop frames, then one closing frame, then close.
     let mut goodbye_frames = 0u32;
     if machine.handle(Event::Shutdown) == Action::CloseGracefully {
@@ -233,5 +320,42 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
         "connects": status.connects,
         "failures": status.failures,
         "port_errors": port_errors,
+        "mode": cfg.srp.mode.as_str(),
+        "latency": latency,
     }))
+}
+
+/// Writes the frame for the command in hand (or a stop) to the link, and traces it.
+#[allow(clippy::too_many_arguments)]
+fn send(
+    tx: &mut Tx,
+    link: &mut Link,
+    held: &mut Held,
+    status: &mut LinkStatus,
+    stop_frames: &mut u64,
+    rec: &mut Recorder,
+    max_age_ns: u64,
+    stall: Duration,
+) -> Result<(), LinkError> {
+    let start = monotonic_ns();
+    let o = outgoing(held.command.as_ref(), start, max_age_ns);
+    let bytes = tx.frame(o, false);
+    link.write_frame(bytes, stall)?;
+    let done = monotonic_ns();
+    rec.record(H_WRITE, done - start);
+    status.frames_sent += 1;
+    status.bytes_sent += srp::FRAME_LEN as u64;
+    status.last_frame_no = o.frame_no;
+    if o.stop {
+        *stop_frames += 1;
+    }
+    if let Some(c) = held.command.filter(|_| held.untraced()) {
+        // The first transmission of a command computed from this frame.
+        held.traced_frame = c.stamp.frame_no as u32;
+        rec.record(H_SLOT_WAIT, start.saturating_sub(held.recv_ns));
+        if c.stamp.frame_no != 0 {
+            rec.record(H_END_TO_END, done.saturating_sub(c.stamp.capture_ns));
+        }
+    }
+    Ok(())
 }

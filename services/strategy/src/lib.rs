@@ -32,6 +32,7 @@
 pub mod assignment;
 pub mod behaviours;
 pub mod geom;
+pub mod learned;
 pub mod service;
 
 use core::f32::consts::FRAC_PI_2;
@@ -253,6 +254,13 @@ impl Strategy {
     /// The current defender position.
     pub fn defender_position(&self) -> DefenderPosition {
         self.assigner.defender_position()
+    }
+
+    /// The formation and defender position from the next frame on (what a
+    /// [`learned::FormationPolicy`] chose).
+    pub fn set_choice(&mut self, choice: learned::Choice) {
+        self.set_formation(choice.formation);
+        self.set_defender_position(choice.defender);
     }
 
     /// Whether the last [`Strategy::decide`] picked a different attacker than the one before.

@@ -4,25 +4,31 @@ use std::time::Duration;
 
 use runtime::config::Trigger;
 use runtime::ipc::{Ipc, Qos};
-use runtime::looping::{sleep_until, LoopStats};
+use runtime::latency::LatencyLog;
+use runtime::looping::{LoopStats, Periodic};
 use runtime::service::{Context, WarmUp};
+use shared_types::hops;
 use shared_types::services as names;
 use shared_types::time::monotonic_ns;
 use shared_types::{ControlStatus, Detections, GameState, TeamCommand};
 
 use crate::{Strategy, StrategyConfig};
 
+/// What strategy records; the indices below name them.
+static HOPS: [&str; 3] = [
+    hops::VISION_TO_STRATEGY,
+    hops::STRATEGY,
+    hops::LOOP_STRATEGY_POLL,
+];
+const H_IN: usize = 0;
+const H_PROCESS: usize = 1;
+const H_POLL: usize = 2;
+
 /// Runs strategy until shutdown.
 pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error>> {
     let cfg = &ctx.config;
     let s = &cfg.strategy;
-    runtime::rt::apply(
-        &ctx.name,
-        runtime::rt::RtRequest {
-            cpu: s.cpu,
-            timer_slack_ns: Some(cfg.stack.timer_slack_ns),
-        },
-    );
+    runtime::rt::apply(&ctx.name, runtime::rt::RtRequest::from_config(cfg, s.cpu));
     let strategy_cfg = StrategyConfig {
         geometry: cfg.geometry(),
         team_size: cfg.game.team_size,
@@ -37,6 +43,9 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
     let team_pub = ipc.publisher::<TeamCommand>(names::TEAM_COMMAND, Qos::STREAM)?;
     let deadline = Duration::from_nanos((s.deadline_ms * 1e6) as u64);
     let poll_ns = (s.poll_period_ms * 1e6) as u64;
+    let latency = LatencyLog::create(&ctx.out, &ctx.name)?;
+    let mut rec = latency.recorder(&HOPS)?;
+    let mut poll = Periodic::new(poll_ns);
     let started = monotonic_ns();
     let mut warm_up = WarmUp::new(ctx, started);
     let mut stats = LoopStats::default();
@@ -54,11 +63,15 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
                     deadline_misses += 1;
                 }
             }
-            Trigger::Poll => sleep_until(monotonic_ns() + poll_ns),
+            Trigger::Poll => {
+                let (_, late) = poll.wait();
+                rec.record_corrected(H_POLL, late, poll_ns);
+            }
         }
         stats.iterations += 1;
         let recv_ns = monotonic_ns();
         warm_up.tick(recv_ns);
+        rec.tick(recv_ns);
         if let Ok(Some((g, _))) = game_sub.latest() {
             game = g;
         }
@@ -74,6 +87,7 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
             }
         };
         skipped += dropped as u64;
+        rec.record(H_IN, recv_ns.saturating_sub(det.stamp.publish_ns));
         let mut cmd = strategy.decide(&det, &game, in_play_mask);
         if strategy.attacker_changed() {
             attacker_changes += 1;
@@ -82,14 +96,18 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
         defender_frames[(cmd.defender_position as usize).min(2)] += 1;
         cmd.stamp.recv_ns = recv_ns;
         cmd.stamp.publish_ns = monotonic_ns();
+        rec.record(H_PROCESS, cmd.stamp.publish_ns - recv_ns);
         match team_pub.publish(cmd) {
             Ok(_) => decided += 1,
             Err(_) => port_errors += 1,
         }
     }
     runtime::alloc::end_steady();
+    rec.finish(monotonic_ns());
+    let latency = latency.close()?;
     Ok(serde_json::json!({
         "loop": stats,
+        "latency": latency,
         "commands": decided,
         "detections_skipped": skipped,
         "deadline_misses": deadline_misses,

@@ -1,0 +1,1 @@
+//! `soccer experiment` (in progress).

@@ -1,0 +1,453 @@
+//! Headless matches: field-sim's [`World`] and the strategy library in one process, no
+//! clock, no IPC, no rendering — as fast as the machine goes. The trainer, the experiments
+//! and the tests all play through [`play_round`].
+//!
+//! What is the same as the live stack: the physics code and its step ([`PHYSICS_STEP_NS`],
+//! `physics.rate_hz = 1000`), the referee, the opponents, [`Strategy::decide`] at the camera
+//! rate (60 Hz), and control's speed and acceleration limits (`control::limit_speed`,
+//! `control::limit_accel` with `config/stack.toml`'s 1200 mm/s and 10 m/s²).
+//!
+//! What stands in for the rest ([`VisionModel`]):
+//! * **vision** is the ground truth plus Gaussian noise, per axis, with standard deviations
+//!   chosen so that the 99th percentile of the error matches the live stack's measured
+//!   p99 (ball 1.6 mm, robots 0.7 mm, heading 1.3°; the measured p50 of 0.1–0.2 mm is
+//!   below what this Gaussian gives, so the noise is on the pessimistic side). Velocities
+//!   are the truth's (the ball's, and each robot's from its wheel speeds): the tracker's
+//!   velocity error has not been measured. Every object is seen in every frame.
+//! * **latency**: a command computed from a frame captured at `t` drives the wheels from
+//!   `t + delay` until the next command, with a constant delay of
+//!   [`DEFAULT_PIPELINE_DELAY_NS`] = 10 ms (about the measured capture → command latency of
+//!   the live stack, a few ms, plus the radio). Every robot's link is up.
+//!
+//! Our team is either the strategy with a [`FormationPolicy`] ([`OurTeam::Strategy`]) or
+//! one of the built-in opponents playing on our side ([`OurTeam::Builtin`], for comparing
+//! built-in teams with each other): it sees the mirror image of the ground truth
+//! (x → −x, left and right wheels swapped), exactly and without delay, as the opponents do.
+//!
+//! A round is one half of `round_minutes` of match clock (time in play); stoppages add
+//! simulated time. The per-step loop does not allocate.
+
+use field_sim::opponents::{OpponentKind, Opponents};
+use field_sim::physics::Team;
+use field_sim::rng::Rng as SimRng;
+use field_sim::world::{World, WorldConfig, WorldError};
+use shared_types::{
+    DetectedBall, DetectedRobot, Detections, GamePhase, GroundTruth, HopStamp, TruthRobot,
+    MAX_TEAM_SIZE, MAX_WHEEL_SPEED_MM_S, WHEEL_BASE_MM,
+};
+use strategy::learned::FormationPolicy;
+use strategy::{Strategy, StrategyConfig};
+
+/// The physics step, the same as the live stack's (`physics.rate_hz = 1000`).
+pub const PHYSICS_STEP_NS: u64 = 1_000_000;
+/// The camera period (60 Hz).
+pub const CAMERA_PERIOD_NS: u64 = 1_000_000_000 / 60;
+/// Capture → wheels delay of the vision model.
+pub const DEFAULT_PIPELINE_DELAY_NS: u64 = 10_000_000;
+/// control's wheel speed limit (`control.max_speed_mm_s`).
+pub const CONTROL_MAX_SPEED_MM_S: f32 = 1200.0;
+/// control's wheel acceleration limit (`control.max_accel_mm_s2`).
+pub const CONTROL_MAX_ACCEL_MM_S2: f32 = 10_000.0;
+/// Frames in flight at most (delays up to 4 camera periods).
+const QUEUE: usize = 5;
+
+/// The standard normal's 99th percentile of |x| (two-sided).
+const P99_OF_NORMAL: f32 = 2.576;
+
+/// How vision is modelled: ground truth plus noise, delivered late.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VisionModel {
+    /// Standard deviation of the ball's position error, per axis.
+    pub ball_sigma_mm: f32,
+    /// Standard deviation of a robot's position error, per axis.
+    pub robot_sigma_mm: f32,
+    /// Standard deviation of a robot's heading error.
+    pub heading_sigma_rad: f32,
+    /// Capture → wheels delay; at most 4 camera periods.
+    pub delay_ns: u64,
+}
+
+impl VisionModel {
+    /// The live stack's measured p99 errors (ball 1.6 mm, robots 0.7 mm, heading 1.3°) and
+    /// the 10 ms delay.
+    pub const MEASURED: VisionModel = VisionModel {
+        ball_sigma_mm: 1.6 / P99_OF_NORMAL,
+        robot_sigma_mm: 0.7 / P99_OF_NORMAL,
+        heading_sigma_rad: 1.3 * core::f32::consts::PI / 180.0 / P99_OF_NORMAL,
+        delay_ns: DEFAULT_PIPELINE_DELAY_NS,
+    };
+
+    /// Ground truth, on time.
+    pub const PERFECT: VisionModel = VisionModel {
+        ball_sigma_mm: 0.0,
+        robot_sigma_mm: 0.0,
+        heading_sigma_rad: 0.0,
+        delay_ns: 0,
+    };
+}
+
+impl Default for VisionModel {
+    fn default() -> Self {
+        VisionModel::MEASURED
+    }
+}
+
+/// One round.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RoundConfig {
+    /// Robots per team.
+    pub team_size: usize,
+    /// The opposing team.
+    pub opponent: OpponentKind,
+    /// Match clock of the round.
+    pub round_minutes: f64,
+    /// Seed of the world and of the vision noise.
+    pub seed: u64,
+    /// The vision model.
+    pub vision: VisionModel,
+}
+
+impl RoundConfig {
+    /// 5-vs-5 against `opponent`, the measured vision model.
+    pub fn new(opponent: OpponentKind, round_minutes: f64, seed: u64) -> RoundConfig {
+        RoundConfig {
+            team_size: 5,
+            opponent,
+            round_minutes,
+            seed,
+            vision: VisionModel::MEASURED,
+        }
+    }
+}
+
+/// Who plays for us.
+pub enum OurTeam<'a> {
+    /// The strategy, its formation and defender position from `policy` (which learns, if it
+    /// is a learning policy, and keeps what it learnt across rounds).
+    Strategy(&'a mut FormationPolicy),
+    /// A built-in team, mirrored onto our side.
+    Builtin(OpponentKind),
+}
+
+/// What a round gave.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct RoundResult {
+    /// Goals for us.
+    pub goals_for: u32,
+    /// Goals against.
+    pub goals_against: u32,
+    /// Simulated time, stoppages included.
+    pub sim_ns: u64,
+    /// Physics steps.
+    pub steps: u64,
+    /// Free balls called.
+    pub free_balls: u32,
+    /// Team commands computed (strategy teams).
+    pub frames: u64,
+}
+
+/// The seed of round `round` (from 0) of a run seeded `seed` (SplitMix64 of both).
+pub fn round_seed(seed: u64, round: u64) -> u64 {
+    let mut z = seed
+        .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        .wrapping_add(round.wrapping_add(1).wrapping_mul(0xD1B5_4A32_D192_ED03));
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+fn wrap(a: f32) -> f32 {
+    let mut a = a;
+    if a > core::f32::consts::PI {
+        a -= core::f32::consts::TAU;
+    } else if a <= -core::f32::consts::PI {
+        a += core::f32::consts::TAU;
+    }
+    a
+}
+
+fn detected(r: &TruthRobot, id: u8, v: &VisionModel, rng: &mut SimRng) -> DetectedRobot {
+    let speed = (r.left_mm_s + r.right_mm_s) / 2.0;
+    let (s, c) = r.heading_rad.sin_cos();
+    let mut noise = |sigma: f32| if sigma > 0.0 { sigma * rng.normal_f32() } else { 0.0 };
+    DetectedRobot {
+        x_mm: r.x_mm + noise(v.robot_sigma_mm),
+        y_mm: r.y_mm + noise(v.robot_sigma_mm),
+        heading_rad: wrap(r.heading_rad + noise(v.heading_sigma_rad)),
+        vx_mm_s: speed * c,
+        vy_mm_s: speed * s,
+        omega_rad_s: (r.right_mm_s - r.left_mm_s) / WHEEL_BASE_MM,
+        id,
+        valid: 1,
+        frames_unseen: 0,
+        _reserved: 0,
+    }
+}
+
+/// The detections of one camera frame under the vision model.
+pub fn detections(
+    t: &GroundTruth,
+    frame_no: u64,
+    capture_ns: u64,
+    v: &VisionModel,
+    rng: &mut SimRng,
+) -> Detections {
+    let mut noise = |sigma: f32| if sigma > 0.0 { sigma * rng.normal_f32() } else { 0.0 };
+    let ball = DetectedBall {
+        x_mm: t.ball.x_mm + noise(v.ball_sigma_mm),
+        y_mm: t.ball.y_mm + noise(v.ball_sigma_mm),
+        vx_mm_s: t.ball.vx_mm_s,
+        vy_mm_s: t.ball.vy_mm_s,
+        valid: 1,
+        ..DetectedBall::default()
+    };
+    let mut d = Detections {
+        stamp: HopStamp {
+            frame_no,
+            capture_ns,
+            ..HopStamp::default()
+        },
+        ball,
+        calibrated: 1,
+        ..Detections::default()
+    };
+    let n = (t.team_size as usize).min(MAX_TEAM_SIZE);
+    for i in 0..n {
+        d.ours[i] = detected(&t.ours[i], i as u8, v, rng);
+        d.theirs[i] = detected(&t.theirs[i], i as u8, v, rng);
+    }
+    d
+}
+
+/// The ground truth as the other team sees it: x → −x, headings mirrored, left and right
+/// wheels swapped, teams swapped.
+pub fn mirrored(t: &GroundTruth) -> GroundTruth {
+    let m = |r: &TruthRobot| TruthRobot {
+        x_mm: -r.x_mm,
+        y_mm: r.y_mm,
+        heading_rad: wrap(core::f32::consts::PI - r.heading_rad),
+        left_mm_s: r.right_mm_s,
+        right_mm_s: r.left_mm_s,
+        left_ref_mm_s: r.right_ref_mm_s,
+        right_ref_mm_s: r.left_ref_mm_s,
+        command_frame_no: r.command_frame_no,
+    };
+    let mut out = *t;
+    out.ball.x_mm = -t.ball.x_mm;
+    out.ball.vx_mm_s = -t.ball.vx_mm_s;
+    for i in 0..MAX_TEAM_SIZE {
+        out.ours[i] = m(&t.theirs[i]);
+        out.theirs[i] = m(&t.ours[i]);
+    }
+    out
+}
+
+/// Frames captured and not yet delivered, oldest first.
+struct FrameQueue {
+    items: [(u64, Detections); QUEUE],
+    head: usize,
+    len: usize,
+}
+
+impl FrameQueue {
+    fn new() -> FrameQueue {
+        FrameQueue {
+            items: [(0, Detections::default()); QUEUE],
+            head: 0,
+            len: 0,
+        }
+    }
+
+    fn push(&mut self, due_ns: u64, det: Detections) {
+        if self.len == QUEUE {
+            // Cannot happen with a delay of at most four periods; drop the oldest.
+            self.head = (self.head + 1) % QUEUE;
+            self.len -= 1;
+        }
+        self.items[(self.head + self.len) % QUEUE] = (due_ns, det);
+        self.len += 1;
+    }
+
+    fn pop_due(&mut self, now_ns: u64) -> Option<Detections> {
+        if self.len > 0 && self.items[self.head].0 <= now_ns {
+            let d = self.items[self.head].1;
+            self.head = (self.head + 1) % QUEUE;
+            self.len -= 1;
+            Some(d)
+        } else {
+            None
+        }
+    }
+}
+
+/// Plays one round. `progress` is called about once per simulated second with the
+/// simulated time so far.
+pub fn play_round(
+    cfg: &RoundConfig,
+    team: OurTeam<'_>,
+    progress: &mut dyn FnMut(u64),
+) -> Result<RoundResult, WorldError> {
+    let mut wc = WorldConfig::new(cfg.team_size, cfg.opponent, cfg.seed);
+    wc.referee.halves = 1;
+    wc.referee.half_length_s = (cfg.round_minutes * 60.0) as f32;
+    let mut world = World::new(wc)?;
+    world.set_team_ready(true);
+    let n = cfg.team_size.min(MAX_TEAM_SIZE);
+    let mut result = RoundResult::default();
+    let dt_s = PHYSICS_STEP_NS as f32 * 1e-9;
+    let mut wheels = [[0.0f32; 2]; MAX_TEAM_SIZE];
+
+    match team {
+        OurTeam::Strategy(policy) => {
+            let mut strategy = Strategy::new(StrategyConfig {
+                geometry: world.config().geometry,
+                team_size: n,
+                max_speed_mm_s: CONTROL_MAX_SPEED_MM_S,
+            });
+            strategy.set_choice(policy.choice());
+            let in_play_mask = ((1u16 << n) - 1) as u8;
+            let mut rng = SimRng::new(cfg.seed ^ 0x5EED_0F_u64.rotate_left(40));
+            let mut queue = FrameQueue::new();
+            let vision = cfg.vision;
+            let delay = vision.delay_ns.min(4 * CAMERA_PERIOD_NS);
+            let mut next_capture_ns = 0u64;
+            let mut frame_no = 0u64;
+            let mut last_sent = [[0.0f32; 2]; MAX_TEAM_SIZE];
+            let mut last_sent_ns: Option<u64> = None;
+            while world.phase() != GamePhase::Halt {
+                let now = world.sim_time_ns();
+                if now >= next_capture_ns {
+                    frame_no += 1;
+                    let det = detections(&world.truth(), frame_no, now, &vision, &mut rng);
+                    queue.push(now + delay, det);
+                    next_capture_ns += CAMERA_PERIOD_NS;
+                }
+                while let Some(det) = queue.pop_due(now) {
+                    let game = world.game_state();
+                    let cmd = strategy.decide(&det, &game, in_play_mask);
+                    let choice = policy.on_frame(&det, &game, strategy.last_assignment());
+                    strategy.set_choice(choice);
+                    let dt = last_sent_ns.map_or(0.1, |t| ((now - t) as f32 * 1e-9).min(0.1));
+                    last_sent_ns = Some(now);
+                    for i in 0..n {
+                        let w = &cmd.robots[i];
+                        let target = if w.active == 1 {
+                            [w.left_mm_s, w.right_mm_s]
+                        } else {
+                            [0.0; 2]
+                        };
+                        let target = control::limit_speed(target, CONTROL_MAX_SPEED_MM_S);
+                        let w = control::limit_accel(
+                            last_sent[i],
+                            target,
+                            CONTROL_MAX_ACCEL_MM_S2 * dt,
+                        );
+                        last_sent[i] = w;
+                        wheels[i] = w;
+                    }
+                    result.frames += 1;
+                }
+                step(&mut world, dt_s, &wheels, &mut result, progress);
+            }
+            policy.end_episode();
+        }
+        OurTeam::Builtin(kind) => {
+            let mut ours = Opponents::new(kind, world.config().geometry, n);
+            while world.phase() != GamePhase::Halt {
+                let view = mirrored(&world.truth());
+                let refs = ours.wheel_refs(&view, world.phase());
+                for i in 0..n {
+                    wheels[i] = [
+                        refs[i][1].clamp(-MAX_WHEEL_SPEED_MM_S, MAX_WHEEL_SPEED_MM_S),
+                        refs[i][0].clamp(-MAX_WHEEL_SPEED_MM_S, MAX_WHEEL_SPEED_MM_S),
+                    ];
+                }
+                step(&mut world, dt_s, &wheels, &mut result, progress);
+            }
+        }
+    }
+    let gs = world.game_state();
+    result.free_balls = gs.free_balls;
+    debug_assert_eq!((gs.score_us, gs.score_them), (result.goals_for, result.goals_against));
+    Ok(result)
+}
+
+fn step(
+    world: &mut World,
+    dt_s: f32,
+    wheels: &[[f32; 2]; MAX_TEAM_SIZE],
+    result: &mut RoundResult,
+    progress: &mut dyn FnMut(u64),
+) {
+    let ev = world.step(dt_s, wheels);
+    result.steps += 1;
+    result.sim_ns = world.sim_time_ns();
+    match ev.goal {
+        Some(Team::Us) => result.goals_for += 1,
+        Some(Team::Them) => result.goals_against += 1,
+        None => {}
+    }
+    if result.steps.is_multiple_of(1000) {
+        progress(result.sim_ns);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mirroring_twice_is_the_identity() {
+        let mut t = GroundTruth {
+            team_size: 5,
+            ..GroundTruth::default()
+        };
+        t.ball.x_mm = 300.0;
+        t.ball.vx_mm_s = -50.0;
+        t.ours[1] = TruthRobot {
+            x_mm: -200.0,
+            y_mm: 100.0,
+            heading_rad: 0.5,
+            left_mm_s: 100.0,
+            right_mm_s: 300.0,
+            ..TruthRobot::default()
+        };
+        let m = mirrored(&t);
+        assert_eq!(m.theirs[1].x_mm, 200.0);
+        assert_eq!(m.theirs[1].left_mm_s, 300.0);
+        assert!((m.theirs[1].heading_rad - (core::f32::consts::PI - 0.5)).abs() < 1e-6);
+        let back = mirrored(&m);
+        assert_eq!(back.ball, t.ball);
+        assert_eq!(back.ours[1].x_mm, t.ours[1].x_mm);
+        assert!((back.ours[1].heading_rad - 0.5).abs() < 1e-6);
+    }
+
+    #[test]
+    fn frames_are_delivered_in_order_after_the_delay() {
+        let mut q = FrameQueue::new();
+        for k in 0..3u64 {
+            let mut d = Detections::default();
+            d.stamp.frame_no = k;
+            q.push(10 + k * 16, d);
+        }
+        assert!(q.pop_due(9).is_none());
+        assert_eq!(q.pop_due(26).unwrap().stamp.frame_no, 0);
+        assert_eq!(q.pop_due(26).unwrap().stamp.frame_no, 1);
+        assert!(q.pop_due(26).is_none());
+        assert_eq!(q.pop_due(100).unwrap().stamp.frame_no, 2);
+    }
+
+    #[test]
+    fn round_seeds_differ() {
+        assert_ne!(round_seed(1, 0), round_seed(1, 1));
+        assert_ne!(round_seed(1, 0), round_seed(2, 0));
+        assert_eq!(round_seed(7, 3), round_seed(7, 3));
+    }
+
+    #[test]
+    fn the_vision_model_matches_the_measured_p99() {
+        let v = VisionModel::MEASURED;
+        assert!((v.ball_sigma_mm * P99_OF_NORMAL - 1.6).abs() < 1e-5);
+        assert!((v.robot_sigma_mm * P99_OF_NORMAL - 0.7).abs() < 1e-5);
+    }
+}

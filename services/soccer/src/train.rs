@@ -1,0 +1,473 @@
+//! `soccer train`: headless training of the formation learners (the paper's §2.2 and §3)
+//! against a built-in opponent, as fast as the machine goes ([`crate::headless`]).
+//!
+//! Writes to `--out DIR`:
+//! * `scores.csv`: `round,goals_for,goals_against`, one line per round;
+//! * `policy.helpers.json`, `policy.defender.json`: the learnt tables (the learning crate's
+//!   versioned policy format, with algorithm and encoding id, checksummed);
+//! * `curve.svg`: goals for and against per round with their regression lines (Fig. 9);
+//! * `summary.json`: the arguments, totals, trend, learner counters and `sim_speedup`
+//!   (simulated seconds per wall-clock second; `cpu_speedup` per second of this thread's
+//!   CPU time, which other load on the machine does not lower).
+//!
+//! The same seed gives the same `scores.csv` and the same tables: everything is seeded
+//! (rounds by [`crate::headless::round_seed`]) and nothing depends on the wall clock.
+
+use std::io::{IsTerminal, Write as _};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{bail, Context as _};
+use field_sim::opponents::OpponentKind;
+use strategy::learned::{
+    Algo, Choice, FormationPolicy, LearnParams, PolicyOptions, PolicyStats, ENCODING_ID,
+};
+
+use crate::headless::{play_round, round_seed, OurTeam, RoundConfig, RoundResult, VisionModel};
+use crate::plot::{self, Chart, Series, PALETTE};
+
+/// `--algo` values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum AlgoArg {
+    /// The paper's Zero-Sum Q(λ).
+    Zsq,
+    /// Watkins's Q(λ).
+    Qlambda,
+    /// Littman's minimax-Q.
+    Minimaxq,
+}
+
+impl From<AlgoArg> for Algo {
+    fn from(a: AlgoArg) -> Algo {
+        match a {
+            AlgoArg::Zsq => Algo::Zsq,
+            AlgoArg::Qlambda => Algo::QLambda,
+            AlgoArg::Minimaxq => Algo::MinimaxQ,
+        }
+    }
+}
+
+/// `--opponent` values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum OpponentArg {
+    /// Stands at its kickoff positions.
+    Still,
+    /// Ball chaser with a goalie (stands in for Lingo).
+    Basic,
+    /// Roles, fixed formation, positioning and shooting.
+    RuleBased,
+}
+
+impl From<OpponentArg> for OpponentKind {
+    fn from(o: OpponentArg) -> OpponentKind {
+        match o {
+            OpponentArg::Still => OpponentKind::Still,
+            OpponentArg::Basic => OpponentKind::Basic,
+            OpponentArg::RuleBased => OpponentKind::RuleBased,
+        }
+    }
+}
+
+/// Arguments of `soccer train`.
+#[derive(Debug, Clone)]
+pub struct TrainArgs {
+    /// Learning rule.
+    pub algo: Algo,
+    /// Opponent.
+    pub opponent: OpponentKind,
+    /// Rounds to play.
+    pub rounds: u32,
+    /// Match clock per round.
+    pub round_minutes: f64,
+    /// Seed of everything.
+    pub seed: u64,
+    /// Output folder.
+    pub out: PathBuf,
+}
+
+/// What one team plays with, and for how long.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RunSpec {
+    /// Opponent.
+    pub opponent: OpponentKind,
+    /// Rounds.
+    pub rounds: u32,
+    /// Match clock per round.
+    pub round_minutes: f64,
+    /// Seed: round `r` plays world seed `round_seed(seed, r)`.
+    pub seed: u64,
+    /// Vision model.
+    pub vision: VisionModel,
+}
+
+/// The result of [`play_rounds`].
+#[derive(Debug, Clone)]
+pub struct RunOutcome {
+    /// Per round.
+    pub rounds: Vec<RoundResult>,
+    /// Simulated time of all rounds.
+    pub sim_ns: u64,
+    /// Wall-clock time.
+    pub wall_s: f64,
+    /// CPU time of the calling thread.
+    pub cpu_s: f64,
+}
+
+/// CPU time of the calling thread, in seconds.
+pub fn thread_cpu_s() -> f64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `ts` is a valid, writable timespec; the clock id is a constant.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    if rc == 0 {
+        ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
+    } else {
+        0.0
+    }
+}
+
+/// A fresh learning policy of `algo` (the options' seed is `seed`).
+pub fn new_policy(algo: Algo, seed: u64) -> anyhow::Result<FormationPolicy> {
+    let options = PolicyOptions {
+        seed,
+        ..PolicyOptions::default()
+    };
+    Ok(FormationPolicy::learning(
+        field_sim::world::WorldConfig::new(5, OpponentKind::Still, 0).geometry,
+        algo,
+        &LearnParams::default(),
+        options,
+    )?)
+}
+
+/// The untrained, non-learning team: Normal formation, middle defender, always.
+pub fn fixed_policy() -> FormationPolicy {
+    FormationPolicy::fixed(
+        field_sim::world::WorldConfig::new(5, OpponentKind::Still, 0).geometry,
+        Choice::DEFAULT,
+    )
+}
+
+/// Plays `spec.rounds` rounds with `policy` (which keeps learning across rounds if it
+/// learns). `on_round` is called after each round; `progress` with the simulated time of
+/// the run so far, about once per simulated second.
+pub fn play_rounds(
+    spec: &RunSpec,
+    policy: &mut FormationPolicy,
+    on_round: &mut dyn FnMut(u32, &RoundResult),
+    progress: &mut dyn FnMut(u64),
+) -> anyhow::Result<RunOutcome> {
+    let started = Instant::now();
+    let cpu0 = thread_cpu_s();
+    let mut rounds = Vec::with_capacity(spec.rounds as usize);
+    let mut sim_ns = 0u64;
+    for r in 0..spec.rounds {
+        let cfg = RoundConfig {
+            vision: spec.vision,
+            ..RoundConfig::new(spec.opponent, spec.round_minutes, round_seed(spec.seed, r as u64))
+        };
+        let base = sim_ns;
+        let res = play_round(&cfg, OurTeam::Strategy(policy), &mut |t| progress(base + t))?;
+        sim_ns += res.sim_ns;
+        on_round(r, &res);
+        rounds.push(res);
+    }
+    Ok(RunOutcome {
+        rounds,
+        sim_ns,
+        wall_s: started.elapsed().as_secs_f64(),
+        cpu_s: thread_cpu_s() - cpu0,
+    })
+}
+
+/// A one-line progress bar on stderr (a line per round when stderr is not a terminal).
+pub struct ProgressBar {
+    total_sim_ns: u64,
+    started: Instant,
+    last_draw: Instant,
+    tty: bool,
+    label: String,
+}
+
+impl ProgressBar {
+    /// A bar for `total_sim_ns` of (expected) simulated time.
+    pub fn new(label: impl Into<String>, total_sim_ns: u64) -> ProgressBar {
+        let now = Instant::now();
+        ProgressBar {
+            total_sim_ns: total_sim_ns.max(1),
+            started: now,
+            last_draw: now,
+            tty: std::io::stderr().is_terminal(),
+            label: label.into(),
+        }
+    }
+
+    /// Redraws (at most ten times a second) with `sim_ns` done and a status text.
+    pub fn update(&mut self, sim_ns: u64, status: &str) {
+        if !self.tty || self.last_draw.elapsed().as_millis() < 100 {
+            return;
+        }
+        self.last_draw = Instant::now();
+        self.draw(sim_ns, status);
+    }
+
+    fn draw(&self, sim_ns: u64, status: &str) {
+        let frac = (sim_ns as f64 / self.total_sim_ns as f64).clamp(0.0, 1.0);
+        let width = 30;
+        let filled = (frac * width as f64).round() as usize;
+        let wall = self.started.elapsed().as_secs_f64().max(1e-9);
+        let speed = sim_ns as f64 * 1e-9 / wall;
+        let eta = if frac > 0.0 { wall * (1.0 - frac) / frac } else { 0.0 };
+        let line = format!(
+            "{} [{}{}] {:>3.0}%  {status}  {:.0}x  eta {:.0}s",
+            self.label,
+            "#".repeat(filled),
+            "-".repeat(width - filled),
+            frac * 100.0,
+            speed,
+            eta
+        );
+        let mut err = std::io::stderr();
+        if self.tty {
+            let _ = write!(err, "\r\x1b[2K{line}");
+        } else {
+            let _ = writeln!(err, "{line}");
+        }
+        let _ = err.flush();
+    }
+
+    /// A round is over: on a terminal redraws, else prints a line.
+    pub fn round_done(&mut self, sim_ns: u64, status: &str) {
+        if self.tty {
+            self.update(sim_ns, status);
+        } else {
+            self.draw(sim_ns, status);
+        }
+    }
+
+    /// Ends the bar (a newline on a terminal).
+    pub fn finish(&mut self, sim_ns: u64, status: &str) {
+        if self.tty {
+            self.draw(sim_ns, status);
+            eprintln!();
+        }
+    }
+}
+
+/// `scores.csv` of a run.
+pub fn scores_csv(rounds: &[RoundResult]) -> String {
+    let mut s = String::from("round,goals_for,goals_against\n");
+    for (i, r) in rounds.iter().enumerate() {
+        s.push_str(&format!("{},{},{}\n", i + 1, r.goals_for, r.goals_against));
+    }
+    s
+}
+
+/// The curve of a run: goals for and against per round and their trend lines.
+pub fn curve_chart(title: &str, rounds: &[RoundResult]) -> Chart {
+    let gf: Vec<(f64, f64)> = rounds
+        .iter()
+        .enumerate()
+        .map(|(i, r)| ((i + 1) as f64, r.goals_for as f64))
+        .collect();
+    let ga: Vec<(f64, f64)> = rounds
+        .iter()
+        .enumerate()
+        .map(|(i, r)| ((i + 1) as f64, r.goals_against as f64))
+        .collect();
+    let mut series = vec![
+        Series {
+            markers: true,
+            ..Series::line("goals for", gf.clone(), PALETTE[0])
+        },
+        Series {
+            markers: true,
+            ..Series::line("goals against", ga.clone(), PALETTE[1])
+        },
+    ];
+    series.extend(Series::regression_of("for", &gf, PALETTE[0]));
+    series.extend(Series::regression_of("against", &ga, PALETTE[1]));
+    Chart {
+        title: title.to_string(),
+        x_label: "round".into(),
+        y_label: "goals per round".into(),
+        series,
+        bands: Vec::new(),
+        y_from_zero: true,
+    }
+}
+
+fn stats_json(s: &PolicyStats) -> serde_json::Value {
+    serde_json::json!({
+        "decisions": s.decisions,
+        "transitions": s.transitions,
+        "attacker_changes": s.attacker_changes,
+        "helper_became_attacker": s.helper_became_attacker,
+        "defender_became_attacker": s.defender_became_attacker,
+        "formations": {"attack": s.formations[0], "normal": s.formations[1], "defense": s.formations[2]},
+        "defender_positions": {
+            "left": s.defender_positions[0], "middle": s.defender_positions[1], "right": s.defender_positions[2],
+        },
+    })
+}
+
+fn write(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+    runtime::report::write_atomic(path, bytes).with_context(|| format!("writing {}", path.display()))
+}
+
+/// Runs `soccer train`; returns the summary written.
+pub fn train(args: &TrainArgs) -> anyhow::Result<serde_json::Value> {
+    if !(args.round_minutes.is_finite() && args.round_minutes > 0.0 && args.round_minutes <= 1440.0)
+    {
+        bail!("--round-minutes {}: expected a number in (0, 1440]", args.round_minutes);
+    }
+    if args.rounds == 0 {
+        bail!("--rounds must be at least 1");
+    }
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
+    let spec = RunSpec {
+        opponent: args.opponent,
+        rounds: args.rounds,
+        round_minutes: args.round_minutes,
+        seed: args.seed,
+        vision: VisionModel::MEASURED,
+    };
+    let mut policy = new_policy(args.algo, args.seed)?;
+    let expected_ns = (args.rounds as f64 * args.round_minutes * 60e9 * 1.05) as u64;
+    let mut bar = ProgressBar::new(format!("train {} vs {}", args.algo, args.opponent), expected_ns);
+    let (mut gf, mut ga) = (0u32, 0u32);
+    let mut done_ns = 0u64;
+    let rounds_total = args.rounds;
+    let bar_cell = std::cell::RefCell::new(&mut bar);
+    let score = std::cell::Cell::new((0u32, 0u32, 0u32));
+    let outcome = play_rounds(
+        &spec,
+        &mut policy,
+        &mut |r, res| {
+            gf += res.goals_for;
+            ga += res.goals_against;
+            done_ns += res.sim_ns;
+            score.set((r + 1, gf, ga));
+            bar_cell.borrow_mut().round_done(
+                done_ns,
+                &format!(
+                    "round {}/{rounds_total}  last {}:{}  total {gf}:{ga}",
+                    r + 1,
+                    res.goals_for,
+                    res.goals_against
+                ),
+            );
+        },
+        &mut |t| {
+            let (r, f, a) = score.get();
+            bar_cell
+                .borrow_mut()
+                .update(t, &format!("round {}/{rounds_total}  total {f}:{a}", r + 1));
+        },
+    )?;
+    bar.finish(
+        outcome.sim_ns,
+        &format!("{} rounds  {gf}:{ga}", outcome.rounds.len()),
+    );
+
+    write(&args.out.join("scores.csv"), scores_csv(&outcome.rounds).as_bytes())?;
+    let files = policy
+        .save(&args.out, "policy")
+        .with_context(|| format!("saving the policy in {}", args.out.display()))?;
+    let title = format!(
+        "{} vs {}: goals per round ({} min rounds, seed {})",
+        args.algo.paper_name(),
+        args.opponent,
+        args.round_minutes,
+        args.seed
+    );
+    write(
+        &args.out.join("curve.svg"),
+        plot::render(&curve_chart(&title, &outcome.rounds)).as_bytes(),
+    )?;
+    let pts = |f: fn(&RoundResult) -> u32| -> Vec<(f64, f64)> {
+        outcome
+            .rounds
+            .iter()
+            .enumerate()
+            .map(|(i, r)| ((i + 1) as f64, f(r) as f64))
+            .collect()
+    };
+    let trend = |p: Vec<(f64, f64)>| {
+        plot::linear_fit(&p).map(|(m, b)| serde_json::json!({"slope_per_round": m, "intercept": b}))
+    };
+    let sim_s = outcome.sim_ns as f64 * 1e-9;
+    let n = outcome.rounds.len().max(1) as f64;
+    let summary = serde_json::json!({
+        "command": "train",
+        "algo": args.algo.name(),
+        "opponent": args.opponent.name(),
+        "rounds": args.rounds,
+        "round_minutes": args.round_minutes,
+        "seed": args.seed,
+        "encoding": ENCODING_ID,
+        "learn_params": {
+            "alpha": LearnParams::default().alpha,
+            "gamma": LearnParams::default().gamma,
+            "lambda": LearnParams::default().lambda,
+            "epsilon": LearnParams::default().epsilon,
+        },
+        "vision_model": {
+            "ball_sigma_mm": spec.vision.ball_sigma_mm,
+            "robot_sigma_mm": spec.vision.robot_sigma_mm,
+            "heading_sigma_rad": spec.vision.heading_sigma_rad,
+            "delay_ms": spec.vision.delay_ns as f64 * 1e-6,
+        },
+        "physics_step_ms": crate::headless::PHYSICS_STEP_NS as f64 * 1e-6,
+        "goals_for": gf,
+        "goals_against": ga,
+        "mean_goals_for": gf as f64 / n,
+        "mean_goals_against": ga as f64 / n,
+        "trend_goals_for": trend(pts(|r| r.goals_for)),
+        "trend_goals_against": trend(pts(|r| r.goals_against)),
+        "free_balls": outcome.rounds.iter().map(|r| r.free_balls as u64).sum::<u64>(),
+        "learner": stats_json(policy.stats()),
+        "sim_seconds": sim_s,
+        "wall_seconds": outcome.wall_s,
+        "cpu_seconds": outcome.cpu_s,
+        "sim_speedup": sim_s / outcome.wall_s.max(1e-9),
+        "cpu_speedup": sim_s / outcome.cpu_s.max(1e-9),
+        "files": {
+            "scores": "scores.csv",
+            "curve": "curve.svg",
+            "policy": files.iter().filter_map(|p| p.file_name()).map(|f| f.to_string_lossy().into_owned()).collect::<Vec<_>>(),
+        },
+    });
+    runtime::report::write_json_atomic(&args.out.join("summary.json"), &summary)
+        .with_context(|| format!("writing {}", args.out.join("summary.json").display()))?;
+    Ok(summary)
+}
+
+/// `soccer train` from the command line; returns the exit code.
+pub fn train_command(args: TrainArgs) -> i32 {
+    match train(&args) {
+        Ok(s) => {
+            println!(
+                "trained {} vs {}: {} rounds, {}:{} ({:.2} : {:.2} per round), sim_speedup {:.0}x (cpu {:.0}x); wrote {}",
+                args.algo,
+                args.opponent,
+                args.rounds,
+                s["goals_for"],
+                s["goals_against"],
+                s["mean_goals_for"].as_f64().unwrap_or(0.0),
+                s["mean_goals_against"].as_f64().unwrap_or(0.0),
+                s["sim_speedup"].as_f64().unwrap_or(0.0),
+                s["cpu_speedup"].as_f64().unwrap_or(0.0),
+                args.out.display()
+            );
+            0
+        }
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            1
+        }
+    }
+}
