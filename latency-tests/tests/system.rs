@@ -108,6 +108,61 @@ fn a_short_match_runs_every_process_and_leaves_nothing_behind() {
         s["vision_error"]
     );
     assert!(s["vision_error"]["frames_matched"].as_u64().unwrap() > 0);
+    check_latency_report(out.path(), &s);
+}
+
+/// Every hop of the pipeline was traced, the report files exist, and `soccer report`
+/// rebuilds the same report from the interval logs alone.
+fn check_latency_report(dir: &Path, s: &Value) {
+    let lat = &s["latency_us"];
+    for key in ["p50", "p90", "p99", "p999", "max", "count"] {
+        assert!(
+            lat["end_to_end"][key].is_number(),
+            "end_to_end.{key}: {lat}"
+        );
+    }
+    assert!(lat["end_to_end"]["count"].as_u64().unwrap() > 0);
+    for hop in shared_types::hops::PIPELINE {
+        assert!(
+            lat["hops"][hop]["count"].as_u64().unwrap_or(0) > 0,
+            "hop {hop} traced: {lat}"
+        );
+        assert!(dir.join("latency").join(format!("{hop}.hgrm")).is_file());
+    }
+    for l in ["physics", "control", "srp-tx"] {
+        assert!(
+            s["loops"][l]["count"].as_u64().unwrap_or(0) > 0,
+            "loop {l}: {}",
+            s["loops"]
+        );
+        assert!(
+            s["loops"][l]["overruns"].is_u64(),
+            "loop {l}: {}",
+            s["loops"]
+        );
+    }
+    let svg = std::fs::read_to_string(dir.join("latency/latency.svg")).unwrap();
+    assert!(svg.contains("<svg") && svg.contains("end_to_end"));
+    for p in s["processes"].as_array().unwrap() {
+        let log = dir
+            .join("latency")
+            .join(format!("{}.hlog", p["name"].as_str().unwrap()));
+        assert!(log.is_file(), "{} has a latency log", p["name"]);
+    }
+    let before = std::fs::read(dir.join("latency/end_to_end.hgrm")).unwrap();
+    let report = Command::new(soccer_bin())
+        .arg("report")
+        .arg(dir)
+        .output()
+        .expect("soccer report runs");
+    assert!(report.status.success(), "{report:?}");
+    let table = String::from_utf8_lossy(&report.stdout);
+    assert!(table.contains("end_to_end"), "{table}");
+    let after = std::fs::read(dir.join("latency/end_to_end.hgrm")).unwrap();
+    assert_eq!(
+        before, after,
+        "soccer report rebuilds the same distribution"
+    );
 }
 
 #[test]
@@ -341,4 +396,60 @@ fn killing_the_launcher_takes_its_services_down_and_the_prefix_starts_again() {
         .iter()
         .all(|p| p["exit_code"] == 0));
     assert!(runtime::ipc::stack_resources(&prefix).is_empty());
+}
+
+/// A service killed with `kill -9` mid-run keeps its interval log up to its last full second,
+/// and `soccer report` still works on the run.
+#[test]
+fn a_killed_service_keeps_its_latency_log_and_the_report_still_works() {
+    let _one = serial();
+    let out = tempfile::tempdir().unwrap();
+    let prefix = unique_prefix("kv");
+    let _cleanup = Cleanup(prefix.clone());
+    let dir = out.path().join("run");
+    let needle = dir.display().to_string();
+    let mut soccer = Command::new(soccer_bin())
+        .current_dir(workspace_root())
+        .args([
+            "run",
+            "--duration",
+            "30",
+            "--prefix",
+            &prefix,
+            "--out",
+            &needle,
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_secs(7));
+    let vision: Vec<i32> = processes_mentioning(&needle)
+        .into_iter()
+        .filter(|pid| {
+            std::fs::read(format!("/proc/{pid}/cmdline")).is_ok_and(|c| {
+                c.split(|b| *b == 0)
+                    .next()
+                    .is_some_and(|a| a.ends_with(b"/vision"))
+            })
+        })
+        .collect();
+    assert_eq!(vision.len(), 1, "one vision process");
+    // SAFETY: signalling a process this test started (through the launcher).
+    unsafe { libc::kill(vision[0], libc::SIGKILL) };
+    let status = soccer.wait().unwrap();
+    assert!(!status.success(), "the launcher reports the dead service");
+    let log = runtime::latency::read_log(&dir.join("latency/vision.hlog")).expect("log readable");
+    let intervals = log.tags.get(shared_types::hops::VISION).map_or(0, Vec::len);
+    assert!(intervals >= 3, "whole seconds before the kill: {intervals}");
+    assert!(log
+        .merged(shared_types::hops::VISION)
+        .is_some_and(|h| h.len() > 0));
+    let report = Command::new(soccer_bin())
+        .arg("report")
+        .arg(&dir)
+        .output()
+        .expect("soccer report runs");
+    assert!(report.status.success(), "{report:?}");
+    assert!(String::from_utf8_lossy(&report.stdout).contains("vision"));
 }
