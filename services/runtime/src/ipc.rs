@@ -364,10 +364,10 @@ impl<T: Debug + Copy + ZeroCopySend + 'static> Subscriber<T> {
         Ok(newest.map(|v| (v, skipped)))
     }
 
-    /// Sleeps until a publisher notifies or `timeout` passes. True if woken by a
-    /// notification. Samples may already be waiting: call [`Subscriber::next`] first.
+    /// Sleeps until a publisher notifies or `timeout` passes (to the microsecond: see
+    /// [`wait_for_event`]). True if woken by a notification.
     pub fn wait(&self, timeout: Duration) -> bool {
-        matches!(self.listener.timed_wait(|_| {}, timeout), Ok(n) if n > 0)
+        wait_for_event(&self.listener, timeout)
     }
 }
 
@@ -435,10 +435,39 @@ impl FrameSubscriber {
         }
     }
 
-    /// Sleeps until a frame is announced or `timeout` passes.
+    /// Sleeps until a frame is announced or `timeout` passes (see [`wait_for_event`]).
     pub fn wait(&self, timeout: Duration) -> bool {
-        matches!(self.listener.timed_wait(|_| {}, timeout), Ok(n) if n > 0)
+        wait_for_event(&self.listener, timeout)
     }
+}
+
+/// Sleeps until `listener` has an event or `timeout` passes, then drains its events; true if
+/// there were any.
+///
+/// iceoryx2's own `timed_wait` puts the timeout on its Unix datagram socket
+/// (`SO_RCVTIMEO`), which the kernel rounds up to whole scheduler ticks (4 ms at HZ=250): a
+/// loop that waits for input until its next deadline would wake milliseconds late. Here the
+/// wait is a `ppoll` on the listener's descriptor, whose timeout is a high-resolution timer
+/// (within the thread's timer slack), and the events are drained without blocking.
+pub fn wait_for_event(listener: &Listener<StackService>, timeout: Duration) -> bool {
+    use iceoryx2_bb_posix::file_descriptor::FileDescriptorBased;
+    // SAFETY: the descriptor belongs to the listener, which outlives this call.
+    let fd = unsafe { listener.file_descriptor().native_handle() };
+    let mut pfd = libc::pollfd {
+        fd,
+        events: libc::POLLIN,
+        revents: 0,
+    };
+    let ts = libc::timespec {
+        tv_sec: timeout.as_secs() as libc::time_t,
+        tv_nsec: timeout.subsec_nanos() as libc::c_long,
+    };
+    // SAFETY: one valid pollfd, a valid timespec, no signal mask change.
+    let n = unsafe { libc::ppoll(&mut pfd, 1, &ts, std::ptr::null()) };
+    if n <= 0 {
+        return false;
+    }
+    matches!(listener.try_wait(|_| {}), Ok(n) if n > 0)
 }
 
 /// Where iceoryx2 keeps its files besides /dev/shm.
