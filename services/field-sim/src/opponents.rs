@@ -709,7 +709,13 @@ impl Opponents {
     }
 
     /// Behind the ball on its line to `aim`, then through it.
-    fn rule_shoot(&self, r: &TruthRobot, bp: [f32; 2], aim: [f32; 2], fast: &GoToParams) -> [f32; 2] {
+    fn rule_shoot(
+        &self,
+        r: &TruthRobot,
+        bp: [f32; 2],
+        aim: [f32; 2],
+        fast: &GoToParams,
+    ) -> [f32; 2] {
         let u = unit_or(sub(aim, bp), [-1.0, 0.0]);
         let perp = [-u[1], u[0]];
         let here = [r.x_mm, r.y_mm];
@@ -753,7 +759,13 @@ impl Opponents {
         }
     }
 
-    fn rule_goalie(&self, r: &TruthRobot, ball: [f32; 2], bv: [f32; 2], fast: &GoToParams) -> [f32; 2] {
+    fn rule_goalie(
+        &self,
+        r: &TruthRobot,
+        ball: [f32; 2],
+        bv: [f32; 2],
+        fast: &GoToParams,
+    ) -> [f32; 2] {
         let g = &self.geometry;
         let hl = g.half_length_mm();
         let x = hl - (ROBOT_SIZE_MM / 2.0 + 15.0);
@@ -776,11 +788,14 @@ impl Opponents {
         } else {
             ball[1]
         };
-        let y = if y.is_finite() { y.clamp(-reach, reach) } else { 0.0 };
+        let y = if y.is_finite() {
+            y.clamp(-reach, reach)
+        } else {
+            0.0
+        };
         go_to_point(pose(r), [x, y], Some(FRAC_PI_2), fast)
     }
 }
-
 
 #[cfg(test)]
 mod tests {

@@ -480,10 +480,12 @@ impl WallGrid {
                     let (s_lo, s_hi) = (-deep - HALF_DIAG - eps, HALF_DIAG + eps);
                     let (t_lo, t_hi) = (-HALF_DIAG - eps, wall.len + HALF_DIAG + eps);
                     let proj = |u: V2| {
-                        corners.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), c| {
-                            let v = (*c - wall.a).dot(u);
-                            (lo.min(v), hi.max(v))
-                        })
+                        corners
+                            .iter()
+                            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), c| {
+                                let v = (*c - wall.a).dot(u);
+                                (lo.min(v), hi.max(v))
+                            })
                     };
                     let (sl, sh) = proj(wall.n);
                     let (tl, th) = proj(wall.dir);
@@ -992,8 +994,8 @@ impl Physics {
         // Branch-free over every slot, then masked.
         let mut out = 0u16;
         for (j, r) in self.robots.iter().enumerate() {
-            let near = ((r.x_mm - xi).abs() < 2.0 * HALF_DIAG)
-                & ((r.y_mm - yi).abs() < 2.0 * HALF_DIAG);
+            let near =
+                ((r.x_mm - xi).abs() < 2.0 * HALF_DIAG) & ((r.y_mm - yi).abs() < 2.0 * HALF_DIAG);
             out |= (near as u16) << j;
         }
         out & candidates

@@ -184,7 +184,8 @@ impl World {
         }
         let phase = self.referee.phase();
         // `still` commands zero: no need to build its view of the world.
-        self.their_refs = if phase == GamePhase::Play && self.config.opponent != OpponentKind::Still {
+        self.their_refs = if phase == GamePhase::Play && self.config.opponent != OpponentKind::Still
+        {
             let truth = self.truth();
             self.opponents.wheel_refs(&truth, phase)
         } else {

@@ -169,7 +169,13 @@ fn wrap(a: f32) -> f32 {
 fn detected(r: &TruthRobot, id: u8, v: &VisionModel, rng: &mut SimRng) -> DetectedRobot {
     let speed = (r.left_mm_s + r.right_mm_s) / 2.0;
     let (s, c) = r.heading_rad.sin_cos();
-    let mut noise = |sigma: f32| if sigma > 0.0 { sigma * rng.normal_f32() } else { 0.0 };
+    let mut noise = |sigma: f32| {
+        if sigma > 0.0 {
+            sigma * rng.normal_f32()
+        } else {
+            0.0
+        }
+    };
     DetectedRobot {
         x_mm: r.x_mm + noise(v.robot_sigma_mm),
         y_mm: r.y_mm + noise(v.robot_sigma_mm),
@@ -192,7 +198,13 @@ pub fn detections(
     v: &VisionModel,
     rng: &mut SimRng,
 ) -> Detections {
-    let mut noise = |sigma: f32| if sigma > 0.0 { sigma * rng.normal_f32() } else { 0.0 };
+    let mut noise = |sigma: f32| {
+        if sigma > 0.0 {
+            sigma * rng.normal_f32()
+        } else {
+            0.0
+        }
+    };
     let ball = DetectedBall {
         x_mm: t.ball.x_mm + noise(v.ball_sigma_mm),
         y_mm: t.ball.y_mm + noise(v.ball_sigma_mm),
@@ -368,7 +380,10 @@ pub fn play_round(
     }
     let gs = world.game_state();
     result.free_balls = gs.free_balls;
-    debug_assert_eq!((gs.score_us, gs.score_them), (result.goals_for, result.goals_against));
+    debug_assert_eq!(
+        (gs.score_us, gs.score_them),
+        (result.goals_for, result.goals_against)
+    );
     Ok(result)
 }
 

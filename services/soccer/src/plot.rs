@@ -155,8 +155,14 @@ pub fn render(chart: &Chart) -> String {
         }
     }
     let fold = |v: &[f64], init: f64, f: fn(f64, f64) -> f64| v.iter().copied().fold(init, f);
-    let (mut x0, mut x1) = (fold(&xs, f64::INFINITY, f64::min), fold(&xs, f64::NEG_INFINITY, f64::max));
-    let (mut y0, mut y1) = (fold(&ys, f64::INFINITY, f64::min), fold(&ys, f64::NEG_INFINITY, f64::max));
+    let (mut x0, mut x1) = (
+        fold(&xs, f64::INFINITY, f64::min),
+        fold(&xs, f64::NEG_INFINITY, f64::max),
+    );
+    let (mut y0, mut y1) = (
+        fold(&ys, f64::INFINITY, f64::min),
+        fold(&ys, f64::NEG_INFINITY, f64::max),
+    );
     if !x0.is_finite() {
         (x0, x1) = (0.0, 1.0);
     }
@@ -250,7 +256,13 @@ pub fn render(chart: &Chart) -> String {
         }
         let mut d = String::new();
         for (k, (x, _, hi)) in pts.iter().enumerate() {
-            let _ = write!(d, "{}{:.1},{:.1} ", if k == 0 { "M" } else { "L" }, px(*x), py(*hi));
+            let _ = write!(
+                d,
+                "{}{:.1},{:.1} ",
+                if k == 0 { "M" } else { "L" },
+                px(*x),
+                py(*hi)
+            );
         }
         for (x, lo, _) in pts.iter().rev() {
             let _ = write!(d, "L{:.1},{:.1} ", px(*x), py(*lo));
@@ -258,8 +270,7 @@ pub fn render(chart: &Chart) -> String {
         let _ = writeln!(
             out,
             r#"<path d="{}Z" fill="{}" fill-opacity="0.15" stroke="none"/>"#,
-            d,
-            b.color
+            d, b.color
         );
     }
     // Lines.
@@ -274,9 +285,19 @@ pub fn render(chart: &Chart) -> String {
         }
         let mut d = String::new();
         for (k, (x, y)) in pts.iter().enumerate() {
-            let _ = write!(d, "{}{:.1},{:.1} ", if k == 0 { "M" } else { "L" }, px(*x), py(*y));
+            let _ = write!(
+                d,
+                "{}{:.1},{:.1} ",
+                if k == 0 { "M" } else { "L" },
+                px(*x),
+                py(*y)
+            );
         }
-        let dash = if s.dashed { r#" stroke-dasharray="8 5""# } else { "" };
+        let dash = if s.dashed {
+            r#" stroke-dasharray="8 5""#
+        } else {
+            ""
+        };
         let _ = writeln!(
             out,
             r#"<path d="{}" fill="none" stroke="{}" stroke-width="{}"{dash}/>"#,
@@ -299,7 +320,12 @@ pub fn render(chart: &Chart) -> String {
     // Legend, top left inside the plot.
     let lx = LEFT + 10.0;
     let mut ly = TOP + 16.0;
-    let longest = chart.series.iter().map(|s| s.label.chars().count()).max().unwrap_or(0);
+    let longest = chart
+        .series
+        .iter()
+        .map(|s| s.label.chars().count())
+        .max()
+        .unwrap_or(0);
     if !chart.series.is_empty() {
         let _ = writeln!(
             out,
@@ -311,7 +337,11 @@ pub fn render(chart: &Chart) -> String {
         );
     }
     for s in &chart.series {
-        let dash = if s.dashed { r#" stroke-dasharray="8 5""# } else { "" };
+        let dash = if s.dashed {
+            r#" stroke-dasharray="8 5""#
+        } else {
+            ""
+        };
         let _ = writeln!(
             out,
             r#"<line x1="{lx:.1}" y1="{:.1}" x2="{:.1}" y2="{:.1}" stroke="{}" stroke-width="{}"{dash}/><text x="{:.1}" y="{:.1}">{}</text>"#,
@@ -351,9 +381,9 @@ pub fn linear_fit(points: &[(f64, f64)]) -> Option<(f64, f64)> {
 /// the normal's 1.96 is used).
 pub fn t_975(df: usize) -> f64 {
     const T: [f64; 30] = [
-        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179,
-        2.160, 2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064,
-        2.060, 2.056, 2.052, 2.048, 2.045, 2.042,
+        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160,
+        2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056,
+        2.052, 2.048, 2.045, 2.042,
     ];
     match df {
         0 => f64::NAN,

@@ -166,7 +166,11 @@ pub fn play_rounds(
     for r in 0..spec.rounds {
         let cfg = RoundConfig {
             vision: spec.vision,
-            ..RoundConfig::new(spec.opponent, spec.round_minutes, round_seed(spec.seed, r as u64))
+            ..RoundConfig::new(
+                spec.opponent,
+                spec.round_minutes,
+                round_seed(spec.seed, r as u64),
+            )
         };
         let base = sim_ns;
         let res = play_round(&cfg, OurTeam::Strategy(policy), &mut |t| progress(base + t))?;
@@ -219,7 +223,11 @@ impl ProgressBar {
         let filled = (frac * width as f64).round() as usize;
         let wall = self.started.elapsed().as_secs_f64().max(1e-9);
         let speed = sim_ns as f64 * 1e-9 / wall;
-        let eta = if frac > 0.0 { wall * (1.0 - frac) / frac } else { 0.0 };
+        let eta = if frac > 0.0 {
+            wall * (1.0 - frac) / frac
+        } else {
+            0.0
+        };
         let line = format!(
             "{} [{}{}] {:>3.0}%  {status}  {:.0}x  eta {:.0}s",
             self.label,
@@ -314,14 +322,18 @@ fn stats_json(s: &PolicyStats) -> serde_json::Value {
 }
 
 fn write(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
-    runtime::report::write_atomic(path, bytes).with_context(|| format!("writing {}", path.display()))
+    runtime::report::write_atomic(path, bytes)
+        .with_context(|| format!("writing {}", path.display()))
 }
 
 /// Runs `soccer train`; returns the summary written.
 pub fn train(args: &TrainArgs) -> anyhow::Result<serde_json::Value> {
     if !(args.round_minutes.is_finite() && args.round_minutes > 0.0 && args.round_minutes <= 1440.0)
     {
-        bail!("--round-minutes {}: expected a number in (0, 1440]", args.round_minutes);
+        bail!(
+            "--round-minutes {}: expected a number in (0, 1440]",
+            args.round_minutes
+        );
     }
     if args.rounds == 0 {
         bail!("--rounds must be at least 1");
@@ -337,7 +349,10 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<serde_json::Value> {
     };
     let mut policy = new_policy(args.algo, args.seed)?;
     let expected_ns = (args.rounds as f64 * args.round_minutes * 60e9 * 1.05) as u64;
-    let mut bar = ProgressBar::new(format!("train {} vs {}", args.algo, args.opponent), expected_ns);
+    let mut bar = ProgressBar::new(
+        format!("train {} vs {}", args.algo, args.opponent),
+        expected_ns,
+    );
     let (mut gf, mut ga) = (0u32, 0u32);
     let mut done_ns = 0u64;
     let rounds_total = args.rounds;
@@ -373,7 +388,10 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<serde_json::Value> {
         &format!("{} rounds  {gf}:{ga}", outcome.rounds.len()),
     );
 
-    write(&args.out.join("scores.csv"), scores_csv(&outcome.rounds).as_bytes())?;
+    write(
+        &args.out.join("scores.csv"),
+        scores_csv(&outcome.rounds).as_bytes(),
+    )?;
     let files = policy
         .save(&args.out, "policy")
         .with_context(|| format!("saving the policy in {}", args.out.display()))?;

@@ -527,7 +527,10 @@ impl FormationPolicy {
         params: &LearnParams,
         options: PolicyOptions,
     ) -> Result<FormationPolicy, learning::BuildError> {
-        let learners = Box::new([AnyLearner::new(algo, params)?, AnyLearner::new(algo, params)?]);
+        let learners = Box::new([
+            AnyLearner::new(algo, params)?,
+            AnyLearner::new(algo, params)?,
+        ]);
         Ok(FormationPolicy::with_mode(
             geometry,
             Mode::Learning(learners),
@@ -623,14 +626,19 @@ impl FormationPolicy {
         if let Mode::Learning(l) = &mut self.mode {
             for role in LearnerRole::ALL {
                 let path = dir.join(format!("{prefix}.{}.json", role.name()));
-                l[role as usize].get().load_policy(&path, &encoding_id(role))?;
+                l[role as usize]
+                    .get()
+                    .load_policy(&path, &encoding_id(role))?;
             }
         }
         Ok(())
     }
 
     /// Copies the tables of `other` (same algorithm) into this policy.
-    pub fn copy_tables_from(&mut self, other: &FormationPolicy) -> Result<(), learning::PolicyError> {
+    pub fn copy_tables_from(
+        &mut self,
+        other: &FormationPolicy,
+    ) -> Result<(), learning::PolicyError> {
         if let (Mode::Learning(mine), Mode::Learning(theirs)) = (&mut self.mode, &other.mode) {
             for role in LearnerRole::ALL {
                 let id = encoding_id(role);
@@ -723,7 +731,10 @@ impl FormationPolicy {
         if let Some(mut step) = self.step.take() {
             // The attacker moved to another robot: the step ends here.
             self.stats.attacker_changes += 1;
-            let new = assignment.attacker.map_or(0, |a| a as usize).min(MAX_TEAM_SIZE - 1);
+            let new = assignment
+                .attacker
+                .map_or(0, |a| a as usize)
+                .min(MAX_TEAM_SIZE - 1);
             match prev_roles[new] {
                 Role::Helper => {
                     step.helpers_reward += r.helpers_become_attacker;
@@ -827,10 +838,7 @@ mod tests {
                     for k in 0..8 {
                         let a = k as f32 * core::f32::consts::FRAC_PI_4;
                         let s = state_index(&G, x, y, speed * a.cos(), speed * a.sin());
-                        assert_eq!(
-                            s,
-                            ((gx * 6 + gy) * 2 + (speed > 250.0) as usize) * 8 + k
-                        );
+                        assert_eq!(s, ((gx * 6 + gy) * 2 + (speed > 250.0) as usize) * 8 + k);
                         seen[s] = true;
                     }
                 }
@@ -931,7 +939,11 @@ mod tests {
         let mut p = zsq(true);
         let d = det([0.0, 0.0, 0.0, 0.0], &[]);
         p.on_frame(&d, &play((0, 0)), &assignment(1, [3, 4], 2));
-        assert_eq!(p.stats().decisions, 1, "the first frame of play starts a step");
+        assert_eq!(
+            p.stats().decisions,
+            1,
+            "the first frame of play starts a step"
+        );
         for _ in 0..10 {
             p.on_frame(&d, &play((0, 0)), &assignment(1, [3, 4], 2));
         }
@@ -958,10 +970,7 @@ mod tests {
         let d = det([0.0, 0.0, 0.0, 0.0], &[]);
         let s = encode_state(&G, &d);
         p.on_frame(&d, &play((0, 0)), &assignment(1, [3, 4], 2));
-        let (a_h, a_d) = (
-            p.choice().formation as usize,
-            p.choice().defender as usize,
-        );
+        let (a_h, a_d) = (p.choice().formation as usize, p.choice().defender as usize);
         // Robot 3 was a helper.
         p.on_frame(&d, &play((0, 0)), &assignment(3, [1, 4], 2));
         let alpha = LearnParams::default().alpha;
@@ -976,10 +985,7 @@ mod tests {
         let d = det([0.0, 0.0, 0.0, 0.0], &[]);
         let s = encode_state(&G, &d);
         p.on_frame(&d, &play((0, 0)), &assignment(1, [3, 4], 2));
-        let (a_h, a_d) = (
-            p.choice().formation as usize,
-            p.choice().defender as usize,
-        );
+        let (a_h, a_d) = (p.choice().formation as usize, p.choice().defender as usize);
         p.on_frame(&d, &play((0, 0)), &assignment(2, [3, 4], 1));
         let alpha = LearnParams::default().alpha;
         assert!((q(&p, LearnerRole::Defender, s, a_d, FAR_CELL) - alpha).abs() < 1e-12);
@@ -999,7 +1005,10 @@ mod tests {
         assert!(
             (q(&p, LearnerRole::Helpers, s, c.formation as usize, FAR_CELL) - alpha).abs() < 1e-12
         );
-        assert_eq!(q(&p, LearnerRole::Defender, s, c.defender as usize, FAR_CELL), 0.0);
+        assert_eq!(
+            q(&p, LearnerRole::Defender, s, c.defender as usize, FAR_CELL),
+            0.0
+        );
         // The next step starts at the next frame of play, without a transition.
         p.on_frame(&d, &play((1, 0)), &assignment(1, [3, 4], 2));
         assert_eq!((p.stats().decisions, p.stats().transitions), (2, 1));
@@ -1027,7 +1036,11 @@ mod tests {
         );
         let d = det([0.0; 4], &[]);
         for k in 0..5u8 {
-            let c = f.on_frame(&d, &play((k as u32, 0)), &assignment(k, [(k + 1) % 5, (k + 2) % 5], (k + 3) % 5));
+            let c = f.on_frame(
+                &d,
+                &play((k as u32, 0)),
+                &assignment(k, [(k + 1) % 5, (k + 2) % 5], (k + 3) % 5),
+            );
             assert_eq!(c.formation, Formation::Attack);
         }
         let mut p = zsq(false);
@@ -1052,8 +1065,16 @@ mod tests {
         let mut q = zsq(true);
         q.load(&dir, "policy").unwrap();
         assert_eq!(
-            p.learner(LearnerRole::Helpers).unwrap().get_ref().values().weights(),
-            q.learner(LearnerRole::Helpers).unwrap().get_ref().values().weights()
+            p.learner(LearnerRole::Helpers)
+                .unwrap()
+                .get_ref()
+                .values()
+                .weights(),
+            q.learner(LearnerRole::Helpers)
+                .unwrap()
+                .get_ref()
+                .values()
+                .weights()
         );
         let mut m = FormationPolicy::learning(
             G,
@@ -1064,8 +1085,16 @@ mod tests {
         .unwrap();
         assert!(m.load(&dir, "policy").is_err());
         // The helpers' file cannot be loaded as the defender's.
-        std::fs::copy(dir.join("policy.helpers.json"), dir.join("swap.defender.json")).unwrap();
-        std::fs::copy(dir.join("policy.helpers.json"), dir.join("swap.helpers.json")).unwrap();
+        std::fs::copy(
+            dir.join("policy.helpers.json"),
+            dir.join("swap.defender.json"),
+        )
+        .unwrap();
+        std::fs::copy(
+            dir.join("policy.helpers.json"),
+            dir.join("swap.helpers.json"),
+        )
+        .unwrap();
         assert!(q.load(&dir, "swap").is_err());
         let _ = std::fs::remove_dir_all(&dir);
     }
