@@ -444,7 +444,7 @@ fn a_killed_service_keeps_its_latency_log_and_the_report_still_works() {
     assert!(intervals >= 3, "whole seconds before the kill: {intervals}");
     assert!(log
         .merged(shared_types::hops::VISION)
-        .is_some_and(|h| h.len() > 0));
+        .is_some_and(|h| !h.is_empty()));
     let report = Command::new(soccer_bin())
         .arg("report")
         .arg(&dir)

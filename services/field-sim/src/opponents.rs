@@ -471,6 +471,8 @@ impl Opponents {
         [p[0].clamp(-hl, hl), p[1].clamp(-hw, hw)]
     }
 
+    // One index names a robot across roles, refs, poses and stall state.
+    #[allow(clippy::needless_range_loop)]
     fn rule_based(&mut self, truth: &GroundTruth, refs: &mut [[f32; 2]; MAX_TEAM_SIZE]) {
         let n = self.team_size;
         let p = self.rule.params;

@@ -318,7 +318,7 @@ pub fn play_round(
             });
             strategy.set_choice(policy.choice());
             let in_play_mask = ((1u16 << n) - 1) as u8;
-            let mut rng = SimRng::new(cfg.seed ^ 0x5EED_0F_u64.rotate_left(40));
+            let mut rng = SimRng::new(cfg.seed ^ 0x005E_ED0F_u64.rotate_left(40));
             let mut queue = FrameQueue::new();
             let vision = cfg.vision;
             let delay = vision.delay_ns.min(4 * CAMERA_PERIOD_NS);

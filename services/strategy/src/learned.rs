@@ -798,6 +798,7 @@ impl FormationPolicy {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use learning::ValueFunction;
     use shared_types::{DetectedBall, DetectedRobot};
 
     const G: FieldGeometry = FieldGeometry::FIVE_A_SIDE;
