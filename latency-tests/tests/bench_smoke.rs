@@ -9,12 +9,13 @@ use serde_json::Value;
 
 const BENCH: &str = env!("CARGO_BIN_EXE_latency-bench");
 
-const TRANSPORTS: [&str; 7] = [
+const TRANSPORTS: [&str; 8] = [
     "cache-line-floor",
     "iceoryx2-poll",
     "iceoryx2-event",
     "own-hop",
     "uds-stream",
+    "uds-stream-4mib",
     "udp-loopback",
     "zenoh-shm",
 ];

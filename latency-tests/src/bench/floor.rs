@@ -70,7 +70,10 @@ impl Shared {
     }
 }
 
+/// `Shared::failed`: the consumer found a bad checksum.
 const CHECKSUM_FAILED: u64 = 1;
+/// `Shared::failed`: the producer gave up.
+const PRODUCER_STOPPED: u64 = 2;
 
 /// Measures the floor at `payload` bytes.
 pub fn measure(ctx: &Context, payload: usize, plan: &Plan) -> Result<Outcome> {
@@ -136,8 +139,12 @@ pub fn measure(ctx: &Context, payload: usize, plan: &Plan) -> Result<Outcome> {
                         if shared.failed.0.load(Ordering::Relaxed) != 0 {
                             bail!("the floor's consumer found a bad checksum");
                         }
-                        if Instant::now() > deadline || runtime::signals::requested() {
-                            shared.failed.0.store(2, Ordering::Relaxed);
+                        if runtime::signals::requested() {
+                            shared.failed.0.store(PRODUCER_STOPPED, Ordering::Relaxed);
+                            bail!("interrupted");
+                        }
+                        if Instant::now() > deadline {
+                            shared.failed.0.store(PRODUCER_STOPPED, Ordering::Relaxed);
                             bail!(
                                 "the floor's consumer did not acknowledge message {}",
                                 seq - 1
@@ -159,7 +166,7 @@ pub fn measure(ctx: &Context, payload: usize, plan: &Plan) -> Result<Outcome> {
         .join()
         .map_err(|_| anyhow!("the floor's producer panicked"))?;
     if produced.is_err() {
-        shared.failed.0.store(2, Ordering::Relaxed);
+        shared.failed.0.store(PRODUCER_STOPPED, Ordering::Relaxed);
     }
     let latencies = consumer
         .join()

@@ -62,9 +62,12 @@ pub enum Transport {
     /// `FramePublisher::publish_with` / `FrameSubscriber::wait`.
     #[value(name = "own-hop")]
     OwnHop,
-    /// A Unix domain stream socket.
+    /// A Unix domain stream socket, default buffer sizes.
     #[value(name = "uds-stream")]
     Uds,
+    /// A Unix domain stream socket with 4 MiB send and receive buffers.
+    #[value(name = "uds-stream-4mib")]
+    UdsBig,
     /// UDP over 127.0.0.1.
     #[value(name = "udp-loopback")]
     Udp,
@@ -75,12 +78,13 @@ pub enum Transport {
 
 impl Transport {
     /// Every transport, in the order of the report.
-    pub const ALL: [Transport; 7] = [
+    pub const ALL: [Transport; 8] = [
         Transport::Floor,
         Transport::IoxPoll,
         Transport::IoxEvent,
         Transport::OwnHop,
         Transport::Uds,
+        Transport::UdsBig,
         Transport::Udp,
         Transport::Zenoh,
     ];
@@ -93,6 +97,7 @@ impl Transport {
             Transport::IoxEvent => "iceoryx2-event",
             Transport::OwnHop => "own-hop",
             Transport::Uds => "uds-stream",
+            Transport::UdsBig => "uds-stream-4mib",
             Transport::Udp => "udp-loopback",
             Transport::Zenoh => "zenoh-shm",
         }
@@ -123,6 +128,10 @@ impl Transport {
             Transport::Uds => {
                 "Unix domain stream socket, write_all from the producer's buffer, read_exact \
                  into the consumer's buffer (default socket buffer sizes)"
+            }
+            Transport::UdsBig => {
+                "as uds-stream, with 4 MiB send and receive buffers asked for, so that a frame \
+                 fits in the socket at once (as UDP gets)"
             }
             Transport::Udp => {
                 "UDP over 127.0.0.1; a message larger than one datagram is sent as chunks of \
@@ -325,7 +334,7 @@ pub fn run_consumer(args: &ConsumerArgs) -> Result<()> {
         Transport::IoxPoll => iox::consume(args, &reporter, iox::Wake::Poll),
         Transport::IoxEvent => iox::consume(args, &reporter, iox::Wake::Event),
         Transport::OwnHop => own_hop::consume(args, &reporter),
-        Transport::Uds => sockets::consume_uds(args, &reporter),
+        Transport::Uds | Transport::UdsBig => sockets::consume_uds(args, &reporter),
         Transport::Udp => sockets::consume_udp(args, &reporter),
         Transport::Zenoh => zenoh_shm::consume(args, &reporter),
     }
@@ -351,7 +360,8 @@ pub fn measure(
         Transport::IoxPoll => iox::measure(ctx, payload, plan, iox::Wake::Poll),
         Transport::IoxEvent => iox::measure(ctx, payload, plan, iox::Wake::Event),
         Transport::OwnHop => own_hop::measure(ctx, payload, plan),
-        Transport::Uds => sockets::measure_uds(ctx, payload, plan),
+        Transport::Uds => sockets::measure_uds(ctx, payload, plan, Transport::Uds),
+        Transport::UdsBig => sockets::measure_uds(ctx, payload, plan, Transport::UdsBig),
         Transport::Udp => sockets::measure_udp(ctx, payload, plan),
         Transport::Zenoh => zenoh_shm::measure(ctx, payload, plan),
     }
@@ -400,13 +410,17 @@ impl Drop for Cleanup {
     }
 }
 
+/// The folder of a run's socket files is this and the bench's pid, in the temp folder.
+const SOCKET_DIR_PREFIX: &str = "latency-bench-";
+
 /// The stack prefix of the bench process `pid`.
 fn prefix_of(pid: u32) -> String {
     format!("bench-{pid}")
 }
 
 /// Removes what benches that died without cleaning up (killed with SIGKILL) left behind:
-/// resources of prefix `bench-<pid>` whose process no longer exists.
+/// iceoryx2 resources of prefix `bench-<pid>` and socket folders whose process no longer
+/// exists.
 fn remove_stale_resources() {
     let marker = runtime::ipc::resource_prefix("bench-");
     let marker = marker.trim_end_matches('_');
@@ -435,6 +449,19 @@ fn remove_stale_resources() {
             }
         }
     }
+    if let Ok(entries) = std::fs::read_dir(std::env::temp_dir()) {
+        for e in entries.flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            let pid = name
+                .strip_prefix(SOCKET_DIR_PREFIX)
+                .and_then(|pid| pid.parse::<u32>().ok());
+            if let Some(pid) = pid {
+                if !std::path::Path::new(&format!("/proc/{pid}")).exists() {
+                    let _ = std::fs::remove_dir_all(e.path());
+                }
+            }
+        }
+    }
     for pid in dead {
         let n = runtime::ipc::remove_stack_resources(&prefix_of(pid));
         eprintln!("latency-bench: removed {n} stale iceoryx2 file(s) of a dead bench ({pid})");
@@ -446,10 +473,11 @@ fn remove_stale_resources() {
 pub fn run(opts: &RunOptions) -> Result<Report> {
     runtime::signals::install();
     let loadavg_at_start = report::Machine::loadavg();
+    let ticks_at_start = report::cpu_ticks();
     remove_stale_resources();
     let pid = std::process::id();
     let prefix = prefix_of(pid);
-    let socket_dir = std::env::temp_dir().join(format!("latency-bench-{pid}"));
+    let socket_dir = std::env::temp_dir().join(format!("{SOCKET_DIR_PREFIX}{pid}"));
     let _cleanup = Cleanup {
         prefix: prefix.clone(),
         socket_dir: socket_dir.clone(),
@@ -495,7 +523,7 @@ pub fn run(opts: &RunOptions) -> Result<Report> {
                 Ok(outcome) => Entry::new(transport, payload, outcome),
                 Err(e) => {
                     if runtime::signals::requested() {
-                        return Err(e.context("interrupted"));
+                        bail!("interrupted");
                     }
                     eprintln!(
                         "latency-bench: {} at {payload} B failed: {e:#}",
@@ -508,7 +536,12 @@ pub fn run(opts: &RunOptions) -> Result<Report> {
         }
     }
     Ok(Report {
-        machine: Machine::detect(producer_core, consumer_core, loadavg_at_start),
+        machine: Machine::detect(
+            producer_core,
+            consumer_core,
+            loadavg_at_start,
+            ticks_at_start,
+        ),
         settings: Settings {
             small_samples: opts.small_samples,
             frame_samples: opts.frame_samples,

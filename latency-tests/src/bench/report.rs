@@ -91,6 +91,22 @@ pub struct Machine {
     /// `/proc/loadavg` at the start and at the end of the run: other work on the machine
     /// shows in the tails.
     pub loadavg: [String; 2],
+    /// Share of CPU time the hypervisor took from this machine during the run, percent
+    /// (`steal` of `/proc/stat`), if known: stolen time shows in the tails.
+    pub steal_percent: Option<f64>,
+}
+
+/// The machine-wide CPU times of `/proc/stat`: (steal, total), in ticks.
+pub fn cpu_ticks() -> Option<(u64, u64)> {
+    let stat = std::fs::read_to_string("/proc/stat").ok()?;
+    let line = stat.lines().find(|l| l.starts_with("cpu "))?;
+    let ticks: Vec<u64> = line
+        .split_whitespace()
+        .skip(1)
+        .take(8)
+        .filter_map(|t| t.parse().ok())
+        .collect();
+    (ticks.len() == 8).then(|| (ticks[7], ticks.iter().sum()))
 }
 
 impl Machine {
@@ -101,12 +117,20 @@ impl Machine {
             .unwrap_or_default()
     }
 
-    /// This machine, with the cores the run pins to and the load average at its start.
+    /// This machine, with the cores the run pins to, and the load average and CPU ticks
+    /// ([`cpu_ticks`]) at its start.
     pub fn detect(
         producer_core: Option<usize>,
         consumer_core: Option<usize>,
         loadavg_at_start: String,
+        ticks_at_start: Option<(u64, u64)>,
     ) -> Machine {
+        let steal_percent = match (ticks_at_start, cpu_ticks()) {
+            (Some((s0, t0)), Some((s1, t1))) if t1 > t0 => {
+                Some(((s1 - s0) as f64 * 1000.0 / (t1 - t0) as f64).round() / 10.0)
+            }
+            _ => None,
+        };
         let kernel = std::fs::read_to_string("/proc/sys/kernel/osrelease")
             .map(|s| s.trim().to_string())
             .unwrap_or_default();
@@ -127,6 +151,7 @@ impl Machine {
             producer_core,
             consumer_core,
             loadavg: [loadavg_at_start, Machine::loadavg()],
+            steal_percent,
         }
     }
 }
@@ -279,7 +304,7 @@ struct Ratio {
     percentile: fn(&Stats) -> u64,
 }
 
-const RATIOS: [Ratio; 8] = [
+const RATIOS: [Ratio; 10] = [
     Ratio {
         key: "own_hop_vs_iceoryx2_event_p50",
         numerator: (Transport::OwnHop, SMALL_BYTES),
@@ -314,6 +339,18 @@ const RATIOS: [Ratio; 8] = [
         key: "uds_vs_iceoryx2_poll_frame_p99",
         numerator: (Transport::Uds, FRAME_BYTES),
         denominator: (Transport::IoxPoll, FRAME_BYTES),
+        percentile: |s| s.p99_ns,
+    },
+    Ratio {
+        key: "uds_4mib_vs_iceoryx2_frame_p50",
+        numerator: (Transport::UdsBig, FRAME_BYTES),
+        denominator: (Transport::IoxEvent, FRAME_BYTES),
+        percentile: |s| s.p50_ns,
+    },
+    Ratio {
+        key: "uds_4mib_vs_iceoryx2_frame_p99",
+        numerator: (Transport::UdsBig, FRAME_BYTES),
+        denominator: (Transport::IoxEvent, FRAME_BYTES),
         percentile: |s| s.p99_ns,
     },
     Ratio {
@@ -415,6 +452,7 @@ impl Report {
                     ("consumer_core", json!(m.consumer_core).into()),
                     ("loadavg_start", m.loadavg[0].as_str().into()),
                     ("loadavg_end", m.loadavg[1].as_str().into()),
+                    ("steal_percent", json!(m.steal_percent).into()),
                 ]),
             ),
             (
@@ -445,7 +483,7 @@ impl Report {
         let _ = writeln!(
             t,
             "{} cores ({}), kernel {}, producer on core {}, consumer on core {}, {}; \
-             load average {} at start, {} at end",
+             load average {} at start, {} at end; hypervisor steal {}",
             m.cores,
             m.cpu,
             m.kernel,
@@ -456,7 +494,9 @@ impl Report {
                 p => format!("SCHED_FIFO {p}"),
             },
             m.loadavg[0],
-            m.loadavg[1]
+            m.loadavg[1],
+            m.steal_percent
+                .map_or("unknown".to_string(), |s| format!("{s:.1} %"))
         );
         let _ = writeln!(
             t,

@@ -67,15 +67,29 @@ fn accept_within(listener: &UnixListener, timeout: Duration) -> Result<UnixStrea
     }
 }
 
-/// Measures the Unix stream socket at `payload` bytes.
-pub fn measure_uds(ctx: &Context, payload: usize, plan: &Plan) -> Result<Outcome> {
-    let path = ctx.socket_dir.join(format!("uds-{payload}.sock"));
+/// The socket buffer size asked for by [`Transport::UdsBig`].
+const UDS_BIG_BUFFER_BYTES: usize = 4 << 20;
+
+/// Measures the Unix stream socket `transport` ([`Transport::Uds`] with default buffers or
+/// [`Transport::UdsBig`]) at `payload` bytes.
+pub fn measure_uds(
+    ctx: &Context,
+    payload: usize,
+    plan: &Plan,
+    transport: Transport,
+) -> Result<Outcome> {
+    let path = ctx
+        .socket_dir
+        .join(format!("{}-{payload}.sock", transport.id()));
     let _ = std::fs::remove_file(&path);
     let listener = UnixListener::bind(&path).with_context(|| format!("uds: bind {path:?}"))?;
     let _file = SocketFile(path.clone());
-    let mut consumer = ctx.spawn_consumer(Transport::Uds, payload, &path.to_string_lossy())?;
+    let mut consumer = ctx.spawn_consumer(transport, payload, &path.to_string_lossy())?;
     let stream = accept_within(&listener, SETUP_TIMEOUT)?;
-    consumer.ready(SETUP_TIMEOUT)?;
+    if transport == Transport::UdsBig {
+        grow_buffer(stream.as_raw_fd(), libc::SO_SNDBUF, UDS_BIG_BUFFER_BYTES);
+    }
+    let rcvbuf = consumer.ready(SETUP_TIMEOUT)?;
     let mut producer = UdsProducer {
         stream,
         buf: vec![0; payload],
@@ -83,9 +97,9 @@ pub fn measure_uds(ctx: &Context, payload: usize, plan: &Plan) -> Result<Outcome
     let measured = drive(&mut producer, &mut consumer, plan)?;
     consumer.finish(SETUP_TIMEOUT)?;
     let notes = vec![format!(
-        "SOCK_STREAM, default buffers (send {} B, receive {} B as the kernel reports them)",
+        "SOCK_STREAM; producer's send buffer {} B, consumer's receive buffer {rcvbuf} B, as the \
+         kernel reports them",
         buffer_size(producer.stream.as_raw_fd(), libc::SO_SNDBUF),
-        buffer_size(producer.stream.as_raw_fd(), libc::SO_RCVBUF)
     )];
     Ok(Outcome::Measured(measured, notes))
 }
@@ -94,8 +108,14 @@ pub fn measure_uds(ctx: &Context, payload: usize, plan: &Plan) -> Result<Outcome
 pub fn consume_uds(args: &ConsumerArgs, reporter: &Reporter) -> Result<()> {
     let mut stream = UnixStream::connect(Path::new(&args.endpoint))
         .with_context(|| format!("uds: connect {}", args.endpoint))?;
+    let fd = stream.as_raw_fd();
+    let rcvbuf = if args.transport == Transport::UdsBig {
+        grow_buffer(fd, libc::SO_RCVBUF, UDS_BIG_BUFFER_BYTES)
+    } else {
+        buffer_size(fd, libc::SO_RCVBUF)
+    };
     let mut buf = vec![0u8; args.payload];
-    reporter.ready("")?;
+    reporter.ready(&rcvbuf.to_string())?;
     loop {
         stream.read_exact(&mut buf).context("uds: read")?;
         if !handle(reporter, &buf)? {
