@@ -13,4 +13,5 @@ pub mod latency_report;
 pub mod launch;
 pub mod plot;
 pub mod summary;
+pub mod top;
 pub mod train;

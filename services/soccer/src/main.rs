@@ -35,6 +35,22 @@ enum Command {
         #[arg(long)]
         prefix: Option<String>,
     },
+    /// Attach to a running stack and show rates, hop latency, loop overruns, links and the
+    /// score, refreshed each second (q or Ctrl-C quits).
+    Top {
+        /// The stack config (for run_dir and prefix).
+        #[arg(long, default_value = "config/stack.toml")]
+        config: PathBuf,
+        /// The stack prefix (overrides stack.prefix).
+        #[arg(long)]
+        prefix: Option<String>,
+        /// The run's report folder (default: the one the running stack names).
+        #[arg(long)]
+        dir: Option<PathBuf>,
+        /// Print one frame and exit.
+        #[arg(long)]
+        once: bool,
+    },
     /// Rebuild a run's latency report from its interval logs alone: DIR/latency/<hop>.hgrm,
     /// DIR/latency/latency.svg and the table (works on a run that was killed).
     Report {
@@ -86,6 +102,17 @@ fn main() {
             opponent,
             out,
             prefix,
+        }),
+        Command::Top {
+            config,
+            prefix,
+            dir,
+            once,
+        } => soccer::top::top_command(soccer::top::TopArgs {
+            config,
+            prefix,
+            dir,
+            once,
         }),
         Command::Report { dir } => soccer::latency_report::report_command(&dir),
         Command::Train {
