@@ -9,10 +9,12 @@
 //!   hold their kickoff positions. All use [`go_to_point`].
 //! * `rule-based`: a stronger hand-written team in the spirit of the paper's rule-based
 //!   opponent ("hand code C", which had beaten Lingo), described at [`RuleBasedParams`]:
-//!   fixed roles by a cost each step (goalie, attacker, defender, two helpers), a fixed
-//!   formation around the ball, an attacker that predicts the ball, gets behind it on the
-//!   line to the open side of our goal and shoots, a goalie that intercepts the ball's
-//!   path and clears it out of its goal area, and a back-off for robots that are stuck.
+//!   roles by a cost each step (goalie, attacker, defender, two helpers), a fixed formation
+//!   (helpers on two wing spots of its half), an attacker that predicts the ball, gets
+//!   behind it on the line to our goal and pushes through, a defender on the ball's line to
+//!   its goal that joins in close to its goal, a goalie that clears slow balls out of its
+//!   goal area, and a back-off for robots that are stuck. It beats `basic` clearly
+//!   (`soccer experiment` measures it; the test is in `services/soccer/tests`).
 
 use core::f32::consts::{FRAC_PI_2, PI};
 use core::fmt;
@@ -350,20 +352,20 @@ pub enum RuleRole {
 ///    ball (it must go round), minus [`Self::attacker_hysteresis_mm`] for the current
 ///    attacker. Of the rest, the one nearest the defender's spot defends; the last two take
 ///    the two helper spots, closest pair first.
-/// 2. **Attacker.** Aims at the side of our goal away from our goalie (the robot of ours
-///    nearest our goal, if within 250 mm of the goal line and the ball in our half), at
-///    [`Self::aim_offset_mm`] from the centre; otherwise at the centre. It predicts the
-///    ball ahead by its distance / 1 m/s (at most 0.6 s), goes round the ball on its own
-///    side if level with or in front of it, then to a spot behind it on the line to the aim
-///    point, and pushes through it at full speed once aligned (within 22 mm and 0.35 rad).
-/// 3. **Goalie.** On its goal line, at the y where the ball's path crosses it when the ball
-///    comes towards the goal (within 2 s), else level with the ball; clamped to the mouth.
+/// 2. **Attacker.** Aims at the centre of our goal (pushing the ball through our goalie
+///    scores more than aiming past it: tried and measured). It predicts the ball ahead by
+///    its distance / 1.5 m/s (at most 0.3 s), goes round the ball on its own side if beside
+///    or in front of it, then to a spot behind it on the line to the aim point, and pushes
+///    through it at full speed once aligned (within 22 mm and 0.35 rad).
+/// 3. **Goalie.** On its goal line, level with the ball 0.15 s ahead, clamped to the mouth.
 ///    A slow ball in front of it inside its goal area is cleared out, away from the goal.
 /// 4. **Defender.** On a line [`Self::defender_line_mm`] in front of its goal line, where
-///    the line from the ball to its goal centre crosses it.
-/// 5. **Helpers** (the fixed formation): one [`Self::helper_forward_mm`] ahead of the ball
-///    (towards our goal), [`Self::helper_lateral_mm`] to the field's inner side, for
-///    rebounds; one [`Self::helper_back_mm`] behind it, between the ball and its goal.
+///    the line from the ball to its goal centre crosses it; with the ball within 450 mm of
+///    its goal line (outside the goal area) it goes for the ball too, clearing it out.
+/// 5. **Helpers** (the fixed formation): on the two wing spots of its own half,
+///    [`Self::helper_x_fraction`] of the half length from the centre line and
+///    [`Self::helper_y_fraction`] of the half width either side — static blockers of the
+///    lanes to its goal. (Spots that follow the ball were tried and let in more goals.)
 /// 6. Everyone but the attacker detours round the ball rather than pushing it, and a robot
 ///    commanded to drive that has not moved [`Self::stall_radius_mm`] in
 ///    [`Self::stall_s`] backs off for [`Self::backoff_s`].
@@ -371,18 +373,17 @@ pub enum RuleRole {
 pub struct RuleBasedParams {
     /// Margin the current attacker keeps its role by. Default 80 mm.
     pub attacker_hysteresis_mm: f32,
-    /// Added to the attacker cost of a robot that must go round the ball. Default 250 mm.
+    /// Added to the attacker cost of a robot that must go round the ball. Default 800 mm
+    /// (tried 0, 250, 500, 800, 1200: 800 won most clearly against `basic`).
     pub wrong_side_penalty_mm: f32,
     /// Distance of the defender's line from its goal line. Default 300 mm.
     pub defender_line_mm: f32,
-    /// Forward helper's distance ahead of the ball. Default 350 mm.
-    pub helper_forward_mm: f32,
-    /// Back helper's distance behind the ball. Default 450 mm.
-    pub helper_back_mm: f32,
-    /// Forward helper's lateral offset. Default 380 mm.
-    pub helper_lateral_mm: f32,
-    /// Aim point's distance from the goal centre when our goalie is home. Default 120 mm.
-    pub aim_offset_mm: f32,
+    /// The helper spots' distance from the centre line, as a fraction of the half length.
+    /// Default 0.3.
+    pub helper_x_fraction: f32,
+    /// The helper spots' distance from the long axis, as a fraction of the half width.
+    /// Default 0.45.
+    pub helper_y_fraction: f32,
     /// Stuck for this long means stalled. Default 0.6 s.
     pub stall_s: f32,
     /// Moving less than this counts as stuck. Default 15 mm.
@@ -395,12 +396,10 @@ impl Default for RuleBasedParams {
     fn default() -> Self {
         RuleBasedParams {
             attacker_hysteresis_mm: 80.0,
-            wrong_side_penalty_mm: 250.0,
+            wrong_side_penalty_mm: 800.0,
             defender_line_mm: 300.0,
-            helper_forward_mm: 350.0,
-            helper_back_mm: 450.0,
-            helper_lateral_mm: 380.0,
-            aim_offset_mm: 120.0,
+            helper_x_fraction: 0.3,
+            helper_y_fraction: 0.45,
             stall_s: 0.6,
             stall_radius_mm: 15.0,
             backoff_s: 0.3,
@@ -481,7 +480,8 @@ impl Opponents {
         if !(ball.iter().chain(bv.iter()).all(|v| v.is_finite())) {
             return;
         }
-        let aim = self.rule_aim(truth, ball);
+        // The centre of our goal: a push through our goalie scores as often as a shot past it.
+        let aim = self.geometry.our_goal_mm();
         let u = unit_or(sub(aim, ball), [-1.0, 0.0]);
         let spot = along(ball, u, -(CONTACT_MM + 40.0));
         let pos = |i: usize| [truth.theirs[i].x_mm, truth.theirs[i].y_mm];
@@ -525,7 +525,7 @@ impl Opponents {
         if let Some(d) = defender {
             roles[d] = RuleRole::Defender;
         }
-        let helper_spots = self.rule_helper_spots(ball);
+        let helper_spots = self.rule_helper_spots();
         let mut helper_target = [None; MAX_TEAM_SIZE];
         let mut spot_free = [true; 2];
         for _ in 0..2 {
@@ -609,48 +609,6 @@ impl Opponents {
         }
     }
 
-    /// Where the attacker aims: our goal, on the side away from our goalie; along the wall
-    /// for a ball on a side wall (there is no spot behind it on the line to the goal).
-    fn rule_aim(&self, truth: &GroundTruth, ball: [f32; 2]) -> [f32; 2] {
-        let g = &self.geometry;
-        let goal = g.our_goal_mm();
-        let (hl, hw) = (g.half_length_mm(), g.half_width_mm());
-        if ball[0] > hl - 80.0 {
-            // On its own end wall: sideways, away from its goal.
-            return [ball[0] - 60.0, ball[1].signum() * hw];
-        }
-        if ball[0] < -hl + 80.0 {
-            // On our end wall: along it, into the goal mouth.
-            return [ball[0] + 30.0, 0.0];
-        }
-        if ball[1].abs() > hw - 90.0 && ball[0] > goal[0] + 250.0 {
-            return [ball[0] - 400.0, ball[1].signum() * (hw - 160.0)];
-        }
-        if ball[0] > 0.0 {
-            return goal;
-        }
-        let mut keeper: Option<[f32; 2]> = None;
-        for r in truth.ours.iter().take(truth.team_size as usize) {
-            let q = [r.x_mm, r.y_mm];
-            if q[0] < goal[0] + 250.0
-                && q[1].abs() < g.goal_width_mm
-                && keeper.is_none_or(|k| dist(q, goal) < dist(k, goal))
-            {
-                keeper = Some(q);
-            }
-        }
-        match keeper {
-            Some(k) => {
-                let side = if k[1] >= 0.0 { -1.0 } else { 1.0 };
-                // The full offset only close in, where a shot is accurate enough for it.
-                let near = ball[0] < goal[0] + 600.0;
-                let offset = self.rule.params.aim_offset_mm * if near { 1.0 } else { 0.5 };
-                [goal[0], goal[1] + side * offset]
-            }
-            None => goal,
-        }
-    }
-
     /// The ball within reach of its goal, outside the goal area (the goalie's).
     fn rule_danger(&self, ball: [f32; 2]) -> bool {
         let g = &self.geometry;
@@ -673,20 +631,12 @@ impl Opponents {
         [x, y.clamp(-reach, reach)]
     }
 
-    fn rule_helper_spots(&self, ball: [f32; 2]) -> [[f32; 2]; 2] {
+    fn rule_helper_spots(&self) -> [[f32; 2]; 2] {
         let g = &self.geometry;
         let p = &self.rule.params;
-        let (hl, hw) = (g.half_length_mm(), g.half_width_mm());
-        let inward = if ball[1] > 0.0 { -1.0 } else { 1.0 };
-        let forward = [
-            (ball[0] - p.helper_forward_mm).clamp(-hl + 250.0, hl - 350.0),
-            (ball[1] + inward * p.helper_lateral_mm).clamp(-hw + 100.0, hw - 100.0),
-        ];
-        let back = [
-            (ball[0] + p.helper_back_mm).clamp(-hl + 400.0, hl - 450.0),
-            (ball[1] * 0.4).clamp(-hw + 100.0, hw - 100.0),
-        ];
-        [forward, back]
+        let x = p.helper_x_fraction * g.half_length_mm();
+        let y = p.helper_y_fraction * g.half_width_mm();
+        [[x, y], [x, -y]]
     }
 
     /// A waypoint round the ball when the straight way to `target` passes it.
@@ -780,16 +730,9 @@ impl Opponents {
             return self.rule_shoot(r, ball, away, fast);
         }
         let reach = (g.goal_width_mm / 2.0 - 15.0).max(0.0);
-        let y = if bv[0] > 50.0 && ball[0] < x {
-            let t = (x - ball[0]) / bv[0];
-            if t < 2.0 {
-                ball[1] + bv[1] * t
-            } else {
-                ball[1]
-            }
-        } else {
-            ball[1]
-        };
+        // Level with the ball a little ahead (a longer prediction lets bounces and pushes
+        // pull the goalie off the centre).
+        let y = ball[1] + 0.15 * bv[1];
         let y = if y.is_finite() {
             y.clamp(-reach, reach)
         } else {
@@ -853,5 +796,90 @@ mod tests {
             assert_eq!(o.wheel_refs(&t, phase), [[0.0; 2]; 5]);
         }
         assert_ne!(o.wheel_refs(&t, GamePhase::Play), [[0.0; 2]; 5]);
+    }
+
+    fn kickoff_truth(n: usize) -> GroundTruth {
+        let g = FieldGeometry::for_team_size(n);
+        let mut t = GroundTruth {
+            team_size: n as u8,
+            ..GroundTruth::default()
+        };
+        for i in 0..n {
+            for (team, r) in [(Team::Us, &mut t.ours[i]), (Team::Them, &mut t.theirs[i])] {
+                let [x, y, h] = kickoff_pose(&g, team, i, false);
+                *r = TruthRobot {
+                    x_mm: x,
+                    y_mm: y,
+                    heading_rad: h,
+                    ..TruthRobot::default()
+                };
+            }
+        }
+        t
+    }
+
+    #[test]
+    fn rule_based_gives_every_robot_one_role_for_every_team_size() {
+        assert_eq!(
+            "rule-based".parse::<OpponentKind>(),
+            Ok(OpponentKind::RuleBased)
+        );
+        for n in 1..=5 {
+            let g = FieldGeometry::for_team_size(n);
+            let mut o = Opponents::new(OpponentKind::RuleBased, g, n);
+            let mut t = kickoff_truth(n);
+            t.ball.x_mm = -150.0;
+            t.ball.y_mm = 80.0;
+            let refs = o.wheel_refs(&t, GamePhase::Play);
+            let roles = *o.rule_based_roles();
+            let count = |r| roles.iter().filter(|x| **x == r).count();
+            assert_eq!(count(RuleRole::Attacker), 1, "{n}: {roles:?}");
+            assert_eq!(count(RuleRole::Goalie), (n >= 2) as usize, "{n}: {roles:?}");
+            assert_eq!(count(RuleRole::Defender), (n >= 3) as usize, "{n}: {roles:?}");
+            assert_eq!(count(RuleRole::Helper), n.saturating_sub(3), "{n}: {roles:?}");
+            assert_eq!(count(RuleRole::None), MAX_TEAM_SIZE - n);
+            for (i, w) in refs.iter().enumerate() {
+                assert!(w.iter().all(|v| v.is_finite() && v.abs() <= MAX_WHEEL_SPEED_MM_S));
+                if i >= n {
+                    assert_eq!(*w, [0.0; 2]);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn rule_based_attacker_is_the_robot_behind_the_ball() {
+        // Ball at the centre; robot 1 just behind it (towards its own goal, +x), robot 2
+        // closer but in front of it (towards ours): 1 must attack.
+        let mut o = Opponents::new(OpponentKind::RuleBased, FieldGeometry::FIVE_A_SIDE, 5);
+        let mut t = kickoff_truth(5);
+        t.theirs[1].x_mm = 120.0;
+        t.theirs[1].y_mm = 0.0;
+        t.theirs[2].x_mm = -90.0;
+        t.theirs[2].y_mm = 10.0;
+        o.wheel_refs(&t, GamePhase::Play);
+        assert_eq!(o.rule_based_roles()[1], RuleRole::Attacker);
+        assert_eq!(o.chaser(), Some(1));
+        // Right behind it and facing our goal (−x): it drives forward, through the ball.
+        t.theirs[1].x_mm = CONTACT_MM + 20.0;
+        t.theirs[1].heading_rad = PI;
+        let refs = o.wheel_refs(&t, GamePhase::Play);
+        assert!(refs[1][0] > 500.0 && refs[1][1] > 500.0, "{:?}", refs[1]);
+    }
+
+    #[test]
+    fn rule_based_goalie_stays_on_its_line_level_with_the_ball() {
+        let g = FieldGeometry::FIVE_A_SIDE;
+        let mut o = Opponents::new(OpponentKind::RuleBased, g, 5);
+        let mut t = kickoff_truth(5);
+        t.ball.x_mm = 200.0;
+        t.ball.y_mm = 150.0;
+        t.theirs[0].y_mm = 0.0;
+        let refs = o.wheel_refs(&t, GamePhase::Play);
+        // Facing +y (π/2) and the ball at +y: it drives forward, along its line.
+        assert!(refs[0][0] > 0.0 && refs[0][1] > 0.0, "{:?}", refs[0]);
+        t.ball.y_mm = -150.0;
+        let refs = o.wheel_refs(&t, GamePhase::Play);
+        assert!(refs[0][0] < 0.0 && refs[0][1] < 0.0, "{:?}", refs[0]);
     }
 }

@@ -79,6 +79,31 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// The paper's experiments over several seeds (Fig. 9-11, Table 2, rule-based vs basic)
+    /// with 95% confidence intervals: DIR/report.md, figures, per-job scores.
+    Experiment {
+        /// Rounds of each learning curve.
+        #[arg(long, default_value_t = 50, value_parser = clap::value_parser!(u32).range(2..))]
+        rounds: u32,
+        /// Seeds (independent repetitions).
+        #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(2..))]
+        seeds: u32,
+        /// Match clock per round, minutes.
+        #[arg(long, default_value_t = 10.0)]
+        round_minutes: f64,
+        /// Rounds of each team of the trained-vs-untrained comparison (Table 2).
+        #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..))]
+        table2_rounds: u32,
+        /// Match clock per Table 2 round, minutes.
+        #[arg(long, default_value_t = 5.0)]
+        table2_minutes: f64,
+        /// Worker threads (independent jobs; results do not depend on it).
+        #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(1..=64))]
+        workers: u32,
+        /// The output folder.
+        #[arg(long)]
+        out: PathBuf,
+    },
 }
 
 fn main() {
@@ -128,6 +153,23 @@ fn main() {
             rounds,
             round_minutes,
             seed,
+            out,
+        }),
+        Command::Experiment {
+            rounds,
+            seeds,
+            round_minutes,
+            table2_rounds,
+            table2_minutes,
+            workers,
+            out,
+        } => soccer::experiment::experiment_command(soccer::experiment::ExperimentArgs {
+            rounds,
+            seeds,
+            round_minutes,
+            table2_rounds,
+            table2_minutes,
+            workers: workers as usize,
             out,
         }),
     };

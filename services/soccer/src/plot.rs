@@ -182,18 +182,26 @@ pub fn render(chart: &Chart) -> String {
     let ystep = tick_step(y1 - y0, 6);
     let y0 = (y0 / ystep).floor() * ystep;
     let y1 = (y1 / ystep).ceil() * ystep;
-    let xstep = tick_step(x1 - x0, 10).max(if x1 - x0 >= 5.0 { 1.0 } else { 0.0 });
+    // Whole numbers on x when every x is one (rounds).
+    let integral = chart
+        .series
+        .iter()
+        .flat_map(|s| s.points.iter())
+        .all(|p| p.0.fract() == 0.0);
+    let xstep = tick_step(x1 - x0, 10).max(if integral { 1.0 } else { 0.0 });
     let pw = W - LEFT - RIGHT;
     let ph = H - TOP - BOTTOM;
     let px = |x: f64| LEFT + (x - x0) / (x1 - x0) * pw;
     let py = |y: f64| TOP + (y1 - y) / (y1 - y0) * ph;
 
+    let legend_rows = chart.series.len().div_ceil(2);
+    let total_h = H + legend_rows as f64 * 16.0 + if legend_rows > 0 { 8.0 } else { 0.0 };
     let mut out = String::new();
     let _ = writeln!(
         out,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" viewBox="0 0 {W} {H}" font-family="sans-serif" font-size="12">"#
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{total_h}" viewBox="0 0 {W} {total_h}" font-family="sans-serif" font-size="12">"#
     );
-    let _ = writeln!(out, r#"<rect width="{W}" height="{H}" fill="white"/>"#);
+    let _ = writeln!(out, r#"<rect width="{W}" height="{total_h}" fill="white"/>"#);
     let _ = writeln!(
         out,
         r#"<text x="{}" y="22" text-anchor="middle" font-size="15" font-weight="bold">{}</text>"#,
@@ -317,26 +325,10 @@ pub fn render(chart: &Chart) -> String {
             }
         }
     }
-    // Legend, top left inside the plot.
-    let lx = LEFT + 10.0;
-    let mut ly = TOP + 16.0;
-    let longest = chart
-        .series
-        .iter()
-        .map(|s| s.label.chars().count())
-        .max()
-        .unwrap_or(0);
-    if !chart.series.is_empty() {
-        let _ = writeln!(
-            out,
-            r##"<rect x="{:.1}" y="{:.1}" width="{:.1}" height="{:.1}" fill="white" fill-opacity="0.85" stroke="#bbbbbb"/>"##,
-            lx - 6.0,
-            ly - 12.0,
-            longest as f64 * 6.6 + 44.0,
-            chart.series.len() as f64 * 16.0 + 6.0
-        );
-    }
-    for s in &chart.series {
+    // Legend, in two columns under the plot.
+    for (k, s) in chart.series.iter().enumerate() {
+        let lx = LEFT + (k % 2) as f64 * pw / 2.0;
+        let ly = H + 4.0 + (k / 2) as f64 * 16.0;
         let dash = if s.dashed {
             r#" stroke-dasharray="8 5""#
         } else {
@@ -354,7 +346,6 @@ pub fn render(chart: &Chart) -> String {
             ly,
             esc(&s.label)
         );
-        ly += 16.0;
     }
     out.push_str("</svg>\n");
     out

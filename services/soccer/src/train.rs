@@ -208,9 +208,15 @@ impl ProgressBar {
         }
     }
 
+    /// Whether [`ProgressBar::update`] would draw now (a terminal, and 100 ms since the
+    /// last draw): lets a caller skip formatting its status.
+    pub fn due(&self) -> bool {
+        self.tty && self.last_draw.elapsed().as_millis() >= 100
+    }
+
     /// Redraws (at most ten times a second) with `sim_ns` done and a status text.
     pub fn update(&mut self, sim_ns: u64, status: &str) {
-        if !self.tty || self.last_draw.elapsed().as_millis() < 100 {
+        if !self.due() {
             return;
         }
         self.last_draw = Instant::now();
@@ -377,10 +383,11 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<serde_json::Value> {
             );
         },
         &mut |t| {
-            let (r, f, a) = score.get();
-            bar_cell
-                .borrow_mut()
-                .update(t, &format!("round {}/{rounds_total}  total {f}:{a}", r + 1));
+            let mut bar = bar_cell.borrow_mut();
+            if bar.due() {
+                let (r, f, a) = score.get();
+                bar.update(t, &format!("round {}/{rounds_total}  total {f}:{a}", r + 1));
+            }
         },
     )?;
     bar.finish(

@@ -1,0 +1,28 @@
+//! The headless runner's per-step loop (world, vision model, strategy, learning) does not
+//! allocate: a round twice as long makes exactly as many allocations (all of them setup).
+
+use field_sim::opponents::OpponentKind;
+use soccer::headless::{play_round, OurTeam, RoundConfig};
+use strategy::learned::Algo;
+
+#[global_allocator]
+static ALLOC: runtime::alloc::CountingAlloc = runtime::alloc::CountingAlloc;
+
+fn allocations_of_a_round(algo: Algo, minutes: f64) -> u64 {
+    let mut policy = soccer::train::new_policy(algo, 3).unwrap();
+    let cfg = RoundConfig::new(OpponentKind::RuleBased, minutes, 11);
+    let before = runtime::alloc::total_allocs();
+    let r = play_round(&cfg, OurTeam::Strategy(&mut policy), &mut |_| {}).unwrap();
+    let after = runtime::alloc::total_allocs();
+    assert!(r.frames > 0 && policy.stats().decisions > 0);
+    after - before
+}
+
+#[test]
+fn a_longer_round_allocates_nothing_more() {
+    for algo in [Algo::Zsq, Algo::MinimaxQ, Algo::QLambda] {
+        let short = allocations_of_a_round(algo, 1.0);
+        let long = allocations_of_a_round(algo, 2.0);
+        assert_eq!(long, short, "{algo}: {short} allocations in 1 min, {long} in 2 min");
+    }
+}
