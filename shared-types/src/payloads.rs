@@ -501,6 +501,100 @@ pub struct SimTelemetry {
     pub safety_violations: u64,
     /// Per robot id.
     pub firmware: [FirmwareCounters; MAX_TEAM_SIZE],
+    /// The longest stale drive, µs, that was going on at any time during the last telemetry
+    /// interval (its whole length so far, not only the part in this interval): a stretch of
+    /// physics steps in which one of our robots had a non-zero wheel reference while the
+    /// command in force came from a frame captured more than `max_command_age` ago.
+    pub stale_drive_max_us: u64,
+    /// Camera frames the fault injector dropped so far (not rendered).
+    pub frames_dropped: u64,
+}
+
+/// Faults field-sim can inject into the world (links, camera, robots).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[repr(u8)]
+pub enum FaultKind {
+    /// Ends every fault in force (of `robot`, or all with [`NONE_U8`]).
+    Clear = 0,
+    /// The robot's link is down for `duration_ms`: the connection is closed and new ones
+    /// are refused.
+    LinkDrop = 1,
+    /// The link goes down and up every `param` ms for `duration_ms`.
+    LinkFlap = 2,
+    /// `param` per mille of the link's bytes are corrupted (one bit flipped) for
+    /// `duration_ms`.
+    LinkCorrupt = 3,
+    /// Every byte on the link is delayed by `param` ms more for `duration_ms`.
+    LinkLatency = 4,
+    /// `param` per mille of camera frames are not rendered for `duration_ms`.
+    CameraDrop = 5,
+    /// The robot's firmware restarts (power cycle): link session, sequence and wheels
+    /// reset.
+    PowerCycle = 6,
+}
+
+impl FaultKind {
+    /// From the wire value.
+    pub fn from_u8(v: u8) -> Option<FaultKind> {
+        Some(match v {
+            0 => FaultKind::Clear,
+            1 => FaultKind::LinkDrop,
+            2 => FaultKind::LinkFlap,
+            3 => FaultKind::LinkCorrupt,
+            4 => FaultKind::LinkLatency,
+            5 => FaultKind::CameraDrop,
+            6 => FaultKind::PowerCycle,
+            _ => return None,
+        })
+    }
+}
+
+/// A request to field-sim's fault service (`soccer/sim/faults`, request-response).
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("soccer::FaultRequest")]
+#[repr(C)]
+pub struct FaultRequest {
+    /// The injector's number for this request, echoed in the response.
+    pub id: u64,
+    /// How long the fault lasts (0 for instantaneous faults).
+    pub duration_ms: u32,
+    /// The fault's parameter (see [`FaultKind`]).
+    pub param: u32,
+    /// [`FaultKind`] as u8.
+    pub kind: u8,
+    /// Robot id, or [`NONE_U8`] for faults that are not a robot's.
+    pub robot: u8,
+    /// Always 0.
+    pub _reserved: [u8; 6],
+}
+
+/// field-sim's answer to a [`FaultRequest`].
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("soccer::FaultResponse")]
+#[repr(C)]
+pub struct FaultResponse {
+    /// The request's id.
+    pub id: u64,
+    /// When the fault took effect (`CLOCK_MONOTONIC`); 0 if refused.
+    pub applied_ns: u64,
+    /// 0: applied; 1: unknown kind; 2: no such robot; 3: bad parameter.
+    pub status: u8,
+    /// Always 0.
+    pub _reserved: [u8; 7],
+}
+
+/// An emergency stop request (`soccer/control/estop`): control stops every robot and stays
+/// stopped until the stack is restarted.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("soccer::EStop")]
+#[repr(C)]
+pub struct EStop {
+    /// When it was requested (`CLOCK_MONOTONIC`).
+    pub t_ns: u64,
+    /// Pid of the requesting process.
+    pub pid: u32,
+    /// Always 0.
+    pub _reserved: [u8; 4],
 }
 
 const _: () = {
@@ -519,5 +613,8 @@ const _: () = {
     assert!(core::mem::size_of::<TruthBall>() == 16);
     assert!(core::mem::size_of::<GroundTruth>() == 24 + 16 + 10 * 32 + 8);
     assert!(core::mem::size_of::<FirmwareCounters>() == 64);
-    assert!(core::mem::size_of::<SimTelemetry>() == 40 + 5 * 64);
+    assert!(core::mem::size_of::<SimTelemetry>() == 40 + 5 * 64 + 16);
+    assert!(core::mem::size_of::<FaultRequest>() == 24);
+    assert!(core::mem::size_of::<FaultResponse>() == 24);
+    assert!(core::mem::size_of::<EStop>() == 16);
 };

@@ -15,6 +15,10 @@ pub const DETECTIONS: &str = "soccer/vision/detections";
 pub const TEAM_COMMAND: &str = "soccer/strategy/team_command";
 /// Control status.
 pub const CONTROL_STATUS: &str = "soccer/control/status";
+/// Fault injection into the world (request-response, injector → field-sim).
+pub const SIM_FAULTS: &str = "soccer/sim/faults";
+/// Emergency stop requests (anyone → control).
+pub const ESTOP: &str = "soccer/control/estop";
 
 /// Name of robot `id`'s command service (control → srp-tx).
 pub fn robot_command(id: u8) -> String {

@@ -32,7 +32,10 @@ fn tables() -> Vec<String> {
         table!(TruthBall, x_mm: "f32", y_mm: "f32", vx_mm_s: "f32", vy_mm_s: "f32"),
         table!(GroundTruth, frame_no: "u64", capture_ns: "u64", sim_time_ns: "u64", ball: "TruthBall", ours: "[TruthRobot; 5]", theirs: "[TruthRobot; 5]", team_size: "u8", _reserved: "[u8; 7]"),
         table!(FirmwareCounters, accepted: "u64", rejected_corrupt: "u64", rejected_foreign: "u64", rejected_stale: "u64", garbage_bytes: "u64", watchdog_stops: "u64", ttl_stops: "u64", sessions: "u32", last_frame_no: "u32"),
-        table!(SimTelemetry, t_ns: "u64", physics_steps: "u64", physics_overruns: "u64", frames_rendered: "u64", safety_violations: "u64", firmware: "[FirmwareCounters; 5]"),
+        table!(SimTelemetry, t_ns: "u64", physics_steps: "u64", physics_overruns: "u64", frames_rendered: "u64", safety_violations: "u64", firmware: "[FirmwareCounters; 5]", stale_drive_max_us: "u64", frames_dropped: "u64"),
+        table!(FaultRequest, id: "u64", duration_ms: "u32", param: "u32", kind: "u8 (FaultKind)", robot: "u8 (id or 255)", _reserved: "[u8; 6]"),
+        table!(FaultResponse, id: "u64", applied_ns: "u64", status: "u8", _reserved: "[u8; 7]"),
+        table!(EStop, t_ns: "u64", pid: "u32", _reserved: "[u8; 4]"),
     ]
 }
 
