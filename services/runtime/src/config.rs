@@ -265,6 +265,33 @@ pub struct RobotSection {
     pub cpu: Option<usize>,
 }
 
+/// `[supervision]`: how `soccer run` restarts a service that died (an OTP-style restart
+/// intensity: more than `max_restarts` restarts within `within_s` stops the whole stack).
+#[derive(Debug, Clone, Copy, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct SupervisionSection {
+    /// Restarts allowed within `within_s`; one more stops the stack. 0: never restart.
+    pub max_restarts: u32,
+    /// The window of the restart intensity, s.
+    pub within_s: f64,
+    /// Wait before a service's first restart, ms; doubled for each further restart of the
+    /// same service within the window.
+    pub backoff_initial_ms: f64,
+    /// The longest wait before a restart, ms.
+    pub backoff_max_ms: f64,
+}
+
+impl Default for SupervisionSection {
+    fn default() -> Self {
+        SupervisionSection {
+            max_restarts: 5,
+            within_s: 30.0,
+            backoff_initial_ms: 50.0,
+            backoff_max_ms: 1000.0,
+        }
+    }
+}
+
 /// The whole stack config.
 #[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
@@ -286,6 +313,9 @@ pub struct StackConfig {
     pub control: ControlSection,
     /// `[srp]`
     pub srp: SrpSection,
+    /// `[supervision]` (optional: the defaults)
+    #[serde(default)]
+    pub supervision: SupervisionSection,
     /// `[[robots]]`
     pub robots: Vec<RobotSection>,
 }
@@ -402,6 +432,19 @@ impl StackConfig {
         positive(file, "control.tick_ms", c.tick_ms)?;
         positive(file, "control.poll_period_ms", c.poll_period_ms)?;
         positive(file, "control.max_command_age_ms", c.max_command_age_ms)?;
+        let sv = &self.supervision;
+        positive(file, "supervision.within_s", sv.within_s)?;
+        positive(file, "supervision.backoff_initial_ms", sv.backoff_initial_ms)?;
+        positive(file, "supervision.backoff_max_ms", sv.backoff_max_ms)?;
+        if sv.backoff_max_ms < sv.backoff_initial_ms {
+            return Err(bad(
+                "supervision.backoff_max_ms",
+                format!(
+                    "{} is below backoff_initial_ms ({})",
+                    sv.backoff_max_ms, sv.backoff_initial_ms
+                ),
+            ));
+        }
         positive(file, "control.stale_after_ms", c.stale_after_ms)?;
         positive(file, "control.link_wait_timeout_ms", c.link_wait_timeout_ms)?;
         positive(file, "control.max_speed_mm_s", c.max_speed_mm_s as f64)?;

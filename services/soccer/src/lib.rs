@@ -13,5 +13,6 @@ pub mod latency_report;
 pub mod launch;
 pub mod plot;
 pub mod summary;
+pub mod supervisor;
 pub mod top;
 pub mod train;

@@ -120,6 +120,8 @@ pub fn build(i: Inputs<'_>) -> Value {
         "match": sim.get("game").cloned().unwrap_or(Value::Null),
         "interrupted": i.outcome.interrupted,
         "failure": i.outcome.failed,
+        "restarts": i.services.iter().map(|s| s.restarts).sum::<u32>(),
+        "supervisor_events": crate::supervisor::EVENTS_FILE,
         "iceoryx2": {
             "files_removed_at_stop": i.iceoryx2_files_removed,
             "files_left": i.iceoryx2_files_left,

@@ -1,0 +1,616 @@
+//! The supervisor of one stack: spawns every service as its own process (own process
+//! group, dies with the launcher), reaps every child, restarts a service that died with a
+//! back-off, and gives up when the restart intensity is exceeded (as an OTP supervisor: more
+//! than `max_restarts` restarts within `within_s`). Every event is appended, one JSON line
+//! per event, to `DIR/supervisor.jsonl`.
+//!
+//! A restarted service cleans up the dead node's iceoryx2 resources itself when it creates
+//! its node (`runtime::ipc::Ipc::new`), and rejoins without restarting the others.
+
+use std::collections::VecDeque;
+use std::fs;
+use std::io::Write as _;
+use std::os::unix::process::CommandExt;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::Duration;
+
+use anyhow::{bail, Context as _};
+use runtime::config::{StackConfig, SupervisionSection, EXIT_BAD_CONFIG};
+use runtime::service::{ready_file, STACK_READY};
+use shared_types::time::monotonic_ns;
+
+/// Events log of a run, in the report folder.
+pub const EVENTS_FILE: &str = "supervisor.jsonl";
+
+/// One supervised service process.
+pub struct Service {
+    /// Process name (`srp-tx-2`).
+    pub name: String,
+    /// Binary name.
+    pub binary: &'static str,
+    /// `--robot` argument.
+    pub robot: Option<u8>,
+    /// The running child, until reaped.
+    pub child: Option<Child>,
+    /// Its pid when started.
+    pub pid: u32,
+    /// Exit code once reaped (signal deaths are 128 + signal).
+    pub exit_code: Option<i32>,
+    /// Whether it was asked to stop.
+    pub stopping: bool,
+    /// Restarts so far.
+    pub restarts: u32,
+    /// When it died unexpectedly and waits for its restart: the restart time.
+    pub restart_at: Option<u64>,
+    /// Its own restarts within the intensity window (for the back-off).
+    recent: VecDeque<u64>,
+}
+
+/// What happened to a service.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum EventKind {
+    /// Started (first time or restart).
+    Started {
+        /// Its pid.
+        pid: u32,
+        /// 0 for the first start.
+        restart: u32,
+    },
+    /// Died without being asked to stop.
+    Died {
+        /// Its pid.
+        pid: u32,
+        /// Exit code, 128 + signal for a signal death.
+        code: i32,
+        /// When it will be restarted, if it will.
+        restart_in_ms: Option<u64>,
+    },
+    /// The restart intensity was exceeded: the stack stops.
+    GaveUp {
+        /// Why.
+        reason: String,
+    },
+}
+
+/// A supervisor event.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Event {
+    /// `CLOCK_MONOTONIC` time.
+    pub t_ns: u64,
+    /// The service.
+    pub service: String,
+    /// What.
+    pub kind: EventKind,
+}
+
+impl Event {
+    fn json(&self) -> serde_json::Value {
+        let mut v = serde_json::json!({"t_ns": self.t_ns, "service": self.service});
+        let o = v.as_object_mut().expect("an object");
+        match &self.kind {
+            EventKind::Started { pid, restart } => {
+                o.insert("event".into(), "started".into());
+                o.insert("pid".into(), (*pid).into());
+                o.insert("restart".into(), (*restart).into());
+            }
+            EventKind::Died {
+                pid,
+                code,
+                restart_in_ms,
+            } => {
+                o.insert("event".into(), "died".into());
+                o.insert("pid".into(), (*pid).into());
+                o.insert("code".into(), (*code).into());
+                o.insert("restart_in_ms".into(), serde_json::json!(restart_in_ms));
+            }
+            EventKind::GaveUp { reason } => {
+                o.insert("event".into(), "gave-up".into());
+                o.insert("reason".into(), reason.clone().into());
+            }
+        }
+        v
+    }
+}
+
+/// The services of a stack, in start order.
+pub fn service_list(config: &StackConfig) -> Vec<Service> {
+    let mut list = vec![Service::new("field-sim", "field-sim", None)];
+    for r in &config.robots {
+        list.push(Service::new(
+            &format!("srp-tx-{}", r.id),
+            "srp-tx",
+            Some(r.id),
+        ));
+    }
+    for (name, bin) in [
+        ("control", "control"),
+        ("strategy", "strategy"),
+        ("vision", "vision"),
+    ] {
+        list.push(Service::new(name, bin, None));
+    }
+    list
+}
+
+impl Service {
+    fn new(name: &str, binary: &'static str, robot: Option<u8>) -> Service {
+        Service {
+            name: name.to_string(),
+            binary,
+            robot,
+            child: None,
+            pid: 0,
+            exit_code: None,
+            stopping: false,
+            restarts: 0,
+            restart_at: None,
+            recent: VecDeque::new(),
+        }
+    }
+
+    fn spawn(&mut self, bin_dir: &Path, config_file: &Path, out: &Path) -> anyhow::Result<()> {
+        let exe = bin_dir.join(self.binary);
+        if !exe.exists() {
+            bail!(
+                "{} is missing: build the whole workspace first (cargo build --release --workspace)",
+                exe.display()
+            );
+        }
+        let log_dir = out.join("logs");
+        runtime::report::create_private_dir(&log_dir)?;
+        let log = fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(log_dir.join(format!("{}.log", self.name)))?;
+        let mut cmd = Command::new(&exe);
+        cmd.arg("--config")
+            .arg(config_file)
+            .arg("--out")
+            .arg(out)
+            .stdin(Stdio::null())
+            .stdout(log.try_clone()?)
+            .stderr(log)
+            .process_group(0);
+        if let Some(id) = self.robot {
+            cmd.arg("--robot").arg(id.to_string());
+        }
+        // A child must not outlive the launcher: if soccer dies (even by kill -9), the kernel
+        // sends the child SIGTERM and it stops as on Ctrl-C.
+        let parent = std::process::id() as libc::pid_t;
+        // SAFETY: prctl, getppid and _exit are async-signal-safe; nothing is allocated.
+        unsafe {
+            cmd.pre_exec(move || {
+                libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
+                if libc::getppid() != parent {
+                    libc::_exit(1);
+                }
+                Ok(())
+            });
+        }
+        let child = cmd
+            .spawn()
+            .with_context(|| format!("cannot start {}", exe.display()))?;
+        self.pid = child.id();
+        self.child = Some(child);
+        self.exit_code = None;
+        self.stopping = false;
+        self.restart_at = None;
+        Ok(())
+    }
+
+    /// Reaps the child if it exited; true if it did just now.
+    pub fn reap(&mut self) -> bool {
+        let Some(child) = self.child.as_mut() else {
+            return false;
+        };
+        match child.try_wait() {
+            Ok(Some(status)) => {
+                use std::os::unix::process::ExitStatusExt;
+                self.exit_code = Some(
+                    status
+                        .code()
+                        .unwrap_or_else(|| 128 + status.signal().unwrap_or(0)),
+                );
+                self.child = None;
+                true
+            }
+            _ => false,
+        }
+    }
+
+    /// Sends `sig` to the service's process group (nothing if it is not running).
+    pub fn signal(&mut self, sig: libc::c_int) {
+        if self.child.is_some() {
+            // SAFETY: signalling our own child's process group; the child is not reaped yet,
+            // so its pid cannot have been reused.
+            unsafe { libc::kill(-(self.pid as i32), sig) };
+        }
+    }
+
+    /// Whether the process is running (not reaped).
+    pub fn running(&self) -> bool {
+        self.child.is_some()
+    }
+}
+
+/// Stops the services of `group` (names or binary names): SIGTERM, wait up to `grace`, then
+/// SIGKILL; every child is reaped.
+pub fn stop_group(services: &mut [Service], group: &[&str], grace: Duration) {
+    let selected = |s: &Service| group.iter().any(|g| s.name == *g || s.binary == *g);
+    for s in services.iter_mut().filter(|s| selected(s)) {
+        s.stopping = true;
+        s.restart_at = None;
+        s.signal(libc::SIGTERM);
+    }
+    let deadline = monotonic_ns() + grace.as_nanos() as u64;
+    loop {
+        let mut alive = 0;
+        for s in services.iter_mut().filter(|s| selected(s)) {
+            s.reap();
+            if s.child.is_some() {
+                alive += 1;
+            }
+        }
+        if alive == 0 {
+            return;
+        }
+        if monotonic_ns() >= deadline {
+            for s in services.iter_mut().filter(|s| selected(s)) {
+                if s.child.is_some() {
+                    eprintln!(
+                        "warning: {} did not stop within {grace:?}; killing it",
+                        s.name
+                    );
+                    s.signal(libc::SIGKILL);
+                    if let Some(c) = s.child.as_mut() {
+                        let _ = c.wait();
+                    }
+                    s.reap();
+                    if s.exit_code.is_none() {
+                        s.exit_code = Some(128 + libc::SIGKILL);
+                    }
+                    s.child = None;
+                }
+            }
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+/// The restart policy of [`SupervisionSection`], in nanoseconds.
+#[derive(Debug, Clone, Copy)]
+pub struct RestartPolicy {
+    /// Restarts allowed within `window_ns`.
+    pub max_restarts: u32,
+    /// The intensity window.
+    pub window_ns: u64,
+    /// First back-off.
+    pub backoff_initial_ns: u64,
+    /// Back-off cap.
+    pub backoff_max_ns: u64,
+}
+
+impl RestartPolicy {
+    /// From the config section.
+    pub fn from_config(s: &SupervisionSection) -> RestartPolicy {
+        let ns = |ms: f64| (ms * 1e6) as u64;
+        RestartPolicy {
+            max_restarts: s.max_restarts,
+            window_ns: (s.within_s * 1e9) as u64,
+            backoff_initial_ns: ns(s.backoff_initial_ms),
+            backoff_max_ns: ns(s.backoff_max_ms),
+        }
+    }
+
+    /// The back-off before a restart of a service that was restarted `recent` times within
+    /// the window already: initial × 2^recent, capped.
+    pub fn backoff_ns(&self, recent: usize) -> u64 {
+        let factor = 1u64 << recent.min(20);
+        self.backoff_initial_ns
+            .saturating_mul(factor)
+            .min(self.backoff_max_ns)
+    }
+}
+
+/// Every restart of the stack within the intensity window: decides whether one more is
+/// allowed.
+#[derive(Debug, Default)]
+pub struct Intensity {
+    restarts: VecDeque<u64>,
+}
+
+impl Intensity {
+    /// Records a restart at `now_ns`; false if it exceeds the policy (more than
+    /// `max_restarts` within the window).
+    pub fn allow(&mut self, policy: &RestartPolicy, now_ns: u64) -> bool {
+        while self
+            .restarts
+            .front()
+            .is_some_and(|t| now_ns.saturating_sub(*t) > policy.window_ns)
+        {
+            self.restarts.pop_front();
+        }
+        if self.restarts.len() >= policy.max_restarts as usize {
+            return false;
+        }
+        self.restarts.push_back(now_ns);
+        true
+    }
+
+    /// Restarts within the window as of the last [`Intensity::allow`].
+    pub fn recent(&self) -> usize {
+        self.restarts.len()
+    }
+}
+
+/// One running stack's processes under supervision.
+pub struct Stack {
+    /// The services, in start order.
+    pub services: Vec<Service>,
+    bins: PathBuf,
+    config_file: PathBuf,
+    out: PathBuf,
+    policy: RestartPolicy,
+    intensity: Intensity,
+    events_log: Option<fs::File>,
+    /// Every event so far.
+    pub events: Vec<Event>,
+    /// `proc/stack.ready` was written: every service has its ports.
+    pub assembled: bool,
+}
+
+impl Stack {
+    /// A stack of `config`'s services, not started; `config_file` is what the services read.
+    pub fn new(
+        config: &StackConfig,
+        bins: PathBuf,
+        config_file: PathBuf,
+        out: PathBuf,
+    ) -> anyhow::Result<Stack> {
+        let events_log = fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(out.join(EVENTS_FILE))
+            .with_context(|| format!("cannot open {}", out.join(EVENTS_FILE).display()))?;
+        Ok(Stack {
+            services: service_list(config),
+            bins,
+            config_file,
+            out,
+            policy: RestartPolicy::from_config(&config.supervision),
+            intensity: Intensity::default(),
+            events_log: Some(events_log),
+            events: Vec::new(),
+            assembled: false,
+        })
+    }
+
+    fn record(&mut self, service: &str, kind: EventKind) {
+        let e = Event {
+            t_ns: monotonic_ns(),
+            service: service.to_string(),
+            kind,
+        };
+        if let Some(f) = self.events_log.as_mut() {
+            // One write per line: a crash leaves whole lines.
+            let line = format!("{}\n", e.json());
+            if let Err(err) = f.write_all(line.as_bytes()) {
+                eprintln!("warning: cannot append to {EVENTS_FILE}: {err}; events no longer logged");
+                self.events_log = None;
+            }
+        }
+        self.events.push(e);
+    }
+
+    /// Starts every service, in order.
+    pub fn start_all(&mut self) -> anyhow::Result<()> {
+        // Readiness files of an earlier run (or incarnation) into the same folder would
+        // announce this stack assembled before it is.
+        let proc_dir = self.out.join("proc");
+        runtime::report::create_private_dir(&proc_dir)?;
+        for entry in fs::read_dir(&proc_dir)?.flatten() {
+            if entry.path().extension().is_some_and(|e| e == "ready") {
+                fs::remove_file(entry.path())?;
+            }
+        }
+        self.assembled = false;
+        for i in 0..self.services.len() {
+            self.start(i)?;
+            if self.services[i].name == "field-sim" {
+                // The world creates the robots' link endpoints; give it a moment.
+                std::thread::sleep(Duration::from_millis(150));
+            }
+        }
+        Ok(())
+    }
+
+    fn start(&mut self, i: usize) -> anyhow::Result<()> {
+        let (bins, cfg, out) = (&self.bins, &self.config_file, &self.out);
+        self.services[i].spawn(bins, cfg, out)?;
+        let s = &self.services[i];
+        let (name, pid, restart) = (s.name.clone(), s.pid, s.restarts);
+        self.record(&name, EventKind::Started { pid, restart });
+        Ok(())
+    }
+
+    /// Index of the service named `name`.
+    pub fn index(&self, name: &str) -> Option<usize> {
+        self.services.iter().position(|s| s.name == name)
+    }
+
+    /// Sends `sig` to the service named `name`; false if there is none running.
+    pub fn signal(&mut self, name: &str, sig: libc::c_int) -> bool {
+        match self.index(name) {
+            Some(i) if self.services[i].running() => {
+                self.services[i].signal(sig);
+                true
+            }
+            _ => false,
+        }
+    }
+
+    /// Reaps what died, schedules restarts and starts what is due. `Err` with the reason
+    /// when the restart intensity is exceeded or a restart cannot be spawned.
+    pub fn poll(&mut self) -> Result<(), String> {
+        let now = monotonic_ns();
+        for i in 0..self.services.len() {
+            let s = &mut self.services[i];
+            if !s.reap() || s.stopping {
+                continue;
+            }
+            let (name, pid, code) = (s.name.clone(), s.pid, s.exit_code.unwrap_or(-1));
+            if code == EXIT_BAD_CONFIG {
+                // A bad config does not get better by restarting.
+                self.record(&name, EventKind::Died { pid, code, restart_in_ms: None });
+                let reason = format!(
+                    "{name} (pid {pid}) refused its config (exit code {code}); see {}/logs/{name}.log",
+                    self.out.display()
+                );
+                self.record(&name, EventKind::GaveUp { reason: reason.clone() });
+                return Err(reason);
+            }
+            if !self.intensity.allow(&self.policy, now) {
+                self.record(&name, EventKind::Died { pid, code, restart_in_ms: None });
+                let reason = format!(
+                    "restart intensity exceeded: {name} (pid {pid}) exited with code {code}, \
+                     and {} restarts within {:.0} s is the limit (supervision.max_restarts); \
+                     see {}/logs/{name}.log",
+                    self.policy.max_restarts,
+                    self.policy.window_ns as f64 * 1e-9,
+                    self.out.display()
+                );
+                self.record(&name, EventKind::GaveUp { reason: reason.clone() });
+                return Err(reason);
+            }
+            let s = &mut self.services[i];
+            while s
+                .recent
+                .front()
+                .is_some_and(|t| now.saturating_sub(*t) > self.policy.window_ns)
+            {
+                s.recent.pop_front();
+            }
+            let wait = self.policy.backoff_ns(s.recent.len());
+            s.recent.push_back(now);
+            s.restart_at = Some(now + wait);
+            eprintln!(
+                "warning: {name} (pid {pid}) exited with code {code}; restarting it in {} ms",
+                wait / 1_000_000
+            );
+            self.record(
+                &name,
+                EventKind::Died {
+                    pid,
+                    code,
+                    restart_in_ms: Some(wait / 1_000_000),
+                },
+            );
+        }
+        for i in 0..self.services.len() {
+            if self.services[i].restart_at.is_some_and(|t| now >= t) {
+                self.services[i].restarts += 1;
+                if let Err(e) = self.start(i) {
+                    return Err(format!("cannot restart {}: {e:#}", self.services[i].name));
+                }
+            }
+        }
+        if !self.assembled
+            && self
+                .services
+                .iter()
+                .all(|s| ready_file(&self.out, &s.name).exists())
+        {
+            // Every service has its ports: from here on nobody joins, and each service's
+            // steady state may begin (runtime::service::WarmUp).
+            let path = self.out.join("proc").join(STACK_READY);
+            if let Err(e) = runtime::report::write_atomic(&path, b"") {
+                return Err(format!("cannot write {}: {e}", path.display()));
+            }
+            self.assembled = true;
+        }
+        Ok(())
+    }
+
+    /// Sends `sig` to every running service.
+    pub fn signal_all(&mut self, sig: libc::c_int) {
+        for s in &mut self.services {
+            s.signal(sig);
+        }
+    }
+
+    /// The ordered stop: the producers of commands first, then the transmitters (they send
+    /// stop frames before closing their links), then the world. Every child is reaped.
+    pub fn stop_all(&mut self) {
+        let grace = Duration::from_millis(600);
+        stop_group(&mut self.services, &["vision", "strategy", "control"], grace);
+        stop_group(&mut self.services, &["srp-tx"], grace);
+        stop_group(&mut self.services, &["field-sim"], grace);
+    }
+
+    /// `kill -9` of every service at once, every child reaped; nothing is restarted.
+    pub fn kill_all(&mut self) {
+        for s in &mut self.services {
+            s.stopping = true;
+            s.restart_at = None;
+            s.signal(libc::SIGKILL);
+        }
+        for i in 0..self.services.len() {
+            let s = &mut self.services[i];
+            if let Some(c) = s.child.as_mut() {
+                let _ = c.wait();
+            }
+            if s.reap() {
+                let (name, pid, code) = (s.name.clone(), s.pid, s.exit_code.unwrap_or(-1));
+                self.record(&name, EventKind::Died { pid, code, restart_in_ms: None });
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn policy() -> RestartPolicy {
+        RestartPolicy {
+            max_restarts: 3,
+            window_ns: 10_000_000_000,
+            backoff_initial_ns: 50_000_000,
+            backoff_max_ns: 300_000_000,
+        }
+    }
+
+    #[test]
+    fn backoff_doubles_and_is_capped() {
+        let p = policy();
+        let ms: Vec<u64> = (0..6).map(|k| p.backoff_ns(k) / 1_000_000).collect();
+        assert_eq!(ms, [50, 100, 200, 300, 300, 300]);
+        assert_eq!(p.backoff_ns(usize::MAX), 300_000_000);
+    }
+
+    #[test]
+    fn intensity_allows_max_restarts_within_the_window_then_refuses() {
+        let p = policy();
+        let mut i = Intensity::default();
+        let s = 1_000_000_000;
+        assert!(i.allow(&p, s));
+        assert!(i.allow(&p, 2 * s));
+        assert!(i.allow(&p, 3 * s));
+        assert!(!i.allow(&p, 4 * s), "the fourth within 10 s");
+        // The first falls out of the window at 11 s + 1 ns: one more is allowed again.
+        assert!(!i.allow(&p, 11 * s));
+        assert!(i.allow(&p, 11 * s + 1));
+        assert_eq!(i.recent(), 3);
+    }
+
+    #[test]
+    fn zero_restarts_means_the_first_death_stops_the_stack() {
+        let p = RestartPolicy {
+            max_restarts: 0,
+            ..policy()
+        };
+        assert!(!Intensity::default().allow(&p, 1));
+    }
+}
