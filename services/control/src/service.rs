@@ -11,6 +11,7 @@ use shared_types::hops;
 use shared_types::services as names;
 use shared_types::time::monotonic_ns;
 use shared_types::{
+    EStop,
     ControlStatus, GameState, LinkStatus, RobotCommand, TeamCommand, MAX_TEAM_SIZE,
 };
 
@@ -42,6 +43,8 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
         cmd_pubs.push(ipc.publisher::<RobotCommand>(&names::robot_command(id), Qos::STATE)?);
     }
     let status_pub = ipc.publisher::<ControlStatus>(names::CONTROL_STATUS, Qos::STATE)?;
+    let estop_sub = ipc.subscriber::<EStop>(names::ESTOP, Qos::STREAM)?;
+    let mut estops = 0u64;
 
     let latency = LatencyLog::create(&ctx.out, &ctx.name)?;
     let mut rec = latency.recorder(&HOPS)?;
@@ -104,8 +107,17 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
                 inputs.links[id] = Some(l);
             }
         }
+        let mut estop_now = false;
+        while let Ok(Some(e)) = estop_sub.next() {
+            if estops == 0 {
+                eprintln!("control: emergency stop requested by pid {}", e.pid);
+            }
+            estops += 1;
+            estop_now = true;
+            control.estop();
+        }
         let tick_due = now >= next_tick;
-        if inputs.team.is_none() && !tick_due {
+        if inputs.team.is_none() && !tick_due && !estop_now {
             continue;
         }
         let out = control.step(now, &inputs);
@@ -151,6 +163,7 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
         "commands_in": commands_in,
         "commands_out": commands_out,
         "port_errors": port_errors,
+        "estop_requests": estops,
         "ticks_by_mode": {
             "connecting": modes[0], "strategy": modes[1], "safe": modes[2],
             "stopped": modes[3], "estop": modes[4],

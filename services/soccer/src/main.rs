@@ -51,6 +51,16 @@ enum Command {
         #[arg(long)]
         once: bool,
     },
+    /// Emergency stop: control stops every robot of the running stack and stays stopped
+    /// until the stack is restarted. Exits 0 once control confirms.
+    Estop {
+        /// The stack config (for the prefix).
+        #[arg(long, default_value = "config/stack.toml")]
+        config: PathBuf,
+        /// The stack prefix (overrides stack.prefix).
+        #[arg(long)]
+        prefix: Option<String>,
+    },
     /// Rebuild a run's latency report from its interval logs alone: DIR/latency/<hop>.hgrm,
     /// DIR/latency/latency.svg and the table (works on a run that was killed).
     Report {
@@ -139,6 +149,7 @@ fn main() {
             dir,
             once,
         }),
+        Command::Estop { config, prefix } => soccer::estop::estop_command(config, prefix),
         Command::Report { dir } => soccer::latency_report::report_command(&dir),
         Command::Train {
             algo,

@@ -36,6 +36,7 @@ use shared_types::{
     MAX_TEAM_SIZE,
 };
 
+use crate::estop::EStopSender;
 use crate::launch::RUN_DIR_FILE;
 
 /// Arguments of `soccer top`.
@@ -200,7 +201,7 @@ fn run(stack: &Stack, once: bool) -> Result<i32, runtime::ipc::IpcError> {
         // Only input processing is changed: output still turns `\n` into `\r\n`.
         let _ = write!(out, "\x1b[H\x1b[2J{}", render(&view));
         if keys {
-            let _ = write!(out, "\nq quits");
+            let _ = write!(out, "\nq quits, e emergency stop{}", live.estop_note);
         }
         let _ = out.flush();
         if launcher_pid(&stack.stack_dir).is_none() {
@@ -210,6 +211,7 @@ fn run(stack: &Stack, once: bool) -> Result<i32, runtime::ipc::IpcError> {
         }
         match wait(REFRESH, keys.then_some(libc::STDIN_FILENO)) {
             Some(Action::Quit) => break,
+            Some(Action::EStop) => live.estop(),
             None if runtime::signals::requested() => break,
             None => {}
         }
@@ -224,14 +226,15 @@ fn run(stack: &Stack, once: bool) -> Result<i32, runtime::ipc::IpcError> {
 enum Action {
     /// Leave top.
     Quit,
-    // The emergency stop (a later issue) becomes one more action here, `EStop`, bound to
-    // its key in `action_for` and carried out in `run`'s match on `wait`'s result.
+    /// Emergency stop of every robot (`e`).
+    EStop,
 }
 
 /// The action of a key byte, if any.
 fn action_for(byte: u8) -> Option<Action> {
     match byte {
         b'q' | b'Q' | 0x03 => Some(Action::Quit),
+        b'e' | b'E' => Some(Action::EStop),
         _ => None,
     }
 }
@@ -321,6 +324,9 @@ struct Live {
     telemetry: Option<SimTelemetry>,
     control: Option<ControlStatus>,
     links: BTreeMap<u8, LinkStatus>,
+    estop: EStopSender,
+    /// What the last `e` did, shown under the view.
+    estop_note: String,
     _ipc: Ipc,
 }
 
@@ -343,8 +349,21 @@ impl Live {
             telemetry: None,
             control: None,
             links: BTreeMap::new(),
+            estop: EStopSender::new(&ipc)?,
+            estop_note: String::new(),
             _ipc: ipc,
         })
+    }
+
+    /// Sends the emergency stop and notes whether control confirmed it.
+    fn estop(&mut self) {
+        self.estop_note = match self.estop.stop_and_confirm(Duration::from_secs(1)) {
+            Some(d) => format!(
+                "   EMERGENCY STOP confirmed by control in {:.1} ms",
+                d.as_secs_f64() * 1e3
+            ),
+            None => "   emergency stop NOT confirmed by control within 1 s".to_string(),
+        };
     }
 
     /// Takes the newest sample of every service (a failed receive keeps the last one).
