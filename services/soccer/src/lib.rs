@@ -8,6 +8,7 @@
 
 pub mod estop;
 pub mod evaluate;
+pub mod faults;
 pub mod experiment;
 pub mod headless;
 pub mod latency_report;

@@ -61,6 +61,28 @@ enum Command {
         #[arg(long)]
         prefix: Option<String>,
     },
+    /// Run fault scenarios (config/faults/*.toml) against a live stack: DIR/faults.json,
+    /// DIR/faults.md and a table; exits 0 only if every scenario passed.
+    Faults {
+        /// The stack config.
+        #[arg(long, default_value = "config/stack.toml")]
+        config: PathBuf,
+        /// `all`, or scenario names separated by commas.
+        #[arg(long, default_value = "all")]
+        scenario: String,
+        /// The scenario folder (default: faults/ beside the config).
+        #[arg(long)]
+        faults_dir: Option<PathBuf>,
+        /// The opposing team (default basic).
+        #[arg(long)]
+        opponent: Option<String>,
+        /// The stack prefix (overrides stack.prefix).
+        #[arg(long)]
+        prefix: Option<String>,
+        /// The report folder.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Rebuild a run's latency report from its interval logs alone: DIR/latency/<hop>.hgrm,
     /// DIR/latency/latency.svg and the table (works on a run that was killed).
     Report {
@@ -150,6 +172,21 @@ fn main() {
             once,
         }),
         Command::Estop { config, prefix } => soccer::estop::estop_command(config, prefix),
+        Command::Faults {
+            config,
+            scenario,
+            faults_dir,
+            opponent,
+            prefix,
+            out,
+        } => soccer::faults::faults_command(soccer::faults::FaultsArgs {
+            config,
+            scenario,
+            faults_dir,
+            out,
+            prefix,
+            opponent,
+        }),
         Command::Report { dir } => soccer::latency_report::report_command(&dir),
         Command::Train {
             algo,

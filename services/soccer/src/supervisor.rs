@@ -543,6 +543,8 @@ impl Stack {
     /// The ordered stop: the producers of commands first, then the transmitters (they send
     /// stop frames before closing their links), then the world. Every child is reaped.
     pub fn stop_all(&mut self) {
+        // A stalled (SIGSTOPped) service cannot act on SIGTERM.
+        self.signal_all(libc::SIGCONT);
         let grace = Duration::from_millis(600);
         stop_group(&mut self.services, &["vision", "strategy", "control"], grace);
         stop_group(&mut self.services, &["srp-tx"], grace);
