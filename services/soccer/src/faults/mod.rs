@@ -707,24 +707,31 @@ fn run(config: &StackConfig, args: &FaultsArgs, scenarios: &[Scenario]) -> anyho
     }
     h.stack.signal_all(runtime::signals::STACK_STOPPING);
     h.stack.stop_all();
+    // The runner's own ports go before the stack's files are removed.
+    let Harness {
+        stack,
+        failed,
+        interrupted,
+        ..
+    } = h;
     let wall_s = (monotonic_ns() - started) as f64 * 1e-9;
     let (removed, left) = launch::remove_resources(&prepared.prefix);
     let outcome = Outcome {
-        failed: h.failed.clone(),
-        interrupted: h.interrupted,
+        failed,
+        interrupted,
     };
     launch::write_summary(crate::summary::Inputs {
         config,
         out: &out,
         wall_s,
-        services: &h.stack.services,
+        services: &stack.services,
         vision_error: crate::evaluate::VisionError::default(),
         last_game: None,
         outcome: &outcome,
         iceoryx2_files_removed: removed,
         iceoryx2_files_left: left,
     })?;
-    let problems = data_problems(&out, &h.stack);
+    let problems = data_problems(&out, &stack);
     let data_lost = !problems.is_empty();
     let limits = Limits {
         stale_drive_ms: config.srp.watchdog_ms as f64 + 1e3 / config.physics.rate_hz as f64,
