@@ -349,7 +349,7 @@ fn processes_mentioning(needle: &str) -> Vec<i32> {
 }
 
 #[test]
-fn killing_the_launcher_takes_its_services_down_and_the_prefix_starts_again() {
+fn a_stack_killed_with_kill_9_of_everything_starts_again_under_its_prefix() {
     let _one = serial();
     let out = tempfile::tempdir().unwrap();
     let prefix = unique_prefix("k9");
@@ -367,8 +367,19 @@ fn killing_the_launcher_takes_its_services_down_and_the_prefix_starts_again() {
         processes_mentioning(&needle).len() >= 9,
         "the services are running"
     );
-    soccer.kill().unwrap(); // SIGKILL: no chance to stop anything in order
+    // kill -9 of everything at once, the launcher and every service: nothing stops in order
+    // and nothing removes its iceoryx2 files.
+    let services = processes_mentioning(&needle);
+    soccer.kill().unwrap();
+    for pid in services {
+        // SAFETY: plain kill(2) of a pid we found running.
+        unsafe { libc::kill(pid, libc::SIGKILL) };
+    }
     soccer.wait().unwrap();
+    assert!(
+        !runtime::ipc::stack_resources(&prefix).is_empty(),
+        "a killed stack leaves its files"
+    );
     let deadline = Instant::now() + Duration::from_secs(20);
     while !processes_mentioning(&needle).is_empty() {
         assert!(
@@ -380,15 +391,16 @@ fn killing_the_launcher_takes_its_services_down_and_the_prefix_starts_again() {
     }
     // The same prefix starts again, cleaning what the killed run left.
     let second = out.path().join("second");
-    let status = Command::new(soccer_bin())
+    let o = Command::new(soccer_bin())
         .current_dir(workspace_root())
         .args(["run", "--duration", "4", "--prefix", &prefix])
         .arg("--out")
         .arg(&second)
-        .stdout(Stdio::null())
-        .status()
+        .output()
         .unwrap();
-    assert!(status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("stale iceoryx2 files"), "{err}");
     let s = read_summary(&second);
     assert!(s["processes"]
         .as_array()
@@ -452,4 +464,50 @@ fn a_killed_service_keeps_its_latency_log_and_the_report_still_works() {
         .expect("soccer report runs");
     assert!(report.status.success(), "{report:?}");
     assert!(String::from_utf8_lossy(&report.stdout).contains("vision"));
+}
+
+/// One stack per prefix: a second `soccer run` with the same prefix is refused with a clear
+/// message and touches nothing of the first, which runs on to a clean end.
+#[test]
+fn a_second_stack_with_the_same_prefix_is_refused() {
+    let _one = serial();
+    let out = tempfile::tempdir().unwrap();
+    let prefix = unique_prefix("dup");
+    let _cleanup = Cleanup(prefix.clone());
+    let first = Command::new(soccer_bin())
+        .current_dir(workspace_root())
+        .args(["run", "--duration", "8", "--prefix", &prefix])
+        .arg("--out")
+        .arg(out.path().join("first"))
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let ready = out.path().join("first/proc/field-sim.ready");
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while !ready.exists() {
+        assert!(Instant::now() < deadline, "the first stack did not start");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let o = Command::new(soccer_bin())
+        .current_dir(workspace_root())
+        .args(["run", "--duration", "2", "--prefix", &prefix])
+        .arg("--out")
+        .arg(out.path().join("second"))
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("already running") && err.contains(&prefix),
+        "{err}"
+    );
+    let status = first.wait_with_output().unwrap().status;
+    assert!(status.success(), "the first stack was disturbed: {status}");
+    let s = read_summary(&out.path().join("first"));
+    assert!(s["processes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|p| p["exit_code"] == 0 && p["restarts"] == 0));
 }
