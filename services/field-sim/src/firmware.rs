@@ -7,9 +7,21 @@
 //!
 //! **Radio model.** Bytes become available to the decoder at the configured baud rate, 10
 //! bits per byte (8N1): a byte read from the socket at `t` is delivered at
-//! `max(t, previous delivery) + ceil(10 s / baud)`. The thread sleeps until the last byte of
-//! a frame is delivered before it judges the frame, so the airtime shows in the latency, and
-//! a transmitter that writes faster than the baud rate fills the socket buffer and stalls.
+//! `max(t + latency, previous delivery) + ceil(10 s / baud)`, where `latency` is 0 unless a
+//! latency fault is in force. A frame is judged when its last byte is delivered, so the
+//! airtime shows in the latency. Decoded frames wait for their delivery in a fixed queue of
+//! [`IN_FLIGHT`] frames; the thread reads the socket only while the radio has caught up
+//! (delivery of the bytes read so far due within `latency`) and the queue has room, so a
+//! transmitter that writes faster than the baud rate fills the socket buffer and stalls.
+//!
+//! **Faults** (set by the physics loop with [`FirmwareHandle::set_link_faults`], read by
+//! the thread from atomics; an eventfd wakes it at once):
+//! * link down: the connection is closed and the listening socket too (its file stays), so
+//!   the transmitter sees write errors and then refused connections; frames in the air are
+//!   lost. When the link comes back the socket is bound again and a connection is accepted.
+//! * corruption: each byte read is, with the given probability, flipped in one bit before
+//!   the decoder, drawn from the robot's seeded [`Rng`] (deterministic for a byte stream).
+//! * latency: added to every byte's delivery, as above.
 //!
 //! **Wheels.** The physics loop reads [`FirmwareHandle::wheel_ref`] each step; it only takes
 //! a short lock and never waits for I/O. The wheels are zero when no frame was accepted
@@ -21,11 +33,11 @@
 //! All times are `CLOCK_MONOTONIC` nanoseconds ([`shared_types::time::monotonic_ns`]).
 
 use std::io::{self, Read};
-use std::os::fd::AsRawFd;
+use std::os::fd::{AsRawFd, FromRawFd, OwnedFd};
 use std::os::unix::fs::{FileTypeExt, PermissionsExt};
 use std::os::unix::net::{UnixListener, UnixStream};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::thread::JoinHandle;
 
@@ -33,11 +45,16 @@ use shared_types::time::monotonic_ns;
 use shared_types::FirmwareCounters;
 use srp::{Acceptor, DecodeError, Decoder, Frame, Verdict};
 
-/// How long the listener thread waits in `poll` (and sleeps at most in one go) before it
-/// looks at the shutdown and power-cycle requests again.
+use crate::faults::{hit, LinkFaults};
+use crate::rng::Rng;
+
+/// How long the listener thread waits in `poll` at most before it looks at its flags again
+/// (they also wake it at once through its eventfd).
 const CONTROL_PERIOD_MS: u64 = 10;
 /// Bytes read from the socket at once.
 const READ_CHUNK: usize = 64;
+/// Decoded frames that wait for the delivery of their last byte, at most.
+pub const IN_FLIGHT: usize = 1024;
 
 /// Settings of one robot's firmware.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -54,6 +71,19 @@ pub struct FirmwareConfig {
     pub baud: u32,
     /// The wheels stop when no frame was accepted for this long. Must be positive.
     pub watchdog_ms: u32,
+    /// Seed of the robot's fault draws (which bytes a corruption fault flips).
+    pub seed: u64,
+}
+
+/// What the faults did to one robot's link so far.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct FaultEffects {
+    /// Bytes flipped in one bit by a corruption fault.
+    pub bytes_corrupted: u64,
+    /// Connections closed because the link went down.
+    pub connections_dropped: u64,
+    /// Times the link went down.
+    pub link_downs: u64,
 }
 
 /// The wheel reference the firmware drives at one instant.
@@ -98,6 +128,15 @@ pub enum FirmwareError {
         op: &'static str,
         /// The socket path.
         path: PathBuf,
+        /// The OS error.
+        #[source]
+        source: io::Error,
+    },
+    /// The eventfd that wakes the listener thread could not be created.
+    #[error("robot {robot_id}: cannot create the firmware's eventfd: {source}")]
+    Wake {
+        /// Robot id.
+        robot_id: u8,
         /// The OS error.
         #[source]
         source: io::Error,
@@ -184,12 +223,36 @@ struct Shared {
     generation: AtomicU64,
     stop: AtomicBool,
     watchdog_ns: u64,
+    /// Link faults in force ([`LinkFaults`]).
+    link_down: AtomicBool,
+    corrupt_per_mille: AtomicU32,
+    latency_ns: AtomicU64,
+    /// [`FaultEffects`].
+    bytes_corrupted: AtomicU64,
+    connections_dropped: AtomicU64,
+    link_downs: AtomicU64,
+    /// Written to wake the listener thread (non-blocking eventfd).
+    wake: OwnedFd,
 }
 
 impl Shared {
     fn lock(&self) -> MutexGuard<'_, State> {
         // The state is plain data and stays consistent even if a holder panicked.
         self.state.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// Wakes the listener thread from its poll. Never blocks.
+    fn wake(&self) {
+        let one = 1u64;
+        // SAFETY: writes 8 bytes from a live u64 to our own non-blocking eventfd. A full
+        // counter (EAGAIN) means a wake-up is pending anyway.
+        let _ = unsafe {
+            libc::write(
+                self.wake.as_raw_fd(),
+                (&one as *const u64).cast::<libc::c_void>(),
+                8,
+            )
+        };
     }
 }
 
@@ -228,22 +291,46 @@ impl FirmwareHandle {
                 reason: "watchdog_ms must be positive",
             });
         }
+        // SAFETY: eventfd has no memory arguments; a negative return is an error.
+        let wake = unsafe { libc::eventfd(0, libc::EFD_NONBLOCK | libc::EFD_CLOEXEC) };
+        if wake < 0 {
+            return Err(FirmwareError::Wake {
+                robot_id,
+                source: io::Error::last_os_error(),
+            });
+        }
+        // SAFETY: `wake` is a fresh descriptor that nothing else owns.
+        let wake = unsafe { OwnedFd::from_raw_fd(wake) };
         let listener = bind(robot_id, &config.socket_path)?;
         let shared = Arc::new(Shared {
             state: Mutex::new(State::default()),
             generation: AtomicU64::new(0),
             stop: AtomicBool::new(false),
             watchdog_ns: u64::from(config.watchdog_ms) * 1_000_000,
+            link_down: AtomicBool::new(false),
+            corrupt_per_mille: AtomicU32::new(0),
+            latency_ns: AtomicU64::new(0),
+            bytes_corrupted: AtomicU64::new(0),
+            connections_dropped: AtomicU64::new(0),
+            link_downs: AtomicU64::new(0),
+            wake,
         });
         let listen = Listen {
             shared: Arc::clone(&shared),
-            listener,
+            listener: Some(listener),
+            socket_path: config.socket_path.clone(),
+            robot_id,
             conn: None,
+            conn_epoch: 0,
+            judged_epoch: 0,
             decoder: Decoder::new(),
             acceptor: Acceptor::new(config.port, config.service),
             generation: 0,
             byte_ns: 10_000_000_000u64.div_ceil(u64::from(config.baud)),
             radio_free_ns: 0,
+            in_flight: InFlightQueue::new(),
+            link_down: false,
+            rng: Rng::new(config.seed),
             trace,
         };
         let thread = std::thread::Builder::new()
@@ -283,13 +370,37 @@ impl FirmwareHandle {
     /// socket stays bound, so a transmitter can reconnect; the counters are kept. Never
     /// blocks on I/O.
     pub fn power_cycle(&self) {
-        let mut st = self.shared.lock();
-        st.generation += 1;
-        st.command = None;
-        st.expired = false;
-        self.shared
-            .generation
-            .store(st.generation, Ordering::Release);
+        {
+            let mut st = self.shared.lock();
+            st.generation += 1;
+            st.command = None;
+            st.expired = false;
+            self.shared
+                .generation
+                .store(st.generation, Ordering::Release);
+        }
+        self.shared.wake();
+    }
+
+    /// Puts `faults` in force on the link (until the next call). The listener thread applies
+    /// them at once (it is woken); never blocks, never allocates.
+    pub fn set_link_faults(&self, faults: LinkFaults) {
+        let sh = &self.shared;
+        sh.corrupt_per_mille
+            .store(faults.corrupt_per_mille, Ordering::Relaxed);
+        sh.latency_ns.store(faults.latency_ns, Ordering::Relaxed);
+        sh.link_down.store(faults.down, Ordering::Release);
+        sh.wake();
+    }
+
+    /// What the faults did to the link so far.
+    pub fn fault_effects(&self) -> FaultEffects {
+        let sh = &self.shared;
+        FaultEffects {
+            bytes_corrupted: sh.bytes_corrupted.load(Ordering::Relaxed),
+            connections_dropped: sh.connections_dropped.load(Ordering::Relaxed),
+            link_downs: sh.link_downs.load(Ordering::Relaxed),
+        }
     }
 
     /// The socket path the transmitter connects to.
@@ -304,6 +415,7 @@ impl FirmwareHandle {
             return Ok(());
         };
         self.shared.stop.store(true, Ordering::Release);
+        self.shared.wake();
         let joined = thread.join();
         remove_socket_file(&self.socket_path);
         joined.map_err(|_| FirmwareError::ThreadPanicked {
@@ -363,17 +475,91 @@ fn bind(robot_id: u8, path: &Path) -> Result<UnixListener, FirmwareError> {
     Ok(listener)
 }
 
-/// Why a wait for a byte's delivery ended early.
-enum Interrupted {
-    Stop,
-    PowerCycle,
+/// A decoded frame (or rejected candidate) on its way through the air.
+#[derive(Debug, Clone, Copy)]
+struct InFlight {
+    result: Result<Frame, DecodeError>,
+    /// When its last byte is delivered.
+    deliver_ns: u64,
+    /// When its last byte was read from the socket.
+    t_read: u64,
+    /// The connection it came from.
+    conn_epoch: u64,
+}
+
+/// A fixed ring of [`IN_FLIGHT`] frames in delivery order (delivery times never decrease).
+struct InFlightQueue {
+    slots: Box<[InFlight]>,
+    head: usize,
+    len: usize,
+}
+
+impl InFlightQueue {
+    fn new() -> InFlightQueue {
+        let empty = InFlight {
+            result: Err(DecodeError::BadSync),
+            deliver_ns: 0,
+            t_read: 0,
+            conn_epoch: 0,
+        };
+        InFlightQueue {
+            slots: vec![empty; IN_FLIGHT].into_boxed_slice(),
+            head: 0,
+            len: 0,
+        }
+    }
+
+    fn room(&self) -> usize {
+        IN_FLIGHT - self.len
+    }
+
+    /// Adds `f` at the back; false (and `f` dropped) when full.
+    fn push(&mut self, f: InFlight) -> bool {
+        if self.len == IN_FLIGHT {
+            return false;
+        }
+        let i = (self.head + self.len) % IN_FLIGHT;
+        if let Some(slot) = self.slots.get_mut(i) {
+            *slot = f;
+        }
+        self.len += 1;
+        true
+    }
+
+    fn front(&self) -> Option<&InFlight> {
+        if self.len == 0 {
+            None
+        } else {
+            self.slots.get(self.head)
+        }
+    }
+
+    fn pop(&mut self) -> Option<InFlight> {
+        let f = *self.front()?;
+        self.head = (self.head + 1) % IN_FLIGHT;
+        self.len -= 1;
+        Some(f)
+    }
+
+    fn clear(&mut self) {
+        self.head = 0;
+        self.len = 0;
+    }
 }
 
 /// The listener thread's own state. Nothing here allocates after `spawn`.
 struct Listen {
     shared: Arc<Shared>,
-    listener: UnixListener,
+    /// The listening socket; `None` while the link is down (connections are refused).
+    listener: Option<UnixListener>,
+    socket_path: PathBuf,
+    robot_id: u8,
     conn: Option<UnixStream>,
+    /// Bumped by every new connection and power cycle (the reading side).
+    conn_epoch: u64,
+    /// Connection of the last frame judged: the session starts anew with the first frame of
+    /// a newer one.
+    judged_epoch: u64,
     decoder: Decoder,
     acceptor: Acceptor,
     /// Power-cycle generation this thread has handled.
@@ -382,6 +568,11 @@ struct Listen {
     byte_ns: u64,
     /// Delivery time of the last byte on the radio.
     radio_free_ns: u64,
+    in_flight: InFlightQueue,
+    /// Whether the thread has taken the link down.
+    link_down: bool,
+    /// The corruption fault's draws.
+    rng: Rng,
     /// Link-time recorder (hop 0), if the process traces latency.
     trace: Option<runtime::latency::Recorder>,
 }
@@ -394,12 +585,15 @@ impl Listen {
                 t.tick(monotonic_ns());
             }
             self.check_power_cycle();
-            let (listener_ready, conn_ready) = self.poll();
+            self.apply_link_state();
+            let latency_ns = self.shared.latency_ns.load(Ordering::Relaxed);
+            self.land(monotonic_ns());
+            let (listener_ready, conn_ready) = self.poll(monotonic_ns(), latency_ns);
             if listener_ready {
                 self.accept_connections();
             }
             if conn_ready {
-                self.read_connection(&mut buf);
+                self.read_connection(&mut buf, latency_ns);
             }
         }
     }
@@ -409,48 +603,141 @@ impl Listen {
         if g != self.generation {
             self.generation = g;
             self.conn = None;
+            self.conn_epoch += 1;
             self.decoder.reset();
             self.acceptor.reset_session();
+            self.in_flight.clear();
             self.radio_free_ns = 0;
             self.publish_garbage();
         }
     }
 
-    /// Waits up to [`CONTROL_PERIOD_MS`] for a new connection or bytes (or a hang-up).
-    fn poll(&self) -> (bool, bool) {
+    /// Takes the link down (closes the connection and the listening socket, loses the
+    /// frames in the air) or brings it back (binds the socket again; retried every round
+    /// until it works), as the physics loop asks.
+    fn apply_link_state(&mut self) {
+        let down = self.shared.link_down.load(Ordering::Acquire);
+        if down && !self.link_down {
+            self.link_down = true;
+            self.shared.link_downs.fetch_add(1, Ordering::Relaxed);
+            if self.conn.take().is_some() {
+                self.shared
+                    .connections_dropped
+                    .fetch_add(1, Ordering::Relaxed);
+            }
+            self.listener = None;
+            self.conn_epoch += 1;
+            self.decoder.reset();
+            self.in_flight.clear();
+            self.radio_free_ns = 0;
+            self.publish_garbage();
+        } else if !down {
+            self.link_down = false;
+            if self.listener.is_none() {
+                // Allocation-free on success (paths are converted on the stack); a failure
+                // is retried next round.
+                self.listener = bind(self.robot_id, &self.socket_path).ok();
+            }
+        }
+    }
+
+    /// Judges, in order, every frame whose last byte is delivered by `now`.
+    fn land(&mut self, now: u64) {
+        while self.in_flight.front().is_some_and(|f| f.deliver_ns <= now) {
+            let Some(f) = self.in_flight.pop() else {
+                return;
+            };
+            if f.conn_epoch != self.judged_epoch {
+                // The first frame of a newer connection: a new link session.
+                self.judged_epoch = f.conn_epoch;
+                self.acceptor.reset_session();
+            }
+            self.judge(f.result, f.t_read);
+        }
+    }
+
+    /// Whether to read the connection now: the radio has delivered (or is about to within
+    /// the latency) what was read, and the queue has room for a whole chunk's frames.
+    fn may_read(&self, now: u64, latency_ns: u64) -> bool {
+        self.conn.is_some()
+            && self.in_flight.room() >= READ_CHUNK
+            && self.radio_free_ns <= now.saturating_add(latency_ns)
+    }
+
+    /// Waits for a new connection, bytes (or a hang-up) if it may read, a wake-up, the next
+    /// delivery, or at most [`CONTROL_PERIOD_MS`].
+    fn poll(&self, now: u64, latency_ns: u64) -> (bool, bool) {
+        let read = self.may_read(now, latency_ns);
+        let mut deadline = now + CONTROL_PERIOD_MS * 1_000_000;
+        if let Some(f) = self.in_flight.front() {
+            deadline = deadline.min(f.deliver_ns);
+        }
+        if self.conn.is_some() && !read && self.in_flight.room() >= READ_CHUNK {
+            // The radio catches up then.
+            deadline = deadline.min(self.radio_free_ns.saturating_sub(latency_ns));
+        }
+        let wait_ns = deadline.saturating_sub(now);
         let mut fds = [
             libc::pollfd {
-                fd: self.listener.as_raw_fd(),
+                fd: self.listener.as_ref().map_or(-1, |l| l.as_raw_fd()),
                 events: libc::POLLIN,
                 revents: 0,
             },
             libc::pollfd {
-                fd: self.conn.as_ref().map_or(-1, |c| c.as_raw_fd()),
+                fd: match &self.conn {
+                    Some(c) if read => c.as_raw_fd(),
+                    _ => -1,
+                },
+                events: libc::POLLIN,
+                revents: 0,
+            },
+            libc::pollfd {
+                fd: self.shared.wake.as_raw_fd(),
                 events: libc::POLLIN,
                 revents: 0,
             },
         ];
-        // SAFETY: `fds` is a valid array of two pollfd; a negative fd is ignored by poll.
-        let n = unsafe { libc::poll(fds.as_mut_ptr(), 2, CONTROL_PERIOD_MS as libc::c_int) };
+        let ts = libc::timespec {
+            tv_sec: (wait_ns / 1_000_000_000) as libc::time_t,
+            tv_nsec: (wait_ns % 1_000_000_000) as libc::c_long,
+        };
+        // SAFETY: `fds` is a valid array of three pollfd (a negative fd is ignored), `ts` a
+        // valid timespec, no signal mask change.
+        let n = unsafe { libc::ppoll(fds.as_mut_ptr(), 3, &ts, std::ptr::null()) };
         if n <= 0 {
             // Timeout, EINTR or a transient error: the loop looks at its flags and retries.
             return (false, false);
+        }
+        if fds[2].revents & libc::POLLIN != 0 {
+            let mut count = 0u64;
+            // SAFETY: reads 8 bytes into a live u64 from our own non-blocking eventfd.
+            let _ = unsafe {
+                libc::read(
+                    self.shared.wake.as_raw_fd(),
+                    (&mut count as *mut u64).cast::<libc::c_void>(),
+                    8,
+                )
+            };
         }
         let any = libc::POLLIN | libc::POLLHUP | libc::POLLERR;
         (fds[0].revents & any != 0, fds[1].revents & any != 0)
     }
 
     fn accept_connections(&mut self) {
+        let Some(listener) = self.listener.as_ref() else {
+            return;
+        };
         loop {
-            match self.listener.accept() {
+            match listener.accept() {
                 Ok((stream, _)) => {
                     if stream.set_nonblocking(true).is_err() {
                         continue;
                     }
-                    // The new connection replaces the old one: a new link session.
+                    // The new connection replaces the old one: a new link session (from
+                    // its first frame on; frames of the old one still in the air land first).
                     self.conn = Some(stream);
+                    self.conn_epoch += 1;
                     self.decoder.reset();
-                    self.acceptor.reset_session();
                     self.publish_garbage();
                 }
                 Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
@@ -464,7 +751,7 @@ impl Listen {
         }
     }
 
-    fn read_connection(&mut self, buf: &mut [u8; READ_CHUNK]) {
+    fn read_connection(&mut self, buf: &mut [u8; READ_CHUNK], latency_ns: u64) {
         let Some(conn) = self.conn.as_mut() else {
             return;
         };
@@ -472,13 +759,34 @@ impl Listen {
             Ok(0) => self.drop_connection(),
             Ok(n) => {
                 let t_read = monotonic_ns();
-                let bytes = buf.get(..n).unwrap_or(&[]);
-                if let Err(why) = self.deliver(bytes, t_read) {
-                    match why {
-                        Interrupted::Stop => {}
-                        Interrupted::PowerCycle => self.check_power_cycle(),
+                let per_mille = self.shared.corrupt_per_mille.load(Ordering::Relaxed);
+                let mut corrupted = 0u64;
+                for &b in buf.get(..n).unwrap_or(&[]) {
+                    let mut byte = b;
+                    if per_mille > 0 {
+                        let r = self.rng.next_u64();
+                        if hit(per_mille, r) {
+                            byte ^= 1 << (r & 7);
+                            corrupted += 1;
+                        }
+                    }
+                    self.radio_free_ns = self.radio_free_ns.max(t_read + latency_ns) + self.byte_ns;
+                    if let Some(result) = self.decoder.push(byte) {
+                        // Room for a whole chunk was checked before reading.
+                        self.in_flight.push(InFlight {
+                            result,
+                            deliver_ns: self.radio_free_ns,
+                            t_read,
+                            conn_epoch: self.conn_epoch,
+                        });
                     }
                 }
+                if corrupted > 0 {
+                    self.shared
+                        .bytes_corrupted
+                        .fetch_add(corrupted, Ordering::Relaxed);
+                }
+                self.publish_garbage();
             }
             Err(e)
                 if e.kind() == io::ErrorKind::WouldBlock
@@ -487,41 +795,11 @@ impl Listen {
         }
     }
 
+    /// The transmitter closed the connection (or it failed): what is in the air still lands.
     fn drop_connection(&mut self) {
         self.conn = None;
         self.decoder.reset();
         self.publish_garbage();
-    }
-
-    /// Puts `bytes`, read at `t_read`, on the radio and judges every frame they complete at
-    /// the delivery time of its last byte.
-    fn deliver(&mut self, bytes: &[u8], t_read: u64) -> Result<(), Interrupted> {
-        for &b in bytes {
-            self.radio_free_ns = self.radio_free_ns.max(t_read) + self.byte_ns;
-            if let Some(result) = self.decoder.push(b) {
-                self.wait_until(self.radio_free_ns)?;
-                self.judge(result, t_read);
-            }
-        }
-        self.publish_garbage();
-        Ok(())
-    }
-
-    /// Sleeps until `t_ns`, in slices short enough to notice shutdown and power cycles.
-    fn wait_until(&self, t_ns: u64) -> Result<(), Interrupted> {
-        loop {
-            if self.shared.stop.load(Ordering::Acquire) {
-                return Err(Interrupted::Stop);
-            }
-            if self.shared.generation.load(Ordering::Acquire) != self.generation {
-                return Err(Interrupted::PowerCycle);
-            }
-            let now = monotonic_ns();
-            if now >= t_ns {
-                return Ok(());
-            }
-            runtime::looping::sleep_until(t_ns.min(now + CONTROL_PERIOD_MS * 1_000_000));
-        }
     }
 
     fn judge(&mut self, result: Result<Frame, DecodeError>, t_read: u64) {

@@ -28,6 +28,7 @@ fn config(dir: &Path, watchdog_ms: u32) -> FirmwareConfig {
         socket_path: dir.join("robot1.sock"),
         baud: 115_200,
         watchdog_ms,
+        seed: 1,
     }
 }
 

@@ -7,6 +7,10 @@
 //!   ([`Subscriber::wait`]) instead of polling.
 //! * [`FramePublisher`] / [`FrameSubscriber`]: camera frames as a loaned `[u8]` slice with a
 //!   [`FrameHeader`] user header, zero-copy.
+//! * [`Server`] / [`Client`]: request-response of fixed-size payloads. The server polls
+//!   ([`Server::next_request`], never blocks) from inside a loop and answers each
+//!   [`ActiveRequest`]; the client sends one request and waits for its answer
+//!   ([`Client::request`], blocking with a timeout), for tools outside the loops.
 //!
 //! Service quality of service is fixed here, per kind of service, so that whichever process
 //! creates a service first creates it the same way.
@@ -90,6 +94,49 @@ pub enum PortError {
     #[error("frame too large")]
     TooLarge,
 }
+
+/// Why [`Client::request`] got no response. `Copy` and allocation-free.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum RequestError {
+    /// No request could be loaned (too many requests in flight).
+    #[error("request loan failed")]
+    Loan,
+    /// The request could not be sent.
+    #[error("request send failed")]
+    Send,
+    /// No server was connected to receive the request (is the serving process running?).
+    #[error("no server is serving this service")]
+    NoServer,
+    /// Receiving the response failed (the connection is corrupted).
+    #[error("receiving the response failed")]
+    Receive,
+    /// No response arrived within the timeout.
+    #[error("no response within {timeout_ms} ms")]
+    Timeout {
+        /// The timeout, ms.
+        timeout_ms: u64,
+    },
+}
+
+/// Limits of every request-response service, fixed here so that server and client create
+/// and open it alike.
+mod rr_qos {
+    /// Servers at once (a restarted server may overlap its dead predecessor briefly).
+    pub const MAX_SERVERS: usize = 2;
+    /// Clients at once.
+    pub const MAX_CLIENTS: usize = 4;
+    /// Requests a client may have in flight.
+    pub const MAX_ACTIVE_REQUESTS_PER_CLIENT: usize = 4;
+    /// Requests a client may hold loaned before sending.
+    pub const MAX_LOANED_REQUESTS: usize = 2;
+    /// Responses buffered per request.
+    pub const MAX_RESPONSE_BUFFER: usize = 2;
+    /// Nodes at once (server and client processes, with restarts).
+    pub const MAX_NODES: usize = 8;
+}
+
+/// How long [`Client::request`] sleeps between looks at the response.
+const RESPONSE_POLL: Duration = Duration::from_micros(200);
 
 /// Quality of service of a publish-subscribe service.
 #[derive(Debug, Clone, Copy)]
@@ -251,6 +298,76 @@ impl Ipc {
         Ok(Subscriber { port, listener })
     }
 
+    fn request_response<Req, Resp>(
+        &self,
+        name: &str,
+    ) -> Result<
+        iceoryx2::service::port_factory::request_response::PortFactory<
+            StackService,
+            Req,
+            (),
+            Resp,
+            (),
+        >,
+        IpcError,
+    >
+    where
+        Req: Debug + Copy + ZeroCopySend + 'static,
+        Resp: Debug + Copy + ZeroCopySend + 'static,
+    {
+        self.node
+            .service_builder(&Self::service_name(name)?)
+            .request_response::<Req, Resp>()
+            .max_servers(rr_qos::MAX_SERVERS)
+            .max_clients(rr_qos::MAX_CLIENTS)
+            .max_nodes(rr_qos::MAX_NODES)
+            .max_active_requests_per_client(rr_qos::MAX_ACTIVE_REQUESTS_PER_CLIENT)
+            .max_loaned_requests(rr_qos::MAX_LOANED_REQUESTS)
+            .max_response_buffer_size(rr_qos::MAX_RESPONSE_BUFFER)
+            .enable_safe_overflow_for_requests(true)
+            .enable_safe_overflow_for_responses(true)
+            .enable_fire_and_forget_requests(false)
+            .open_or_create()
+            .map_err(|e| IpcError::Service {
+                service: name.to_string(),
+                reason: format!("{e:?}"),
+            })
+    }
+
+    /// The server of the request-response service `name`: receives `Req`, answers `Resp`.
+    /// A service of that name that exists with other payload types is an
+    /// [`IpcError::Service`] naming it.
+    pub fn server<Req, Resp>(&self, name: &str) -> Result<Server<Req, Resp>, IpcError>
+    where
+        Req: Debug + Copy + ZeroCopySend + 'static,
+        Resp: Debug + Copy + ZeroCopySend + 'static,
+    {
+        let port = self
+            .request_response::<Req, Resp>(name)?
+            .server_builder()
+            .max_loaned_responses_per_request(1)
+            .create()
+            .map_err(|e| port_error(name, e))?;
+        Ok(Server { port })
+    }
+
+    /// A client of the request-response service `name`: sends `Req`, receives `Resp`.
+    /// A service of that name that exists with other payload types is an
+    /// [`IpcError::Service`] naming it.
+    pub fn client<Req, Resp>(&self, name: &str) -> Result<Client<Req, Resp>, IpcError>
+    where
+        Req: Debug + Copy + ZeroCopySend + 'static,
+        Resp: Debug + Copy + ZeroCopySend + 'static,
+    {
+        let port = self
+            .request_response::<Req, Resp>(name)?
+            .client_builder()
+            .max_active_requests(rr_qos::MAX_ACTIVE_REQUESTS_PER_CLIENT)
+            .create()
+            .map_err(|e| port_error(name, e))?;
+        Ok(Client { port })
+    }
+
     fn frame_service(
         &self,
         name: &str,
@@ -368,6 +485,109 @@ impl<T: Debug + Copy + ZeroCopySend + 'static> Subscriber<T> {
     /// [`wait_for_event`]). True if woken by a notification.
     pub fn wait(&self, timeout: Duration) -> bool {
         wait_for_event(&self.listener, timeout)
+    }
+}
+
+/// Serves a request-response service from inside a loop: [`Server::next_request`] never
+/// blocks, and once the connections to the clients exist, polling with no request waiting
+/// allocates nothing.
+pub struct Server<Req, Resp>
+where
+    Req: Debug + Copy + ZeroCopySend + 'static,
+    Resp: Debug + Copy + ZeroCopySend + 'static,
+{
+    port: iceoryx2::port::server::Server<StackService, Req, (), Resp, ()>,
+}
+
+impl<Req, Resp> Server<Req, Resp>
+where
+    Req: Debug + Copy + ZeroCopySend + 'static,
+    Resp: Debug + Copy + ZeroCopySend + 'static,
+{
+    /// The oldest waiting request, if any; never blocks. Answer it with
+    /// [`ActiveRequest::respond`]; dropping it unanswered leaves the client to time out.
+    ///
+    /// iceoryx2 0.10 allocates one small block (a shared loan counter) for every request it
+    /// hands out, and a client joining makes the server set up its connection (allocations);
+    /// polling when nothing is waiting allocates nothing.
+    pub fn next_request(&self) -> Result<Option<ActiveRequest<Req, Resp>>, PortError> {
+        match self.port.receive() {
+            Ok(Some(inner)) => Ok(Some(ActiveRequest { inner })),
+            Ok(None) => Ok(None),
+            Err(_) => Err(PortError::Receive),
+        }
+    }
+}
+
+/// A request received by a [`Server`], waiting for its answer.
+pub struct ActiveRequest<Req, Resp>
+where
+    Req: Debug + Copy + ZeroCopySend + 'static,
+    Resp: Debug + Copy + ZeroCopySend + 'static,
+{
+    inner: iceoryx2::active_request::ActiveRequest<StackService, Req, (), Resp, ()>,
+}
+
+impl<Req, Resp> ActiveRequest<Req, Resp>
+where
+    Req: Debug + Copy + ZeroCopySend + 'static,
+    Resp: Debug + Copy + ZeroCopySend + 'static,
+{
+    /// The request.
+    pub fn request(&self) -> Req {
+        *self.inner.payload()
+    }
+
+    /// Sends `response` to the client that sent the request and ends the request.
+    pub fn respond(self, response: Resp) -> Result<(), PortError> {
+        let loaned = self.inner.loan_uninit().map_err(|_| PortError::Loan)?;
+        loaned
+            .write_payload(response)
+            .send()
+            .map_err(|_| PortError::Send)
+    }
+}
+
+/// Sends requests and waits for their responses; for tools, not for loops.
+pub struct Client<Req, Resp>
+where
+    Req: Debug + Copy + ZeroCopySend + 'static,
+    Resp: Debug + Copy + ZeroCopySend + 'static,
+{
+    port: iceoryx2::port::client::Client<StackService, Req, (), Resp, ()>,
+}
+
+impl<Req, Resp> Client<Req, Resp>
+where
+    Req: Debug + Copy + ZeroCopySend + 'static,
+    Resp: Debug + Copy + ZeroCopySend + 'static,
+{
+    /// Sends `request` and waits up to `timeout` for the first response to it (polling every
+    /// 200 µs). [`RequestError::NoServer`] at once if no server is connected.
+    pub fn request(&self, request: Req, timeout: Duration) -> Result<Resp, RequestError> {
+        let deadline = std::time::Instant::now() + timeout;
+        let loaned = self.port.loan_uninit().map_err(|_| RequestError::Loan)?;
+        let pending = loaned
+            .write_payload(request)
+            .send()
+            .map_err(|_| RequestError::Send)?;
+        if pending.number_of_server_connections() == 0 {
+            return Err(RequestError::NoServer);
+        }
+        loop {
+            match pending.receive() {
+                Ok(Some(response)) => return Ok(*response.payload()),
+                Ok(None) => {}
+                Err(_) => return Err(RequestError::Receive),
+            }
+            let now = std::time::Instant::now();
+            if now >= deadline {
+                return Err(RequestError::Timeout {
+                    timeout_ms: timeout.as_millis() as u64,
+                });
+            }
+            std::thread::sleep(RESPONSE_POLL.min(deadline - now));
+        }
     }
 }
 

@@ -1,7 +1,8 @@
 //! `runtime` owns what every service process shares: the iceoryx2 node and typed ports
 //! ([`ipc`]), the loop drivers ([`looping`]), real-time setup ([`rt`]), the strict config
 //! ([`config`]), the counting allocator ([`alloc`]), shutdown signals ([`signals`]), the
-//! common command line of a service ([`args`]) and the per-process exit report ([`report`]).
+//! common command line of a service ([`args`]), the per-process exit report ([`report`]) and
+//! owner-only files and the check of the stack's own folders ([`security`]).
 //!
 //! It must never contain soccer logic: it moves bytes and keeps time.
 
@@ -13,6 +14,7 @@ pub mod latency;
 pub mod looping;
 pub mod report;
 pub mod rt;
+pub mod security;
 pub mod service;
 pub mod signals;
 pub mod stack_service;

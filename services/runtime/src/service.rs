@@ -1,6 +1,8 @@
-//! The frame of every service binary: parse the common arguments, load the config strictly
-//! (exit 2 with one line naming file and key), install the shutdown signals, run the
-//! service body, write `DIR/proc/<name>.json` and exit 0, or 1 with the error.
+//! The frame of every service binary: owner-only file creation (`umask 077`), parse the
+//! common arguments, load the config strictly (exit 2 with one line naming file and key),
+//! refuse insecure stack folders (exit 2, [`crate::security::check_stack_dirs`]), install
+//! the shutdown signals, run the service body, write `DIR/proc/<name>.json` and exit 0, or
+//! 1 with the error.
 
 use std::path::PathBuf;
 
@@ -30,6 +32,8 @@ pub fn main(
     base_name: &str,
     body: impl FnOnce(&Context) -> Result<serde_json::Value, Box<dyn std::error::Error>>,
 ) -> ! {
+    // Before anything is created: every file of the stack is owner-only.
+    crate::security::set_private_umask();
     let args = match ServiceArgs::try_parse() {
         Ok(a) => a,
         Err(e) => {
@@ -44,6 +48,10 @@ pub fn main(
             std::process::exit(EXIT_BAD_CONFIG);
         }
     };
+    if let Err(e) = crate::security::check_stack_dirs(&config) {
+        eprintln!("error: {e}");
+        std::process::exit(EXIT_BAD_CONFIG);
+    }
     let name = match args.robot {
         Some(id) => format!("{base_name}-{id}"),
         None => base_name.to_string(),

@@ -106,7 +106,25 @@ enum Command {
     },
 }
 
+/// `soccer run` refuses to start where the stack's own folders are not private (exit 2).
+fn check_run_dirs(config_file: &std::path::Path, prefix: Option<&String>) -> Result<(), i32> {
+    // A config that does not load is reported by the run itself, with its own message.
+    let Ok(mut config) = runtime::config::StackConfig::load(config_file) else {
+        return Ok(());
+    };
+    if let Some(p) = prefix {
+        config.stack.prefix = p.clone();
+    }
+    runtime::security::check_stack_dirs(&config).map_err(|e| {
+        eprintln!("error: {e}");
+        runtime::config::EXIT_BAD_CONFIG
+    })
+}
+
 fn main() {
+    // Before anything is created: every file of the stack (iceoryx2's in /dev/shm and
+    // /tmp/iceoryx2, the lock, reports, logs) is owner-only; the services inherit the mask.
+    runtime::security::set_private_umask();
     let cli = match Cli::try_parse() {
         Ok(c) => c,
         Err(e) => {
@@ -121,13 +139,16 @@ fn main() {
             opponent,
             out,
             prefix,
-        } => soccer::launch::run_command(soccer::launch::RunArgs {
-            config,
-            duration_s: duration,
-            opponent,
-            out,
-            prefix,
-        }),
+        } => match check_run_dirs(&config, prefix.as_ref()) {
+            Err(code) => code,
+            Ok(()) => soccer::launch::run_command(soccer::launch::RunArgs {
+                config,
+                duration_s: duration,
+                opponent,
+                out,
+                prefix,
+            }),
+        },
         Command::Top {
             config,
             prefix,
