@@ -202,6 +202,10 @@ impl Ipc {
             .create::<StackService>()
             .map_err(|e| node_err(format!("{e:?}")))?;
         node.try_cleanup_dead_nodes();
+        restrict_global_segment(stack_prefix).map_err(|reason| IpcError::Node {
+            name: process_name.to_string(),
+            reason,
+        })?;
         Ok(Ipc { node })
     }
 
@@ -688,6 +692,39 @@ pub fn wait_for_event(listener: &Listener<StackService>, timeout: Duration) -> b
         return false;
     }
     matches!(listener.try_wait(|_| {}), Ok(n) if n > 0)
+}
+
+/// Name ending of iceoryx2's global management segment (one per prefix and version).
+const GLOBAL_MGMT_SUFFIX: &str = ".global_mgmt";
+
+/// iceoryx2 0.10 creates the global management segment of a prefix (a node counter) with
+/// mode 0666 on purpose, so that processes of any user can share the prefix; every other
+/// file follows the umask. The stack's prefix is its own: the segment is made 0600, and one
+/// that belongs to another user is refused (another user's stack with this prefix).
+fn restrict_global_segment(stack_prefix: &str) -> Result<(), String> {
+    use std::os::unix::fs::{MetadataExt, PermissionsExt};
+    // SAFETY: geteuid cannot fail.
+    let me = unsafe { libc::geteuid() };
+    for path in stack_resources(stack_prefix) {
+        if !path.to_string_lossy().ends_with(GLOBAL_MGMT_SUFFIX) {
+            continue;
+        }
+        let Ok(meta) = std::fs::symlink_metadata(&path) else {
+            continue;
+        };
+        if meta.uid() != me {
+            return Err(format!(
+                "{} belongs to uid {}: another user's stack uses this prefix",
+                path.display(),
+                meta.uid()
+            ));
+        }
+        if meta.permissions().mode() & 0o077 != 0 {
+            std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o600))
+                .map_err(|e| format!("cannot make {} owner-only: {e}", path.display()))?;
+        }
+    }
+    Ok(())
 }
 
 /// Where iceoryx2 keeps its files besides /dev/shm.
