@@ -112,6 +112,14 @@ pub fn faults_command(args: FaultsArgs) -> i32 {
             return EXIT_BAD_CONFIG;
         }
     };
+    // The campaign kills on purpose: its own kills must not use up the restart intensity
+    // that guards against real crash loops, so each planned kill gets one more restart.
+    let planned_kills = scenarios
+        .iter()
+        .flat_map(|s| &s.faults)
+        .filter(|f| f.kind == Kind::Kill)
+        .count() as u32;
+    config.supervision.max_restarts += planned_kills;
     runtime::signals::install();
     match run(&config, &args, &scenarios) {
         Ok(passed) => {
@@ -760,6 +768,11 @@ fn run(config: &StackConfig, args: &FaultsArgs, scenarios: &[Scenario]) -> anyho
         "failure": outcome.failed,
         "interrupted": outcome.interrupted,
         "opponent": config.game.opponent.as_str(),
+        "supervision": {
+            "max_restarts": config.supervision.max_restarts,
+            "within_s": config.supervision.within_s,
+            "note": "the config's max_restarts plus one per planned kill",
+        },
         "wall_s": round1(wall_s),
     });
     runtime::report::write_json_atomic(&out.join("faults.json"), &report)?;
