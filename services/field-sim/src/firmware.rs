@@ -43,7 +43,7 @@ use std::thread::JoinHandle;
 
 use shared_types::time::monotonic_ns;
 use shared_types::FirmwareCounters;
-use srp::{Acceptor, DecodeError, Decoder, Frame, Verdict};
+use srp::{Acceptor, DecodeError, Decoder, Frame, Transit, Verdict};
 
 use crate::faults::{hit, LinkFaults};
 use crate::rng::Rng;
@@ -325,6 +325,7 @@ impl FirmwareHandle {
             judged_epoch: 0,
             decoder: Decoder::new(),
             acceptor: Acceptor::new(config.port, config.service),
+            transit: Transit::new(),
             generation: 0,
             byte_ns: 10_000_000_000u64.div_ceil(u64::from(config.baud)),
             radio_free_ns: 0,
@@ -562,6 +563,8 @@ struct Listen {
     judged_epoch: u64,
     decoder: Decoder,
     acceptor: Acceptor,
+    /// Transit-time baseline of the current session.
+    transit: Transit,
     /// Power-cycle generation this thread has handled.
     generation: u64,
     /// Airtime of one byte (10 bits), rounded up.
@@ -606,6 +609,7 @@ impl Listen {
             self.conn_epoch += 1;
             self.decoder.reset();
             self.acceptor.reset_session();
+            self.transit.reset();
             self.in_flight.clear();
             self.radio_free_ns = 0;
             self.publish_garbage();
@@ -651,6 +655,8 @@ impl Listen {
                 // The first frame of a newer connection: a new link session.
                 self.judged_epoch = f.conn_epoch;
                 self.acceptor.reset_session();
+                self.transit.reset();
+            self.transit.reset();
             }
             self.judge(f.result, f.t_read);
         }
@@ -819,12 +825,24 @@ impl Listen {
         let first_of_connection = self.acceptor.session().is_none();
         match self.acceptor.accept(&frame) {
             Verdict::Accepted => {
+                let accepted_ns = monotonic_ns();
+                // The time-to-live counts from the transmitter's write: what the frame spent
+                // in transit beyond the fastest of the session is gone.
+                let late = self.transit.lateness_ms(accepted_ns / 1_000_000, frame.sent_ms);
+                let ttl_ms = if frame.stops_now() {
+                    Some(frame.ttl_ms)
+                } else {
+                    Transit::remaining_ttl_ms(frame.ttl_ms, late)
+                };
+                let Some(ttl_ms) = ttl_ms else {
+                    st.counters.rejected_stale += 1;
+                    return;
+                };
                 st.counters.accepted += 1;
                 if first_of_connection {
                     st.counters.sessions += 1;
                 }
                 st.counters.last_frame_no = frame.frame_no;
-                let accepted_ns = monotonic_ns();
                 if let Some(t) = self.trace.as_mut() {
                     t.record(0, accepted_ns.saturating_sub(t_read));
                 }
@@ -833,7 +851,7 @@ impl Listen {
                     right_mm_s: frame.right_mm_s,
                     frame_no: frame.frame_no,
                     accepted_ns,
-                    ttl_ns: u64::from(frame.ttl_ms) * 1_000_000,
+                    ttl_ns: u64::from(ttl_ms) * 1_000_000,
                     stops_now: frame.stops_now(),
                 });
                 st.expired = false;

@@ -43,6 +43,8 @@ fn frame(session: u32, seq: u32, ttl_ms: u16) -> Frame {
         left_mm_s: 400 + seq as i16,
         right_mm_s: -300,
         flags: 0,
+        // Stamped when built, as the transmitter does.
+        sent_ms: (shared_types::time::monotonic_ns() / 1_000_000) as u16,
     }
 }
 
@@ -257,7 +259,7 @@ fn acceptance_comes_no_earlier_than_the_airtime() {
     let dir = tempfile::tempdir().expect("tempdir");
     let mut h = FirmwareHandle::spawn(config(dir.path(), 10_000)).expect("spawn");
     let mut s = UnixStream::connect(h.socket_path()).expect("connect");
-    // 30 bytes · 10 bits at 115200 baud.
+    // 32 bytes · 10 bits at 115200 baud.
     let airtime_ns = FRAME_LEN as u64 * 10 * 1_000_000_000 / 115_200;
     for seq in 1..=3 {
         let t_write = monotonic_ns();

@@ -46,6 +46,8 @@ fn frame(session: u32, seq: u32) -> Frame {
         left_mm_s: 100,
         right_mm_s: 100,
         flags: 0,
+        // Stamped when built, as the transmitter does.
+        sent_ms: (shared_types::time::monotonic_ns() / 1_000_000) as u16,
     }
 }
 
@@ -186,7 +188,7 @@ fn run_corrupted(seed: u64, per_mille: u32, stream: &[u8]) -> (FirmwareCounters,
     // frame, a rejected sync, or the skipped count.
     wait_counters(&h, "every byte accounted for", |c| {
         let ok = c.accepted + c.rejected_foreign + c.rejected_stale;
-        30 * ok + 2 * c.rejected_corrupt + c.garbage_bytes == total
+        32 * ok + 2 * c.rejected_corrupt + c.garbage_bytes == total
     });
     (h.counters(), h.fault_effects().bytes_corrupted)
 }
@@ -208,7 +210,7 @@ fn corruption_flips_the_asked_share_of_bytes_and_is_deterministic_for_a_seed() {
     let total = stream.len() as f64;
     let share = flipped_a as f64 / total * 1000.0;
     assert!((35.0..65.0).contains(&share), "{share} ‰ flipped");
-    // A frame survives only if none of its 30 bytes was hit: about 0.95^30 = 21 %.
+    // A frame survives only if none of its 32 bytes was hit: about 0.95^32 = 19 %.
     assert!(a.accepted > 0 && a.accepted < u64::from(n) / 2, "{a:?}");
     assert!(a.rejected_corrupt > 0, "{a:?}");
     assert_eq!(
@@ -232,7 +234,7 @@ fn latency_delays_every_frame_by_its_amount_without_piling_up() {
         latency_ns: 100 * MS,
     });
     let mut s = UnixStream::connect(h.socket_path()).unwrap();
-    let airtime_ns = 30 * 10_000_000_000u64.div_ceil(115_200);
+    let airtime_ns = 32 * 10_000_000_000u64.div_ceil(115_200);
     let mut sent = Vec::new();
     for seq in 1..=10 {
         sent.push(monotonic_ns());

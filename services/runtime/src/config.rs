@@ -561,9 +561,9 @@ impl StackConfig {
     }
 }
 
-/// Airtime of one SRP frame (30 bytes, 8N1) at `baud`.
+/// Airtime of one SRP frame (32 bytes, 8N1) at `baud`.
 pub fn srp_airtime_ms(baud: u32) -> f64 {
-    30.0 * 10.0 * 1000.0 / baud as f64
+    32.0 * 10.0 * 1000.0 / baud as f64
 }
 
 fn positive(file: &Path, key: &str, v: f64) -> Result<(), ConfigError> {

@@ -109,6 +109,8 @@ impl Tx {
             left_mm_s: o.wheels[0],
             right_mm_s: o.wheels[1],
             flags,
+            // The robot compares transit times against the fastest frame of the session.
+            sent_ms: (monotonic_ns() / 1_000_000) as u16,
         };
         srp::encode(&f, &mut self.buf);
         &self.buf

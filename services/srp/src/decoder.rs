@@ -2,11 +2,11 @@
 
 use crate::frame::{decode, DecodeError, Frame, FRAME_LEN, SYNC};
 
-/// Streaming SRP decoder with a fixed 30-byte buffer; it never allocates and never panics.
+/// Streaming SRP decoder with a fixed 32-byte buffer; it never allocates and never panics.
 ///
 /// It hunts for the sync bytes, collects [`FRAME_LEN`] bytes and checks them. Every byte
 /// pushed ends up in exactly one of four places, so
-/// `pushed == 30 · frames_ok + 2 · frames_rejected + skipped + pending`:
+/// `pushed == 32 · frames_ok + 2 · frames_rejected + skipped + pending`:
 ///
 /// * in a frame returned as `Ok`;
 /// * as one of the two sync bytes of a frame returned as `Err`;
@@ -57,7 +57,7 @@ impl Decoder {
         self.len = 0;
     }
 
-    /// Feeds one byte. Returns `Some` when the byte completed a 30-byte candidate frame:
+    /// Feeds one byte. Returns `Some` when the byte completed a 32-byte candidate frame:
     /// `Ok` with the frame, or `Err` with the reason it was rejected.
     pub fn push(&mut self, byte: u8) -> Option<Result<Frame, DecodeError>> {
         self.hunt(byte);

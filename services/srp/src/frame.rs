@@ -5,11 +5,11 @@ use core::fmt;
 use crate::crc::crc32;
 
 /// Length of one encoded frame in bytes.
-pub const FRAME_LEN: usize = 30;
+pub const FRAME_LEN: usize = 32;
 /// The two sync bytes that open every frame.
 pub const SYNC: [u8; 2] = [0xA5, 0x5A];
 /// The protocol version this crate encodes and accepts.
-pub const VERSION: u8 = 1;
+pub const VERSION: u8 = 2;
 /// [`Frame::flags`] bit: an explicit stop frame; the robot stops at once.
 pub const FLAG_STOP: u8 = 1 << 0;
 /// [`Frame::flags`] bit: the transmitter is closing the link; the robot stops at once.
@@ -41,8 +41,10 @@ pub mod offset {
     pub const FLAGS: usize = 24;
     /// Reserved, u8.
     pub const RESERVED: usize = 25;
+    /// The transmitter's clock, ms, u16 (wrapping).
+    pub const SENT_MS: usize = 26;
     /// CRC-32, u32 over bytes `VERSION..CRC`.
-    pub const CRC: usize = 26;
+    pub const CRC: usize = 28;
 }
 
 /// One wheel command for one robot, as carried by an SRP frame. The version, reserved byte
@@ -67,6 +69,10 @@ pub struct Frame {
     pub right_mm_s: i16,
     /// [`FLAG_STOP`], [`FLAG_CLOSING`]; other bits are carried but have no meaning yet.
     pub flags: u8,
+    /// The transmitter's clock when it wrote the frame, ms, wrapping. The clocks of the two
+    /// ends are not synchronised: the robot only compares transit times with each other
+    /// ([`crate::Transit`]), to catch frames that spent their time-to-live in transit.
+    pub sent_ms: u16,
 }
 
 impl Frame {
@@ -93,13 +99,13 @@ pub fn seq_newer(a: u32, b: u32) -> bool {
     (a.wrapping_sub(b) as i32) > 0
 }
 
-/// Why a 30-byte candidate frame was rejected.
+/// Why a 32-byte candidate frame was rejected.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum DecodeError {
     /// The first two bytes are not [`SYNC`]. The streaming [`crate::Decoder`] never reports
     /// this; only [`decode`] of a whole buffer can.
     BadSync,
-    /// The CRC-32 over bytes 2..26 does not match the one carried in bytes 26..30.
+    /// The CRC-32 over bytes 2..28 does not match the one carried in bytes 28..32.
     BadCrc {
         /// CRC carried by the frame.
         carried: u32,
@@ -145,6 +151,7 @@ pub fn encode(frame: &Frame, out: &mut [u8; FRAME_LEN]) {
         .copy_from_slice(&frame.right_mm_s.to_le_bytes());
     out[offset::FLAGS] = frame.flags;
     out[offset::RESERVED] = 0;
+    out[offset::SENT_MS..offset::SENT_MS + 2].copy_from_slice(&frame.sent_ms.to_le_bytes());
     let crc = crc32(&out[offset::VERSION..offset::CRC]);
     out[offset::CRC..FRAME_LEN].copy_from_slice(&crc.to_le_bytes());
 }
@@ -183,5 +190,6 @@ pub fn decode(bytes: &[u8; FRAME_LEN]) -> Result<Frame, DecodeError> {
         left_mm_s: u16_at(bytes, offset::LEFT_MM_S) as i16,
         right_mm_s: u16_at(bytes, offset::RIGHT_MM_S) as i16,
         flags: bytes[offset::FLAGS],
+        sent_ms: u16_at(bytes, offset::SENT_MS),
     })
 }

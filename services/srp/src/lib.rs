@@ -9,12 +9,12 @@
 //!
 //! # Frame layout
 //!
-//! [`FRAME_LEN`] = 30 bytes, all integers little-endian:
+//! [`FRAME_LEN`] = 32 bytes, all integers little-endian:
 //!
 //! | offset | size | field | meaning |
 //! |---:|---:|---|---|
 //! | 0 | 2 | sync | `0xA5 0x5A` |
-//! | 2 | 1 | version | [`VERSION`] = 1 |
+//! | 2 | 1 | version | [`VERSION`] = 2 |
 //! | 3 | 1 | port | the robot's port number |
 //! | 4 | 2 | service | u16, the robot's service number |
 //! | 6 | 4 | session | u32, link session id, chosen at random by the transmitter per connection |
@@ -25,10 +25,14 @@
 //! | 22 | 2 | right_mm_s | i16, right wheel surface speed |
 //! | 24 | 1 | flags | bit 0 [`FLAG_STOP`]: explicit stop; bit 1 [`FLAG_CLOSING`]: transmitter closes the link |
 //! | 25 | 1 | reserved | 0 |
-//! | 26 | 4 | crc32 | u32, CRC-32/ISO-HDLC (zlib) over bytes 2..26 |
+//! | 26 | 2 | sent_ms | u16, the transmitter's clock when it wrote the frame, ms, wrapping |
+//! | 28 | 4 | crc32 | u32, CRC-32/ISO-HDLC (zlib) over bytes 2..28 |
 //!
 //! A frame is rejected ([`DecodeError`]) when its CRC does not match, or, with a matching
-//! CRC, when its version is not 1 or its reserved byte is not 0.
+//! CRC, when its version is not 2 or its reserved byte is not 0. The robot also measures
+//! each frame's transit time against the fastest of its session ([`Transit`]) and takes the
+//! extra delay off the frame's time-to-live: a frame that spent its life in transit is
+//! dropped, so a slow link cannot make the robot drive on an old command.
 //!
 //! # Use
 //!
@@ -51,10 +55,12 @@ mod acceptor;
 mod crc;
 mod decoder;
 mod frame;
+mod transit;
 
 pub use acceptor::{Acceptor, Verdict};
 pub use crc::crc32;
 pub use decoder::{Decoder, Feed};
+pub use transit::Transit;
 pub use frame::{
     decode, encode, offset, seq_newer, DecodeError, Frame, FLAG_CLOSING, FLAG_STOP, FRAME_LEN,
     SYNC, VERSION,

@@ -16,6 +16,7 @@ fn sample() -> Frame {
         left_mm_s: -800,
         right_mm_s: 1200,
         flags: 0,
+        sent_ms: 0xBEEF,
     }
 }
 
@@ -44,7 +45,8 @@ fn layout_is_as_documented() {
     assert_eq!(&b[22..24], &1200i16.to_le_bytes());
     assert_eq!(b[24], 0);
     assert_eq!(b[25], 0);
-    assert_eq!(&b[26..30], &crc32(&b[2..26]).to_le_bytes());
+    assert_eq!(&b[26..28], &0xBEEFu16.to_le_bytes());
+    assert_eq!(&b[28..32], &crc32(&b[2..28]).to_le_bytes());
 }
 
 #[test]
@@ -137,14 +139,15 @@ fn with_crc(mut b: [u8; FRAME_LEN]) -> [u8; FRAME_LEN] {
 
 #[test]
 fn bad_version_with_good_crc_is_rejected() {
+    // Version 1 (the 30-byte frame without a send time) is no longer accepted.
     let mut b = bytes_of(&sample());
-    b[offset::VERSION] = 2;
+    b[offset::VERSION] = 1;
     let b = with_crc(b);
-    assert_eq!(decode(&b), Err(DecodeError::BadVersion(2)));
+    assert_eq!(decode(&b), Err(DecodeError::BadVersion(1)));
     let mut d = Decoder::new();
     assert_eq!(
         decode_stream(&mut d, &b),
-        vec![Err(DecodeError::BadVersion(2))]
+        vec![Err(DecodeError::BadVersion(1))]
     );
 }
 
@@ -201,9 +204,9 @@ fn byte_accounting_holds() {
     assert_eq!((ok, err), (1, 1));
     assert_eq!(
         stream.len() as u64,
-        30 * ok + 2 * err + d.skipped() + d.pending() as u64
+        32 * ok + 2 * err + d.skipped() + d.pending() as u64
     );
     d.reset();
     assert_eq!(d.pending(), 0);
-    assert_eq!(stream.len() as u64, 30 * ok + 2 * err + d.skipped());
+    assert_eq!(stream.len() as u64, 32 * ok + 2 * err + d.skipped());
 }

@@ -34,9 +34,10 @@ fn any_frame() -> impl Strategy<Value = Frame> {
         any::<i16>(),
         any::<i16>(),
         any::<u8>(),
+        any::<u16>(),
     )
         .prop_map(
-            |(port, service, session, seq, frame_no, ttl_ms, left_mm_s, right_mm_s, flags)| Frame {
+            |(port, service, session, seq, frame_no, ttl_ms, left_mm_s, right_mm_s, flags, sent_ms)| Frame {
                 port,
                 service,
                 session,
@@ -46,6 +47,7 @@ fn any_frame() -> impl Strategy<Value = Frame> {
                 left_mm_s,
                 right_mm_s,
                 flags,
+                sent_ms,
             },
         )
 }
@@ -91,7 +93,7 @@ fn bytes_of(f: &Frame) -> [u8; FRAME_LEN] {
 }
 
 /// What the decoder must find for one embedded frame: the frame itself or, if a truncated
-/// frame starts less than 30 bytes before it, possibly that truncated frame instead.
+/// frame starts less than 32 bytes before it, possibly that truncated frame instead.
 ///
 /// A frame cut short is valid but for its missing tail. If the bytes that follow it happen
 /// to equal that tail (1 in 256 when one byte is missing), the decoder completes the cut
@@ -168,7 +170,7 @@ fn check_decoder(pieces: &[Piece], cuts: &[usize]) -> Result<(), TestCaseError> 
     let err = by_byte.len() - ok.len();
     prop_assert_eq!(
         stream.len() as u64,
-        30 * ok.len() as u64 + 2 * err as u64 + one.skipped() + one.pending() as u64,
+        32 * ok.len() as u64 + 2 * err as u64 + one.skipped() + one.pending() as u64,
         "every byte accounted for"
     );
     prop_assert!(one.pending() < FRAME_LEN);

@@ -15,9 +15,10 @@ fn any_frame() -> impl Strategy<Value = Frame> {
         any::<i16>(),
         any::<i16>(),
         any::<u8>(),
+        any::<u16>(),
     )
         .prop_map(
-            |(port, service, session, seq, frame_no, ttl_ms, left_mm_s, right_mm_s, flags)| Frame {
+            |(port, service, session, seq, frame_no, ttl_ms, left_mm_s, right_mm_s, flags, sent_ms)| Frame {
                 port,
                 service,
                 session,
@@ -27,6 +28,7 @@ fn any_frame() -> impl Strategy<Value = Frame> {
                 left_mm_s,
                 right_mm_s,
                 flags,
+                sent_ms,
             },
         )
 }
@@ -57,7 +59,7 @@ proptest! {
         }
         prop_assert_eq!(
             bytes.len() as u64,
-            30 * ok + 2 * err + d.skipped() + d.pending() as u64
+            32 * ok + 2 * err + d.skipped() + d.pending() as u64
         );
     }
 
