@@ -202,10 +202,12 @@ impl Ipc {
             .create::<StackService>()
             .map_err(|e| node_err(format!("{e:?}")))?;
         node.try_cleanup_dead_nodes();
-        restrict_global_segment(stack_prefix).map_err(|reason| IpcError::Node {
-            name: process_name.to_string(),
-            reason,
-        })?;
+        restrict_global_segment(stack_prefix)
+            .and_then(|()| restrict_node_dir(node.id().value()))
+            .map_err(|reason| IpcError::Node {
+                name: process_name.to_string(),
+                reason,
+            })?;
         Ok(Ipc { node })
     }
 
@@ -723,6 +725,25 @@ fn restrict_global_segment(stack_prefix: &str) -> Result<(), String> {
             std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o600))
                 .map_err(|e| format!("cannot make {} owner-only: {e}", path.display()))?;
         }
+    }
+    Ok(())
+}
+
+/// iceoryx2 0.10 makes each node's folder (`/tmp/iceoryx2/nodes/<node id>`, holding the
+/// node's monitoring files) 0750 whatever the umask; the node is this process's own, so its
+/// folder is made 0700. The shared parents (`/tmp/iceoryx2`, `nodes`, `services`) are left
+/// as they are, like `/tmp`.
+fn restrict_node_dir(node_id: u128) -> Result<(), String> {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = std::path::Path::new(ICEORYX2_ROOT)
+        .join("nodes")
+        .join(node_id.to_string());
+    let Ok(meta) = std::fs::symlink_metadata(&dir) else {
+        return Ok(());
+    };
+    if meta.is_dir() && meta.permissions().mode() & 0o077 != 0 {
+        std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o700))
+            .map_err(|e| format!("cannot make {} owner-only: {e}", dir.display()))?;
     }
     Ok(())
 }

@@ -31,7 +31,19 @@ fn everything_a_stack_process_creates_is_owner_only() {
     let _f = ipc.frame_publisher("t/frame", 4096).unwrap();
     let _server = ipc.server::<FaultRequest, FaultResponse>("t/rr").unwrap();
     let _client = ipc.client::<FaultRequest, FaultResponse>("t/rr").unwrap();
-    let files = runtime::ipc::stack_resources(&prefix);
+    let mut files = runtime::ipc::stack_resources(&prefix);
+    // The node's own folders (named by node id) hold its monitoring files.
+    files.extend(files.clone().iter().filter_map(|f| {
+        let parent = f.parent()?;
+        (parent.parent()? == std::path::Path::new("/tmp/iceoryx2/nodes"))
+            .then(|| parent.to_path_buf())
+    }));
+    files.sort();
+    files.dedup();
+    assert!(
+        files.iter().any(|f| f.is_dir()),
+        "the node's folder was found: {files:?}"
+    );
     let modes: Vec<(String, u32)> = files
         .iter()
         .map(|p| (p.display().to_string(), mode(p)))
