@@ -270,7 +270,13 @@ fn field_sim_serves_faults_and_reports_stale_drives() {
     let r = inject(&client, fault(6, FaultKind::PowerCycle, 0, 0, 0));
     assert_eq!(r.status, 0);
     wait_closed(&mut s);
-    let r = inject(&client, fault(7, FaultKind::Clear, NONE_U8, 0, 0));
+
+    // A flap of 150 ms halves for 600 ms: down twice (0-150 ms, 300-450 ms), up at the end.
+    let r = inject(&client, fault(7, FaultKind::LinkFlap, 0, 600, 150));
+    assert_eq!(r.status, 0);
+    std::thread::sleep(Duration::from_millis(700));
+    drop(connect(&socket));
+    let r = inject(&client, fault(8, FaultKind::Clear, NONE_U8, 0, 0));
     assert_eq!(r.status, 0);
 
     drop((client, telemetry, ipc));
@@ -282,10 +288,12 @@ fn field_sim_serves_faults_and_reports_stale_drives() {
     assert_eq!(f["applied"]["CameraDrop"], 1, "{f}");
     assert_eq!(f["applied"]["PowerCycle"], 1, "{f}");
     assert_eq!(f["applied"]["Clear"], 1, "{f}");
+    assert_eq!(f["applied"]["LinkFlap"], 1, "{f}");
     assert_eq!(f["refused_unknown_kind"], 1, "{f}");
     assert_eq!(f["refused_no_such_robot"], 1, "{f}");
     assert_eq!(f["refused_bad_parameter"], 1, "{f}");
-    assert_eq!(report["robots"][0]["fault_link_downs"], 1, "{report}");
+    // One drop and the flap's two down phases.
+    assert_eq!(report["robots"][0]["fault_link_downs"], 3, "{report}");
     assert_eq!(
         report["frames_dropped_fault"].as_u64(),
         Some(t_after.frames_dropped),
