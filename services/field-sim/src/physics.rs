@@ -991,9 +991,15 @@ impl Physics {
             return 0;
         }
         let (xi, yi) = (self.robots[i].x_mm, self.robots[i].y_mm);
-        // Branch-free over every slot, then masked.
+        // Branch-free over the slots from the lowest to the highest candidate, then masked.
+        let first = candidates.trailing_zeros() as usize;
+        let end = (u16::BITS - candidates.leading_zeros()) as usize;
         let mut out = 0u16;
-        for (j, r) in self.robots.iter().enumerate() {
+        for (j, r) in self.robots[..end.min(ROBOT_COUNT)]
+            .iter()
+            .enumerate()
+            .skip(first)
+        {
             let near =
                 ((r.x_mm - xi).abs() < 2.0 * HALF_DIAG) & ((r.y_mm - yi).abs() < 2.0 * HALF_DIAG);
             out |= (near as u16) << j;

@@ -53,9 +53,16 @@ impl Vec2 {
         self.x * o.y - self.y * o.x
     }
 
-    /// Length.
+    /// Length. For finite vectors this is the expression glibc's `hypotf` evaluates
+    /// (`sqrt` of the sum of squares in `f64`, rounded to `f32`), inline: the library call
+    /// was 3 % of a headless match. `tests::norm_is_hypot` checks it against `f32::hypot`.
     pub fn norm(self) -> f32 {
-        self.x.hypot(self.y)
+        if self.x.is_finite() && self.y.is_finite() {
+            let (x, y) = (self.x as f64, self.y as f64);
+            (x * x + y * y).sqrt() as f32
+        } else {
+            self.x.hypot(self.y)
+        }
     }
 
     /// Distance to another point.
@@ -206,6 +213,37 @@ pub fn out_of_own_goal_area(g: &FieldGeometry, p: Vec2, margin_mm: f32) -> Vec2 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn norm_is_hypot() {
+        // A fixed xorshift sweep over magnitudes from 1e-3 to 1e5 mm, both signs, plus the
+        // special values.
+        let mut s = 0x9E37_79B9_7F4A_7C15u64;
+        let mut next = || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            let m = (s >> 40) as f32 / (1u64 << 24) as f32;
+            let e = ((s >> 8) % 9) as i32 - 3;
+            let sign = if s & 1 == 0 { 1.0 } else { -1.0 };
+            sign * m * 10f32.powi(e)
+        };
+        for _ in 0..200_000 {
+            let v = Vec2::new(next(), next());
+            assert_eq!(v.norm().to_bits(), v.x.hypot(v.y).to_bits(), "{v:?}");
+        }
+        for (x, y) in [
+            (0.0, 0.0),
+            (-0.0, 3.0),
+            (f32::INFINITY, f32::NAN),
+            (f32::NAN, 1.0),
+            (f32::MAX, f32::MAX),
+            (f32::MIN_POSITIVE, 1e-45),
+        ] {
+            let v = Vec2::new(x, y);
+            assert_eq!(v.norm().to_bits(), x.hypot(y).to_bits(), "{v:?}");
+        }
+    }
 
     #[test]
     fn wrap_angle_stays_in_range() {
