@@ -299,6 +299,15 @@ impl Policy {
 
     /// Parses file content and checks it against `expected`.
     pub fn from_json(text: &str, expected: &PolicySpec) -> Result<Policy, PolicyError> {
+        let policy = Policy::parse(text)?;
+        policy.check(expected)?;
+        Ok(policy)
+    }
+
+    /// Parses file content that is whole (format version, checksum, values that fit the
+    /// dimensions, all finite) without an expectation: for a caller that learns from the
+    /// file what it holds (its algorithm) before checking it with [`Policy::check`].
+    pub fn parse(text: &str) -> Result<Policy, PolicyError> {
         let value: serde_json::Value =
             serde_json::from_str(text).map_err(|e| corrupt(format!("not valid JSON: {e}")))?;
         let version = value
@@ -331,7 +340,7 @@ impl Policy {
                 stored.checksum
             )));
         }
-        policy.check(expected)?;
+        policy.check(&policy.spec())?;
         Ok(policy)
     }
 
@@ -347,6 +356,18 @@ impl Policy {
         let tmp = PathBuf::from(tmp);
         std::fs::write(&tmp, self.to_json()).map_err(in_file)?;
         std::fs::rename(&tmp, path).map_err(in_file)
+    }
+
+    /// Reads the policy at `path`, whole but without an expectation (see [`Policy::parse`]).
+    pub fn read(path: &Path) -> Result<Policy, PolicyFileError> {
+        let in_file = |error: PolicyError| PolicyFileError {
+            path: path.to_owned(),
+            error,
+        };
+        let bytes = std::fs::read(path).map_err(|e| in_file(e.into()))?;
+        let text = std::str::from_utf8(&bytes)
+            .map_err(|e| in_file(corrupt(format!("not UTF-8 text: {e}"))))?;
+        Policy::parse(text).map_err(in_file)
     }
 
     /// Reads the policy at `path` and checks it against `expected`.

@@ -302,3 +302,26 @@ fn in_memory_policies_are_checked_too() {
     let back = Policy::from_json(&policy.to_json(), &policy.spec()).unwrap();
     assert_eq!(back, policy);
 }
+
+#[test]
+fn read_tells_what_a_whole_file_holds_and_refuses_a_damaged_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = saved(dir.path());
+    let p = Policy::read(&path).unwrap();
+    assert_eq!(p.algorithm, Algorithm::ZeroSumQLambda);
+    assert_eq!(p.encoding, ENCODING);
+    assert_eq!((p.n_states, p.n_actions, p.n_opponent_actions), (8, 3, 3));
+    assert_eq!(bits(&p.values), bits(trained().values().weights()));
+
+    edit(&path, |v| v["values"][0] = serde_json::json!(7.0));
+    let err = Policy::read(&path).unwrap_err();
+    assert!(
+        matches!(&err.error, PolicyError::Corrupt { reason } if reason.contains("checksum")),
+        "{err}"
+    );
+    edit(&path, |v| v["format_version"] = serde_json::json!(9));
+    assert!(matches!(
+        Policy::read(&path).unwrap_err().error,
+        PolicyError::FormatVersion { found: 9, .. }
+    ));
+}

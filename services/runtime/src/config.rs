@@ -194,6 +194,33 @@ pub struct ServiceSection {
     pub cpu: Option<usize>,
 }
 
+/// `[strategy]`: the wake-up policy (as [`ServiceSection`]) and the formation policy.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct StrategySection {
+    /// Event-triggered or polling.
+    pub trigger: Trigger,
+    /// Period when polling.
+    pub poll_period_ms: f64,
+    /// When triggered: wake up at the latest after this long without input.
+    pub deadline_ms: f64,
+    /// CPU to pin to.
+    pub cpu: Option<usize>,
+    /// The learnt formation policy to play by, as `soccer train` saved it: the base name
+    /// of `<policy>.helpers.json` and `<policy>.defender.json`, or their folder. Empty: the
+    /// built-in choice (normal formation, middle defender). Relative paths are relative to
+    /// the working directory; [`StackConfig::load`] makes them absolute.
+    #[serde(default)]
+    pub policy: PathBuf,
+    /// Keep learning during the match (ε-greedy, the tables of `policy` updated in place).
+    #[serde(default)]
+    pub learn_online: bool,
+    /// Where to write what was learnt when strategy stops (same naming as `policy`);
+    /// empty: not saved. Needs `learn_online`.
+    #[serde(default)]
+    pub save_policy: PathBuf,
+}
+
 /// `[control]`
 #[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
@@ -281,7 +308,7 @@ pub struct StackConfig {
     /// `[vision]`
     pub vision: ServiceSection,
     /// `[strategy]`
-    pub strategy: ServiceSection,
+    pub strategy: StrategySection,
     /// `[control]`
     pub control: ControlSection,
     /// `[srp]`
@@ -297,9 +324,23 @@ impl StackConfig {
             file: file.to_path_buf(),
             reason: e.to_string(),
         })?;
-        let config = Self::parse(file, &text)?;
+        let mut config = Self::parse(file, &text)?;
         config.validate(file)?;
+        config.absolute_paths();
         Ok(config)
+    }
+
+    /// Makes the relative file paths that every process must agree on absolute (relative to
+    /// the working directory), so the effective config names the same files for each.
+    fn absolute_paths(&mut self) {
+        let s = &mut self.strategy;
+        for p in [&mut s.policy, &mut s.save_policy] {
+            if !p.as_os_str().is_empty() && p.is_relative() {
+                if let Ok(cwd) = std::env::current_dir() {
+                    *p = cwd.join(&*p);
+                }
+            }
+        }
     }
 
     /// Parses `text` (named `file` in errors) without validating.
@@ -394,9 +435,22 @@ impl StackConfig {
         if !(-0.3..=0.3).contains(&self.camera.distortion_k1) {
             return Err(bad("camera.distortion_k1", "must be in -0.3..=0.3".into()));
         }
-        for (name, s) in [("vision", &self.vision), ("strategy", &self.strategy)] {
-            positive(file, &format!("{name}.poll_period_ms"), s.poll_period_ms)?;
-            positive(file, &format!("{name}.deadline_ms"), s.deadline_ms)?;
+        positive(file, "vision.poll_period_ms", self.vision.poll_period_ms)?;
+        positive(file, "vision.deadline_ms", self.vision.deadline_ms)?;
+        let st = &self.strategy;
+        positive(file, "strategy.poll_period_ms", st.poll_period_ms)?;
+        positive(file, "strategy.deadline_ms", st.deadline_ms)?;
+        if st.learn_online && st.policy.as_os_str().is_empty() {
+            return Err(bad(
+                "strategy.learn_online",
+                "needs strategy.policy, the policy to go on learning from".into(),
+            ));
+        }
+        if !st.save_policy.as_os_str().is_empty() && !st.learn_online {
+            return Err(bad(
+                "strategy.save_policy",
+                "needs strategy.learn_online = true (nothing is learnt otherwise)".into(),
+            ));
         }
         let c = &self.control;
         positive(file, "control.tick_ms", c.tick_ms)?;
@@ -616,6 +670,53 @@ mod tests {
         assert!(e
             .to_string()
             .starts_with("/nonexistent/stack.toml: cannot read"));
+    }
+
+    #[test]
+    fn the_policy_keys_default_to_the_built_in_choice() {
+        let c = StackConfig::parse(Path::new("stack.toml"), &default_text()).unwrap();
+        assert!(c.strategy.policy.as_os_str().is_empty());
+        assert!(!c.strategy.learn_online);
+        assert!(c.strategy.save_policy.as_os_str().is_empty());
+        // The keys are optional: a config without them is the same.
+        let t = default_text()
+            .lines()
+            .filter(|l| {
+                !["policy", "learn_online", "save_policy"]
+                    .iter()
+                    .any(|k| l.starts_with(k))
+            })
+            .collect::<Vec<_>>()
+            .join("\n");
+        let c = StackConfig::parse(Path::new("stack.toml"), &t).unwrap();
+        c.validate(Path::new("stack.toml")).unwrap();
+    }
+
+    #[test]
+    fn online_learning_needs_a_policy_and_saving_needs_online_learning() {
+        let t = default_text().replace("learn_online = false", "learn_online = true");
+        assert!(err(&t).contains("strategy.learn_online"), "{}", err(&t));
+        let t = default_text().replace("save_policy = \"\"", "save_policy = \"out/p\"");
+        assert!(err(&t).contains("strategy.save_policy"), "{}", err(&t));
+        let t = default_text().replace("learn_online = false", "lern_online = false");
+        let e = err(&t);
+        assert!(
+            e.starts_with("x/stack.toml: strategy") && e.contains("lern_online"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn relative_policy_paths_become_absolute() {
+        let dir = std::env::temp_dir().join(format!("cfg-abs-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("stack.toml");
+        let t = default_text().replace("policy = \"\"", "policy = \"trained/policy\"");
+        std::fs::write(&file, t).unwrap();
+        let c = StackConfig::load(&file).unwrap();
+        assert!(c.strategy.policy.is_absolute());
+        assert!(c.strategy.policy.ends_with("trained/policy"));
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]

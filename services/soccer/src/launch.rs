@@ -81,6 +81,10 @@ pub fn run_command(args: RunArgs) -> i32 {
         eprintln!("error: {e}");
         return EXIT_BAD_CONFIG;
     }
+    if let Err(e) = strategy::deploy::check(&config) {
+        eprintln!("error: {}: {e}", args.config.display());
+        return EXIT_BAD_CONFIG;
+    }
     if let Some(d) = args.duration_s {
         if !(d.is_finite() && d > 0.0) {
             eprintln!("error: --duration {d}: must be a positive number of seconds");

@@ -48,6 +48,7 @@ fn u(v: &Value, key: &str) -> u64 {
 pub fn build(i: Inputs<'_>) -> Value {
     let sim = read_report(i.out, "field-sim");
     let vision = read_report(i.out, "vision");
+    let strategy = read_report(i.out, "strategy");
     let processes: Vec<Value> = i
         .services
         .iter()
@@ -124,7 +125,29 @@ pub fn build(i: Inputs<'_>) -> Value {
             "files_removed_at_stop": i.iceoryx2_files_removed,
             "files_left": i.iceoryx2_files_left,
         },
+        "strategy": strategy_section(&strategy),
     })
+}
+
+/// The formation policy's decisions, from strategy's exit report (`null` without one).
+fn strategy_section(report: &Value) -> Value {
+    let Some(p) = report.get("policy").filter(|p| p.is_object()) else {
+        return Value::Null;
+    };
+    let mut s = json!({
+        "policy": p.get("source").cloned().unwrap_or(Value::Null),
+        "algorithm": p.get("algorithm").cloned().unwrap_or(Value::Null),
+        "learn_online": p.get("learn_online").cloned().unwrap_or(Value::Null),
+        "decisions": u(p, "decisions"),
+        "formations": p.get("formations").cloned().unwrap_or(Value::Null),
+        "defender_positions": p.get("defender_positions").cloned().unwrap_or(Value::Null),
+        "transitions": u(p, "transitions"),
+        "saved": p.get("saved").cloned().unwrap_or(Value::Null),
+    });
+    if let (Some(e), Some(obj)) = (p.get("save_error"), s.as_object_mut()) {
+        obj.insert("save_error".into(), e.clone());
+    }
+    s
 }
 
 /// Prints the score and a short summary.
@@ -166,6 +189,20 @@ pub fn print(s: &Value, out: &Path) {
                 p["steady_allocs"]
             );
         }
+    }
+    if let Some(st) = s.get("strategy").filter(|v| v.is_object()) {
+        let n = |p: &str| st.pointer(p).and_then(Value::as_u64).unwrap_or(0);
+        println!(
+            "strategy: policy {}, {} decisions: formations attack {} / normal {} / defense {}, defender left {} / middle {} / right {}",
+            st["policy"].as_str().unwrap_or("built-in"),
+            n("/decisions"),
+            n("/formations/attack"),
+            n("/formations/normal"),
+            n("/formations/defense"),
+            n("/defender_positions/left"),
+            n("/defender_positions/middle"),
+            n("/defender_positions/right"),
+        );
     }
     println!("safety violations: {}", g("/safety_violations"));
     if let Some(f) = s.get("failure").and_then(Value::as_str) {

@@ -107,6 +107,22 @@ pub fn encoding_id(role: LearnerRole) -> String {
     format!("{ENCODING_ID};role={}", role.name())
 }
 
+/// The two files of a saved policy named `base`: `<base>.helpers.json` and
+/// `<base>.defender.json`, or, when `base` is a folder, `<base>/policy.helpers.json` and
+/// `<base>/policy.defender.json` (what `soccer train --out <base>` writes).
+pub fn policy_paths(base: &Path) -> [std::path::PathBuf; 2] {
+    let stem = if base.is_dir() {
+        base.join("policy")
+    } else {
+        base.to_path_buf()
+    };
+    LearnerRole::ALL.map(|role| {
+        let mut name = stem.as_os_str().to_owned();
+        name.push(format!(".{}.json", role.name()));
+        std::path::PathBuf::from(name)
+    })
+}
+
 /// Which of the two learners.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum LearnerRole {
@@ -267,6 +283,17 @@ impl Algo {
             Algo::Zsq => "Zero-Sum Q(λ)",
             Algo::QLambda => "Q(λ)",
             Algo::MinimaxQ => "minimax-Q",
+        }
+    }
+}
+
+impl Algo {
+    /// The rule of a policy file's algorithm.
+    pub fn of(algorithm: learning::Algorithm) -> Algo {
+        match algorithm {
+            learning::Algorithm::ZeroSumQLambda => Algo::Zsq,
+            learning::Algorithm::WatkinsQLambda => Algo::QLambda,
+            learning::Algorithm::MinimaxQ => Algo::MinimaxQ,
         }
     }
 }
@@ -634,6 +661,55 @@ impl FormationPolicy {
         Ok(())
     }
 
+    /// A learning policy made from the two files at `base` ([`policy_paths`]): the
+    /// algorithm is the one the helpers' file names, and both files must be whole, of this
+    /// format version, of that algorithm and of this encoding and role, or they are refused
+    /// with the file named. `params` are used if the policy goes on learning.
+    pub fn from_saved(
+        geometry: FieldGeometry,
+        base: &Path,
+        params: &LearnParams,
+        options: PolicyOptions,
+    ) -> Result<FormationPolicy, PolicyFileError> {
+        let [helpers, defender] = policy_paths(base);
+        let algo = Algo::of(learning::Policy::read(&helpers)?.algorithm);
+        let mut p = FormationPolicy::learning(geometry, algo, params, options).map_err(|e| {
+            PolicyFileError {
+                path: helpers.clone(),
+                error: learning::PolicyError::Corrupt {
+                    reason: format!("cannot build its learner: {e}"),
+                },
+            }
+        })?;
+        if let Mode::Learning(l) = &mut p.mode {
+            for (role, path) in LearnerRole::ALL.into_iter().zip([&helpers, &defender]) {
+                l[role as usize]
+                    .get()
+                    .load_policy(path, &encoding_id(role))?;
+            }
+        }
+        Ok(p)
+    }
+
+    /// The file content of each learner's table with its file name suffix
+    /// (`helpers.json`, `defender.json`), for a caller that writes them itself; empty when
+    /// fixed.
+    pub fn policy_json(&self) -> Vec<(LearnerRole, String)> {
+        match &self.mode {
+            Mode::Fixed => Vec::new(),
+            Mode::Learning(l) => LearnerRole::ALL
+                .into_iter()
+                .map(|role| {
+                    let json = l[role as usize]
+                        .get_ref()
+                        .to_policy(&encoding_id(role))
+                        .to_json();
+                    (role, json)
+                })
+                .collect(),
+        }
+    }
+
     /// Copies the tables of `other` (same algorithm) into this policy.
     pub fn copy_tables_from(
         &mut self,
@@ -664,7 +740,8 @@ impl FormationPolicy {
     }
 
     /// One frame, after [`crate::Strategy::decide`] made `assignment` from `det`: applies
-    /// the rules of the module docs and returns the choice for the next frame.
+    /// the rules of the module docs and returns the choice for the next frame. A fixed
+    /// policy keeps its choice but counts the same decision points in [`PolicyStats`].
     pub fn on_frame(
         &mut self,
         det: &Detections,
@@ -674,9 +751,11 @@ impl FormationPolicy {
         let score = (game.score_us, game.score_them);
         let prev_score = self.score.replace(score);
         let prev_roles = core::mem::replace(&mut self.last_roles, assignment.roles);
-        let Mode::Learning(learners) = &mut self.mode else {
-            return self.choice;
+        let mut learners = match &mut self.mode {
+            Mode::Fixed => None,
+            Mode::Learning(l) => Some(l),
         };
+        let learn = self.options.learn && learners.is_some();
         let r = self.options.rewards;
 
         // Goals: terminal transitions.
@@ -687,7 +766,7 @@ impl FormationPolicy {
                     step.helpers_reward += f64::from(for_us) * r.helpers_goal_for
                         + f64::from(against) * r.helpers_goal_against;
                     step.defender_reward += f64::from(against) * r.defender_goal_against;
-                    if self.options.learn {
+                    if let (true, Some(learners)) = (learn, learners.as_mut()) {
                         let o = opponent_action(det);
                         learners[0].observe(
                             step.state,
@@ -746,7 +825,7 @@ impl FormationPolicy {
                 }
                 _ => {}
             }
-            if self.options.learn {
+            if let (true, Some(learners)) = (learn, learners.as_mut()) {
                 let o = opponent_action(det);
                 learners[0].observe(
                     step.state,
@@ -768,18 +847,27 @@ impl FormationPolicy {
             }
         }
 
-        // A new action, in `state`.
-        let rng = &mut self.rng;
-        let mut pick = |l: &mut AnyLearner| {
-            let l = l.get();
-            if self.options.explore {
-                l.act(&state, rng)
-            } else {
-                l.greedy_action(&state, rng)
+        // A new action, in `state` (a fixed policy takes its own again).
+        let (helpers_action, defender_action) = match learners {
+            Some(learners) => {
+                let rng = &mut self.rng;
+                let explore = self.options.explore;
+                let mut pick = |l: &mut AnyLearner| {
+                    let l = l.get();
+                    if explore {
+                        l.act(&state, rng)
+                    } else {
+                        l.greedy_action(&state, rng)
+                    }
+                };
+                let h = pick(&mut learners[0]);
+                (h, pick(&mut learners[1]))
             }
+            None => (
+                self.choice.formation as usize,
+                self.choice.defender as usize,
+            ),
         };
-        let helpers_action = pick(&mut learners[0]);
-        let defender_action = pick(&mut learners[1]);
         self.step = Some(Step {
             state,
             helpers_action,

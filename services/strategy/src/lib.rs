@@ -31,6 +31,7 @@
 
 pub mod assignment;
 pub mod behaviours;
+pub mod deploy;
 pub mod geom;
 pub mod learned;
 pub mod service;

@@ -1,8 +1,10 @@
-//! strategy's process: detections in, team commands out.
+//! strategy's process: detections in, team commands out. The helpers' formation and the
+//! defender's position come from the policy of `[strategy]` ([`crate::deploy`]), consulted
+//! after every frame as in the headless trainer.
 
 use std::time::Duration;
 
-use runtime::config::Trigger;
+use runtime::config::{Trigger, EXIT_BAD_CONFIG};
 use runtime::ipc::{Ipc, Qos};
 use runtime::latency::LatencyLog;
 use runtime::looping::{LoopStats, Periodic};
@@ -35,7 +37,16 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
         max_speed_mm_s: cfg.control.max_speed_mm_s,
     };
     strategy_cfg.validate()?;
+    // The policy is refused before any port exists, like a bad config.
+    let mut policy = match crate::deploy::load(cfg) {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("error: {}: {e}", ctx.name);
+            std::process::exit(EXIT_BAD_CONFIG);
+        }
+    };
     let mut strategy = Strategy::new(strategy_cfg);
+    strategy.set_choice(policy.choice());
     let ipc = Ipc::new(&cfg.stack.prefix, &ctx.name)?;
     let det_sub = ipc.subscriber::<Detections>(names::DETECTIONS, Qos::STREAM)?;
     let game_sub = ipc.subscriber::<GameState>(names::GAME_STATE, Qos::STATE)?;
@@ -92,6 +103,10 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
         if strategy.attacker_changed() {
             attacker_changes += 1;
         }
+        // A new formation and defender position only when the attacker changed hands (the
+        // policy's rule); they take effect from the next frame.
+        let choice = policy.on_frame(&det, &game, strategy.last_assignment());
+        strategy.set_choice(choice);
         formation_frames[(cmd.formation as usize).min(2)] += 1;
         defender_frames[(cmd.defender_position as usize).min(2)] += 1;
         cmd.stamp.recv_ns = recv_ns;
@@ -105,6 +120,15 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
     runtime::alloc::end_steady();
     rec.finish(monotonic_ns());
     let latency = latency.close()?;
+    let save = &s.save_policy;
+    let saved = if save.as_os_str().is_empty() {
+        Ok(Vec::new())
+    } else {
+        crate::deploy::save(&policy, save).map_err(|e| {
+            eprintln!("error: {}: strategy.save_policy: {e}", ctx.name);
+            e.to_string()
+        })
+    };
     Ok(serde_json::json!({
         "loop": stats,
         "latency": latency,
@@ -119,5 +143,6 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
         "defender_position_frames": {
             "left": defender_frames[0], "middle": defender_frames[1], "right": defender_frames[2],
         },
+        "policy": crate::deploy::report(cfg, &policy, &saved),
     }))
 }
