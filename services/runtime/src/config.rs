@@ -711,7 +711,7 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("cfg-abs-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let file = dir.join("stack.toml");
-        let t = default_text().replace("policy = \"\"", "policy = \"trained/policy\"");
+        let t = default_text().replace("\npolicy = \"\"", "\npolicy = \"trained/policy\"");
         std::fs::write(&file, t).unwrap();
         let c = StackConfig::load(&file).unwrap();
         assert!(c.strategy.policy.is_absolute());

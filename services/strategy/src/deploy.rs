@@ -158,3 +158,114 @@ pub fn report(
     }
     v
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::learned::Algo;
+    use shared_types::{DetectedBall, Detections, GamePhase, GameState};
+
+    fn config() -> StackConfig {
+        let file = Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../config/stack.toml"
+        ));
+        let text = std::fs::read_to_string(file).unwrap();
+        StackConfig::parse(file, &text).unwrap()
+    }
+
+    fn temp(name: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("deploy-{name}-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        dir
+    }
+
+    #[test]
+    fn no_policy_is_the_built_in_choice() {
+        let p = load(&config()).unwrap();
+        assert_eq!(p.algo(), None);
+        assert_eq!(p.choice(), Choice::DEFAULT);
+        let r = report(&config(), &p, &Ok(Vec::new()));
+        assert_eq!(r["source"], serde_json::Value::Null);
+        assert_eq!(r["algorithm"], serde_json::Value::Null);
+        assert_eq!(r["learn_online"], false);
+    }
+
+    #[test]
+    fn what_is_saved_loads_again_and_is_owner_only() {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = temp("save");
+        let mut p = FormationPolicy::learning(
+            shared_types::FieldGeometry::FIVE_A_SIDE,
+            Algo::QLambda,
+            &LearnParams::default(),
+            PolicyOptions::default(),
+        )
+        .unwrap();
+        let det = Detections {
+            ball: DetectedBall {
+                valid: 1,
+                ..DetectedBall::default()
+            },
+            calibrated: 1,
+            ..Detections::default()
+        };
+        let game = GameState {
+            phase: GamePhase::Play as u8,
+            ..GameState::default()
+        };
+        let mut a = crate::assignment::Assignment::empty(
+            shared_types::Formation::Normal,
+            shared_types::DefenderPosition::Middle,
+        );
+        a.attacker = Some(1);
+        p.on_frame(&det, &game, &a);
+        a.attacker = Some(2);
+        p.on_frame(&det, &game, &a);
+        let files = save(&p, &dir.join("online")).unwrap();
+        assert_eq!(files.len(), 2);
+        for f in &files {
+            let mode = std::fs::metadata(f).unwrap().permissions().mode();
+            assert_eq!(mode & 0o077, 0, "{}", f.display());
+        }
+        let mut cfg = config();
+        cfg.strategy.policy = dir.join("online");
+        let q = load(&cfg).unwrap();
+        assert_eq!(q.algo(), Some(Algo::QLambda));
+        assert_eq!(q.policy_json(), p.policy_json());
+        // Frozen unless asked to learn.
+        assert!(!options(&cfg).learn);
+        cfg.strategy.learn_online = true;
+        assert!(options(&cfg).learn && options(&cfg).explore);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn errors_are_one_line_naming_the_key_and_the_file() {
+        let dir = temp("errors");
+        let mut cfg = config();
+        cfg.strategy.policy = dir.join("missing");
+        let e = check(&cfg).unwrap_err().to_string();
+        assert!(e.starts_with("strategy.policy: policy file `"), "{e}");
+        assert!(e.contains("missing.helpers.json"), "{e}");
+        assert!(!e.contains('\n'), "{e}");
+
+        let p = FormationPolicy::learning(
+            cfg.geometry(),
+            Algo::Zsq,
+            &LearnParams::default(),
+            PolicyOptions::default(),
+        )
+        .unwrap();
+        save(&p, &dir.join("ok")).unwrap();
+        cfg.strategy.policy = dir.join("ok");
+        cfg.strategy.learn_online = true;
+        cfg.strategy.save_policy = dir.join("no-such-folder").join("p");
+        let e = check(&cfg).unwrap_err().to_string();
+        assert!(e.starts_with("strategy.save_policy: "), "{e}");
+        assert!(e.contains("no-such-folder"), "{e}");
+        cfg.strategy.save_policy = dir.join("p");
+        check(&cfg).unwrap();
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}

@@ -1189,6 +1189,88 @@ mod tests {
     }
 
     #[test]
+    fn a_saved_policy_is_found_by_folder_or_base_name_and_knows_its_algorithm() {
+        let dir = std::env::temp_dir().join(format!("learned-saved-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut m = FormationPolicy::learning(
+            G,
+            Algo::MinimaxQ,
+            &LearnParams::default(),
+            PolicyOptions::default(),
+        )
+        .unwrap();
+        let d = det([0.0; 4], &[[100.0, 0.0]]);
+        m.on_frame(&d, &play((0, 0)), &assignment(1, [3, 4], 2));
+        m.on_frame(&d, &play((0, 0)), &assignment(3, [1, 4], 2));
+        m.save(&dir, "policy").unwrap();
+        let weights = |p: &FormationPolicy, role| {
+            p.learner(role)
+                .unwrap()
+                .get_ref()
+                .values()
+                .weights()
+                .to_vec()
+        };
+        for base in [dir.clone(), dir.join("policy")] {
+            let q = FormationPolicy::from_saved(
+                G,
+                &base,
+                &LearnParams::default(),
+                PolicyOptions::default(),
+            )
+            .unwrap();
+            assert_eq!(q.algo(), Some(Algo::MinimaxQ));
+            for role in LearnerRole::ALL {
+                assert_eq!(weights(&q, role), weights(&m, role));
+            }
+        }
+        // The two files must be of one algorithm: the odd one is named.
+        zsq(true).save(&dir, "mixed").unwrap();
+        std::fs::copy(
+            dir.join("policy.defender.json"),
+            dir.join("mixed.defender.json"),
+        )
+        .unwrap();
+        let err = FormationPolicy::from_saved(
+            G,
+            &dir.join("mixed"),
+            &LearnParams::default(),
+            PolicyOptions::default(),
+        )
+        .unwrap_err();
+        assert!(err.path.ends_with("mixed.defender.json"), "{err}");
+        assert!(matches!(err.error, learning::PolicyError::Algorithm { .. }));
+        // A missing file is named too.
+        let err = FormationPolicy::from_saved(
+            G,
+            &dir.join("nothing"),
+            &LearnParams::default(),
+            PolicyOptions::default(),
+        )
+        .unwrap_err();
+        assert!(err.path.ends_with("nothing.helpers.json"), "{err}");
+        assert_eq!(
+            policy_paths(&dir.join("x")).map(|p| p.file_name().unwrap().to_owned()),
+            ["x.helpers.json", "x.defender.json"].map(std::ffi::OsString::from)
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn a_fixed_policy_counts_its_decision_points() {
+        let mut f = FormationPolicy::fixed(G, Choice::DEFAULT);
+        let d = det([0.0; 4], &[]);
+        f.on_frame(&d, &play((0, 0)), &assignment(1, [3, 4], 2));
+        f.on_frame(&d, &play((0, 0)), &assignment(1, [3, 4], 2));
+        f.on_frame(&d, &play((0, 0)), &assignment(3, [1, 4], 2));
+        let s = f.stats();
+        assert_eq!((s.decisions, s.attacker_changes, s.transitions), (2, 1, 0));
+        assert_eq!(s.formations, [0, 2, 0]);
+        assert_eq!(s.defender_positions, [0, 2, 0]);
+        assert_eq!(f.choice(), Choice::DEFAULT);
+    }
+
+    #[test]
     fn algorithm_names_parse() {
         for a in Algo::ALL {
             assert_eq!(a.name().parse::<Algo>(), Ok(a));
