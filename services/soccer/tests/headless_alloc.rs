@@ -20,9 +20,16 @@ fn allocations_of_a_round(algo: Algo, minutes: f64) -> u64 {
 
 #[test]
 fn a_longer_round_allocates_nothing_more() {
+    // The counter is process-wide: while this test starts, the harness's own thread may
+    // still allocate (seen as 4 extra allocations in the first round, now and then). A
+    // short warm-up round lets it finish first.
+    allocations_of_a_round(Algo::Zsq, 0.2);
     for algo in [Algo::Zsq, Algo::MinimaxQ, Algo::QLambda] {
         let short = allocations_of_a_round(algo, 1.0);
         let long = allocations_of_a_round(algo, 2.0);
-        assert_eq!(long, short, "{algo}: {short} allocations in 1 min, {long} in 2 min");
+        assert_eq!(
+            long, short,
+            "{algo}: {short} allocations in 1 min, {long} in 2 min"
+        );
     }
 }
