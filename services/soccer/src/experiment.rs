@@ -407,11 +407,13 @@ fn curve_figure(title: &str, s: &Series2, color: &'static str) -> Chart {
     let f = s.curve(gf);
     let a = s.curve(ga);
     let pts = |c: &[(f64, f64, f64)]| c.iter().map(|p| (p.0, p.1)).collect::<Vec<_>>();
+    // Goals cannot be negative: the symmetric t interval is drawn clipped at 0 (so the axis
+    // starts at 0 and the band does not suggest negative scores).
     let band = |c: &[(f64, f64, f64)], color| Band {
         points: c
             .iter()
             .filter(|p| p.2.is_finite())
-            .map(|p| (p.0, p.1 - p.2, p.1 + p.2))
+            .map(|p| (p.0, (p.1 - p.2).max(0.0), p.1 + p.2))
             .collect(),
         color,
     };
@@ -578,7 +580,7 @@ pub fn experiment(args: &ExperimentArgs) -> anyhow::Result<serde_json::Value> {
                 opponent.name()
             );
             let title = format!(
-                "{} vs {opponent}: goals per round, mean of {} seeds, 95% band",
+                "{} vs {opponent}: goals per round, mean of {} seeds, 95% band (clipped at 0)",
                 team.label(),
                 s.rounds.len()
             );
@@ -835,6 +837,11 @@ pub fn experiment(args: &ExperimentArgs) -> anyhow::Result<serde_json::Value> {
 
     // Honest comparison with the paper.
     let _ = writeln!(md, "## Against the paper\n");
+    let _ = writeln!(
+        md,
+        "\"Better\" or \"worse\" means that the 95 % interval of the paired difference of the goal \
+         difference per round lies above or below 0; \"not distinguishable\" means that it contains 0.\n"
+    );
     let zsq = Team::Learner(AlgoKey::Zsq);
     for (oi, opponent) in OPPONENTS.iter().enumerate() {
         let get = |t: Team| curves.get(&(t, oi as u8));
@@ -852,9 +859,9 @@ pub fn experiment(args: &ExperimentArgs) -> anyhow::Result<serde_json::Value> {
                     .collect()
             };
             let verdict = |v: &[f64]| match sign_of(v) {
-                1 => "better (95 % interval of the paired difference above 0) than",
-                -1 => "worse (95 % interval of the paired difference below 0) than",
-                _ => "not distinguishable (95 % interval of the paired difference contains 0) from",
+                1 => "better than",
+                -1 => "worse than",
+                _ => "not distinguishable from",
             };
             let trend = sign_of(&z.slope_of(gf));
             let _ = writeln!(

@@ -201,13 +201,33 @@ pub fn render(chart: &Chart) -> String {
         out,
         r#"<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{total_h}" viewBox="0 0 {W} {total_h}" font-family="sans-serif" font-size="12">"#
     );
-    let _ = writeln!(out, r#"<rect width="{W}" height="{total_h}" fill="white"/>"#);
     let _ = writeln!(
         out,
-        r#"<text x="{}" y="22" text-anchor="middle" font-size="15" font-weight="bold">{}</text>"#,
-        W / 2.0,
-        esc(&chart.title)
+        r#"<rect width="{W}" height="{total_h}" fill="white"/>"#
     );
+    // A title too wide for one line (about 8.5 px per character at 15 px bold) is split at
+    // its first ": ", the rest in a smaller line below.
+    let wide = chart.title.chars().count() as f64 * 8.5 > W - 20.0;
+    match chart.title.split_once(": ").filter(|_| wide) {
+        Some((head, rest)) => {
+            let _ = writeln!(
+                out,
+                r#"<text x="{}" y="17" text-anchor="middle" font-size="15" font-weight="bold">{}</text><text x="{}" y="33" text-anchor="middle" font-size="12">{}</text>"#,
+                W / 2.0,
+                esc(head),
+                W / 2.0,
+                esc(rest)
+            );
+        }
+        None => {
+            let _ = writeln!(
+                out,
+                r#"<text x="{}" y="22" text-anchor="middle" font-size="15" font-weight="bold">{}</text>"#,
+                W / 2.0,
+                esc(&chart.title)
+            );
+        }
+    }
     // Grid and ticks.
     let mut y = y0;
     while y <= y1 + ystep * 1e-6 {
