@@ -835,11 +835,21 @@ mod tests {
             let count = |r| roles.iter().filter(|x| **x == r).count();
             assert_eq!(count(RuleRole::Attacker), 1, "{n}: {roles:?}");
             assert_eq!(count(RuleRole::Goalie), (n >= 2) as usize, "{n}: {roles:?}");
-            assert_eq!(count(RuleRole::Defender), (n >= 3) as usize, "{n}: {roles:?}");
-            assert_eq!(count(RuleRole::Helper), n.saturating_sub(3), "{n}: {roles:?}");
+            assert_eq!(
+                count(RuleRole::Defender),
+                (n >= 3) as usize,
+                "{n}: {roles:?}"
+            );
+            assert_eq!(
+                count(RuleRole::Helper),
+                n.saturating_sub(3),
+                "{n}: {roles:?}"
+            );
             assert_eq!(count(RuleRole::None), MAX_TEAM_SIZE - n);
             for (i, w) in refs.iter().enumerate() {
-                assert!(w.iter().all(|v| v.is_finite() && v.abs() <= MAX_WHEEL_SPEED_MM_S));
+                assert!(w
+                    .iter()
+                    .all(|v| v.is_finite() && v.abs() <= MAX_WHEEL_SPEED_MM_S));
                 if i >= n {
                     assert_eq!(*w, [0.0; 2]);
                 }
