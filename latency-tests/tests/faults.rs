@@ -38,7 +38,13 @@ fn the_fast_fault_subset_passes_and_reports_every_figure() {
     let scenarios = ["kill-vision", "stall-strategy", "link-drop", "link-corrupt"];
     let o = Command::new(soccer_bin())
         .current_dir(workspace_root())
-        .args(["faults", "--scenario", &scenarios.join(","), "--prefix", &prefix])
+        .args([
+            "faults",
+            "--scenario",
+            &scenarios.join(","),
+            "--prefix",
+            &prefix,
+        ])
         .arg("--out")
         .arg(out.path())
         .output()
@@ -77,7 +83,11 @@ fn the_fast_fault_subset_passes_and_reports_every_figure() {
         assert_eq!(sc["safety_violations"], 0);
     }
     // A corrupt link is seen by the robot: its frames are rejected, not obeyed.
-    assert!(list[3]["commands_lost"].as_u64().unwrap() > 0, "{:#}", list[3]);
+    assert!(
+        list[3]["commands_lost"].as_u64().unwrap() > 0,
+        "{:#}",
+        list[3]
+    );
     // The killed vision was restarted by the supervisor, and the run's own figures exist.
     let summary = read_json(&out.path().join("summary.json"));
     let vision = summary["processes"]
@@ -106,7 +116,15 @@ fn exceeding_the_restart_intensity_stops_the_stack_and_says_why() {
     let run_dir = out.path().join("run");
     let mut child = Command::new(soccer_bin())
         .current_dir(workspace_root())
-        .args(["run", "--duration", "60", "--opponent", "still", "--prefix", &prefix])
+        .args([
+            "run",
+            "--duration",
+            "60",
+            "--opponent",
+            "still",
+            "--prefix",
+            &prefix,
+        ])
         .arg("--config")
         .arg(&cfg)
         .arg("--out")
@@ -123,18 +141,29 @@ fn exceeding_the_restart_intensity_stops_the_stack_and_says_why() {
         assert!(Instant::now() < deadline, "the stack did not give up");
         let _ = Command::new("pkill")
             .args(["-KILL", "-f"])
-            .arg(format!("vision --config {}", run_dir.join("stack.toml").display()))
+            .arg(format!(
+                "vision --config {}",
+                run_dir.join("stack.toml").display()
+            ))
             .status();
         std::thread::sleep(Duration::from_millis(700));
     };
     let mut stderr = String::new();
     use std::io::Read as _;
-    child.stderr.take().unwrap().read_to_string(&mut stderr).unwrap();
+    child
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut stderr)
+        .unwrap();
     assert!(!status.success(), "{stderr}");
     assert!(stderr.contains("restart intensity exceeded"), "{stderr}");
     let s = read_json(&run_dir.join("summary.json"));
     let failure = s["failure"].as_str().unwrap_or_default();
-    assert!(failure.contains("vision") && failure.contains("max_restarts"), "{failure}");
+    assert!(
+        failure.contains("vision") && failure.contains("max_restarts"),
+        "{failure}"
+    );
     // Every process was stopped and reaped, and the stack's files are gone.
     for p in s["processes"].as_array().unwrap() {
         assert!(p["exit_code"].is_number(), "{p:#}");
@@ -163,7 +192,10 @@ fn a_bad_scenario_file_is_one_line_naming_file_and_key_and_exit_code_2() {
     assert_eq!(o.status.code(), Some(2));
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(err.trim().lines().count(), 1, "{err}");
-    assert!(err.contains("oops.toml") && err.contains("fault[0].target"), "{err}");
+    assert!(
+        err.contains("oops.toml") && err.contains("fault[0].target"),
+        "{err}"
+    );
     assert!(!dir.path().join("out").exists(), "nothing started");
     let o = Command::new(soccer_bin())
         .current_dir(workspace_root())

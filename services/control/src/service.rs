@@ -11,8 +11,7 @@ use shared_types::hops;
 use shared_types::services as names;
 use shared_types::time::monotonic_ns;
 use shared_types::{
-    EStop,
-    ControlStatus, GameState, LinkStatus, RobotCommand, TeamCommand, MAX_TEAM_SIZE,
+    ControlStatus, EStop, GameState, LinkStatus, RobotCommand, TeamCommand, MAX_TEAM_SIZE,
 };
 
 use crate::{Control, ControlConfig, Inputs};

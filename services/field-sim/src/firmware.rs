@@ -656,7 +656,7 @@ impl Listen {
                 self.judged_epoch = f.conn_epoch;
                 self.acceptor.reset_session();
                 self.transit.reset();
-            self.transit.reset();
+                self.transit.reset();
             }
             self.judge(f.result, f.t_read);
         }
@@ -828,7 +828,9 @@ impl Listen {
                 let accepted_ns = monotonic_ns();
                 // The time-to-live counts from the transmitter's write: what the frame spent
                 // in transit beyond the fastest of the session is gone.
-                let late = self.transit.lateness_ms(accepted_ns / 1_000_000, frame.sent_ms);
+                let late = self
+                    .transit
+                    .lateness_ms(accepted_ns / 1_000_000, frame.sent_ms);
                 let ttl_ms = if frame.stops_now() {
                     Some(frame.ttl_ms)
                 } else {

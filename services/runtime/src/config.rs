@@ -488,7 +488,11 @@ impl StackConfig {
         positive(file, "control.max_command_age_ms", c.max_command_age_ms)?;
         let sv = &self.supervision;
         positive(file, "supervision.within_s", sv.within_s)?;
-        positive(file, "supervision.backoff_initial_ms", sv.backoff_initial_ms)?;
+        positive(
+            file,
+            "supervision.backoff_initial_ms",
+            sv.backoff_initial_ms,
+        )?;
         positive(file, "supervision.backoff_max_ms", sv.backoff_max_ms)?;
         if sv.backoff_max_ms < sv.backoff_initial_ms {
             return Err(bad(

@@ -13,8 +13,8 @@ use shared_types::{Detections, GameState, GroundTruth};
 
 use crate::evaluate::Evaluator;
 use crate::summary;
-use crate::supervisor::Stack;
 pub use crate::supervisor::Service;
+use crate::supervisor::Stack;
 
 /// Arguments of `soccer run`.
 #[derive(Debug)]

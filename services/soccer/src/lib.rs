@@ -8,8 +8,8 @@
 
 pub mod estop;
 pub mod evaluate;
-pub mod faults;
 pub mod experiment;
+pub mod faults;
 pub mod headless;
 pub mod latency_report;
 pub mod launch;

@@ -397,7 +397,9 @@ impl Stack {
             // One write per line: a crash leaves whole lines.
             let line = format!("{}\n", e.json());
             if let Err(err) = f.write_all(line.as_bytes()) {
-                eprintln!("warning: cannot append to {EVENTS_FILE}: {err}; events no longer logged");
+                eprintln!(
+                    "warning: cannot append to {EVENTS_FILE}: {err}; events no longer logged"
+                );
                 self.events_log = None;
             }
         }
@@ -463,16 +465,35 @@ impl Stack {
             let (name, pid, code) = (s.name.clone(), s.pid, s.exit_code.unwrap_or(-1));
             if code == EXIT_BAD_CONFIG {
                 // A bad config does not get better by restarting.
-                self.record(&name, EventKind::Died { pid, code, restart_in_ms: None });
+                self.record(
+                    &name,
+                    EventKind::Died {
+                        pid,
+                        code,
+                        restart_in_ms: None,
+                    },
+                );
                 let reason = format!(
                     "{name} (pid {pid}) refused its config (exit code {code}); see {}/logs/{name}.log",
                     self.out.display()
                 );
-                self.record(&name, EventKind::GaveUp { reason: reason.clone() });
+                self.record(
+                    &name,
+                    EventKind::GaveUp {
+                        reason: reason.clone(),
+                    },
+                );
                 return Err(reason);
             }
             if !self.intensity.allow(&self.policy, now) {
-                self.record(&name, EventKind::Died { pid, code, restart_in_ms: None });
+                self.record(
+                    &name,
+                    EventKind::Died {
+                        pid,
+                        code,
+                        restart_in_ms: None,
+                    },
+                );
                 let reason = format!(
                     "restart intensity exceeded: {name} (pid {pid}) exited with code {code}, \
                      and {} restarts within {:.0} s is the limit (supervision.max_restarts); \
@@ -481,7 +502,12 @@ impl Stack {
                     self.policy.window_ns as f64 * 1e-9,
                     self.out.display()
                 );
-                self.record(&name, EventKind::GaveUp { reason: reason.clone() });
+                self.record(
+                    &name,
+                    EventKind::GaveUp {
+                        reason: reason.clone(),
+                    },
+                );
                 return Err(reason);
             }
             let s = &mut self.services[i];
@@ -546,7 +572,11 @@ impl Stack {
         // A stalled (SIGSTOPped) service cannot act on SIGTERM.
         self.signal_all(libc::SIGCONT);
         let grace = Duration::from_millis(600);
-        stop_group(&mut self.services, &["vision", "strategy", "control"], grace);
+        stop_group(
+            &mut self.services,
+            &["vision", "strategy", "control"],
+            grace,
+        );
         stop_group(&mut self.services, &["srp-tx"], grace);
         stop_group(&mut self.services, &["field-sim"], grace);
     }
@@ -565,7 +595,14 @@ impl Stack {
             }
             if s.reap() {
                 let (name, pid, code) = (s.name.clone(), s.pid, s.exit_code.unwrap_or(-1));
-                self.record(&name, EventKind::Died { pid, code, restart_in_ms: None });
+                self.record(
+                    &name,
+                    EventKind::Died {
+                        pid,
+                        code,
+                        restart_in_ms: None,
+                    },
+                );
             }
         }
     }

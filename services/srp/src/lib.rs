@@ -60,8 +60,8 @@ mod transit;
 pub use acceptor::{Acceptor, Verdict};
 pub use crc::crc32;
 pub use decoder::{Decoder, Feed};
-pub use transit::Transit;
 pub use frame::{
     decode, encode, offset, seq_newer, DecodeError, Frame, FLAG_CLOSING, FLAG_STOP, FRAME_LEN,
     SYNC, VERSION,
 };
+pub use transit::Transit;

@@ -37,7 +37,18 @@ fn any_frame() -> impl Strategy<Value = Frame> {
         any::<u16>(),
     )
         .prop_map(
-            |(port, service, session, seq, frame_no, ttl_ms, left_mm_s, right_mm_s, flags, sent_ms)| Frame {
+            |(
+                port,
+                service,
+                session,
+                seq,
+                frame_no,
+                ttl_ms,
+                left_mm_s,
+                right_mm_s,
+                flags,
+                sent_ms,
+            )| Frame {
                 port,
                 service,
                 session,

@@ -182,7 +182,13 @@ struct WorldFaults {
 
 impl WorldFaults {
     /// Asks field-sim for a fault; returns when it took effect.
-    fn inject(&mut self, kind: FaultKind, robot: u8, duration_ms: u32, param: u32) -> Result<u64, String> {
+    fn inject(
+        &mut self,
+        kind: FaultKind,
+        robot: u8,
+        duration_ms: u32,
+        param: u32,
+    ) -> Result<u64, String> {
         self.next_id += 1;
         let req = shared_types::FaultRequest {
             id: self.next_id,
@@ -198,7 +204,10 @@ impl WorldFaults {
             .map_err(|e| format!("field-sim's fault service: {e}"))?;
         match resp.status {
             0 if resp.id == req.id => Ok(resp.applied_ns),
-            0 => Err(format!("field-sim answered request {} for {}", resp.id, req.id)),
+            0 => Err(format!(
+                "field-sim answered request {} for {}",
+                resp.id, req.id
+            )),
             s => Err(format!("field-sim refused the fault (status {s})")),
         }
     }
@@ -412,8 +421,7 @@ impl Harness {
                         inj.recovered_ns = Some(t.capture_ns);
                     }
                 }
-                if estop_restart_pending && inj.detected_ns.is_some() && inj.stopped_ns.is_some()
-                {
+                if estop_restart_pending && inj.detected_ns.is_some() && inj.stopped_ns.is_some() {
                     // Estop is final: the way out is a restart of the stack.
                     estop_restart_pending = false;
                     self.stack.stop_all();
@@ -462,12 +470,8 @@ fn detects(f: &Fault, s: &Stamped) -> bool {
         Target::Service(ref n) => n.strip_prefix("srp-tx-").and_then(|i| i.parse().ok()),
         _ => None,
     };
-    let link_not_up = |sig: &Signal| {
-        matches!(sig, Signal::LinkState { robot: r, state } if Some(*r) == robot && *state != LinkState::Connected)
-    };
-    let firmware = |names: &[&str]| {
-        matches!(&s.signal, Signal::Firmware { robot: r, counter } if Some(*r) == robot && names.contains(counter))
-    };
+    let link_not_up = |sig: &Signal| matches!(sig, Signal::LinkState { robot: r, state } if Some(*r) == robot && *state != LinkState::Connected);
+    let firmware = |names: &[&str]| matches!(&s.signal, Signal::Firmware { robot: r, counter } if Some(*r) == robot && names.contains(counter));
     match (&f.kind, &f.target) {
         (Kind::Kill, Target::Service(name)) => s.signal == Signal::Died(name.clone()),
         (Kind::StackRestart, _) => matches!(s.signal, Signal::Died(_)),
@@ -531,20 +535,32 @@ fn scenario_json(o: &Outcomes, limits: &Limits, data_lost: bool) -> Value {
     let stale_ms = o.stale_drive_us_max as f64 * 1e-3;
     let mut why = Vec::new();
     if injected < o.scenario.faults.len() {
-        why.push(format!("{} of {} injected", injected, o.scenario.faults.len()));
+        why.push(format!(
+            "{} of {} injected",
+            injected,
+            o.scenario.faults.len()
+        ));
     }
     if detected < o.scenario.faults.len() {
-        why.push(format!("{detected} of {} detected", o.scenario.faults.len()));
+        why.push(format!(
+            "{detected} of {} detected",
+            o.scenario.faults.len()
+        ));
     }
     if recovered < o.scenario.faults.len() {
-        why.push(format!("{recovered} of {} recovered", o.scenario.faults.len()));
+        why.push(format!(
+            "{recovered} of {} recovered",
+            o.scenario.faults.len()
+        ));
     }
     if let (Some(limit), Some(worst)) = (
         o.scenario.recover_max_ms,
         recover.iter().cloned().reduce(f64::max),
     ) {
         if worst > limit {
-            why.push(format!("recovery took {worst:.0} ms, the limit is {limit:.0} ms"));
+            why.push(format!(
+                "recovery took {worst:.0} ms, the limit is {limit:.0} ms"
+            ));
         }
     }
     if o.safety_violations > 0 {
@@ -615,9 +631,11 @@ fn data_problems(out: &Path, stack: &Stack) -> Vec<String> {
         problems.push("latency/end_to_end.hgrm is missing".into());
     }
     for s in &stack.services {
-        let path = out
-            .join(runtime::latency::LOG_DIR)
-            .join(format!("{}.{}", s.name, runtime::latency::LOG_EXTENSION));
+        let path = out.join(runtime::latency::LOG_DIR).join(format!(
+            "{}.{}",
+            s.name,
+            runtime::latency::LOG_EXTENSION
+        ));
         let log = match runtime::latency::read_log(&path) {
             Ok(l) => l,
             Err(e) => {
@@ -631,7 +649,10 @@ fn data_problems(out: &Path, stack: &Stack) -> Vec<String> {
             .tags
             .values()
             .flatten()
-            .filter_map(|i| i.start_monotonic_ns().map(|s| s + i.length.as_nanos() as u64))
+            .filter_map(|i| {
+                i.start_monotonic_ns()
+                    .map(|s| s + i.length.as_nanos() as u64)
+            })
             .collect();
         let mut started = None;
         for e in stack.events.iter().filter(|e| e.service == s.name) {
@@ -708,7 +729,10 @@ fn run(config: &StackConfig, args: &FaultsArgs, scenarios: &[Scenario]) -> anyho
             break;
         }
         if !h.wait_steady(STEADY_TIMEOUT_NS) {
-            eprintln!("warning: {}: the stack was not in steady play before it", sc.name);
+            eprintln!(
+                "warning: {}: the stack was not in steady play before it",
+                sc.name
+            );
         }
         results.push(h.run_scenario(sc));
         h.idle_until(monotonic_ns() + SETTLE_NS);
@@ -796,7 +820,17 @@ pub fn table(report: &Value) -> String {
     let _ = writeln!(
         s,
         "{:<16} {:>3}/{:>3}/{:>3} {:>9} {:>9} {:>10} {:>10} {:>8} {:>6} {:>5}  result",
-        "scenario", "inj", "det", "rec", "detect50", "detectMax", "recover50", "recoverMax", "staleMs", "lost", "viol"
+        "scenario",
+        "inj",
+        "det",
+        "rec",
+        "detect50",
+        "detectMax",
+        "recover50",
+        "recoverMax",
+        "staleMs",
+        "lost",
+        "viol"
     );
     for sc in report["scenarios"].as_array().into_iter().flatten() {
         let _ = writeln!(
@@ -820,7 +854,11 @@ pub fn table(report: &Value) -> String {
                     "FAILED: {}",
                     sc["why_failed"]
                         .as_array()
-                        .map(|w| w.iter().filter_map(|x| x.as_str()).collect::<Vec<_>>().join("; "))
+                        .map(|w| w
+                            .iter()
+                            .filter_map(|x| x.as_str())
+                            .collect::<Vec<_>>()
+                            .join("; "))
                         .unwrap_or_default()
                 )
             }
@@ -861,13 +899,21 @@ fn markdown(report: &Value) -> String {
             num(&sc["stale_drive_ms_max"]),
             sc["commands_lost"],
             sc["safety_violations"],
-            if sc["passed"] == true { "yes" } else { "**no**" }
+            if sc["passed"] == true {
+                "yes"
+            } else {
+                "**no**"
+            }
         );
     }
     let mut notes = Vec::new();
     for sc in report["scenarios"].as_array().into_iter().flatten() {
         for w in sc["why_failed"].as_array().into_iter().flatten() {
-            notes.push(format!("- {}: {}", sc["name"].as_str().unwrap_or("?"), w.as_str().unwrap_or("")));
+            notes.push(format!(
+                "- {}: {}",
+                sc["name"].as_str().unwrap_or("?"),
+                w.as_str().unwrap_or("")
+            ));
         }
     }
     for p in report["data_problems"].as_array().into_iter().flatten() {
@@ -908,10 +954,16 @@ mod tests {
 
         let stall = fault(Kind::Stall, Target::Service("strategy".into()));
         assert!(detects(&stall, &at(Signal::ControlMode(ControlMode::Safe))));
-        assert!(!detects(&stall, &at(Signal::ControlMode(ControlMode::Stopped))));
+        assert!(!detects(
+            &stall,
+            &at(Signal::ControlMode(ControlMode::Stopped))
+        ));
 
         let stall_tx = fault(Kind::Stall, Target::Service("srp-tx-1".into()));
-        let wd = |robot| Signal::Firmware { robot, counter: "watchdog_stops" };
+        let wd = |robot| Signal::Firmware {
+            robot,
+            counter: "watchdog_stops",
+        };
         assert!(detects(&stall_tx, &at(wd(1))));
         assert!(!detects(&stall_tx, &at(wd(2))));
         assert!(detects(&stall_tx, &at(Signal::LinkMask(0b11101))));
@@ -924,20 +976,38 @@ mod tests {
         assert!(!detects(&drop, &at(link(2, LinkState::Lost))));
 
         let corrupt = fault(Kind::LinkCorrupt, Target::Robot(0));
-        assert!(detects(&corrupt, &at(Signal::Firmware { robot: 0, counter: "rejected_corrupt" })));
-        assert!(!detects(&corrupt, &at(Signal::Firmware { robot: 0, counter: "sessions" })));
+        assert!(detects(
+            &corrupt,
+            &at(Signal::Firmware {
+                robot: 0,
+                counter: "rejected_corrupt"
+            })
+        ));
+        assert!(!detects(
+            &corrupt,
+            &at(Signal::Firmware {
+                robot: 0,
+                counter: "sessions"
+            })
+        ));
 
         let camera = fault(Kind::CameraDrop, Target::Camera);
         assert!(detects(&camera, &at(Signal::FrameGap)));
         let estop = fault(Kind::Estop, Target::Stack);
-        assert!(detects(&estop, &at(Signal::ControlMode(ControlMode::EStop))));
+        assert!(detects(
+            &estop,
+            &at(Signal::ControlMode(ControlMode::EStop))
+        ));
         let restart = fault(Kind::StackRestart, Target::Stack);
         assert!(detects(&restart, &at(Signal::Died("field-sim".into()))));
     }
 
     #[test]
     fn p50_and_max() {
-        assert_eq!(p50_max(vec![3.0, 1.0, 2.0]), json!({"p50": 2.0, "max": 3.0}));
+        assert_eq!(
+            p50_max(vec![3.0, 1.0, 2.0]),
+            json!({"p50": 2.0, "max": 3.0})
+        );
         assert_eq!(p50_max(vec![]), json!({"p50": null, "max": null}));
     }
 }

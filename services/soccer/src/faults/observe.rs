@@ -185,7 +185,13 @@ impl Observer {
                     let (old, new) = (counters(&before.firmware[id]), counters(&t.firmware[id]));
                     for ((name, a), (_, b)) in old.iter().zip(new.iter()) {
                         if b > a {
-                            self.emit(t.t_ns, Signal::Firmware { robot: id as u8, counter: name });
+                            self.emit(
+                                t.t_ns,
+                                Signal::Firmware {
+                                    robot: id as u8,
+                                    counter: name,
+                                },
+                            );
                         }
                     }
                 }

@@ -200,7 +200,14 @@ impl Scenario {
             .map_err(|e| {
                 let key = e.path().to_string();
                 let reason = e.into_inner().message().replace('\n', " ");
-                err(if key == "." { "(top level)".into() } else { key }, reason)
+                err(
+                    if key == "." {
+                        "(top level)".into()
+                    } else {
+                        key
+                    },
+                    reason,
+                )
             })?;
         let name = raw.name.unwrap_or_else(|| {
             file.file_stem()
@@ -211,15 +218,24 @@ impl Scenario {
             return Err(err("name".into(), format!("{name:?} is not a usable name")));
         }
         if raw.fault.is_empty() {
-            return Err(err("fault".into(), "a scenario needs at least one fault".into()));
+            return Err(err(
+                "fault".into(),
+                "a scenario needs at least one fault".into(),
+            ));
         }
         let timeout_s = raw.timeout_s.unwrap_or(10.0);
         if !(timeout_s.is_finite() && timeout_s > 0.0) {
-            return Err(err("timeout_s".into(), format!("{timeout_s} must be positive")));
+            return Err(err(
+                "timeout_s".into(),
+                format!("{timeout_s} must be positive"),
+            ));
         }
         if let Some(m) = raw.recover_max_ms {
             if !(m.is_finite() && m > 0.0) {
-                return Err(err("recover_max_ms".into(), format!("{m} must be positive")));
+                return Err(err(
+                    "recover_max_ms".into(),
+                    format!("{m} must be positive"),
+                ));
             }
         }
         let services = service_names(robot_ids);
@@ -230,7 +246,10 @@ impl Scenario {
                 return Err(err(key("at_s"), format!("{} must be 0 or more", f.at_s)));
             }
             if !(f.duration_s.is_finite() && f.duration_s >= 0.0 && f.duration_s <= 60.0) {
-                return Err(err(key("duration_s"), format!("{} is not in 0..=60", f.duration_s)));
+                return Err(err(
+                    key("duration_s"),
+                    format!("{} is not in 0..=60", f.duration_s),
+                ));
             }
             if f.kind.needs_duration() && f.duration_s == 0.0 {
                 return Err(err(
@@ -239,35 +258,59 @@ impl Scenario {
                 ));
             }
             if f.kind.needs_param() && f.param == 0 {
-                return Err(err(key("param"), format!("a {} fault needs a parameter", f.kind.as_str())));
+                return Err(err(
+                    key("param"),
+                    format!("a {} fault needs a parameter", f.kind.as_str()),
+                ));
             }
             if matches!(f.kind, Kind::LinkCorrupt | Kind::CameraDrop) && f.param > 1000 {
-                return Err(err(key("param"), format!("{} ‰ is more than 1000", f.param)));
+                return Err(err(
+                    key("param"),
+                    format!("{} ‰ is more than 1000", f.param),
+                ));
             }
             let target = match f.kind {
                 Kind::Kill | Kind::Stall => {
                     if !services.contains(&f.target) {
                         return Err(err(
                             key("target"),
-                            format!("{:?} is not a service; expected one of {}", f.target, services.join(", ")),
+                            format!(
+                                "{:?} is not a service; expected one of {}",
+                                f.target,
+                                services.join(", ")
+                            ),
                         ));
                     }
                     Target::Service(f.target)
                 }
-                Kind::LinkDrop | Kind::LinkFlap | Kind::LinkCorrupt | Kind::LinkLatency | Kind::PowerCycle => {
-                    match f.target.strip_prefix("robot-").and_then(|n| n.parse::<u8>().ok()) {
+                Kind::LinkDrop
+                | Kind::LinkFlap
+                | Kind::LinkCorrupt
+                | Kind::LinkLatency
+                | Kind::PowerCycle => {
+                    match f
+                        .target
+                        .strip_prefix("robot-")
+                        .and_then(|n| n.parse::<u8>().ok())
+                    {
                         Some(id) if robot_ids.contains(&id) => Target::Robot(id),
                         _ => {
                             return Err(err(
                                 key("target"),
-                                format!("{:?} is not one of the config's robots (robot-<id>)", f.target),
+                                format!(
+                                    "{:?} is not one of the config's robots (robot-<id>)",
+                                    f.target
+                                ),
                             ))
                         }
                     }
                 }
                 Kind::CameraDrop => {
                     if f.target != "camera" {
-                        return Err(err(key("target"), "a camera-drop targets \"camera\"".into()));
+                        return Err(err(
+                            key("target"),
+                            "a camera-drop targets \"camera\"".into(),
+                        ));
                     }
                     Target::Camera
                 }
@@ -344,7 +387,11 @@ pub fn select(all: Vec<Scenario>, selection: &str) -> Result<Vec<Scenario>, Stri
         return Ok(all);
     }
     let mut chosen = Vec::new();
-    for name in selection.split(',').map(str::trim).filter(|n| !n.is_empty()) {
+    for name in selection
+        .split(',')
+        .map(str::trim)
+        .filter(|n| !n.is_empty())
+    {
         match all.iter().find(|s| s.name == name) {
             Some(s) => chosen.push(s.clone()),
             None => {
