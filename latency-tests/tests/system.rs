@@ -411,7 +411,8 @@ fn a_stack_killed_with_kill_9_of_everything_starts_again_under_its_prefix() {
 }
 
 /// A service killed with `kill -9` mid-run keeps its interval log up to its last full second,
-/// and `soccer report` still works on the run.
+/// the supervisor restarts it (appending to the same log), and `soccer report` works on the
+/// run.
 #[test]
 fn a_killed_service_keeps_its_latency_log_and_the_report_still_works() {
     let _one = serial();
@@ -425,7 +426,7 @@ fn a_killed_service_keeps_its_latency_log_and_the_report_still_works() {
         .args([
             "run",
             "--duration",
-            "30",
+            "14",
             "--prefix",
             &prefix,
             "--out",
@@ -448,12 +449,31 @@ fn a_killed_service_keeps_its_latency_log_and_the_report_still_works() {
         .collect();
     assert_eq!(vision.len(), 1, "one vision process");
     // SAFETY: signalling a process this test started (through the launcher).
+    let killed_ns = shared_types::time::monotonic_ns();
     unsafe { libc::kill(vision[0], libc::SIGKILL) };
     let status = soccer.wait().unwrap();
-    assert!(!status.success(), "the launcher reports the dead service");
+    assert!(
+        status.success(),
+        "the supervisor restarted vision: {status}"
+    );
+    let s = read_summary(&dir);
+    let restarted = s["processes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["name"] == "vision")
+        .map(|p| p["restarts"].clone());
+    assert_eq!(restarted, Some(Value::from(1)), "{s:#}");
     let log = runtime::latency::read_log(&dir.join("latency/vision.hlog")).expect("log readable");
-    let intervals = log.tags.get(shared_types::hops::VISION).map_or(0, Vec::len);
-    assert!(intervals >= 3, "whole seconds before the kill: {intervals}");
+    let before_kill = log.tags.get(shared_types::hops::VISION).map_or(0, |v| {
+        v.iter()
+            .filter(|i| i.start_monotonic_ns().is_some_and(|t| t < killed_ns))
+            .count()
+    });
+    assert!(
+        before_kill >= 3,
+        "whole seconds before the kill: {before_kill}"
+    );
     assert!(log
         .merged(shared_types::hops::VISION)
         .is_some_and(|h| !h.is_empty()));
