@@ -744,8 +744,13 @@ fn run(config: &StackConfig, args: &FaultsArgs, scenarios: &[Scenario]) -> anyho
         stack,
         failed,
         interrupted,
+        observer,
+        estop,
+        world,
+        _ipc,
         ..
     } = h;
+    drop((observer, estop, world, _ipc));
     let wall_s = (monotonic_ns() - started) as f64 * 1e-9;
     let (removed, left) = launch::remove_resources(&prepared.prefix);
     let outcome = Outcome {
