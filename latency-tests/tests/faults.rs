@@ -206,3 +206,21 @@ fn a_bad_scenario_file_is_one_line_naming_file_and_key_and_exit_code_2() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("kill-vision"));
 }
+
+#[test]
+fn an_emergency_stop_without_a_running_stack_says_so_and_leaves_nothing() {
+    let prefix = unique_prefix("nostack");
+    let _cleanup = Cleanup(prefix.clone());
+    let o = Command::new(soccer_bin())
+        .current_dir(workspace_root())
+        .args(["estop", "--prefix", &prefix])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("no stack") && err.contains(&prefix), "{err}");
+    assert!(
+        runtime::ipc::stack_resources(&prefix).is_empty(),
+        "iceoryx2 files left under a prefix nobody runs"
+    );
+}

@@ -79,6 +79,16 @@ pub fn estop_command(config: PathBuf, prefix: Option<String>) -> i32 {
     if let Some(p) = prefix {
         cfg.stack.prefix = p;
     }
+    // Opening a node creates iceoryx2 files under the prefix: only do it for a stack whose
+    // launcher is alive (it removes them when it stops).
+    if crate::top::launcher_pid(&cfg.stack_dir()).is_none() {
+        eprintln!(
+            "error: no stack {:?} is running (no live launcher holds {})",
+            cfg.stack.prefix,
+            cfg.stack_dir().join("lock").display()
+        );
+        return 1;
+    }
     let result = Ipc::new(&cfg.stack.prefix, &format!("estop-{}", std::process::id()))
         .and_then(|ipc| EStopSender::new(&ipc).map(|s| (ipc, s)));
     let (_ipc, sender) = match result {

@@ -148,7 +148,7 @@ fn locate(config: &StackConfig, dir: Option<&Path>) -> Result<Stack, String> {
 }
 
 /// The pid in the stack's lock file, if that process is alive.
-fn launcher_pid(stack_dir: &Path) -> Option<u32> {
+pub(crate) fn launcher_pid(stack_dir: &Path) -> Option<u32> {
     let text = fs::read_to_string(stack_dir.join("lock")).ok()?;
     let pid: i32 = text.trim().parse().ok()?;
     if pid <= 0 {
