@@ -453,6 +453,26 @@ impl Stack {
         }
     }
 
+    /// Records the death of `name` that will not be restarted and the stack's giving up;
+    /// returns `reason`.
+    fn give_up(&mut self, name: &str, pid: u32, code: i32, reason: String) -> String {
+        self.record(
+            name,
+            EventKind::Died {
+                pid,
+                code,
+                restart_in_ms: None,
+            },
+        );
+        self.record(
+            name,
+            EventKind::GaveUp {
+                reason: reason.clone(),
+            },
+        );
+        reason
+    }
+
     /// Reaps what died, schedules restarts and starts what is due. `Err` with the reason
     /// when the restart intensity is exceeded or a restart cannot be spawned.
     pub fn poll(&mut self) -> Result<(), String> {
@@ -465,35 +485,13 @@ impl Stack {
             let (name, pid, code) = (s.name.clone(), s.pid, s.exit_code.unwrap_or(-1));
             if code == EXIT_BAD_CONFIG {
                 // A bad config does not get better by restarting.
-                self.record(
-                    &name,
-                    EventKind::Died {
-                        pid,
-                        code,
-                        restart_in_ms: None,
-                    },
-                );
                 let reason = format!(
                     "{name} (pid {pid}) refused its config (exit code {code}); see {}/logs/{name}.log",
                     self.out.display()
                 );
-                self.record(
-                    &name,
-                    EventKind::GaveUp {
-                        reason: reason.clone(),
-                    },
-                );
-                return Err(reason);
+                return Err(self.give_up(&name, pid, code, reason));
             }
             if !self.intensity.allow(&self.policy, now) {
-                self.record(
-                    &name,
-                    EventKind::Died {
-                        pid,
-                        code,
-                        restart_in_ms: None,
-                    },
-                );
                 let reason = format!(
                     "restart intensity exceeded: {name} (pid {pid}) exited with code {code}, \
                      and {} restarts within {:.0} s is the limit (supervision.max_restarts); \
@@ -502,13 +500,7 @@ impl Stack {
                     self.policy.window_ns as f64 * 1e-9,
                     self.out.display()
                 );
-                self.record(
-                    &name,
-                    EventKind::GaveUp {
-                        reason: reason.clone(),
-                    },
-                );
-                return Err(reason);
+                return Err(self.give_up(&name, pid, code, reason));
             }
             let s = &mut self.services[i];
             while s

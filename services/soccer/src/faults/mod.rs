@@ -239,14 +239,20 @@ impl Harness {
     }
 
     /// Polls until `until_ns`, or until the run breaks.
-    fn idle_until(&mut self, until_ns: u64) {
+    /// Polls until `until_ns`, or until the run breaks; returns the longest stale drive
+    /// field-sim reported meanwhile, µs.
+    fn idle_until(&mut self, until_ns: u64) -> u64 {
+        let mut stale_max = 0;
         while monotonic_ns() < until_ns && !self.broken() {
             self.poll();
             self.observer.take_signals();
             self.observer.take_truths();
-            self.observer.take_stale_drive();
+            for (_, us) in self.observer.take_stale_drive() {
+                stale_max = stale_max.max(us);
+            }
             std::thread::sleep(POLL);
         }
+        stale_max
     }
 
     /// Waits until every link is connected, control forwards strategy, and every robot
@@ -372,15 +378,7 @@ impl Harness {
         let mut done: Vec<Injection> = Vec::new();
         for f in &sc.faults {
             let at = start + (f.at_s * 1e9) as u64;
-            while monotonic_ns() < at && !self.broken() {
-                self.poll();
-                self.observer.take_signals();
-                self.observer.take_truths();
-                for (_, us) in self.observer.take_stale_drive() {
-                    stale_max = stale_max.max(us);
-                }
-                std::thread::sleep(POLL);
-            }
+            stale_max = stale_max.max(self.idle_until(at));
             if self.broken() {
                 break;
             }
@@ -443,16 +441,7 @@ impl Harness {
             done.push(inj);
         }
         // Settle, still accounting the stale drive of the tail.
-        let end = monotonic_ns() + SETTLE_NS / 3;
-        while monotonic_ns() < end && !self.broken() {
-            self.poll();
-            self.observer.take_signals();
-            self.observer.take_truths();
-            for (_, us) in self.observer.take_stale_drive() {
-                stale_max = stale_max.max(us);
-            }
-            std::thread::sleep(POLL);
-        }
+        stale_max = stale_max.max(self.idle_until(monotonic_ns() + SETTLE_NS / 3));
         Outcomes {
             scenario: sc.clone(),
             injections: done,
