@@ -340,8 +340,11 @@ pub struct ControlStatus {
     pub in_play_mask: u8,
     /// Bit i set: robot i's link is connected.
     pub link_up_mask: u8,
+    /// 1 while the prefix's emergency stop is latched (every robot held stopped until a
+    /// person releases it with `soccer estop --release`).
+    pub estop_latched: u8,
     /// Always 0.
-    pub _reserved: [u8; 4],
+    pub _reserved: [u8; 3],
 }
 
 /// Referee phases.
@@ -454,8 +457,68 @@ pub struct GroundTruth {
     pub theirs: [TruthRobot; MAX_TEAM_SIZE],
     /// Robots per team in this match.
     pub team_size: u8,
+    /// Our robots by id: the command in force as the robot's firmware received it, one byte
+    /// each ([`TruthCommand`]: in force, stop flag, the control mode it was issued in).
+    pub command: [u8; MAX_TEAM_SIZE],
     /// Always 0.
-    pub _reserved: [u8; 7],
+    pub _reserved: [u8; 2],
+}
+
+/// What one byte of [`GroundTruth::command`] says about a robot's command in force.
+///
+/// | bits | meaning |
+/// |---|---|
+/// | 0–2 | the [`ControlMode`] the command was issued in, as the SRP frame carried it; 7: none (the transmitter had no command from control) |
+/// | 3 | the command is a stop (stop or closing flag, or a time-to-live of 0) |
+/// | 4–6 | 0 |
+/// | 7 | a command is in force; 0: none (no frame accepted yet, or it ran out by time-to-live or watchdog) |
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct TruthCommand {
+    /// A command is in force.
+    pub in_force: bool,
+    /// It is a stop.
+    pub stop: bool,
+    /// The control mode it was issued in (`None`: the transmitter had no command).
+    pub mode: Option<ControlMode>,
+}
+
+impl TruthCommand {
+    /// Bit 7 of the byte.
+    pub const IN_FORCE: u8 = 0x80;
+    /// Bit 3 of the byte.
+    pub const STOP: u8 = 0x08;
+    /// Bits 0–2 of the byte.
+    pub const MODE_MASK: u8 = 0x07;
+    /// The mode value that means "no command from control".
+    pub const MODE_NONE: u8 = 0x07;
+
+    /// The byte. A command that is not in force is 0.
+    pub fn to_u8(self) -> u8 {
+        if !self.in_force {
+            return 0;
+        }
+        let mode = self.mode.map_or(Self::MODE_NONE, |m| m as u8 & Self::MODE_MASK);
+        Self::IN_FORCE | if self.stop { Self::STOP } else { 0 } | mode
+    }
+
+    /// From the byte.
+    pub fn from_u8(b: u8) -> TruthCommand {
+        if b & Self::IN_FORCE == 0 {
+            return TruthCommand::default();
+        }
+        let m = b & Self::MODE_MASK;
+        TruthCommand {
+            in_force: true,
+            stop: b & Self::STOP != 0,
+            mode: (m != Self::MODE_NONE).then(|| ControlMode::from_u8(m)),
+        }
+    }
+
+    /// A command in force that control issued in [`ControlMode::Strategy`] and that is not a
+    /// stop: the robot plays (its wheel speeds may be 0).
+    pub fn plays(self) -> bool {
+        self.in_force && !self.stop && self.mode == Some(ControlMode::Strategy)
+    }
 }
 
 /// Counters of one robot's firmware (sr_listening), as its telemetry.
@@ -583,8 +646,9 @@ pub struct FaultResponse {
     pub _reserved: [u8; 7],
 }
 
-/// An emergency stop request (`soccer/control/estop`): control stops every robot and stays
-/// stopped until the stack is restarted.
+/// An emergency stop request (`soccer/control/estop`): control stops every robot and latches
+/// the stop for the stack's prefix; every robot stays stopped, across restarts, until a person
+/// releases it (`soccer estop --release`).
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[type_name("soccer::EStop")]
 #[repr(C)]
@@ -596,6 +660,33 @@ pub struct EStop {
     /// Always 0.
     pub _reserved: [u8; 4],
 }
+
+/// Most loops one process reports in [`Progress`].
+pub const MAX_LOOPS: usize = 8;
+
+/// A process's liveness report (`soccer/proc/<name>/progress`), published by its main loop at
+/// most every [`PROGRESS_PERIOD_NS`] and on its first wake-up. Each steady-state loop of the
+/// process counts its own wake-ups (on input or on deadline) in its slot of `wakeups`; the
+/// supervisor kills a process whose slots stop moving.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("soccer::Progress")]
+#[repr(C)]
+pub struct Progress {
+    /// When the report was published.
+    pub t_ns: u64,
+    /// Pid of the reporting process (a restarted process has a new one).
+    pub pid: u32,
+    /// Loops in use: slots `0..loops` of `wakeups`.
+    pub loops: u8,
+    /// Always 0.
+    pub _reserved: [u8; 3],
+    /// Wake-ups so far, per loop (slot 0: the main loop).
+    pub wakeups: [u64; MAX_LOOPS],
+}
+
+/// The longest time between two [`Progress`] reports of a live main loop: it reports on the
+/// first wake-up after this much time passed.
+pub const PROGRESS_PERIOD_NS: u64 = 50_000_000;
 
 const _: () = {
     assert!(core::mem::size_of::<FrameHeader>() == 40);
@@ -617,4 +708,5 @@ const _: () = {
     assert!(core::mem::size_of::<FaultRequest>() == 24);
     assert!(core::mem::size_of::<FaultResponse>() == 24);
     assert!(core::mem::size_of::<EStop>() == 16);
+    assert!(core::mem::size_of::<Progress>() == 16 + 8 * MAX_LOOPS);
 };

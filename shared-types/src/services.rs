@@ -17,7 +17,7 @@ pub const TEAM_COMMAND: &str = "soccer/strategy/team_command";
 pub const CONTROL_STATUS: &str = "soccer/control/status";
 /// Fault injection into the world (request-response, injector → field-sim).
 pub const SIM_FAULTS: &str = "soccer/sim/faults";
-/// Emergency stop requests (anyone → control).
+/// Emergency stop requests (anyone → control, which latches them).
 pub const ESTOP: &str = "soccer/control/estop";
 
 /// Name of robot `id`'s command service (control → srp-tx).
@@ -28,4 +28,10 @@ pub fn robot_command(id: u8) -> String {
 /// Name of robot `id`'s link status service (srp-tx → control).
 pub fn link_status(id: u8) -> String {
     format!("soccer/robot/{id}/link")
+}
+
+/// Name of the liveness service of the process `name` (`srp-tx-2`): its [`crate::Progress`]
+/// reports, to the supervisor.
+pub fn progress(name: &str) -> String {
+    format!("soccer/proc/{name}/progress")
 }

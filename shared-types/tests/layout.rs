@@ -26,16 +26,17 @@ fn tables() -> Vec<String> {
         table!(TeamCommand, stamp: "HopStamp", robots: "[WheelCommand; 5]", formation: "u8 (Formation)", defender_position: "u8 (DefenderPosition)", attacker: "u8 (id or 255)", _reserved: "[u8; 9]"),
         table!(RobotCommand, stamp: "HopStamp", left_mm_s: "f32", right_mm_s: "f32", robot_id: "u8", mode: "u8 (ControlMode)", role: "u8 (Role)", _reserved: "[u8; 5]"),
         table!(LinkStatus, t_ns: "u64", frames_sent: "u64", bytes_sent: "u64", connects: "u32", failures: "u32", session_id: "u32", last_frame_no: "u32", robot_id: "u8", state: "u8 (LinkState)", _reserved: "[u8; 6]"),
-        table!(ControlStatus, t_ns: "u64", ticks: "u64", takeovers: "u32", stale_dropped: "u32", mode: "u8 (ControlMode)", ready: "u8", in_play_mask: "u8", link_up_mask: "u8", _reserved: "[u8; 4]"),
+        table!(ControlStatus, t_ns: "u64", ticks: "u64", takeovers: "u32", stale_dropped: "u32", mode: "u8 (ControlMode)", ready: "u8", in_play_mask: "u8", link_up_mask: "u8", estop_latched: "u8", _reserved: "[u8; 3]"),
         table!(GameState, t_ns: "u64", match_clock_ms: "u64", score_us: "u32", score_them: "u32", free_balls: "u32", phase: "u8 (GamePhase)", kickoff_team: "u8", _reserved: "[u8; 2]"),
         table!(TruthRobot, x_mm: "f32", y_mm: "f32", heading_rad: "f32", left_mm_s: "f32", right_mm_s: "f32", left_ref_mm_s: "f32", right_ref_mm_s: "f32", command_frame_no: "u32"),
         table!(TruthBall, x_mm: "f32", y_mm: "f32", vx_mm_s: "f32", vy_mm_s: "f32"),
-        table!(GroundTruth, frame_no: "u64", capture_ns: "u64", sim_time_ns: "u64", ball: "TruthBall", ours: "[TruthRobot; 5]", theirs: "[TruthRobot; 5]", team_size: "u8", _reserved: "[u8; 7]"),
+        table!(GroundTruth, frame_no: "u64", capture_ns: "u64", sim_time_ns: "u64", ball: "TruthBall", ours: "[TruthRobot; 5]", theirs: "[TruthRobot; 5]", team_size: "u8", command: "[u8; 5] (TruthCommand)", _reserved: "[u8; 2]"),
         table!(FirmwareCounters, accepted: "u64", rejected_corrupt: "u64", rejected_foreign: "u64", rejected_stale: "u64", garbage_bytes: "u64", watchdog_stops: "u64", ttl_stops: "u64", sessions: "u32", last_frame_no: "u32"),
         table!(SimTelemetry, t_ns: "u64", physics_steps: "u64", physics_overruns: "u64", frames_rendered: "u64", safety_violations: "u64", firmware: "[FirmwareCounters; 5]", stale_drive_max_us: "u64", frames_dropped: "u64"),
         table!(FaultRequest, id: "u64", duration_ms: "u32", param: "u32", kind: "u8 (FaultKind)", robot: "u8 (id or 255)", _reserved: "[u8; 6]"),
         table!(FaultResponse, id: "u64", applied_ns: "u64", status: "u8", _reserved: "[u8; 7]"),
         table!(EStop, t_ns: "u64", pid: "u32", _reserved: "[u8; 4]"),
+        table!(Progress, t_ns: "u64", pid: "u32", loops: "u8", _reserved: "[u8; 3]", wakeups: "[u64; 8]"),
     ]
 }
 
