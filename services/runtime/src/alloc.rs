@@ -26,11 +26,33 @@ thread_local! {
     static EXEMPT: core::cell::Cell<bool> = const { core::cell::Cell::new(false) };
 }
 
+/// Most threads a process may exempt.
+const MAX_EXEMPT: usize = 8;
+/// The names of the exempt threads, in the order they were exempted.
+static EXEMPT_NAMES: std::sync::Mutex<[Option<&'static str>; MAX_EXEMPT]> =
+    std::sync::Mutex::new([None; MAX_EXEMPT]);
+
+/// The latency-log writer thread's name in [`exempt_threads`].
+pub const LATENCY_WRITER: &str = "latency-writer";
+
 /// Stops counting the calling thread's allocations: for helper threads whose job is to
 /// allocate off the loops (the latency log writer compresses histograms). Loop threads never
-/// call this.
-pub fn exempt_current_thread() {
+/// call this. `name` is listed by [`exempt_threads`] (and in every process's exit report),
+/// so that what is not counted is in plain view.
+pub fn exempt_current_thread(name: &'static str) {
     let _ = EXEMPT.try_with(|e| e.set(true));
+    let mut names = EXEMPT_NAMES.lock().unwrap_or_else(|e| e.into_inner());
+    if !names.contains(&Some(name)) {
+        if let Some(slot) = names.iter_mut().find(|s| s.is_none()) {
+            *slot = Some(name);
+        }
+    }
+}
+
+/// The names of the threads whose allocations are not counted (each name once).
+pub fn exempt_threads() -> Vec<&'static str> {
+    let names = EXEMPT_NAMES.lock().unwrap_or_else(|e| e.into_inner());
+    names.iter().flatten().copied().collect()
 }
 
 fn count() {
@@ -120,15 +142,18 @@ pub fn end_steady() {
     }
 }
 
-/// Allocations since [`mark_steady`] (0 if it was never called).
-pub fn steady_allocs() -> u64 {
+/// Allocations since [`mark_steady`]; `None` if the process never reached its steady state
+/// (then nothing was measured, which is not the same as nothing allocated).
+pub fn steady_allocs() -> Option<u64> {
     if !STEADY.load(Ordering::Relaxed) {
-        return 0;
+        return None;
     }
-    ALLOCS
-        .load(Ordering::Relaxed)
-        .min(STEADY_END.load(Ordering::Relaxed))
-        - STEADY_MARK.load(Ordering::Relaxed)
+    Some(
+        ALLOCS
+            .load(Ordering::Relaxed)
+            .min(STEADY_END.load(Ordering::Relaxed))
+            - STEADY_MARK.load(Ordering::Relaxed),
+    )
 }
 
 /// Whether [`mark_steady`] was called.

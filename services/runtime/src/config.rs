@@ -243,8 +243,16 @@ pub struct ControlSection {
     pub max_speed_mm_s: f32,
     /// Wheel acceleration limit.
     pub max_accel_mm_s2: f32,
+    /// Processes that may hold an emergency-stop sender at once (`soccer estop`, each
+    /// `soccer top`); one more is refused with an error naming this limit.
+    #[serde(default = "default_estop_senders")]
+    pub estop_senders: usize,
     /// CPU to pin to.
     pub cpu: Option<usize>,
+}
+
+fn default_estop_senders() -> usize {
+    16
 }
 
 /// `[srp]`
@@ -306,6 +314,22 @@ pub struct SupervisionSection {
     pub backoff_initial_ms: f64,
     /// The longest wait before a restart, ms.
     pub backoff_max_ms: f64,
+    /// A service whose loops stopped making progress for this long is hung: it is killed
+    /// (SIGKILL) and restarted like one that died. Must be above every loop period and
+    /// deadline of the config.
+    #[serde(default = "default_hang_timeout_ms")]
+    pub hang_timeout_ms: f64,
+    /// A service with no first progress report this long after its start is hung.
+    #[serde(default = "default_startup_timeout_ms")]
+    pub startup_timeout_ms: f64,
+}
+
+fn default_hang_timeout_ms() -> f64 {
+    500.0
+}
+
+fn default_startup_timeout_ms() -> f64 {
+    5000.0
 }
 
 impl Default for SupervisionSection {
@@ -315,9 +339,17 @@ impl Default for SupervisionSection {
             within_s: 30.0,
             backoff_initial_ms: 50.0,
             backoff_max_ms: 1000.0,
+            hang_timeout_ms: default_hang_timeout_ms(),
+            startup_timeout_ms: default_startup_timeout_ms(),
         }
     }
 }
+
+/// How long the camera thread of field-sim waits for a capture before it looks at its flags
+/// (a loop deadline that is not a config key).
+pub const CAMERA_WAIT_MS: f64 = 100.0;
+/// How long a firmware thread of field-sim waits in `poll` at most.
+pub const FIRMWARE_POLL_MS: f64 = 10.0;
 
 /// The whole stack config.
 #[derive(Debug, Clone, Deserialize, Serialize)]
@@ -494,6 +526,27 @@ impl StackConfig {
             sv.backoff_initial_ms,
         )?;
         positive(file, "supervision.backoff_max_ms", sv.backoff_max_ms)?;
+        positive(file, "supervision.startup_timeout_ms", sv.startup_timeout_ms)?;
+        positive(file, "supervision.hang_timeout_ms", sv.hang_timeout_ms)?;
+        if let Some((key, ms)) = self
+            .loop_waits_ms()
+            .into_iter()
+            .find(|&(_, ms)| sv.hang_timeout_ms <= ms)
+        {
+            return Err(bad(
+                "supervision.hang_timeout_ms",
+                format!(
+                    "{} is not above {key} ({ms} ms): a loop that waits that long would be killed as hung",
+                    sv.hang_timeout_ms
+                ),
+            ));
+        }
+        if !(1..=64).contains(&c.estop_senders) {
+            return Err(bad(
+                "control.estop_senders",
+                format!("{} is not in 1..=64", c.estop_senders),
+            ));
+        }
         if sv.backoff_max_ms < sv.backoff_initial_ms {
             return Err(bad(
                 "supervision.backoff_max_ms",
@@ -594,7 +647,31 @@ impl StackConfig {
         Ok(())
     }
 
-    /// The stack's runtime folder: sockets and the lock.
+    /// Every time a steady-state loop of the stack may wait between two wake-ups (a period,
+    /// a deadline, a blocking write), with the key that sets it; the hang timeout must exceed
+    /// each.
+    pub fn loop_waits_ms(&self) -> Vec<(&'static str, f64)> {
+        vec![
+            ("physics.rate_hz (one step)", 1000.0 / self.physics.rate_hz as f64),
+            ("camera.rate_hz (one frame)", 1000.0 / self.camera.rate_hz as f64),
+            ("the camera thread's wait", CAMERA_WAIT_MS),
+            ("a firmware thread's poll", FIRMWARE_POLL_MS),
+            (
+                "the progress report period",
+                shared_types::PROGRESS_PERIOD_NS as f64 * 1e-6,
+            ),
+            ("vision.poll_period_ms", self.vision.poll_period_ms),
+            ("vision.deadline_ms", self.vision.deadline_ms),
+            ("strategy.poll_period_ms", self.strategy.poll_period_ms),
+            ("strategy.deadline_ms", self.strategy.deadline_ms),
+            ("control.tick_ms", self.control.tick_ms),
+            ("control.poll_period_ms", self.control.poll_period_ms),
+            ("srp.cycle_ms", self.srp.cycle_ms),
+            ("srp.stall_timeout_ms", self.srp.stall_timeout_ms),
+        ]
+    }
+
+    /// The stack's runtime folder: the robots' sockets.
     pub fn stack_dir(&self) -> PathBuf {
         self.stack.run_dir.join(&self.stack.prefix)
     }
@@ -764,6 +841,33 @@ mod tests {
         assert!(c.strategy.policy.is_absolute());
         assert!(c.strategy.policy.ends_with("trained/policy"));
         let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn the_hang_timeout_must_exceed_every_loop_wait_and_names_the_one() {
+        let t = default_text().replace("hang_timeout_ms = 500.0", "hang_timeout_ms = 100.0");
+        let e = err(&t);
+        assert!(
+            e.contains("supervision.hang_timeout_ms") && e.contains("the camera thread's wait"),
+            "{e}"
+        );
+        let t = default_text()
+            .replace("hang_timeout_ms = 500.0", "hang_timeout_ms = 400.0")
+            .replace("deadline_ms = 100.0", "deadline_ms = 450.0");
+        let e = err(&t);
+        assert!(e.contains("vision.deadline_ms (450 ms)"), "{e}");
+        let t = default_text().replace("hang_timeout_ms = 500.0", "hang_timeout_ms = 460.0");
+        let c = StackConfig::parse(Path::new("x"), &t).unwrap();
+        c.validate(Path::new("x")).unwrap();
+        assert_eq!(c.supervision.hang_timeout_ms, 460.0);
+    }
+
+    #[test]
+    fn the_estop_sender_limit_is_checked() {
+        let c = StackConfig::parse(Path::new("x"), &default_text()).unwrap();
+        assert_eq!(c.control.estop_senders, 16);
+        let t = default_text().replace("estop_senders = 16", "estop_senders = 0");
+        assert!(err(&t).contains("control.estop_senders"), "{}", err(&t));
     }
 
     #[test]

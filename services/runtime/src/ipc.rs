@@ -60,6 +60,14 @@ pub enum IpcError {
         /// iceoryx2's reason.
         reason: String,
     },
+    /// Every publisher the service allows at once is in use.
+    #[error("service {service:?} allows {limit} publishers at once and all are in use")]
+    TooManyPublishers {
+        /// Service name.
+        service: String,
+        /// The service's limit.
+        limit: usize,
+    },
     /// A port could not be created.
     #[error("cannot create a port on service {service:?}: {reason}")]
     Port {
@@ -149,6 +157,8 @@ pub struct Qos {
     pub max_publishers: usize,
     /// Subscribers at once.
     pub max_subscribers: usize,
+    /// Processes (nodes) with the service open at once.
+    pub max_nodes: usize,
 }
 
 impl Qos {
@@ -158,6 +168,7 @@ impl Qos {
         history: 1,
         max_publishers: 2,
         max_subscribers: 8,
+        max_nodes: 20,
     };
     /// Streamed data (detections, commands, truth): a small buffer for a briefly slow reader.
     pub const STREAM: Qos = Qos {
@@ -165,7 +176,20 @@ impl Qos {
         history: 0,
         max_publishers: 2,
         max_subscribers: 8,
+        max_nodes: 20,
     };
+
+    /// Requests from many senders to a few receivers (the emergency stop): up to `senders`
+    /// publishers at once, each its own process.
+    pub const fn many_senders(senders: usize) -> Qos {
+        Qos {
+            buffer: 8,
+            history: 0,
+            max_publishers: senders,
+            max_subscribers: 16,
+            max_nodes: senders + 16,
+        }
+    }
 }
 
 /// One process's iceoryx2 node.
@@ -221,12 +245,14 @@ impl Ipc {
     fn event(
         &self,
         name: &str,
+        qos: Qos,
     ) -> Result<iceoryx2::service::port_factory::event::PortFactory<StackService>, IpcError> {
         self.node
             .service_builder(&Self::service_name(name)?)
             .event()
-            .max_notifiers(4)
+            .max_notifiers(qos.max_publishers.max(4))
             .max_listeners(16)
+            .max_nodes(qos.max_nodes + 16)
             .open_or_create()
             .map_err(|e| IpcError::Service {
                 service: format!("{name} (event)"),
@@ -247,6 +273,7 @@ impl Ipc {
             .publish_subscribe::<T>()
             .max_publishers(qos.max_publishers)
             .max_subscribers(qos.max_subscribers)
+            .max_nodes(qos.max_nodes)
             .subscriber_max_buffer_size(qos.buffer)
             .subscriber_max_borrowed_samples(2)
             .history_size(qos.history)
@@ -258,15 +285,15 @@ impl Ipc {
             })
     }
 
-    fn notifier(&self, name: &str) -> Result<Notifier<StackService>, IpcError> {
-        self.event(name)?
+    fn notifier(&self, name: &str, qos: Qos) -> Result<Notifier<StackService>, IpcError> {
+        self.event(name, qos)?
             .notifier_builder()
             .create()
             .map_err(|e| port_error(name, e))
     }
 
-    fn listener(&self, name: &str) -> Result<Listener<StackService>, IpcError> {
-        self.event(name)?
+    fn listener(&self, name: &str, qos: Qos) -> Result<Listener<StackService>, IpcError> {
+        self.event(name, qos)?
             .listener_builder()
             .create()
             .map_err(|e| port_error(name, e))
@@ -278,13 +305,21 @@ impl Ipc {
         name: &str,
         qos: Qos,
     ) -> Result<Publisher<T>, IpcError> {
-        let port = self
-            .pubsub::<T>(name, qos)?
+        let factory = self.pubsub::<T>(name, qos)?;
+        let port = factory
             .publisher_builder()
             .max_loaned_samples(2)
             .create()
-            .map_err(|e| port_error(name, e))?;
-        let notifier = self.notifier(name)?;
+            .map_err(|e| match e {
+                iceoryx2::port::publisher::PublisherCreateError::ExceedsMaxSupportedPublishers => {
+                    IpcError::TooManyPublishers {
+                        service: name.to_string(),
+                        limit: factory.static_config().max_publishers(),
+                    }
+                }
+                other => port_error(name, other),
+            })?;
+        let notifier = self.notifier(name, qos)?;
         Ok(Publisher { port, notifier })
     }
 
@@ -300,7 +335,7 @@ impl Ipc {
             .buffer_size(qos.buffer)
             .create()
             .map_err(|e| port_error(name, e))?;
-        let listener = self.listener(name)?;
+        let listener = self.listener(name, qos)?;
         Ok(Subscriber { port, listener })
     }
 
@@ -416,7 +451,7 @@ impl Ipc {
             .max_loaned_samples(1)
             .create()
             .map_err(|e| port_error(name, e))?;
-        let notifier = self.notifier(name)?;
+        let notifier = self.notifier(name, Qos::STREAM)?;
         Ok(FramePublisher {
             port,
             notifier,
@@ -432,7 +467,7 @@ impl Ipc {
             .buffer_size(2)
             .create()
             .map_err(|e| port_error(name, e))?;
-        let listener = self.listener(name)?;
+        let listener = self.listener(name, Qos::STREAM)?;
         Ok(FrameSubscriber { port, listener })
     }
 }

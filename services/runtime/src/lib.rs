@@ -2,7 +2,9 @@
 //! ([`ipc`]), the loop drivers ([`looping`]), real-time setup ([`rt`]), the strict config
 //! ([`config`]), the counting allocator ([`alloc`]), shutdown signals ([`signals`]), the
 //! common command line of a service ([`args`]), the per-process exit report ([`report`]) and
-//! owner-only files and the check of the stack's own folders ([`security`]).
+//! owner-only files and the check of the stack's own folders ([`security`]), what belongs to
+//! a stack prefix machine-wide: its lock and emergency-stop latch ([`prefix`]), and each
+//! loop's liveness reports ([`progress`]).
 //!
 //! It must never contain soccer logic: it moves bytes and keeps time.
 
@@ -12,6 +14,8 @@ pub mod config;
 pub mod ipc;
 pub mod latency;
 pub mod looping;
+pub mod prefix;
+pub mod progress;
 pub mod report;
 pub mod rt;
 pub mod security;

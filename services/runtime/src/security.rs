@@ -6,8 +6,11 @@
 //! * [`check_stack_dirs`]: the stack refuses to start where its own runtime folder
 //!   (`<run_dir>/<prefix>/`, which holds the lock and the robots' sockets) or the folder of a
 //!   robot's Unix socket belongs to another user or is writable by group or others: someone
-//!   else could then replace a socket and receive the robots' commands, or take the lock.
-//!   Only those folders are checked: their parents may be shared, like `/tmp`.
+//!   else could then replace a socket and receive the robots' commands. Their parents may be
+//!   shared, like `/tmp`, but only safely so ([`check_ancestors`]): every folder above them
+//!   must belong to root or to this user, and one that others may write must have the sticky
+//!   bit (like `/tmp`), or another user could rename the stack's folder away and put their
+//!   own in its place. The same holds for the prefix's home ([`crate::prefix`]).
 
 use std::os::unix::fs::{MetadataExt, PermissionsExt};
 use std::path::{Path, PathBuf};
@@ -40,6 +43,28 @@ pub enum InsecureDir {
         path: PathBuf,
         /// Its permission bits.
         mode: u32,
+    },
+    /// A folder above the stack's own is writable by others without the sticky bit.
+    #[error("{}: writable by others without the sticky bit (mode {mode:04o}), so another user could replace {}; refusing to start (chmod o-w or +t it)", path.display(), below.display())]
+    OpenParent {
+        /// The parent folder.
+        path: PathBuf,
+        /// Its permission bits.
+        mode: u32,
+        /// The stack's folder below it.
+        below: PathBuf,
+    },
+    /// A folder above the stack's own belongs to another user (not root).
+    #[error("{}: owned by uid {owner}, neither root nor this user (uid {me}), so that user could replace {}; refusing to start", path.display(), below.display())]
+    ParentOwner {
+        /// The parent folder.
+        path: PathBuf,
+        /// Its owner.
+        owner: u32,
+        /// The effective uid of this process.
+        me: u32,
+        /// The stack's folder below it.
+        below: PathBuf,
     },
     /// Something other than a folder (a symbolic link, a file) is in its place.
     #[error("{}: not a directory (a symbolic link or a file is in its place); refusing to start", path.display())]
@@ -95,6 +120,46 @@ pub fn check_private_dir(dir: &Path) -> Result<(), InsecureDir> {
     Ok(())
 }
 
+/// Checks every existing folder above `dir` (not `dir` itself): each must belong to root or
+/// to this user, and one that others may write must have the sticky bit. Symbolic links
+/// among the parents are followed (`/var/run` → `/run`).
+pub fn check_ancestors(dir: &Path) -> Result<(), InsecureDir> {
+    // SAFETY: geteuid cannot fail.
+    let me = unsafe { libc::geteuid() };
+    for parent in dir.ancestors().skip(1) {
+        if parent.as_os_str().is_empty() {
+            continue;
+        }
+        let meta = match std::fs::metadata(parent) {
+            Ok(m) => m,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => continue,
+            Err(e) => {
+                return Err(InsecureDir::Inspect {
+                    path: parent.to_path_buf(),
+                    reason: e.to_string(),
+                })
+            }
+        };
+        if meta.uid() != 0 && meta.uid() != me {
+            return Err(InsecureDir::ParentOwner {
+                path: parent.to_path_buf(),
+                owner: meta.uid(),
+                me,
+                below: dir.to_path_buf(),
+            });
+        }
+        let mode = meta.permissions().mode() & 0o7777;
+        if mode & 0o002 != 0 && mode & 0o1000 == 0 {
+            return Err(InsecureDir::OpenParent {
+                path: parent.to_path_buf(),
+                mode,
+                below: dir.to_path_buf(),
+            });
+        }
+    }
+    Ok(())
+}
+
 /// The stack's own folders: its runtime folder (`<run_dir>/<prefix>/`) and the folder of
 /// every robot's Unix socket (usually the same), without repeats.
 pub fn stack_dirs(config: &StackConfig) -> Vec<PathBuf> {
@@ -109,11 +174,15 @@ pub fn stack_dirs(config: &StackConfig) -> Vec<PathBuf> {
     dirs
 }
 
-/// [`check_private_dir`] on every folder of [`stack_dirs`]; the first problem found.
+/// [`check_ancestors`] and [`check_private_dir`] on every folder of [`stack_dirs`] and on the
+/// prefix's home; the first problem found.
 pub fn check_stack_dirs(config: &StackConfig) -> Result<(), InsecureDir> {
-    stack_dirs(config)
-        .iter()
-        .try_for_each(|d| check_private_dir(d))
+    let mut dirs = stack_dirs(config);
+    dirs.push(crate::prefix::home(&config.stack.prefix));
+    dirs.iter().try_for_each(|d| {
+        check_ancestors(d)?;
+        check_private_dir(d)
+    })
 }
 
 #[cfg(test)]
@@ -157,6 +226,38 @@ mod tests {
             assert!(msg.contains(&d.display().to_string()), "{msg}");
             assert!(!msg.contains('\n'), "one line: {msg}");
         }
+    }
+
+    #[test]
+    fn a_parent_writable_by_others_needs_the_sticky_bit() {
+        let t = tempfile::tempdir().unwrap();
+        let parent = t.path().join("shared");
+        let run_dir = parent.join("run");
+        let stack = run_dir.join("soccer");
+        std::fs::create_dir_all(&stack).unwrap();
+        chmod(&stack, 0o700);
+        chmod(&run_dir, 0o700);
+        assert_eq!(check_ancestors(&stack), Ok(()));
+        // /tmp-like: writable by everyone, but sticky.
+        chmod(&parent, 0o1777);
+        assert_eq!(check_ancestors(&stack), Ok(()));
+        chmod(&parent, 0o777);
+        let e = check_ancestors(&stack).unwrap_err();
+        assert_eq!(
+            e,
+            InsecureDir::OpenParent {
+                path: parent.clone(),
+                mode: 0o777,
+                below: stack.clone(),
+            }
+        );
+        let msg = e.to_string();
+        assert!(msg.contains(&parent.display().to_string()), "{msg}");
+        assert!(!msg.contains('\n'), "one line: {msg}");
+        // Group-writable parents are a matter for the group; others-writable ones are not.
+        chmod(&parent, 0o775);
+        assert_eq!(check_ancestors(&stack), Ok(()));
+        chmod(&parent, 0o700);
     }
 
     #[test]

@@ -79,6 +79,10 @@ pub fn main(
         obj.insert("steady_allocs".into(), crate::alloc::steady_allocs().into());
         obj.insert("total_allocs".into(), crate::alloc::total_allocs().into());
         obj.insert("steady_marked".into(), crate::alloc::is_steady().into());
+        obj.insert(
+            "exempt_threads".into(),
+            crate::alloc::exempt_threads().into(),
+        );
     }
     if let Err(e) = crate::report::write_process_report(&ctx.out, &ctx.name, &report) {
         eprintln!("error: {}: cannot write its report: {e}", ctx.name);

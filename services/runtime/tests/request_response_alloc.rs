@@ -40,7 +40,7 @@ fn polling_a_server_with_nothing_waiting_does_not_allocate() {
     let client_prefix = prefix.clone();
     let client_stop = stop.clone();
     let client = std::thread::spawn(move || {
-        runtime::alloc::exempt_current_thread();
+        runtime::alloc::exempt_current_thread("test client");
         let ipc = Ipc::new(&client_prefix, "client").unwrap();
         let client = ipc
             .client::<FaultRequest, FaultResponse>(names::SIM_FAULTS)

@@ -4,6 +4,13 @@
 //! than `max_restarts` restarts within `within_s`). Every event is appended, one JSON line
 //! per event, to `DIR/supervisor.jsonl`.
 //!
+//! Liveness: every service reports its loops' progress over the stack's IPC
+//! ([`runtime::progress`]). A service whose first report does not come within
+//! `supervision.startup_timeout_ms` of its start, or one of whose loops stops moving for
+//! `supervision.hang_timeout_ms` after it, is hung ([`Liveness`]): it is killed with SIGKILL
+//! (which also ends a SIGSTOPped process) and restarted like one that died, under the same
+//! restart intensity, and the kill is its own event (`hung`).
+//!
 //! A restarted service cleans up the dead node's iceoryx2 resources itself when it creates
 //! its node (`runtime::ipc::Ipc::new`), and rejoins without restarting the others.
 
@@ -17,11 +24,17 @@ use std::time::Duration;
 
 use anyhow::{bail, Context as _};
 use runtime::config::{StackConfig, SupervisionSection, EXIT_BAD_CONFIG};
+use runtime::ipc::{Ipc, Qos, Subscriber};
 use runtime::service::{ready_file, STACK_READY};
+use shared_types::services as names;
 use shared_types::time::monotonic_ns;
+use shared_types::{Progress, MAX_LOOPS};
 
 /// Events log of a run, in the report folder.
 pub const EVENTS_FILE: &str = "supervisor.jsonl";
+
+/// The ordered stop ends by this long after it began: whatever is left then is killed.
+pub const STOP_DEADLINE: Duration = Duration::from_millis(1800);
 
 /// One supervised service process.
 pub struct Service {
@@ -43,8 +56,82 @@ pub struct Service {
     pub restarts: u32,
     /// When it died unexpectedly and waits for its restart: the restart time.
     pub restart_at: Option<u64>,
+    /// When the running process was started.
+    pub started_ns: u64,
+    /// What its progress reports said so far.
+    pub liveness: Liveness,
+    /// It was killed as hung and its death is not reaped yet.
+    killed_hung: bool,
     /// Its own restarts within the intensity window (for the back-off).
     recent: VecDeque<u64>,
+}
+
+/// Why a service counts as hung.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Hang {
+    /// No first progress report within the start-up time.
+    NoFirstReport {
+        /// Time since the start.
+        waited_ns: u64,
+    },
+    /// One of its loops stopped making progress.
+    Stalled {
+        /// The loop (0: the main loop).
+        loop_index: u8,
+        /// Time since that loop last moved.
+        stalled_ns: u64,
+    },
+}
+
+/// What one incarnation of a service said about its progress; decides whether it is hung.
+/// Pure: the supervisor feeds it the reports and the time.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Liveness {
+    /// When the first report of this incarnation arrived.
+    pub first_ns: Option<u64>,
+    /// Loops it reports.
+    loops: u8,
+    /// The newest count of each loop.
+    counts: [u64; MAX_LOOPS],
+    /// When each loop's count last changed (as seen by the supervisor).
+    moved_ns: [u64; MAX_LOOPS],
+}
+
+impl Liveness {
+    /// Takes report `p` received at `now_ns`; a report of another pid (an earlier
+    /// incarnation) is ignored.
+    pub fn observe(&mut self, p: &Progress, pid: u32, now_ns: u64) {
+        if p.pid != pid {
+            return;
+        }
+        let loops = usize::from(p.loops).min(MAX_LOOPS);
+        let first = self.first_ns.is_none() || usize::from(self.loops) != loops;
+        self.first_ns.get_or_insert(now_ns);
+        self.loops = loops as u8;
+        for k in 0..loops {
+            if first || p.wakeups[k] != self.counts[k] {
+                self.counts[k] = p.wakeups[k];
+                self.moved_ns[k] = now_ns;
+            }
+        }
+    }
+
+    /// Whether the incarnation started at `started_ns` is hung at `now_ns`.
+    pub fn hang(&self, now_ns: u64, started_ns: u64, policy: &RestartPolicy) -> Option<Hang> {
+        if self.first_ns.is_none() {
+            let waited_ns = now_ns.saturating_sub(started_ns);
+            return (waited_ns > policy.startup_timeout_ns)
+                .then_some(Hang::NoFirstReport { waited_ns });
+        }
+        (0..usize::from(self.loops))
+            .map(|k| (k, now_ns.saturating_sub(self.moved_ns[k])))
+            .filter(|&(_, stalled_ns)| stalled_ns > policy.hang_timeout_ns)
+            .max_by_key(|&(_, stalled_ns)| stalled_ns)
+            .map(|(k, stalled_ns)| Hang::Stalled {
+                loop_index: k as u8,
+                stalled_ns,
+            })
+    }
 }
 
 /// What happened to a service.
@@ -65,6 +152,14 @@ pub enum EventKind {
         code: i32,
         /// When it will be restarted, if it will.
         restart_in_ms: Option<u64>,
+    },
+    /// Its progress stalled (or never began): it was killed with SIGKILL, and its death
+    /// follows as a `Died` event.
+    Hung {
+        /// Its pid.
+        pid: u32,
+        /// Why it counts as hung.
+        why: Hang,
     },
     /// The restart intensity was exceeded: the stack stops.
     GaveUp {
@@ -103,6 +198,24 @@ impl Event {
                 o.insert("pid".into(), (*pid).into());
                 o.insert("code".into(), (*code).into());
                 o.insert("restart_in_ms".into(), serde_json::json!(restart_in_ms));
+            }
+            EventKind::Hung { pid, why } => {
+                o.insert("event".into(), "hung".into());
+                o.insert("pid".into(), (*pid).into());
+                match why {
+                    Hang::NoFirstReport { waited_ns } => {
+                        o.insert("why".into(), "no first progress report".into());
+                        o.insert("waited_ms".into(), (waited_ns / 1_000_000).into());
+                    }
+                    Hang::Stalled {
+                        loop_index,
+                        stalled_ns,
+                    } => {
+                        o.insert("why".into(), "progress stalled".into());
+                        o.insert("loop".into(), (*loop_index).into());
+                        o.insert("stalled_ms".into(), (stalled_ns / 1_000_000).into());
+                    }
+                }
             }
             EventKind::GaveUp { reason } => {
                 o.insert("event".into(), "gave-up".into());
@@ -145,6 +258,9 @@ impl Service {
             stopping: false,
             restarts: 0,
             restart_at: None,
+            started_ns: 0,
+            liveness: Liveness::default(),
+            killed_hung: false,
             recent: VecDeque::new(),
         }
     }
@@ -175,13 +291,18 @@ impl Service {
         if let Some(id) = self.robot {
             cmd.arg("--robot").arg(id.to_string());
         }
-        // A child must not outlive the launcher: if soccer dies (even by kill -9), the kernel
-        // sends the child SIGTERM and it stops as on Ctrl-C.
+        // A child must not outlive the launcher, even a SIGSTOPped one: if soccer dies (even
+        // by kill -9), the kernel sends the child SIGCONT, which resumes it, and its handler
+        // sees its parent gone and stops as on Ctrl-C (runtime::signals).
         let parent = std::process::id() as libc::pid_t;
+        cmd.env(runtime::signals::LAUNCHER_PID_ENV, parent.to_string());
         // SAFETY: prctl, getppid and _exit are async-signal-safe; nothing is allocated.
         unsafe {
             cmd.pre_exec(move || {
-                libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
+                libc::prctl(
+                    libc::PR_SET_PDEATHSIG,
+                    runtime::signals::LAUNCHER_DIED as libc::c_ulong,
+                );
                 if libc::getppid() != parent {
                     libc::_exit(1);
                 }
@@ -196,6 +317,9 @@ impl Service {
         self.exit_code = None;
         self.stopping = false;
         self.restart_at = None;
+        self.started_ns = monotonic_ns();
+        self.liveness = Liveness::default();
+        self.killed_hung = false;
         Ok(())
     }
 
@@ -234,16 +358,15 @@ impl Service {
     }
 }
 
-/// Stops the services of `group` (names or binary names): SIGTERM, wait up to `grace`, then
-/// SIGKILL; every child is reaped.
-pub fn stop_group(services: &mut [Service], group: &[&str], grace: Duration) {
+/// Stops the services of `group` (names or binary names): SIGTERM, wait until `deadline`
+/// (`CLOCK_MONOTONIC`), then SIGKILL; every child is reaped.
+pub fn stop_group(services: &mut [Service], group: &[&str], deadline: u64) {
     let selected = |s: &Service| group.iter().any(|g| s.name == *g || s.binary == *g);
     for s in services.iter_mut().filter(|s| selected(s)) {
         s.stopping = true;
         s.restart_at = None;
         s.signal(libc::SIGTERM);
     }
-    let deadline = monotonic_ns() + grace.as_nanos() as u64;
     loop {
         let mut alive = 0;
         for s in services.iter_mut().filter(|s| selected(s)) {
@@ -258,10 +381,7 @@ pub fn stop_group(services: &mut [Service], group: &[&str], grace: Duration) {
         if monotonic_ns() >= deadline {
             for s in services.iter_mut().filter(|s| selected(s)) {
                 if s.child.is_some() {
-                    eprintln!(
-                        "warning: {} did not stop within {grace:?}; killing it",
-                        s.name
-                    );
+                    eprintln!("warning: {} did not stop in time; killing it", s.name);
                     s.signal(libc::SIGKILL);
                     if let Some(c) = s.child.as_mut() {
                         let _ = c.wait();
@@ -290,6 +410,10 @@ pub struct RestartPolicy {
     pub backoff_initial_ns: u64,
     /// Back-off cap.
     pub backoff_max_ns: u64,
+    /// A loop that did not move for this long is hung.
+    pub hang_timeout_ns: u64,
+    /// No first progress report this long after the start: hung.
+    pub startup_timeout_ns: u64,
 }
 
 impl RestartPolicy {
@@ -301,6 +425,8 @@ impl RestartPolicy {
             window_ns: (s.within_s * 1e9) as u64,
             backoff_initial_ns: ns(s.backoff_initial_ms),
             backoff_max_ns: ns(s.backoff_max_ms),
+            hang_timeout_ns: ns(s.hang_timeout_ms),
+            startup_timeout_ns: ns(s.startup_timeout_ms),
         }
     }
 
@@ -359,6 +485,26 @@ pub struct Stack {
     pub events: Vec<Event>,
     /// `proc/stack.ready` was written: every service has its ports.
     pub assembled: bool,
+    prefix: String,
+    /// The progress subscriptions, one per service, while the stack runs.
+    watch: Option<Watch>,
+}
+
+/// The supervisor's own node and its subscription to every service's progress reports.
+struct Watch {
+    subs: Vec<Subscriber<Progress>>,
+    _ipc: Ipc,
+}
+
+impl Watch {
+    fn new(prefix: &str, services: &[Service]) -> anyhow::Result<Watch> {
+        let ipc = Ipc::new(prefix, &format!("supervisor-{}", std::process::id()))?;
+        let subs = services
+            .iter()
+            .map(|s| ipc.subscriber::<Progress>(&names::progress(&s.name), Qos::STATE))
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(Watch { subs, _ipc: ipc })
+    }
 }
 
 impl Stack {
@@ -384,6 +530,8 @@ impl Stack {
             events_log: Some(events_log),
             events: Vec::new(),
             assembled: false,
+            prefix: config.stack.prefix.clone(),
+            watch: None,
         })
     }
 
@@ -418,6 +566,10 @@ impl Stack {
             }
         }
         self.assembled = false;
+        if self.watch.is_none() {
+            // Subscribed before anyone starts, so no first report is missed.
+            self.watch = Some(Watch::new(&self.prefix, &self.services)?);
+        }
         for i in 0..self.services.len() {
             self.start(i)?;
             if self.services[i].name == "field-sim" {
@@ -473,10 +625,38 @@ impl Stack {
         reason
     }
 
-    /// Reaps what died, schedules restarts and starts what is due. `Err` with the reason
-    /// when the restart intensity is exceeded or a restart cannot be spawned.
+    /// Reads every service's progress reports and kills (SIGKILL) the ones that are hung;
+    /// their deaths are then reaped and restarted like any other.
+    fn check_liveness(&mut self, now: u64) {
+        let Some(watch) = self.watch.as_ref() else {
+            return;
+        };
+        let mut hung = Vec::new();
+        for (s, sub) in self.services.iter_mut().zip(&watch.subs) {
+            while let Ok(Some(p)) = sub.next() {
+                s.liveness.observe(&p, s.pid, now);
+            }
+            if !s.running() || s.stopping || s.killed_hung {
+                continue;
+            }
+            if let Some(why) = s.liveness.hang(now, s.started_ns, &self.policy) {
+                hung.push((s.name.clone(), s.pid, why));
+                s.signal(libc::SIGKILL);
+                // One kill per incarnation: its death is reaped next, and restarted.
+                s.killed_hung = true;
+            }
+        }
+        for (name, pid, why) in hung {
+            eprintln!("warning: {name} (pid {pid}) is hung ({why:?}); killing it");
+            self.record(&name, EventKind::Hung { pid, why });
+        }
+    }
+
+    /// Reaps what died, kills what hangs, schedules restarts and starts what is due. `Err`
+    /// with the reason when the restart intensity is exceeded or a restart cannot be spawned.
     pub fn poll(&mut self) -> Result<(), String> {
         let now = monotonic_ns();
+        self.check_liveness(now);
         for i in 0..self.services.len() {
             let s = &mut self.services[i];
             if !s.reap() || s.stopping {
@@ -558,19 +738,25 @@ impl Stack {
         }
     }
 
-    /// The ordered stop: the producers of commands first, then the transmitters (they send
-    /// stop frames before closing their links), then the world. Every child is reaped.
-    pub fn stop_all(&mut self) {
+    /// The ordered stop, begun at `since_ns`: the producers of commands first, then the
+    /// transmitters (they send stop frames before closing their links), then the world, each
+    /// group given until its share of [`STOP_DEADLINE`] after `since_ns`; whatever is left
+    /// at the deadline is killed with SIGKILL. Every child is reaped. Returns the time from
+    /// `since_ns` to the last child reaped.
+    pub fn stop_all(&mut self, since_ns: u64) -> Duration {
         // A stalled (SIGSTOPped) service cannot act on SIGTERM.
         self.signal_all(libc::SIGCONT);
-        let grace = Duration::from_millis(600);
+        let share = STOP_DEADLINE.as_nanos() as u64 / 3;
         stop_group(
             &mut self.services,
             &["vision", "strategy", "control"],
-            grace,
+            since_ns + share,
         );
-        stop_group(&mut self.services, &["srp-tx"], grace);
-        stop_group(&mut self.services, &["field-sim"], grace);
+        stop_group(&mut self.services, &["srp-tx"], since_ns + 2 * share);
+        stop_group(&mut self.services, &["field-sim"], since_ns + 3 * share);
+        // Nobody is left to report progress.
+        self.watch = None;
+        Duration::from_nanos(monotonic_ns().saturating_sub(since_ns))
     }
 
     /// `kill -9` of every service at once, every child reaped; nothing is restarted.
@@ -610,8 +796,69 @@ mod tests {
             window_ns: 10_000_000_000,
             backoff_initial_ns: 50_000_000,
             backoff_max_ns: 300_000_000,
+            hang_timeout_ns: 500_000_000,
+            startup_timeout_ns: 5_000_000_000,
         }
     }
+
+    const MS: u64 = 1_000_000;
+
+    fn report(pid: u32, wakeups: &[u64]) -> Progress {
+        let mut p = Progress {
+            pid,
+            loops: wakeups.len() as u8,
+            ..Progress::default()
+        };
+        p.wakeups[..wakeups.len()].copy_from_slice(wakeups);
+        p
+    }
+
+    #[test]
+    fn a_service_without_a_first_report_is_hung_after_the_start_up_time() {
+        let p = policy();
+        let l = Liveness::default();
+        assert_eq!(l.hang(5000 * MS, 0, &p), None);
+        assert_eq!(
+            l.hang(5001 * MS, 0, &p),
+            Some(Hang::NoFirstReport {
+                waited_ns: 5001 * MS
+            })
+        );
+    }
+
+    #[test]
+    fn a_loop_that_stops_moving_is_hung_and_one_that_moves_is_not() {
+        let p = policy();
+        let mut l = Liveness::default();
+        l.observe(&report(7, &[1, 1]), 7, 100 * MS);
+        // Loop 0 keeps waking (on input or its deadline), loop 1 stops at 300 ms.
+        for t in (150..=800).step_by(50) {
+            let c1 = if t <= 300 { t } else { 300 };
+            l.observe(&report(7, &[t, c1]), 7, t * MS);
+        }
+        assert_eq!(l.hang(800 * MS, 0, &p), None, "500 ms since loop 1 moved");
+        assert_eq!(
+            l.hang(801 * MS, 0, &p),
+            Some(Hang::Stalled {
+                loop_index: 1,
+                stalled_ns: 501 * MS
+            })
+        );
+    }
+
+    #[test]
+    fn silence_is_a_stall_and_reports_of_an_earlier_incarnation_do_not_count() {
+        let p = policy();
+        let mut l = Liveness::default();
+        l.observe(&report(7, &[5]), 7, 100 * MS);
+        // The dead predecessor (pid 6) still has samples in the buffer: they are ignored.
+        l.observe(&report(6, &[99]), 7, 400 * MS);
+        assert!(matches!(
+            l.hang(601 * MS, 0, &p),
+            Some(Hang::Stalled { loop_index: 0, .. })
+        ));
+    }
+
 
     #[test]
     fn backoff_doubles_and_is_capped() {

@@ -452,7 +452,7 @@ fn run_writer(
 ) -> Result<(), (io::Error, u64)> {
     normal_scheduling();
     // Compressing and writing allocate; that is this thread's job, not a loop's.
-    crate::alloc::exempt_current_thread();
+    crate::alloc::exempt_current_thread(crate::alloc::LATENCY_WRITER);
     let mut out = LineWriter::with_capacity(LINE_BUFFER_BYTES, file);
     let mut serializer = V2DeflateSerializer::new();
     let mut first_error: Option<io::Error> = None;
