@@ -47,4 +47,53 @@ pub fn unique_prefix(tag: &str) -> String {
     format!("t{}{tag}", std::process::id())
 }
 
+/// Removes whatever a test's stack may have left under `prefix`: its iceoryx2 files and the
+/// prefix's home (lock, emergency-stop latch, run-dir).
+pub fn remove_prefix(prefix: &str) {
+    runtime::ipc::remove_stack_resources(prefix);
+    let _ = std::fs::remove_dir_all(runtime::prefix::home(prefix));
+}
+
+/// Pids of live processes (zombies excluded) whose command line mentions `needle`.
+pub fn processes_mentioning(needle: &str) -> Vec<i32> {
+    let mut pids = Vec::new();
+    let Ok(entries) = std::fs::read_dir("/proc") else {
+        return pids;
+    };
+    for e in entries.flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<i32>() else {
+            continue;
+        };
+        let Ok(cmd) = std::fs::read(e.path().join("cmdline")) else {
+            continue;
+        };
+        let stat = std::fs::read_to_string(e.path().join("stat")).unwrap_or_default();
+        let zombie = stat
+            .rsplit(')')
+            .next()
+            .is_some_and(|r| r.trim_start().starts_with('Z'));
+        if !zombie && String::from_utf8_lossy(&cmd).contains(needle) {
+            pids.push(pid);
+        }
+    }
+    pids
+}
+
+/// The pid of the live service process whose binary is `binary` (`vision`, `srp-tx`) and
+/// whose command line mentions `needle` (the run's folder) and `extra` (`--robot 2`), if any.
+pub fn service_pid(needle: &str, binary: &str, extra: &str) -> Option<i32> {
+    processes_mentioning(needle).into_iter().find(|pid| {
+        let Ok(cmd) = std::fs::read(format!("/proc/{pid}/cmdline")) else {
+            return false;
+        };
+        let args: Vec<String> = cmd
+            .split(|b| *b == 0)
+            .map(|a| String::from_utf8_lossy(a).into_owned())
+            .collect();
+        args.first()
+            .is_some_and(|a| a.ends_with(&format!("/{binary}")))
+            && args.join(" ").contains(extra)
+    })
+}
+
 pub mod bench;

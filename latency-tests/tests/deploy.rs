@@ -19,7 +19,7 @@ fn serial() -> std::sync::MutexGuard<'static, ()> {
 struct Cleanup(String);
 impl Drop for Cleanup {
     fn drop(&mut self) {
-        runtime::ipc::remove_stack_resources(&self.0);
+        latency_tests::remove_prefix(&self.0);
     }
 }
 

@@ -1,6 +1,7 @@
-//! The fault campaign's fast subset, against the real processes: a kill, a stall, a link
-//! drop and a corrupt link through `soccer faults`; the restart intensity; bad scenario
-//! files. One test at a time, each stack under its own prefix. Behaviour only, never a
+//! The fault campaign's fast subset, against the real processes: a kill, a stall replaced by
+//! the supervisor, a link drop, a corrupt link and a second transmitter through `soccer
+//! faults`; the grader failing a control that never hands back; the restart intensity; bad
+//! scenario files. One test at a time, each stack under its own prefix. Behaviour only, never a
 //! timing (the limits a scenario is judged by are the stack's own contract, in faults.json).
 
 use std::path::Path;
@@ -20,7 +21,7 @@ fn serial() -> std::sync::MutexGuard<'static, ()> {
 struct Cleanup(String);
 impl Drop for Cleanup {
     fn drop(&mut self) {
-        runtime::ipc::remove_stack_resources(&self.0);
+        latency_tests::remove_prefix(&self.0);
     }
 }
 
@@ -35,7 +36,13 @@ fn the_fast_fault_subset_passes_and_reports_every_figure() {
     let out = tempfile::tempdir().unwrap();
     let prefix = unique_prefix("flt");
     let _cleanup = Cleanup(prefix.clone());
-    let scenarios = ["kill-vision", "stall-strategy", "link-drop", "link-corrupt"];
+    let scenarios = [
+        "kill-vision",
+        "stall-vision",
+        "link-drop",
+        "link-corrupt",
+        "second-transmitter",
+    ];
     let o = Command::new(soccer_bin())
         .current_dir(workspace_root())
         .args([
@@ -88,6 +95,20 @@ fn the_fast_fault_subset_passes_and_reports_every_figure() {
         "{:#}",
         list[3]
     );
+    // The SIGSTOPped vision was killed as hung and replaced, within the limit.
+    let replaced = list[1]["replace_ms"]["max"].as_f64().expect("replaced");
+    assert!(
+        replaced <= report["limits"]["replace_ms"].as_f64().unwrap(),
+        "{:#}",
+        list[1]
+    );
+    let events = std::fs::read_to_string(out.path().join("supervisor.jsonl")).unwrap();
+    assert!(
+        events
+            .lines()
+            .any(|l| l.contains("\"hung\"") && l.contains("\"vision\"")),
+        "{events}"
+    );
     // The killed vision was restarted by the supervisor, and the run's own figures exist.
     let summary = read_json(&out.path().join("summary.json"));
     let vision = summary["processes"]
@@ -100,6 +121,51 @@ fn the_fast_fault_subset_passes_and_reports_every_figure() {
     assert!(out.path().join("faults.md").is_file());
     assert!(stdout.contains("kill-vision") && stdout.contains("passed"));
     assert!(runtime::ipc::stack_resources(&prefix).is_empty());
+}
+
+/// The grader is not fooled by a control that never hands back after a takeover
+/// (`control.handback_commands = 1000000`): the scenario in which control takes over fails
+/// with "no hand-back", the one in which it does not passes, and a fresh stack is started
+/// in between so the second is judged on its own.
+#[test]
+fn a_control_that_never_hands_back_fails_exactly_the_scenarios_where_it_took_over() {
+    let _one = serial();
+    let out = tempfile::tempdir().unwrap();
+    let prefix = unique_prefix("hb");
+    let _cleanup = Cleanup(prefix.clone());
+    let cfg = out.path().join("stack.toml");
+    let text = std::fs::read_to_string(workspace_root().join("config/stack.toml")).unwrap();
+    let broken = text.replace("handback_commands = 3 ", "handback_commands = 1000000 ");
+    assert_ne!(text, broken);
+    std::fs::write(&cfg, broken).unwrap();
+    let o = Command::new(soccer_bin())
+        .current_dir(workspace_root())
+        .args(["faults", "--scenario", "stall-strategy,link-drop", "--prefix", &prefix])
+        .arg("--config")
+        .arg(&cfg)
+        .arg("--faults-dir")
+        .arg(workspace_root().join("config/faults"))
+        .arg("--out")
+        .arg(out.path().join("run"))
+        .output()
+        .expect("soccer runs");
+    let report = read_json(&out.path().join("run/faults.json"));
+    assert_eq!(o.status.code(), Some(1), "{report:#}");
+    let list = report["scenarios"].as_array().unwrap();
+    assert_eq!(list[0]["name"], "stall-strategy");
+    assert_eq!(list[0]["passed"], false, "{:#}", list[0]);
+    assert!(
+        list[0]["why_failed"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|w| w.as_str().unwrap().contains("no hand-back")),
+        "{:#}",
+        list[0]
+    );
+    assert_eq!(list[1]["name"], "link-drop");
+    assert_eq!(list[1]["passed"], true, "{:#}", list[1]);
+    assert!(report["fresh_stacks"].as_u64().unwrap() >= 1, "{report:#}");
 }
 
 #[test]

@@ -32,7 +32,7 @@ impl Drop for Stack {
             unsafe { libc::kill(c.id() as i32, libc::SIGINT) };
             let _ = c.wait();
         }
-        runtime::ipc::remove_stack_resources(&self.prefix);
+        latency_tests::remove_prefix(&self.prefix);
     }
 }
 

@@ -7,7 +7,7 @@ use std::process::{Command, Stdio};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
-use latency_tests::{soccer_bin, unique_prefix, workspace_root};
+use latency_tests::{processes_mentioning, soccer_bin, unique_prefix, workspace_root};
 use serde_json::Value;
 
 static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
@@ -16,21 +16,29 @@ fn serial() -> std::sync::MutexGuard<'static, ()> {
     ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner())
 }
 
+fn read_json(path: &Path) -> Value {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_slice(&bytes).expect("JSON")
+}
+
 fn read_summary(dir: &Path) -> Value {
-    let bytes = std::fs::read(dir.join("summary.json")).expect("summary.json written");
-    serde_json::from_slice(&bytes).expect("summary.json is JSON")
+    read_json(&dir.join("summary.json"))
 }
 
 /// Removes whatever a failed run may have left of its stack.
 struct Cleanup(String);
 impl Drop for Cleanup {
     fn drop(&mut self) {
-        runtime::ipc::remove_stack_resources(&self.0);
+        latency_tests::remove_prefix(&self.0);
     }
 }
 
+/// A minute against `still`, the README's first command: every process runs and reports,
+/// scores, allocates nothing in its steady state (and was measured: `null` fails), the
+/// end-to-end latency has a sample for at least 90 % of frames × robots, and the stack
+/// stops within 2 s and leaves nothing behind.
 #[test]
-fn a_short_match_runs_every_process_and_leaves_nothing_behind() {
+fn a_minute_long_match_runs_every_process_scores_and_leaves_nothing_behind() {
     let _one = serial();
     let out = tempfile::tempdir().unwrap();
     let prefix = unique_prefix("run");
@@ -40,7 +48,7 @@ fn a_short_match_runs_every_process_and_leaves_nothing_behind() {
         .args([
             "run",
             "--duration",
-            "12",
+            "60",
             "--opponent",
             "still",
             "--prefix",
@@ -72,7 +80,24 @@ fn a_short_match_runs_every_process_and_leaves_nothing_behind() {
     for p in processes {
         assert_eq!(p["exit_code"], 0, "{p}");
         assert_eq!(p["report"], true, "{p}");
+        // Measured (a process never marked steady reports null) and zero.
+        assert_eq!(p["steady_allocs"], 0, "{p}");
+        let name = p["name"].as_str().unwrap();
+        let report = read_json(&out.path().join("proc").join(format!("{name}.json")));
+        // The only thread whose allocations are not counted: the latency-log writer.
+        assert_eq!(
+            report["exempt_threads"],
+            serde_json::json!([runtime::alloc::LATENCY_WRITER]),
+            "{name}"
+        );
     }
+    assert!(
+        s["score"]["us"].as_u64().unwrap() >= 3,
+        "at least 3 goals against a team that stands still in a minute: {}",
+        s["score"]
+    );
+    let stop_ms = s["stop_ms"].as_f64().unwrap();
+    assert!(stop_ms <= 2000.0, "stopped in {stop_ms} ms");
     let rendered = s["frames"]["rendered"].as_u64().unwrap();
     let processed = s["frames"]["processed"].as_u64().unwrap();
     assert!(rendered > 0);
@@ -121,7 +146,13 @@ fn check_latency_report(dir: &Path, s: &Value) {
             "end_to_end.{key}: {lat}"
         );
     }
-    assert!(lat["end_to_end"]["count"].as_u64().unwrap() > 0);
+    // One sample per camera frame and robot, for at least 90 % of them.
+    let samples = lat["end_to_end"]["count"].as_u64().unwrap();
+    let expected = s["frames"]["rendered"].as_u64().unwrap() * s["team_size"].as_u64().unwrap();
+    assert!(
+        samples * 10 >= expected * 9,
+        "end_to_end has {samples} samples for {expected} frames x robots"
+    );
     for hop in shared_types::hops::PIPELINE {
         assert!(
             lat["hops"][hop]["count"].as_u64().unwrap_or(0) > 0,
@@ -197,6 +228,9 @@ fn ctrl_c_stops_everything_and_still_writes_the_summary() {
     assert!(status.success(), "{status}");
     let s = read_summary(out.path());
     assert_eq!(s["interrupted"], true);
+    // From Ctrl-C to the last service reaped (whatever is left at 1.8 s is killed).
+    let stop_ms = s["stop_ms"].as_f64().unwrap();
+    assert!(stop_ms <= 2000.0, "stopped in {stop_ms} ms");
     for p in s["processes"].as_array().unwrap() {
         assert_eq!(p["exit_code"], 0, "every service stopped cleanly: {p}");
     }
@@ -326,28 +360,6 @@ fn a_transmitter_reconnects_with_a_new_session_when_its_link_breaks() {
     assert!(report["connects"].as_u64().unwrap() >= 2, "{report}");
 }
 
-/// Pids of live processes whose command line mentions `needle`.
-fn processes_mentioning(needle: &str) -> Vec<i32> {
-    let mut pids = Vec::new();
-    for e in std::fs::read_dir("/proc").unwrap().flatten() {
-        let Ok(pid) = e.file_name().to_string_lossy().parse::<i32>() else {
-            continue;
-        };
-        let Ok(cmd) = std::fs::read(e.path().join("cmdline")) else {
-            continue;
-        };
-        let stat = std::fs::read_to_string(e.path().join("stat")).unwrap_or_default();
-        let zombie = stat
-            .rsplit(')')
-            .next()
-            .is_some_and(|r| r.trim_start().starts_with('Z'));
-        if !zombie && String::from_utf8_lossy(&cmd).contains(needle) {
-            pids.push(pid);
-        }
-    }
-    pids
-}
-
 #[test]
 fn a_stack_killed_with_kill_9_of_everything_starts_again_under_its_prefix() {
     let _one = serial();
@@ -437,20 +449,10 @@ fn a_killed_service_keeps_its_latency_log_and_the_report_still_works() {
         .spawn()
         .unwrap();
     std::thread::sleep(Duration::from_secs(7));
-    let vision: Vec<i32> = processes_mentioning(&needle)
-        .into_iter()
-        .filter(|pid| {
-            std::fs::read(format!("/proc/{pid}/cmdline")).is_ok_and(|c| {
-                c.split(|b| *b == 0)
-                    .next()
-                    .is_some_and(|a| a.ends_with(b"/vision"))
-            })
-        })
-        .collect();
-    assert_eq!(vision.len(), 1, "one vision process");
+    let vision = latency_tests::service_pid(&needle, "vision", "").expect("one vision process");
     // SAFETY: signalling a process this test started (through the launcher).
     let killed_ns = shared_types::time::monotonic_ns();
-    unsafe { libc::kill(vision[0], libc::SIGKILL) };
+    unsafe { libc::kill(vision, libc::SIGKILL) };
     let status = soccer.wait().unwrap();
     assert!(
         status.success(),
@@ -486,14 +488,27 @@ fn a_killed_service_keeps_its_latency_log_and_the_report_still_works() {
     assert!(String::from_utf8_lossy(&report.stdout).contains("vision"));
 }
 
-/// One stack per prefix: a second `soccer run` with the same prefix is refused with a clear
-/// message and touches nothing of the first, which runs on to a clean end.
+/// One stack per prefix on the machine, whatever its run folder: a second `soccer run` with
+/// the same prefix and another `run_dir` is refused with a clear message before it creates
+/// or removes anything, and the first runs on to a clean end.
 #[test]
-fn a_second_stack_with_the_same_prefix_is_refused() {
+fn a_second_stack_with_the_same_prefix_and_another_run_dir_is_refused() {
     let _one = serial();
     let out = tempfile::tempdir().unwrap();
     let prefix = unique_prefix("dup");
     let _cleanup = Cleanup(prefix.clone());
+    let other_run_dir = out.path().join("other-run-dir");
+    let other_config = out.path().join("other.toml");
+    std::fs::write(
+        &other_config,
+        std::fs::read_to_string(workspace_root().join("config/stack.toml"))
+            .unwrap()
+            .replace(
+                "run_dir = \"/tmp/soccer-stack\"",
+                &format!("run_dir = \"{}\"", other_run_dir.display()),
+            ),
+    )
+    .unwrap();
     let first = Command::new(soccer_bin())
         .current_dir(workspace_root())
         .args(["run", "--duration", "8", "--prefix", &prefix])
@@ -509,9 +524,12 @@ fn a_second_stack_with_the_same_prefix_is_refused() {
         assert!(Instant::now() < deadline, "the first stack did not start");
         std::thread::sleep(Duration::from_millis(50));
     }
+    let files_before = runtime::ipc::stack_resources(&prefix).len();
     let o = Command::new(soccer_bin())
         .current_dir(workspace_root())
         .args(["run", "--duration", "2", "--prefix", &prefix])
+        .arg("--config")
+        .arg(&other_config)
         .arg("--out")
         .arg(out.path().join("second"))
         .output()
@@ -522,6 +540,12 @@ fn a_second_stack_with_the_same_prefix_is_refused() {
         err.contains("already running") && err.contains(&prefix),
         "{err}"
     );
+    // Refused before anything: no report folder, no run folder, the first stack's iceoryx2
+    // files and its robots' sockets still there.
+    assert!(!out.path().join("second").exists());
+    assert!(!other_run_dir.exists());
+    assert!(runtime::ipc::stack_resources(&prefix).len() >= files_before);
+    assert!(Path::new("/tmp/soccer-stack").join(&prefix).join("robot0.sock").exists());
     let status = first.wait_with_output().unwrap().status;
     assert!(status.success(), "the first stack was disturbed: {status}");
     let s = read_summary(&out.path().join("first"));

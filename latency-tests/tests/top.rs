@@ -30,7 +30,7 @@ impl Drop for Cleanup {
             unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
             let _ = child.wait();
         }
-        runtime::ipc::remove_stack_resources(&self.prefix);
+        latency_tests::remove_prefix(&self.prefix);
     }
 }
 

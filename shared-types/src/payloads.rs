@@ -228,6 +228,17 @@ pub enum ControlMode {
 }
 
 impl ControlMode {
+    /// The name used in reports and on screen.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ControlMode::Connecting => "connecting",
+            ControlMode::Strategy => "strategy",
+            ControlMode::Safe => "safe",
+            ControlMode::Stopped => "stopped",
+            ControlMode::EStop => "estop",
+        }
+    }
+
     /// From the wire value; unknown values are `Safe`.
     pub fn from_u8(v: u8) -> ControlMode {
         match v {

@@ -62,6 +62,8 @@ pub struct Control {
     started_ns: u64,
     ready: bool,
     mode: ControlMode,
+    /// The emergency stop is latched: every robot stopped until [`Control::release`].
+    latched: bool,
     fresh_in_a_row: u32,
     last_team: Option<TeamCommand>,
     /// Last wheel speeds sent per robot and when, for the acceleration limit.
@@ -77,6 +79,7 @@ impl Control {
             started_ns: now_ns,
             ready: false,
             mode: ControlMode::Connecting,
+            latched: false,
             fresh_in_a_row: 0,
             last_team: None,
             last_sent: [([0.0; 2], now_ns); MAX_TEAM_SIZE],
@@ -136,7 +139,7 @@ impl Control {
         let strategy_fresh = self.last_team.is_some_and(|t| self.is_fresh(&t, now_ns));
 
         let previous = self.mode;
-        self.mode = if self.mode == ControlMode::EStop {
+        self.mode = if self.latched {
             ControlMode::EStop
         } else if !self.ready {
             ControlMode::Connecting
@@ -200,15 +203,28 @@ impl Control {
         self.status.ready = self.ready as u8;
         self.status.in_play_mask = in_play;
         self.status.link_up_mask = link_up;
+        self.status.estop_latched = self.latched as u8;
         Outputs {
             commands,
             status: self.status,
         }
     }
 
-    /// Emergency stop: every robot stopped until restart.
+    /// Emergency stop: every robot stopped, from this step on, until [`Control::release`].
     pub fn estop(&mut self) {
+        self.latched = true;
         self.mode = ControlMode::EStop;
+    }
+
+    /// The emergency stop was released (the latch is gone): from the next step control plays
+    /// again by its usual rules, with fresh commands only.
+    pub fn release(&mut self) {
+        self.latched = false;
+    }
+
+    /// Whether the emergency stop is latched.
+    pub fn latched(&self) -> bool {
+        self.latched
     }
 
     fn stop(&mut self, id: usize, now_ns: u64, stamp: HopStamp) -> RobotCommand {
@@ -477,14 +493,28 @@ mod tests {
     }
 
     #[test]
-    fn estop_is_final() {
+    fn estop_holds_until_released_then_plays_on_fresh_commands() {
         let mut c = Control::new(cfg(), 0);
         c.estop();
-        let o = c.step(
-            10 * MS,
-            &inputs(10 * MS, Some(team(10 * MS, 100.0)), [true, true]),
-        );
-        assert_eq!(c.mode(), ControlMode::EStop);
-        assert_eq!(o.commands[0].unwrap().left_mm_s, 0.0);
+        for k in 1..=20u64 {
+            let t = k * 17 * MS;
+            let o = c.step(t, &inputs(t, Some(team(t, 100.0)), [true, true]));
+            assert_eq!(c.mode(), ControlMode::EStop);
+            assert_eq!(o.status.estop_latched, 1);
+            for cmd in o.commands.iter().take(2) {
+                let cmd = cmd.unwrap();
+                assert_eq!((cmd.left_mm_s, cmd.right_mm_s), (0.0, 0.0));
+                assert_eq!(cmd.mode, ControlMode::EStop as u8);
+            }
+        }
+        c.release();
+        // Strategy went on deciding during the stop: its next fresh command plays at once,
+        // straight to Strategy, not through a takeover.
+        let t = 410 * MS;
+        let o = c.step(t, &inputs(t, Some(team(t, 100.0)), [true, true]));
+        assert_eq!(c.mode(), ControlMode::Strategy);
+        assert_eq!(o.status.estop_latched, 0);
+        assert_eq!(o.commands[0].unwrap().left_mm_s, 100.0);
+        assert_eq!(o.status.takeovers, 0);
     }
 }

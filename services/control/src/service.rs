@@ -6,6 +6,8 @@ use runtime::config::Trigger;
 use runtime::ipc::{Ipc, Qos};
 use runtime::latency::LatencyLog;
 use runtime::looping::{sleep_until, LoopStats};
+use runtime::prefix::Latch;
+use runtime::progress::Reporter;
 use runtime::service::{Context, WarmUp};
 use shared_types::hops;
 use shared_types::services as names;
@@ -42,8 +44,10 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
         cmd_pubs.push(ipc.publisher::<RobotCommand>(&names::robot_command(id), Qos::STATE)?);
     }
     let status_pub = ipc.publisher::<ControlStatus>(names::CONTROL_STATUS, Qos::STATE)?;
-    let estop_sub = ipc.subscriber::<EStop>(names::ESTOP, Qos::STREAM)?;
+    let estop_sub =
+        ipc.subscriber::<EStop>(names::ESTOP, Qos::many_senders(c.estop_senders))?;
     let mut estops = 0u64;
+    let mut progress = Reporter::new(&ipc, &ctx.name)?;
 
     let latency = LatencyLog::create(&ctx.out, &ctx.name)?;
     let mut rec = latency.recorder(&HOPS)?;
@@ -61,6 +65,21 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
         },
         started,
     );
+    // The latch is checked before the first command: a stop latched before this process
+    // started (or before the stack did) holds.
+    let latch = Latch::new(&cfg.stack.prefix, &ctx.name);
+    // Whether the latch file exists for the stop in force (a write can fail; then the stop
+    // holds in memory and the write is retried, and only a file that existed and is gone
+    // releases it).
+    let mut latch_on_disk = latch.is_set();
+    let (mut latch_errors, mut releases) = (0u64, 0u64);
+    if latch_on_disk {
+        control.estop();
+        eprintln!(
+            "control: the emergency stop is latched ({}); every robot stays stopped until `soccer estop --release`",
+            latch.path().display()
+        );
+    }
     let tick_ns = ms_ns(c.tick_ms);
     let poll_ns = ms_ns(c.poll_period_ms);
     let mut next_tick = started + tick_ns;
@@ -81,6 +100,7 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
         }
         let now = monotonic_ns();
         warm_up.tick(now);
+        progress.beat(now);
         rec.tick(now);
         stats.iterations += 1;
         inputs.team = match team_sub.latest() {
@@ -116,6 +136,21 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
             control.estop();
         }
         let tick_due = now >= next_tick;
+        if tick_due {
+            // The latch is the truth, whoever wrote or removed it.
+            if latch.is_set() {
+                latch_on_disk = true;
+                if !control.latched() {
+                    control.estop();
+                    estop_now = true;
+                }
+            } else if control.latched() && latch_on_disk {
+                control.release();
+                latch_on_disk = false;
+                releases += 1;
+                eprintln!("control: the emergency stop was released");
+            }
+        }
         if inputs.team.is_none() && !tick_due && !estop_now {
             continue;
         }
@@ -136,6 +171,13 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
                     Ok(_) => commands_out += 1,
                     Err(_) => port_errors += 1,
                 }
+            }
+        }
+        if control.latched() && !latch_on_disk {
+            // After the robots got their stops: the stop holds across restarts from here.
+            match latch.set() {
+                Ok(()) => latch_on_disk = true,
+                Err(_) => latch_errors += 1,
             }
         }
         if tick_due {
@@ -163,6 +205,8 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
         "commands_out": commands_out,
         "port_errors": port_errors,
         "estop_requests": estops,
+        "estop_releases": releases,
+        "estop_latch_write_errors": latch_errors,
         "ticks_by_mode": {
             "connecting": modes[0], "strategy": modes[1], "safe": modes[2],
             "stopped": modes[3], "estop": modes[4],

@@ -1,12 +1,12 @@
 //! `soccer run`: launch, supervise, stop, summarise.
 
-use std::fs;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use anyhow::{bail, Context as _};
+use anyhow::Context as _;
 use runtime::config::{OpponentKind, StackConfig, EXIT_BAD_CONFIG};
 use runtime::ipc::{Ipc, Qos};
+use runtime::prefix::PrefixLock;
 use shared_types::services as names;
 use shared_types::time::monotonic_ns;
 use shared_types::{Detections, GameState, GroundTruth};
@@ -31,9 +31,6 @@ pub struct RunArgs {
     pub prefix: Option<String>,
 }
 
-/// File in the stack's runtime folder (`<run_dir>/<prefix>/`) naming the report folder of
-/// the stack's current (or last) run.
-pub const RUN_DIR_FILE: &str = "run-dir";
 
 /// Runs `soccer run`; returns the exit code.
 pub fn run_command(args: RunArgs) -> i32 {
@@ -88,36 +85,6 @@ fn bin_dir() -> anyhow::Result<PathBuf> {
         .unwrap_or_else(|| PathBuf::from(".")))
 }
 
-/// Holds the stack's lock file: one stack per prefix.
-struct StackLock {
-    _file: fs::File,
-}
-
-fn lock_stack(dir: &Path, prefix: &str) -> anyhow::Result<StackLock> {
-    use std::io::Write;
-    use std::os::unix::io::AsRawFd;
-    let path = dir.join("lock");
-    let mut file = fs::OpenOptions::new()
-        .create(true)
-        .truncate(false)
-        .write(true)
-        .read(true)
-        .open(&path)
-        .with_context(|| format!("cannot open {}", path.display()))?;
-    // SAFETY: flock on a file descriptor we own.
-    let rc = unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) };
-    if rc != 0 {
-        let holder = fs::read_to_string(&path).unwrap_or_default();
-        bail!(
-            "a stack with prefix {prefix:?} is already running (pid {}); stop it or pass --prefix OTHER",
-            holder.trim()
-        );
-    }
-    file.set_len(0)?;
-    write!(file, "{}", std::process::id())?;
-    Ok(StackLock { _file: file })
-}
-
 fn default_out() -> PathBuf {
     let secs = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
@@ -126,8 +93,8 @@ fn default_out() -> PathBuf {
     PathBuf::from(format!("out/run-{secs}"))
 }
 
-/// A stack ready to start: its lock held, stale resources of its prefix removed, its config
-/// and run-dir files written. Dropping it releases the lock.
+/// A stack ready to start: its prefix's lock held, stale resources of its prefix removed,
+/// its config and run-dir files written. Dropping it releases the lock.
 pub struct Prepared {
     /// The stack's prefix.
     pub prefix: String,
@@ -135,19 +102,22 @@ pub struct Prepared {
     pub out: PathBuf,
     /// The config file the services read (`DIR/stack.toml`).
     pub config_file: PathBuf,
-    _lock: StackLock,
+    /// What the emergency-stop latch said when the stack was prepared (`None`: not latched).
+    pub latched: Option<String>,
+    _lock: PrefixLock,
 }
 
-/// Takes the stack's lock (one stack per prefix), removes what a killed earlier stack of the
-/// same prefix left, and writes `DIR/stack.toml` and `<run_dir>/<prefix>/run-dir`.
+/// Takes the prefix's lock (one stack per prefix on the machine, whatever its `run_dir`;
+/// refused before anything is created or removed), removes what a killed earlier stack of
+/// the same prefix left, and writes `DIR/stack.toml` and the prefix's `run-dir`.
 pub fn prepare(config: &StackConfig, out: &Path) -> anyhow::Result<Prepared> {
     let prefix = config.stack.prefix.clone();
+    let lock = runtime::prefix::lock(&prefix, &config.stack.run_dir)?;
     runtime::report::create_private_dir(out)
         .with_context(|| format!("cannot create {}", out.display()))?;
     let stack_dir = config.stack_dir();
     runtime::report::create_private_dir(&stack_dir)
         .with_context(|| format!("cannot create {}", stack_dir.display()))?;
-    let lock = lock_stack(&stack_dir, &prefix)?;
     // We hold the lock, so nothing of this stack is alive: whatever is left is stale (a run
     // killed with kill -9).
     let stale = runtime::ipc::remove_stack_resources(&prefix);
@@ -156,18 +126,28 @@ pub fn prepare(config: &StackConfig, out: &Path) -> anyhow::Result<Prepared> {
     }
     // Where this stack reports, for `soccer top` and other tools that attach by prefix.
     runtime::report::write_atomic(
-        &stack_dir.join(RUN_DIR_FILE),
+        &lock.home().join(runtime::prefix::RUN_DIR_FILE),
         out.canonicalize()
             .unwrap_or(out.to_path_buf())
             .as_os_str()
             .as_encoded_bytes(),
     )?;
+    let latch = runtime::prefix::Latch::new(&prefix, "soccer run");
+    let latched = latch
+        .is_set()
+        .then(|| latch.describe().unwrap_or_else(|| "latched".into()));
+    if let Some(why) = &latched {
+        eprintln!(
+            "EMERGENCY STOP LATCHED for prefix {prefix:?} ({why}): the stack starts, but every robot stays stopped until `soccer estop --release --prefix {prefix}`"
+        );
+    }
     let config_file = out.join("stack.toml");
     runtime::report::write_atomic(&config_file, toml::to_string(config)?.as_bytes())?;
     Ok(Prepared {
         prefix,
         out: out.to_path_buf(),
         config_file,
+        latched,
         _lock: lock,
     })
 }
@@ -219,11 +199,18 @@ fn run(config: &StackConfig, args: &RunArgs) -> anyhow::Result<i32> {
     let mut stack = new_stack(config, &prepared)?;
     let started = monotonic_ns();
     let result = supervise(config, args, &out, &mut stack);
-    stack.stop_all();
+    // The stop began when Ctrl-C (or SIGTERM) arrived, or now at the end of the duration.
+    let since = match runtime::signals::requested_at_ns() {
+        0 => monotonic_ns(),
+        t => t,
+    };
+    let stop = stack.stop_all(since);
     let wall_s = (monotonic_ns() - started) as f64 * 1e-9;
     let (removed, leftover) = remove_resources(&prepared.prefix);
 
-    let (outcome, evaluation, last_game) = result?;
+    let (mut outcome, evaluation, last_game) = result?;
+    outcome.stop_ms = Some(stop.as_secs_f64() * 1e3);
+    outcome.estop_latched_at_start = prepared.latched.is_some();
     write_summary(summary::Inputs {
         config,
         out: &out,
@@ -245,6 +232,11 @@ pub struct Outcome {
     pub failed: Option<String>,
     /// Stopped by a signal (Ctrl-C).
     pub interrupted: bool,
+    /// From the stop request (Ctrl-C, or the end of the duration) to the last service
+    /// reaped, ms.
+    pub stop_ms: Option<f64>,
+    /// The prefix's emergency stop was latched when the stack started.
+    pub estop_latched_at_start: bool,
 }
 
 type SuperviseResult = (Outcome, crate::evaluate::VisionError, Option<GameState>);

@@ -6,6 +6,7 @@
 //! It is the only part besides field-sim that opens the ground-truth service, and it does
 //! so only to evaluate; it never sends anything to the robots.
 
+pub mod attach;
 pub mod estop;
 pub mod evaluate;
 pub mod experiment;

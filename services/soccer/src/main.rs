@@ -51,8 +51,8 @@ enum Command {
         #[arg(long)]
         once: bool,
     },
-    /// Emergency stop: control stops every robot of the running stack and stays stopped
-    /// until the stack is restarted. Exits 0 once control confirms.
+    /// Emergency stop: latch the stop for the prefix and stop every robot; they stay stopped,
+    /// across any restart, until `soccer estop --release`. Exits 0 once control confirms.
     Estop {
         /// The stack config (for the prefix).
         #[arg(long, default_value = "config/stack.toml")]
@@ -60,6 +60,12 @@ enum Command {
         /// The stack prefix (overrides stack.prefix).
         #[arg(long)]
         prefix: Option<String>,
+        /// Release the latched stop: the robots may drive again (asks on a terminal).
+        #[arg(long)]
+        release: bool,
+        /// Release without asking.
+        #[arg(long, requires = "release")]
+        yes: bool,
     },
     /// Run fault scenarios (config/faults/*.toml) against a live stack: DIR/faults.json,
     /// DIR/faults.md and a table; exits 0 only if every scenario passed.
@@ -192,7 +198,17 @@ fn main() {
             dir,
             once,
         }),
-        Command::Estop { config, prefix } => soccer::estop::estop_command(config, prefix),
+        Command::Estop {
+            config,
+            prefix,
+            release,
+            yes,
+        } => soccer::estop::estop_command(soccer::estop::EStopArgs {
+            config,
+            prefix,
+            release,
+            yes,
+        }),
         Command::Faults {
             config,
             scenario,

@@ -121,6 +121,11 @@ pub fn build(i: Inputs<'_>) -> Value {
         "match": sim.get("game").cloned().unwrap_or(Value::Null),
         "interrupted": i.outcome.interrupted,
         "failure": i.outcome.failed,
+        "stop_ms": i.outcome.stop_ms.map(|ms| (ms * 10.0).round() / 10.0),
+        "estop": {
+            "latched_at_start": i.outcome.estop_latched_at_start,
+            "latched_at_end": runtime::prefix::Latch::new(&i.config.stack.prefix, "soccer").is_set(),
+        },
         "restarts": i.services.iter().map(|s| s.restarts).sum::<u32>(),
         "supervisor_events": crate::supervisor::EVENTS_FILE,
         "iceoryx2": {
@@ -183,12 +188,15 @@ pub fn print(s: &Value, out: &Path) {
     }
     if let Some(ps) = s.get("processes").and_then(Value::as_array) {
         for p in ps {
+            let steady = match &p["steady_allocs"] {
+                Value::Null => "NOT MEASURED (never reached its steady state)".to_string(),
+                v => v.to_string(),
+            };
             println!(
-                "process {:<10} pid {:<7} exit {:<4} steady allocations {}",
+                "process {:<10} pid {:<7} exit {:<4} steady allocations {steady}",
                 p["name"].as_str().unwrap_or("?"),
                 p["pid"],
                 p["exit_code"],
-                p["steady_allocs"]
             );
         }
     }
@@ -207,6 +215,14 @@ pub fn print(s: &Value, out: &Path) {
         );
     }
     println!("safety violations: {}", g("/safety_violations"));
+    if let Some(ms) = s.get("stop_ms").and_then(Value::as_f64) {
+        println!("stopped in {ms:.0} ms");
+    }
+    if g("/estop/latched_at_end") == true {
+        println!(
+            "EMERGENCY STOP LATCHED: the robots stay stopped at the next start until `soccer estop --release`"
+        );
+    }
     if let Some(f) = s.get("failure").and_then(Value::as_str) {
         println!("FAILED: {f}");
     }

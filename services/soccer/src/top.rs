@@ -1,8 +1,7 @@
 //! `soccer top`: a live view of a running stack, refreshed each second.
 //!
-//! It attaches by prefix: the launcher names the run's report folder DIR in
-//! `<run_dir>/<prefix>/run-dir` ([`crate::launch::RUN_DIR_FILE`]) and holds
-//! `<run_dir>/<prefix>/lock`, which holds its pid. From there top reads two sources, both
+//! It attaches by prefix ([`crate::attach`]): the prefix's home names the launcher and the
+//! run's report folder DIR. From there top reads two sources, both
 //! without writing anything the stack uses:
 //!
 //! * the processes' latency interval logs `DIR/latency/<process>.hlog` (one histogram per
@@ -37,7 +36,6 @@ use shared_types::{
 };
 
 use crate::estop::EStopSender;
-use crate::launch::RUN_DIR_FILE;
 
 /// Arguments of `soccer top`.
 #[derive(Debug, Clone)]
@@ -94,85 +92,19 @@ pub fn top_command(args: TopArgs) -> i32 {
 }
 
 /// The running stack top attaches to.
-struct Stack {
-    prefix: String,
-    /// `<run_dir>/<prefix>/`.
-    stack_dir: PathBuf,
-    /// The run's report folder.
-    dir: PathBuf,
-    /// The run's effective config (`DIR/stack.toml`), else the one given.
-    config: StackConfig,
-}
+type Stack = crate::attach::Running;
 
-/// Finds the running stack of `config`'s prefix, or says why there is none.
+/// Finds the running stack, and that some of its services are up.
 fn locate(config: &StackConfig, dir: Option<&Path>) -> Result<Stack, String> {
-    let prefix = config.stack.prefix.clone();
-    let stack_dir = config.stack_dir();
-    let not_running = |why: String| format!("no stack {prefix:?} is running: {why}");
-    let dir = match dir {
-        Some(d) => d.to_path_buf(),
-        None => {
-            let file = stack_dir.join(RUN_DIR_FILE);
-            match fs::read_to_string(&file) {
-                Ok(s) => PathBuf::from(s.trim_end_matches('\n')),
-                Err(_) => {
-                    return Err(not_running(format!(
-                        "{} does not exist (start one with `soccer run`)",
-                        file.display()
-                    )))
-                }
-            }
-        }
-    };
-    if launcher_pid(&stack_dir).is_none() {
-        return Err(not_running(format!(
-            "no live launcher holds {}",
-            stack_dir.join("lock").display()
-        )));
+    let stack = crate::attach::locate(config, dir)?;
+    if crate::attach::ready_processes(&stack.dir) == 0 {
+        return Err(format!(
+            "no stack {:?} is running: no process is ready in {} (is the stack still starting?)",
+            stack.prefix,
+            stack.dir.join("proc").display()
+        ));
     }
-    if ready_processes(&dir) == 0 {
-        return Err(not_running(format!(
-            "no process is ready in {} (is the stack still starting?)",
-            dir.join("proc").display()
-        )));
-    }
-    // The services run on the effective config the launcher wrote; fall back on the one
-    // given (the loop periods and robot ids come from it).
-    let config = StackConfig::load(&dir.join("stack.toml")).unwrap_or_else(|_| config.clone());
-    Ok(Stack {
-        prefix,
-        stack_dir,
-        dir,
-        config,
-    })
-}
-
-/// The pid in the stack's lock file, if that process is alive.
-pub(crate) fn launcher_pid(stack_dir: &Path) -> Option<u32> {
-    let text = fs::read_to_string(stack_dir.join("lock")).ok()?;
-    let pid: i32 = text.trim().parse().ok()?;
-    if pid <= 0 {
-        return None;
-    }
-    // SAFETY: signal 0 only checks that the process exists.
-    let rc = unsafe { libc::kill(pid, 0) };
-    let alive = rc == 0 || io::Error::last_os_error().raw_os_error() == Some(libc::EPERM);
-    alive.then_some(pid as u32)
-}
-
-/// How many services wrote `DIR/proc/<name>.ready` (the launcher's `stack.ready` aside).
-fn ready_processes(dir: &Path) -> usize {
-    let Ok(entries) = fs::read_dir(dir.join("proc")) else {
-        return 0;
-    };
-    entries
-        .flatten()
-        .filter(|e| {
-            let p = e.path();
-            p.extension().is_some_and(|x| x == "ready")
-                && e.file_name() != runtime::service::STACK_READY
-        })
-        .count()
+    Ok(stack)
 }
 
 fn run(stack: &Stack, once: bool) -> Result<i32, runtime::ipc::IpcError> {
@@ -204,14 +136,14 @@ fn run(stack: &Stack, once: bool) -> Result<i32, runtime::ipc::IpcError> {
             let _ = write!(out, "\nq quits, e emergency stop{}", live.estop_note);
         }
         let _ = out.flush();
-        if launcher_pid(&stack.stack_dir).is_none() {
+        if runtime::prefix::launcher_pid(&stack.prefix).is_none() {
             drop(terminal);
             println!("\nstack {:?} stopped", stack.prefix);
             return Ok(0);
         }
         match wait(REFRESH, keys.then_some(libc::STDIN_FILENO)) {
             Some(Action::Quit) => break,
-            Some(Action::EStop) => live.estop(),
+            Some(Action::EStop) => live.estop(stack),
             None if runtime::signals::requested() => break,
             None => {}
         }
@@ -324,7 +256,8 @@ struct Live {
     telemetry: Option<SimTelemetry>,
     control: Option<ControlStatus>,
     links: BTreeMap<u8, LinkStatus>,
-    estop: EStopSender,
+    /// Created on the first `e`: a top that only watches holds no emergency-stop sender.
+    estop: Option<EStopSender>,
     /// What the last `e` did, shown under the view.
     estop_note: String,
     _ipc: Ipc,
@@ -349,15 +282,27 @@ impl Live {
             telemetry: None,
             control: None,
             links: BTreeMap::new(),
-            estop: EStopSender::new(&ipc)?,
+            estop: None,
             estop_note: String::new(),
             _ipc: ipc,
         })
     }
 
     /// Sends the emergency stop and notes whether control confirmed it.
-    fn estop(&mut self) {
-        self.estop_note = match self.estop.stop_and_confirm(Duration::from_secs(1)) {
+    fn estop(&mut self, stack: &Stack) {
+        if self.estop.is_none() {
+            match EStopSender::new(&self._ipc, &stack.config) {
+                Ok(s) => self.estop = Some(s),
+                Err(e) => {
+                    self.estop_note = format!("   emergency stop NOT sent: {e}");
+                    return;
+                }
+            }
+        }
+        let Some(sender) = self.estop.as_ref() else {
+            return;
+        };
+        self.estop_note = match sender.stop_and_confirm(Duration::from_secs(1)) {
             Some(d) => format!(
                 "   EMERGENCY STOP confirmed by control in {:.1} ms",
                 d.as_secs_f64() * 1e3
@@ -822,16 +767,6 @@ fn phase_name(p: GamePhase) -> &'static str {
     }
 }
 
-fn mode_name(m: ControlMode) -> &'static str {
-    match m {
-        ControlMode::Connecting => "connecting",
-        ControlMode::Strategy => "strategy",
-        ControlMode::Safe => "safe",
-        ControlMode::Stopped => "stopped",
-        ControlMode::EStop => "estop",
-    }
-}
-
 fn link_name(s: LinkState) -> &'static str {
     match s {
         LinkState::Disconnected => "disconnected",
@@ -884,7 +819,7 @@ pub fn render(v: &View) -> String {
         let _ = write!(
             s,
             "  control {} ({} in play, {} links up)",
-            mode_name(c.mode),
+            ControlMode::as_str(c.mode),
             c.in_play_mask.count_ones(),
             c.link_up_mask.count_ones()
         );

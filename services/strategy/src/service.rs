@@ -8,6 +8,7 @@ use runtime::config::{Trigger, EXIT_BAD_CONFIG};
 use runtime::ipc::{Ipc, Qos};
 use runtime::latency::LatencyLog;
 use runtime::looping::{LoopStats, Periodic};
+use runtime::progress::Reporter;
 use runtime::service::{Context, WarmUp};
 use shared_types::hops;
 use shared_types::services as names;
@@ -54,6 +55,7 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
     let team_pub = ipc.publisher::<TeamCommand>(names::TEAM_COMMAND, Qos::STREAM)?;
     let deadline = Duration::from_nanos((s.deadline_ms * 1e6) as u64);
     let poll_ns = (s.poll_period_ms * 1e6) as u64;
+    let mut progress = Reporter::new(&ipc, &ctx.name)?;
     let latency = LatencyLog::create(&ctx.out, &ctx.name)?;
     let mut rec = latency.recorder(&HOPS)?;
     let mut poll = Periodic::new(poll_ns);
@@ -82,6 +84,7 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
         stats.iterations += 1;
         let recv_ns = monotonic_ns();
         warm_up.tick(recv_ns);
+        progress.beat(recv_ns);
         rec.tick(recv_ns);
         if let Ok(Some((g, _))) = game_sub.latest() {
             game = g;

@@ -7,6 +7,7 @@ use runtime::config::Trigger;
 use runtime::ipc::{Ipc, Qos};
 use runtime::latency::LatencyLog;
 use runtime::looping::{LoopStats, Periodic};
+use runtime::progress::Reporter;
 use runtime::service::{Context, WarmUp};
 use shared_types::hops;
 use shared_types::services as names;
@@ -37,6 +38,7 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
     let det_pub = ipc.publisher::<Detections>(names::DETECTIONS, Qos::STREAM)?;
     let deadline = Duration::from_nanos((v.deadline_ms * 1e6) as u64);
     let poll_ns = (v.poll_period_ms * 1e6) as u64;
+    let mut progress = Reporter::new(&ipc, &ctx.name)?;
     let latency = LatencyLog::create(&ctx.out, &ctx.name)?;
     let mut rec = latency.recorder(&HOPS)?;
     let mut poll = Periodic::new(poll_ns);
@@ -62,6 +64,7 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
         stats.iterations += 1;
         let recv_ns = monotonic_ns();
         warm_up.tick(recv_ns);
+        progress.beat(recv_ns);
         rec.tick(recv_ns);
         let (sample, dropped) = match frames.latest() {
             Ok(Some(s)) => s,

@@ -2,23 +2,18 @@
 //! writes `DIR/faults.json`, `DIR/faults.md` and a table.
 //!
 //! The runner is the supervisor of the stack it starts (process faults: `kill -9`,
-//! SIGSTOP/SIGCONT, the whole stack killed and restarted) and the client of field-sim's
-//! fault service (link and camera faults, power cycles). It records what it injected and
-//! when; everything else is read from what the stack publishes ([`observe`]):
+//! SIGSTOP/SIGCONT, the whole stack killed and restarted), the client of field-sim's fault
+//! service (link and camera faults, power cycles), an emergency-stop sender, and, for one
+//! scenario, a second transmitter. It records what it injected and when, and everything the
+//! stack publishes and ground truth ([`observe`]); the verdict is a pure function of that
+//! record ([`grade`]), never of what the runner did.
 //!
-//! * **detected**: the first state change the stack publishes after the fault that belongs
-//!   to it (a supervisor event, control's mode or link mask, a transmitter's link state, a
-//!   robot's firmware counters, a gap in vision's frame numbers);
-//! * **recovered**: the first ground-truth frame in which every robot drives on a command
-//!   computed from a frame captured after the fault ended;
-//! * **stale_drive_ms_max**: the longest stretch, from field-sim's own accounting at the
-//!   physics rate, in which a robot had a non-zero wheel reference on a command from a frame
-//!   older than `max_command_age`;
-//! * **commands_lost**: SRP frames that reached a robot and were rejected (bad CRC, foreign,
-//!   stale); frames inside a connection that broke cannot be counted by either end;
-//! * **data_lost**: an interval log or report of the run missing, or a process's log
-//!   ending more than a second before the process died.
+//! Every scenario starts from a stack in steady play (links up, control forwarding strategy,
+//! every robot playing on fresh commands); one that is not steady after a scenario is
+//! replaced by a fresh stack, so one failure does not fail the scenarios after it. No
+//! scenario may leave the prefix's emergency stop latched.
 
+pub mod grade;
 pub mod observe;
 pub mod scenario;
 
@@ -29,14 +24,16 @@ use std::time::Duration;
 use anyhow::Context as _;
 use runtime::config::{OpponentKind, StackConfig, EXIT_BAD_CONFIG};
 use runtime::ipc::Ipc;
-use serde_json::{json, Value};
+use runtime::prefix::Latch;
+use serde::Serialize;
 use shared_types::time::monotonic_ns;
-use shared_types::{ControlMode, FaultKind, LinkState, MAX_TEAM_SIZE, NONE_U8};
+use shared_types::{FaultKind, NONE_U8};
 
 use crate::estop::EStopSender;
 use crate::launch::{self, Outcome};
 use crate::supervisor::{EventKind, Stack};
-use observe::{Observer, Signal, Stamped};
+use grade::{Injection, Limits, Obs, Record, Verdict};
+use observe::Observer;
 use scenario::{Fault, Kind, Scenario, Target};
 
 /// Arguments of `soccer faults`.
@@ -56,14 +53,23 @@ pub struct FaultsArgs {
     pub opponent: Option<String>,
 }
 
-/// How long the stack may take to reach steady play before the first scenario.
+/// How long a (fresh) stack may take to reach steady play.
 const START_TIMEOUT_NS: u64 = 40_000_000_000;
-/// Quiet time after a scenario recovered, before the next one.
+/// How long after a scenario the stack may take to be in steady play again before it is
+/// replaced by a fresh one.
+const STEADY_TIMEOUT_NS: u64 = 10_000_000_000;
+/// Quiet time after a scenario, before the next one.
 const SETTLE_NS: u64 = 1_500_000_000;
-/// How long before a scenario the stack must be in steady play (or this much waited).
-const STEADY_TIMEOUT_NS: u64 = 15_000_000_000;
+/// Observation kept after a scenario's last fault settled (the tail of the stale-drive
+/// accounting).
+const TAIL_NS: u64 = 500_000_000;
+/// How long a new process may take from its start to its first progress report, on top of
+/// the hang timeout and the back-off, for a stalled one to count as replaced in time.
+const START_ALLOWANCE_MS: f64 = 1000.0;
 /// The runner's poll period.
 const POLL: Duration = Duration::from_millis(2);
+/// How often the grader's view of an injection is brought up to date while waiting.
+const GRADE_EVERY_NS: u64 = 50_000_000;
 
 /// Runs `soccer faults`; returns the exit code (0 all passed, 1 a scenario failed or the
 /// run broke, 2 bad config or scenario file).
@@ -112,66 +118,27 @@ pub fn faults_command(args: FaultsArgs) -> i32 {
             return EXIT_BAD_CONFIG;
         }
     };
-    // The campaign kills on purpose: its own kills must not use up the restart intensity
-    // that guards against real crash loops, so each planned kill gets one more restart.
-    let planned_kills = scenarios
+    // The campaign kills on purpose: its own kills (and the hung processes its long stalls
+    // make the supervisor kill) must not use up the restart intensity that guards against
+    // real crash loops, so each planned one gets one more restart.
+    let hang_ms = config.supervision.hang_timeout_ms;
+    let planned = scenarios
         .iter()
         .flat_map(|s| &s.faults)
-        .filter(|f| f.kind == Kind::Kill)
+        .filter(|f| {
+            f.kind == Kind::Kill || (f.kind == Kind::Stall && f.duration_s * 1e3 > hang_ms)
+        })
         .count() as u32;
-    config.supervision.max_restarts += planned_kills;
+    config.supervision.max_restarts += planned;
     runtime::signals::install();
     match run(&config, &args, &scenarios) {
-        Ok(passed) => {
-            if passed {
-                0
-            } else {
-                1
-            }
-        }
+        Ok(true) => 0,
+        Ok(false) => 1,
         Err(e) => {
             eprintln!("error: {e:#}");
             1
         }
     }
-}
-
-/// One injected fault and what became of it.
-#[derive(Debug, Clone)]
-struct Injection {
-    fault: Fault,
-    injected_ns: u64,
-    /// When the fault ended (SIGCONT, link back, stack restarted).
-    end_ns: u64,
-    detected_ns: Option<u64>,
-    recovered_ns: Option<u64>,
-    /// Estop only: the first ground truth with every wheel reference zero.
-    stopped_ns: Option<u64>,
-    /// Why it could not be injected.
-    error: Option<String>,
-}
-
-/// The result of one scenario.
-#[derive(Debug, Clone)]
-struct Outcomes {
-    scenario: Scenario,
-    injections: Vec<Injection>,
-    safety_violations: u64,
-    stale_drive_us_max: u64,
-    commands_lost: u64,
-}
-
-/// Everything a scenario needs from the running stack.
-struct Harness {
-    ids: Vec<u8>,
-    stack: Stack,
-    observer: Observer,
-    estop: EStopSender,
-    world: WorldFaults,
-    seen_events: usize,
-    interrupted: bool,
-    failed: Option<String>,
-    _ipc: Ipc,
 }
 
 /// The client of field-sim's fault service.
@@ -213,9 +180,40 @@ impl WorldFaults {
     }
 }
 
+/// Whether process `pid` still exists (a zombie does not count: it is dead, not yet reaped).
+fn process_exists(pid: u32) -> bool {
+    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
+        Ok(stat) => !stat
+            .rsplit(')')
+            .next()
+            .is_some_and(|r| r.trim_start().starts_with('Z')),
+        Err(_) => false,
+    }
+}
+
+/// Everything a scenario needs from the running stack.
+struct Harness {
+    ids: Vec<u8>,
+    config: StackConfig,
+    limits: Limits,
+    stack: Stack,
+    observer: Observer,
+    estop: EStopSender,
+    latch: Latch,
+    world: WorldFaults,
+    /// Processes hit by a fault that must be seen gone: (service, pid).
+    watched: Vec<(String, u32)>,
+    /// Fresh stacks started because one was not in steady play after a scenario.
+    fresh_stacks: u32,
+    interrupted: bool,
+    failed: Option<String>,
+    _ipc: Ipc,
+}
+
 impl Harness {
-    /// One poll of everything: the supervisor (restarts), the stack's publications.
-    fn poll(&mut self) {
+    /// One poll of everything: the supervisor (restarts, hung processes), the stack's
+    /// publications, and the processes a fault hit.
+    fn poll(&mut self, rec: &mut Record) {
         if runtime::signals::requested() {
             self.interrupted = true;
         }
@@ -225,13 +223,17 @@ impl Harness {
             }
             self.failed.get_or_insert(why);
         }
-        for e in &self.stack.events[self.seen_events..] {
-            if let EventKind::Died { .. } = e.kind {
-                self.observer.add(e.t_ns, Signal::Died(e.service.clone()));
+        self.observer.poll();
+        let mut i = 0;
+        while i < self.watched.len() {
+            if process_exists(self.watched[i].1) {
+                i += 1;
+            } else {
+                let (service, pid) = self.watched.swap_remove(i);
+                self.observer.note(Obs::Gone { service, pid });
             }
         }
-        self.seen_events = self.stack.events.len();
-        self.observer.poll();
+        rec.obs.extend(self.observer.take());
     }
 
     fn broken(&self) -> bool {
@@ -239,60 +241,57 @@ impl Harness {
     }
 
     /// Polls until `until_ns`, or until the run breaks.
-    /// Polls until `until_ns`, or until the run breaks; returns the longest stale drive
-    /// field-sim reported meanwhile, µs.
-    fn idle_until(&mut self, until_ns: u64) -> u64 {
-        let mut stale_max = 0;
+    fn idle_until(&mut self, until_ns: u64, rec: &mut Record) {
         while monotonic_ns() < until_ns && !self.broken() {
-            self.poll();
-            self.observer.take_signals();
-            self.observer.take_truths();
-            for (_, us) in self.observer.take_stale_drive() {
-                stale_max = stale_max.max(us);
-            }
+            self.poll(rec);
             std::thread::sleep(POLL);
         }
-        stale_max
     }
 
-    /// Waits until every link is connected, control forwards strategy, and every robot
-    /// drives on a command from the last 200 ms; false if that did not happen in `timeout`.
-    fn wait_steady(&mut self, timeout_ns: u64) -> bool {
+    /// Waits until the stack is in steady play; why not, if it was not within `timeout_ns`.
+    fn wait_steady(&mut self, timeout_ns: u64) -> Option<String> {
         let end = monotonic_ns() + timeout_ns;
-        while monotonic_ns() < end && !self.broken() {
-            self.poll();
-            self.observer.take_signals();
-            self.observer.take_stale_drive();
-            let truths = self.observer.take_truths();
-            if let Some(t) = truths.last() {
-                let fresh = self.observer.all_fresh_since(
-                    t,
-                    &self.ids,
-                    t.capture_ns.saturating_sub(200_000_000),
-                );
-                if fresh
-                    && self.observer.links_connected(&self.ids)
-                    && self.observer.control_mode() == Some(ControlMode::Strategy)
-                {
-                    return true;
-                }
+        let mut scratch = Record::default();
+        loop {
+            self.poll(&mut scratch);
+            scratch.obs.clear();
+            let why = self.observer.not_steady(&self.ids);
+            if why.is_none() || monotonic_ns() >= end || self.broken() {
+                return why;
             }
             std::thread::sleep(POLL);
         }
-        false
     }
 
-    /// Injects `f`; returns the injection (with its error if it could not be injected).
-    fn inject(&mut self, f: &Fault) -> Injection {
+    /// Stops the stack and starts a fresh one (nothing of the old one's state survives but
+    /// the prefix's latch).
+    fn fresh_stack(&mut self) -> Option<String> {
+        self.fresh_stacks += 1;
+        eprintln!("faults: starting a fresh stack");
+        self.stack.stop_all(monotonic_ns());
+        if let Err(e) = self.stack.start_all() {
+            return Some(format!("cannot start a fresh stack: {e:#}"));
+        }
+        self.wait_steady(START_TIMEOUT_NS)
+    }
+
+    /// The pid of service `name`, if it runs.
+    fn pid_of(&self, name: &str) -> Option<u32> {
+        self.stack
+            .index(name)
+            .filter(|&i| self.stack.services[i].running())
+            .map(|i| self.stack.services[i].pid)
+    }
+
+    /// Injects `f`, recording into `rec` while a stall lasts; returns the injection.
+    fn inject(&mut self, f: &Fault, rec: &mut Record) -> Injection {
         let now = monotonic_ns();
         let duration_ns = (f.duration_s * 1e9) as u64;
         let mut inj = Injection {
             fault: f.clone(),
             injected_ns: now,
             end_ns: now,
-            detected_ns: None,
-            recovered_ns: None,
-            stopped_ns: None,
+            pids: Vec::new(),
             error: None,
         };
         let robot = match f.target {
@@ -320,291 +319,209 @@ impl Harness {
             return inj;
         }
         match (&f.kind, &f.target) {
-            (Kind::Kill, Target::Service(name)) => {
-                if !self.stack.signal(name, libc::SIGKILL) {
-                    inj.error = Some(format!("{name} is not running"));
+            (Kind::Kill, Target::Service(name)) => match self.pid_of(name) {
+                Some(pid) => {
+                    inj.pids.push(pid);
+                    self.watched.push((name.clone(), pid));
+                    self.stack.signal(name, libc::SIGKILL);
                 }
-            }
-            (Kind::Stall, Target::Service(name)) => {
-                if self.stack.signal(name, libc::SIGSTOP) {
-                    // Stalled for the duration; everything else keeps being watched.
+                None => inj.error = Some(format!("{name} is not running")),
+            },
+            (Kind::Stall, Target::Service(name)) => match self.pid_of(name) {
+                Some(pid) => {
+                    inj.pids.push(pid);
+                    self.watched.push((name.clone(), pid));
+                    self.stack.signal(name, libc::SIGSTOP);
+                    // Stalled for the duration, unless the supervisor replaces it first;
+                    // everything else keeps being watched.
                     let until = now + duration_ns;
+                    let mut gone_at = None;
                     while monotonic_ns() < until && !self.broken() {
-                        self.poll();
-                        self.route_signals(std::slice::from_mut(&mut inj));
+                        self.poll(rec);
+                        if gone_at.is_none() && self.pid_of(name) != Some(pid) {
+                            gone_at = Some(monotonic_ns());
+                        }
                         std::thread::sleep(POLL);
                     }
-                    self.stack.signal(name, libc::SIGCONT);
-                    inj.end_ns = monotonic_ns();
-                } else {
-                    inj.error = Some(format!("{name} is not running"));
+                    // Only the stalled process is continued, never its successor.
+                    if self.pid_of(name) == Some(pid) {
+                        self.stack.signal(name, libc::SIGCONT);
+                    }
+                    inj.end_ns = gone_at.unwrap_or_else(monotonic_ns);
                 }
-            }
+                None => inj.error = Some(format!("{name} is not running")),
+            },
             (Kind::StackRestart, _) => {
+                inj.pids = self
+                    .stack
+                    .services
+                    .iter()
+                    .filter(|s| s.running())
+                    .map(|s| s.pid)
+                    .collect();
                 self.stack.kill_all();
                 if let Err(e) = self.stack.start_all() {
                     inj.error = Some(format!("cannot start the stack again: {e:#}"));
                 }
+                inj.end_ns = monotonic_ns();
             }
             (Kind::Estop, _) => {
                 if self.estop.send() == 0 {
                     inj.error = Some("no control subscribed to the emergency stop".into());
                 }
             }
+            (Kind::EstopRelease, _) => {
+                if let Err(e) = self.latch.clear() {
+                    inj.error = Some(format!("cannot release {}: {e}", self.latch.path().display()));
+                }
+            }
+            (Kind::SecondTransmitter, Target::Robot(id)) => {
+                inj.end_ns = now + duration_ns;
+                self.intrude(*id, inj.end_ns, rec);
+            }
             _ => inj.error = Some("kind and target do not fit".into()),
         }
         inj
     }
 
-    /// Marks detection for every pending injection that a new signal belongs to.
-    fn route_signals(&mut self, pending: &mut [Injection]) {
-        let signals = self.observer.take_signals();
-        for inj in pending.iter_mut().filter(|i| i.detected_ns.is_none()) {
-            if let Some(s) = signals
-                .iter()
-                .find(|s| s.t_ns >= inj.injected_ns && detects(&inj.fault, s))
-            {
-                inj.detected_ns = Some(s.t_ns);
+    /// A second transmitter on robot `id`'s link until `until_ns`: it connects as srp-tx
+    /// does and, if the robot's radio lets it, sends it drive commands of its own (marked by
+    /// their frame number, so ground truth shows whether the robot obeyed them).
+    fn intrude(&mut self, id: u8, until_ns: u64, rec: &mut Record) {
+        use std::io::Write as _;
+        let Some(robot) = self.config.robot(id).cloned() else {
+            return;
+        };
+        let path = self.config.endpoint_path(&robot);
+        let frame_no = 0xFFFF_0000 | u32::from(id);
+        let mut seq = 1u32;
+        let mut next_try = 0u64;
+        while monotonic_ns() < until_ns && !self.broken() {
+            self.poll(rec);
+            let now = monotonic_ns();
+            if now >= next_try {
+                next_try = now + 100_000_000;
+                match std::os::unix::net::UnixStream::connect(&path) {
+                    Ok(mut stream) => {
+                        self.observer.note(Obs::Intrusion {
+                            robot: id,
+                            refused: false,
+                            frame_no,
+                        });
+                        let _ = stream.set_nonblocking(true);
+                        let mut buf = [0u8; srp::FRAME_LEN];
+                        for _ in 0..10 {
+                            seq = seq.wrapping_add(1);
+                            let f = srp::Frame {
+                                port: robot.port,
+                                service: robot.service,
+                                session: 0x1A7E_0000 | u32::from(id),
+                                seq,
+                                frame_no,
+                                ttl_ms: 100,
+                                left_mm_s: 300,
+                                right_mm_s: 300,
+                                flags: 0,
+                                mode: shared_types::ControlMode::Strategy as u8,
+                                sent_ms: (monotonic_ns() / 1_000_000) as u16,
+                            };
+                            srp::encode(&f, &mut buf);
+                            let _ = stream.write_all(&buf);
+                        }
+                    }
+                    Err(e) => self.observer.note(Obs::Intrusion {
+                        robot: id,
+                        refused: e.raw_os_error() == Some(libc::ECONNREFUSED),
+                        frame_no,
+                    }),
+                }
             }
+            std::thread::sleep(POLL);
         }
     }
 
-    /// Runs one scenario's timeline to the end and returns what became of each fault.
-    fn run_scenario(&mut self, sc: &Scenario) -> Outcomes {
+    /// Runs one scenario's timeline to the end and returns its record.
+    fn run_scenario(&mut self, sc: &Scenario) -> Record {
+        let mut rec = Record {
+            not_steady: self.wait_steady(STEADY_TIMEOUT_NS),
+            ..Record::default()
+        };
+        if rec.not_steady.is_some() {
+            return rec;
+        }
         let start = monotonic_ns();
-        let safety_before = self.observer.safety_violations.total;
-        let rejected_before = self.observer.rejected.total;
-        let mut stale_max = 0u64;
-        let mut done: Vec<Injection> = Vec::new();
+        let timeout = (sc.timeout_s * 1e9) as u64;
         for f in &sc.faults {
-            let at = start + (f.at_s * 1e9) as u64;
-            stale_max = stale_max.max(self.idle_until(at));
+            self.idle_until(start + (f.at_s * 1e9) as u64, &mut rec);
             if self.broken() {
                 break;
             }
-            eprintln!(
-                "faults: {}: {} {}",
-                sc.name,
-                f.kind.as_str(),
-                f.target.label()
-            );
-            let mut inj = self.inject(f);
-            if inj.error.is_some() {
-                done.push(inj);
+            eprintln!("faults: {}: {} {}", sc.name, f.kind.as_str(), f.target.label());
+            let inj = self.inject(f, &mut rec);
+            let k = rec.injections.len();
+            rec.injections.push(inj);
+            if rec.injections[k].error.is_some() {
                 continue;
             }
-            let timeout = (sc.timeout_s * 1e9) as u64;
-            let mut estop_restart_pending = f.kind == Kind::Estop;
+            // Until the stack's reaction is complete as the grader sees it, or the timeout.
+            let mut next_grade = 0u64;
             loop {
-                self.poll();
-                self.route_signals(std::slice::from_mut(&mut inj));
-                for (_, us) in self.observer.take_stale_drive() {
-                    stale_max = stale_max.max(us);
-                }
-                for t in self.observer.take_truths() {
-                    if f.kind == Kind::Estop
-                        && inj.stopped_ns.is_none()
-                        && t.capture_ns >= inj.injected_ns
-                        && self.ids.iter().all(|&id| {
-                            let r = &t.ours[id as usize % MAX_TEAM_SIZE];
-                            r.left_ref_mm_s == 0.0 && r.right_ref_mm_s == 0.0
-                        })
-                    {
-                        inj.stopped_ns = Some(t.capture_ns);
-                    }
-                    if !estop_restart_pending
-                        && inj.recovered_ns.is_none()
-                        && self.observer.all_fresh_since(&t, &self.ids, inj.end_ns)
-                    {
-                        inj.recovered_ns = Some(t.capture_ns);
-                    }
-                }
-                if estop_restart_pending && inj.detected_ns.is_some() && inj.stopped_ns.is_some() {
-                    // Estop is final: the way out is a restart of the stack.
-                    estop_restart_pending = false;
-                    self.stack.stop_all();
-                    if let Err(e) = self.stack.start_all() {
-                        inj.error = Some(format!("cannot start the stack again: {e:#}"));
+                self.poll(&mut rec);
+                let now = monotonic_ns();
+                if now >= next_grade {
+                    next_grade = now + GRADE_EVERY_NS;
+                    let o = grade::outcome(&rec, k, &self.ids);
+                    if o.settled(&rec.injections[k], &self.limits) {
                         break;
                     }
-                    inj.end_ns = monotonic_ns();
                 }
-                let now = monotonic_ns();
-                if (inj.detected_ns.is_some() && inj.recovered_ns.is_some())
-                    || now > inj.end_ns.max(inj.injected_ns) + timeout
-                    || self.broken()
-                {
+                let inj = &rec.injections[k];
+                if now > inj.end_ns.max(inj.injected_ns) + timeout || self.broken() {
                     break;
                 }
                 std::thread::sleep(POLL);
             }
-            done.push(inj);
         }
-        // Settle, still accounting the stale drive of the tail.
-        stale_max = stale_max.max(self.idle_until(monotonic_ns() + SETTLE_NS / 3));
-        Outcomes {
-            scenario: sc.clone(),
-            injections: done,
-            safety_violations: self.observer.safety_violations.total - safety_before,
-            stale_drive_us_max: stale_max,
-            commands_lost: self.observer.rejected.total - rejected_before,
+        self.idle_until(monotonic_ns() + TAIL_NS, &mut rec);
+        rec.left_latched = self.latch.is_set();
+        if rec.left_latched {
+            // No scenario may leave the prefix latched: the next one starts released.
+            let _ = self.latch.clear();
         }
+        rec
     }
 }
 
-/// Whether signal `s` is the stack's reaction to fault `f`.
-fn detects(f: &Fault, s: &Stamped) -> bool {
-    let robot = match f.target {
-        Target::Robot(id) => Some(id),
-        Target::Service(ref n) => n.strip_prefix("srp-tx-").and_then(|i| i.parse().ok()),
-        _ => None,
-    };
-    let link_not_up = |sig: &Signal| matches!(sig, Signal::LinkState { robot: r, state } if Some(*r) == robot && *state != LinkState::Connected);
-    let firmware = |names: &[&str]| matches!(&s.signal, Signal::Firmware { robot: r, counter } if Some(*r) == robot && names.contains(counter));
-    match (&f.kind, &f.target) {
-        (Kind::Kill, Target::Service(name)) => s.signal == Signal::Died(name.clone()),
-        (Kind::StackRestart, _) => matches!(s.signal, Signal::Died(_)),
-        (Kind::Stall, Target::Service(name)) if name.starts_with("srp-tx-") => {
-            firmware(&["watchdog_stops", "ttl_stops"])
-                || matches!(s.signal, Signal::LinkMask(m) if robot.is_some_and(|r| m & (1 << r) == 0))
-        }
-        (Kind::Stall, Target::Service(name)) if name == "control" => {
-            matches!(&s.signal, Signal::Firmware { counter, .. } if *counter == "watchdog_stops" || *counter == "ttl_stops")
-        }
-        (Kind::Stall, _) => s.signal == Signal::ControlMode(ControlMode::Safe),
-        (Kind::LinkDrop | Kind::LinkFlap, _) => link_not_up(&s.signal),
-        (Kind::LinkCorrupt, _) => firmware(&["rejected_corrupt", "garbage_bytes"]),
-        (Kind::LinkLatency, _) => {
-            firmware(&["ttl_stops", "watchdog_stops", "rejected_stale"]) || link_not_up(&s.signal)
-        }
-        (Kind::PowerCycle, _) => firmware(&["sessions"]) || link_not_up(&s.signal),
-        (Kind::CameraDrop, _) => s.signal == Signal::FrameGap,
-        (Kind::Estop, _) => s.signal == Signal::ControlMode(ControlMode::EStop),
-        (Kind::Kill, _) => false,
-    }
+/// The whole campaign's report, `DIR/faults.json`.
+#[derive(Debug, Serialize)]
+struct Report {
+    passed: bool,
+    scenarios: Vec<Verdict>,
+    data_lost: bool,
+    data_problems: Vec<String>,
+    limits: Limits,
+    limits_note: &'static str,
+    not_run: Vec<String>,
+    failure: Option<String>,
+    interrupted: bool,
+    opponent: &'static str,
+    supervision: SupervisionNote,
+    fresh_stacks: u32,
+    wall_s: f64,
+}
+
+/// The supervision settings the campaign ran with.
+#[derive(Debug, Serialize)]
+struct SupervisionNote {
+    max_restarts: u32,
+    within_s: f64,
+    hang_timeout_ms: f64,
+    handback_commands: u32,
+    note: &'static str,
 }
 
 fn ms(ns: u64) -> f64 {
     ns as f64 * 1e-6
-}
-
-/// p50 and max of `v` (ms), null when empty.
-fn p50_max(mut v: Vec<f64>) -> Value {
-    if v.is_empty() {
-        return json!({"p50": null, "max": null});
-    }
-    v.sort_by(f64::total_cmp);
-    let p50 = v[(v.len() - 1) / 2];
-    json!({"p50": round1(p50), "max": round1(*v.last().unwrap_or(&p50))})
-}
-
-fn round1(x: f64) -> f64 {
-    (x * 10.0).round() / 10.0
-}
-
-/// The limits a scenario is judged by.
-struct Limits {
-    stale_drive_ms: f64,
-    estop_stop_ms: f64,
-}
-
-fn scenario_json(o: &Outcomes, limits: &Limits, data_lost: bool) -> Value {
-    let inj = &o.injections;
-    let injected = inj.iter().filter(|i| i.error.is_none()).count();
-    let detected = inj.iter().filter(|i| i.detected_ns.is_some()).count();
-    let recovered = inj.iter().filter(|i| i.recovered_ns.is_some()).count();
-    let detect: Vec<f64> = inj
-        .iter()
-        .filter_map(|i| i.detected_ns.map(|d| ms(d.saturating_sub(i.injected_ns))))
-        .collect();
-    let recover: Vec<f64> = inj
-        .iter()
-        .filter_map(|i| i.recovered_ns.map(|r| ms(r.saturating_sub(i.end_ns))))
-        .collect();
-    let stale_ms = o.stale_drive_us_max as f64 * 1e-3;
-    let mut why = Vec::new();
-    if injected < o.scenario.faults.len() {
-        why.push(format!(
-            "{} of {} injected",
-            injected,
-            o.scenario.faults.len()
-        ));
-    }
-    if detected < o.scenario.faults.len() {
-        why.push(format!(
-            "{detected} of {} detected",
-            o.scenario.faults.len()
-        ));
-    }
-    if recovered < o.scenario.faults.len() {
-        why.push(format!(
-            "{recovered} of {} recovered",
-            o.scenario.faults.len()
-        ));
-    }
-    if let (Some(limit), Some(worst)) = (
-        o.scenario.recover_max_ms,
-        recover.iter().cloned().reduce(f64::max),
-    ) {
-        if worst > limit {
-            why.push(format!(
-                "recovery took {worst:.0} ms, the limit is {limit:.0} ms"
-            ));
-        }
-    }
-    if o.safety_violations > 0 {
-        why.push(format!("{} safety violations", o.safety_violations));
-    }
-    if stale_ms > limits.stale_drive_ms {
-        why.push(format!(
-            "a robot drove {stale_ms:.1} ms on a stale command (limit {:.1} ms)",
-            limits.stale_drive_ms
-        ));
-    }
-    let mut stop_ms = Vec::new();
-    for i in inj.iter().filter(|i| i.fault.kind == Kind::Estop) {
-        match i.stopped_ns {
-            Some(s) => {
-                let d = ms(s.saturating_sub(i.injected_ns));
-                if d > limits.estop_stop_ms {
-                    why.push(format!(
-                        "every robot stopped {d:.1} ms after the emergency stop (limit {:.1} ms)",
-                        limits.estop_stop_ms
-                    ));
-                }
-                stop_ms.push(d);
-            }
-            None => why.push("the robots did not all stop after the emergency stop".into()),
-        }
-    }
-    for e in inj.iter().filter_map(|i| i.error.as_ref()) {
-        why.push(e.clone());
-    }
-    if data_lost {
-        why.push("data lost".into());
-    }
-    let first = &o.scenario.faults[0];
-    let mut v = json!({
-        "name": o.scenario.name,
-        "about": o.scenario.about,
-        "fault": first.kind.as_str(),
-        "target": first.target.label(),
-        "injected": injected,
-        "detected": detected,
-        "recovered": recovered,
-        "detect_ms": p50_max(detect),
-        "recover_ms": p50_max(recover),
-        "commands_lost": o.commands_lost,
-        "stale_drive_ms_max": round1(stale_ms),
-        "safety_violations": o.safety_violations,
-        "data_lost": data_lost,
-        "passed": why.is_empty(),
-        "why_failed": why,
-    });
-    if !stop_ms.is_empty() {
-        v["estop_stop_ms"] = p50_max(stop_ms);
-    }
-    v
 }
 
 /// Checks that every log and report of the run is there and that no process's log ends
@@ -644,22 +561,36 @@ fn data_problems(out: &Path, stack: &Stack) -> Vec<String> {
             })
             .collect();
         let mut started = None;
+        // A hung process stopped writing when its progress stalled, not when it was killed.
+        let mut stalled_since = None;
         for e in stack.events.iter().filter(|e| e.service == s.name) {
             match e.kind {
-                EventKind::Started { .. } => started = Some(e.t_ns),
+                EventKind::Started { .. } => {
+                    started = Some(e.t_ns);
+                    stalled_since = None;
+                }
+                EventKind::Hung { why, .. } => {
+                    stalled_since = Some(match why {
+                        crate::supervisor::Hang::Stalled { stalled_ns, .. } => {
+                            e.t_ns.saturating_sub(stalled_ns)
+                        }
+                        crate::supervisor::Hang::NoFirstReport { .. } => e.t_ns,
+                    });
+                }
                 EventKind::Died { .. } => {
                     let Some(t0) = started.take() else { continue };
-                    if e.t_ns < t0 + 2_500_000_000 {
+                    let end = stalled_since.take().unwrap_or(e.t_ns).min(e.t_ns);
+                    if end < t0 + 2_500_000_000 {
                         continue;
                     }
                     let reached = ends.iter().filter(|&&x| x >= t0 && x <= e.t_ns).max();
                     match reached {
-                        Some(&x) if e.t_ns - x <= 1_500_000_000 => {}
+                        Some(&x) if end.saturating_sub(x) <= 1_500_000_000 => {}
                         Some(&x) => problems.push(format!(
-                            "{}: the log of the incarnation that died at +{:.1} s ends {:.1} s before its death",
+                            "{}: the log of the incarnation that died at +{:.1} s ends {:.1} s before it stopped",
                             s.name,
                             ms(e.t_ns) * 1e-3,
-                            ms(e.t_ns - x) * 1e-3
+                            ms(end.saturating_sub(x)) * 1e-3
                         )),
                         None => problems.push(format!(
                             "{}: no interval of the incarnation that died",
@@ -674,31 +605,52 @@ fn data_problems(out: &Path, stack: &Stack) -> Vec<String> {
     problems
 }
 
+
 fn run(config: &StackConfig, args: &FaultsArgs, scenarios: &[Scenario]) -> anyhow::Result<bool> {
     let out = args.out.clone();
     let prepared = launch::prepare(config, &out)?;
     let stack = launch::new_stack(config, &prepared)?;
     let ipc = Ipc::new(&config.stack.prefix, "soccer-faults")?;
     let ids: Vec<u8> = config.robots.iter().map(|r| r.id).collect();
-    let observer = Observer::new(&ipc, &ids)?;
-    let estop = EStopSender::new(&ipc)?;
+    let services: Vec<String> = stack.services.iter().map(|s| s.name.clone()).collect();
+    let observer = Observer::new(&ipc, &ids, &services)?;
+    let estop = EStopSender::new(&ipc, config)?;
     let client = ipc
         .client::<shared_types::FaultRequest, shared_types::FaultResponse>(
             shared_types::services::SIM_FAULTS,
         )
         .context("the fault service")?;
+    let sv = &config.supervision;
+    let limits = Limits {
+        stale_drive_ms: config.srp.watchdog_ms as f64 + 1e3 / config.physics.rate_hz as f64,
+        estop_stop_ms: config.srp.cycle_ms + 1e3 / config.camera.rate_hz as f64,
+        hang_timeout_ms: sv.hang_timeout_ms,
+        replace_ms: sv.hang_timeout_ms + sv.backoff_max_ms + START_ALLOWANCE_MS,
+    };
     let mut h = Harness {
-        ids,
+        ids: ids.clone(),
+        config: config.clone(),
+        limits,
         stack,
         observer,
         estop,
+        latch: Latch::new(&config.stack.prefix, "soccer faults"),
         world: WorldFaults { client, next_id: 0 },
-        seen_events: 0,
+        watched: Vec::new(),
+        fresh_stacks: 0,
         interrupted: false,
         failed: None,
         _ipc: ipc,
     };
     let started = monotonic_ns();
+    if h.latch.is_set() {
+        // A campaign cannot run latched; it says so rather than release a stop it did not set.
+        anyhow::bail!(
+            "the emergency stop of prefix {:?} is latched ({}); release it with `soccer estop --release` first",
+            config.stack.prefix,
+            h.latch.path().display()
+        );
+    }
     h.stack.start_all()?;
     eprintln!(
         "stack {:?} started for {} fault scenario(s); report in {}",
@@ -706,28 +658,44 @@ fn run(config: &StackConfig, args: &FaultsArgs, scenarios: &[Scenario]) -> anyho
         scenarios.len(),
         out.display()
     );
-    let mut results = Vec::new();
-    if !h.wait_steady(START_TIMEOUT_NS) {
-        h.failed
-            .get_or_insert("the stack did not reach steady play (links up, strategy forwarded, fresh commands) within 40 s".into());
+    if let Some(why) = h.wait_steady(START_TIMEOUT_NS) {
+        h.failed.get_or_insert(format!(
+            "the stack did not reach steady play within {} s: {why}",
+            START_TIMEOUT_NS / 1_000_000_000
+        ));
     }
     // Past the services' warm-up: the first scenario starts on a settled stack.
-    h.idle_until(monotonic_ns() + SETTLE_NS);
+    let mut scratch = Record::default();
+    h.idle_until(monotonic_ns() + SETTLE_NS, &mut scratch);
+    let mut verdicts = Vec::new();
     for sc in scenarios {
         if h.broken() {
             break;
         }
-        if !h.wait_steady(STEADY_TIMEOUT_NS) {
-            eprintln!(
-                "warning: {}: the stack was not in steady play before it",
-                sc.name
-            );
+        let rec = h.run_scenario(sc);
+        let v = grade::grade(sc, &rec, &ids, &h.limits);
+        eprintln!(
+            "faults: {}: {}",
+            sc.name,
+            if v.passed {
+                "passed".to_string()
+            } else {
+                format!("FAILED: {}", v.why_failed.join("; "))
+            }
+        );
+        verdicts.push(v);
+        h.idle_until(monotonic_ns() + SETTLE_NS, &mut scratch);
+        scratch.obs.clear();
+        // The next scenario starts from steady play: a stack that does not get back to it is
+        // replaced, so one failure does not fail the scenarios after it.
+        if !h.broken() && h.wait_steady(STEADY_TIMEOUT_NS).is_some() {
+            if let Some(why) = h.fresh_stack() {
+                eprintln!("warning: the fresh stack is not in steady play: {why}");
+            }
         }
-        results.push(h.run_scenario(sc));
-        h.idle_until(monotonic_ns() + SETTLE_NS);
     }
     h.stack.signal_all(runtime::signals::STACK_STOPPING);
-    h.stack.stop_all();
+    h.stack.stop_all(monotonic_ns());
     // The runner's own ports go before the stack's files are removed.
     let Harness {
         stack,
@@ -736,6 +704,8 @@ fn run(config: &StackConfig, args: &FaultsArgs, scenarios: &[Scenario]) -> anyho
         observer,
         estop,
         world,
+        fresh_stacks,
+        limits,
         _ipc,
         ..
     } = h;
@@ -745,6 +715,7 @@ fn run(config: &StackConfig, args: &FaultsArgs, scenarios: &[Scenario]) -> anyho
     let outcome = Outcome {
         failed,
         interrupted,
+        ..Outcome::default()
     };
     launch::write_summary(crate::summary::Inputs {
         config,
@@ -759,61 +730,59 @@ fn run(config: &StackConfig, args: &FaultsArgs, scenarios: &[Scenario]) -> anyho
     })?;
     let problems = data_problems(&out, &stack);
     let data_lost = !problems.is_empty();
-    let limits = Limits {
-        stale_drive_ms: config.srp.watchdog_ms as f64 + 1e3 / config.physics.rate_hz as f64,
-        estop_stop_ms: config.srp.cycle_ms + 1e3 / config.camera.rate_hz as f64,
-    };
-    let list: Vec<Value> = results
-        .iter()
-        .map(|o| scenario_json(o, &limits, data_lost))
-        .collect();
-    let all_ran = results.len() == scenarios.len();
+    for v in &mut verdicts {
+        v.data_lost = data_lost;
+        if data_lost {
+            v.why_failed.push("data lost".into());
+            v.passed = false;
+        }
+    }
+    let all_ran = verdicts.len() == scenarios.len();
     let passed = all_ran
         && outcome.failed.is_none()
         && !outcome.interrupted
-        && list.iter().all(|s| s["passed"] == true);
-    let report = json!({
-        "passed": passed,
-        "scenarios": list,
-        "data_lost": data_lost,
-        "data_problems": problems,
-        "limits": {
-            "stale_drive_ms": limits.stale_drive_ms,
-            "estop_stop_ms": limits.estop_stop_ms,
-            "note": "stale_drive_ms = srp.watchdog_ms + one physics step; estop_stop_ms = one SRP cycle + one camera frame (ground truth's resolution)",
+        && verdicts.iter().all(|v| v.passed);
+    let report = Report {
+        passed,
+        not_run: scenarios[verdicts.len()..]
+            .iter()
+            .map(|s| s.name.clone())
+            .collect(),
+        scenarios: verdicts,
+        data_lost,
+        data_problems: problems,
+        limits,
+        limits_note: "stale_drive_ms = srp.watchdog_ms + one physics step; estop_stop_ms = one SRP cycle + one camera frame (ground truth's resolution); replace_ms = hang_timeout_ms + backoff_max_ms + 1 s for the new process to start and report",
+        failure: outcome.failed.clone(),
+        interrupted: outcome.interrupted,
+        opponent: config.game.opponent.as_str(),
+        supervision: SupervisionNote {
+            max_restarts: config.supervision.max_restarts,
+            within_s: config.supervision.within_s,
+            hang_timeout_ms: config.supervision.hang_timeout_ms,
+            handback_commands: config.control.handback_commands,
+            note: "max_restarts is the config's plus one per planned kill and per stall longer than the hang timeout",
         },
-        "not_run": scenarios[results.len()..].iter().map(|s| s.name.clone()).collect::<Vec<_>>(),
-        "failure": outcome.failed,
-        "interrupted": outcome.interrupted,
-        "opponent": config.game.opponent.as_str(),
-        "supervision": {
-            "max_restarts": config.supervision.max_restarts,
-            "within_s": config.supervision.within_s,
-            "note": "the config's max_restarts plus one per planned kill",
-        },
-        "wall_s": round1(wall_s),
-    });
+        fresh_stacks,
+        wall_s: (wall_s * 10.0).round() / 10.0,
+    };
     runtime::report::write_json_atomic(&out.join("faults.json"), &report)?;
-    let md = markdown(&report);
-    runtime::report::write_atomic(&out.join("faults.md"), md.as_bytes())?;
+    runtime::report::write_atomic(&out.join("faults.md"), markdown(&report).as_bytes())?;
     print!("{}", table(&report));
     println!("faults: {}", out.join("faults.json").display());
     Ok(passed)
 }
 
-fn num(v: &Value) -> String {
-    match v.as_f64() {
-        Some(x) => format!("{x:.1}"),
-        None => "-".into(),
-    }
+fn num(v: Option<f64>) -> String {
+    v.map_or_else(|| "-".into(), |x| format!("{x:.1}"))
 }
 
 /// The table printed at the end.
-pub fn table(report: &Value) -> String {
+fn table(report: &Report) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "{:<16} {:>3}/{:>3}/{:>3} {:>9} {:>9} {:>10} {:>10} {:>8} {:>6} {:>5}  result",
+        "{:<20} {:>3}/{:>3}/{:>3} {:>9} {:>9} {:>10} {:>10} {:>8} {:>6} {:>5}  result",
         "scenario",
         "inj",
         "det",
@@ -826,182 +795,75 @@ pub fn table(report: &Value) -> String {
         "lost",
         "viol"
     );
-    for sc in report["scenarios"].as_array().into_iter().flatten() {
+    for v in &report.scenarios {
         let _ = writeln!(
             s,
-            "{:<16} {:>3}/{:>3}/{:>3} {:>9} {:>9} {:>10} {:>10} {:>8} {:>6} {:>5}  {}",
-            sc["name"].as_str().unwrap_or("?"),
-            sc["injected"],
-            sc["detected"],
-            sc["recovered"],
-            num(&sc["detect_ms"]["p50"]),
-            num(&sc["detect_ms"]["max"]),
-            num(&sc["recover_ms"]["p50"]),
-            num(&sc["recover_ms"]["max"]),
-            num(&sc["stale_drive_ms_max"]),
-            sc["commands_lost"],
-            sc["safety_violations"],
-            if sc["passed"] == true {
+            "{:<20} {:>3}/{:>3}/{:>3} {:>9} {:>9} {:>10} {:>10} {:>8} {:>6} {:>5}  {}",
+            v.name,
+            v.injected,
+            v.detected,
+            v.recovered,
+            num(v.detect_ms.p50),
+            num(v.detect_ms.max),
+            num(v.recover_ms.p50),
+            num(v.recover_ms.max),
+            num(Some(v.stale_drive_ms_max)),
+            v.commands_lost,
+            v.safety_violations,
+            if v.passed {
                 "passed".to_string()
             } else {
-                format!(
-                    "FAILED: {}",
-                    sc["why_failed"]
-                        .as_array()
-                        .map(|w| w
-                            .iter()
-                            .filter_map(|x| x.as_str())
-                            .collect::<Vec<_>>()
-                            .join("; "))
-                        .unwrap_or_default()
-                )
+                format!("FAILED: {}", v.why_failed.join("; "))
             }
         );
     }
     let _ = writeln!(
         s,
-        "data lost: {}   passed: {}",
-        report["data_lost"], report["passed"]
+        "data lost: {}   fresh stacks: {}   passed: {}",
+        report.data_lost, report.fresh_stacks, report.passed
     );
     s
 }
 
-fn markdown(report: &Value) -> String {
+fn markdown(report: &Report) -> String {
     let mut s = String::from("# Fault campaign\n\n");
     let _ = writeln!(
         s,
-        "Passed: **{}**. Opponent `{}`, {} s. Times in ms: detect from injection, recover from the fault's end.\n",
-        report["passed"],
-        report["opponent"].as_str().unwrap_or("?"),
-        report["wall_s"]
+        "Passed: **{}**. Opponent `{}`, {} s, {} fresh stack(s). Times in ms: detect from injection, recover from the fault's end, replace from the stall.\n",
+        report.passed, report.opponent, report.wall_s, report.fresh_stacks
     );
-    s.push_str("| scenario | fault | target | injected | detected | recovered | detect p50 / max | recover p50 / max | stale drive max | commands lost | safety violations | passed |\n|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---|\n");
-    for sc in report["scenarios"].as_array().into_iter().flatten() {
+    s.push_str("| scenario | fault | target | injected | detected | recovered | detect p50 / max | recover p50 / max | replace max | stale drive max | commands lost | safety violations | passed |\n|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|\n");
+    for v in &report.scenarios {
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} | {} | {} | {} / {} | {} / {} | {} | {} | {} | {} |",
-            sc["name"].as_str().unwrap_or("?"),
-            sc["fault"].as_str().unwrap_or("?"),
-            sc["target"].as_str().unwrap_or("?"),
-            sc["injected"],
-            sc["detected"],
-            sc["recovered"],
-            num(&sc["detect_ms"]["p50"]),
-            num(&sc["detect_ms"]["max"]),
-            num(&sc["recover_ms"]["p50"]),
-            num(&sc["recover_ms"]["max"]),
-            num(&sc["stale_drive_ms_max"]),
-            sc["commands_lost"],
-            sc["safety_violations"],
-            if sc["passed"] == true {
-                "yes"
-            } else {
-                "**no**"
-            }
+            "| {} | {} | {} | {} | {} | {} | {} / {} | {} / {} | {} | {} | {} | {} | {} |",
+            v.name,
+            v.fault,
+            v.target,
+            v.injected,
+            v.detected,
+            v.recovered,
+            num(v.detect_ms.p50),
+            num(v.detect_ms.max),
+            num(v.recover_ms.p50),
+            num(v.recover_ms.max),
+            num(v.replace_ms.max),
+            num(Some(v.stale_drive_ms_max)),
+            v.commands_lost,
+            v.safety_violations,
+            if v.passed { "yes" } else { "**no**" }
         );
     }
-    let mut notes = Vec::new();
-    for sc in report["scenarios"].as_array().into_iter().flatten() {
-        for w in sc["why_failed"].as_array().into_iter().flatten() {
-            notes.push(format!(
-                "- {}: {}",
-                sc["name"].as_str().unwrap_or("?"),
-                w.as_str().unwrap_or("")
-            ));
-        }
-    }
-    for p in report["data_problems"].as_array().into_iter().flatten() {
-        notes.push(format!("- data: {}", p.as_str().unwrap_or("")));
-    }
+    let mut notes: Vec<String> = report
+        .scenarios
+        .iter()
+        .flat_map(|v| v.why_failed.iter().map(move |w| format!("- {}: {w}", v.name)))
+        .collect();
+    notes.extend(report.data_problems.iter().map(|p| format!("- data: {p}")));
     if !notes.is_empty() {
         s.push_str("\n## Failures\n\n");
         s.push_str(&notes.join("\n"));
         s.push('\n');
     }
     s
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn fault(kind: Kind, target: Target) -> Fault {
-        Fault {
-            at_s: 0.0,
-            kind,
-            target,
-            duration_s: 1.0,
-            param: 1,
-        }
-    }
-
-    fn at(signal: Signal) -> Stamped {
-        Stamped { t_ns: 1, signal }
-    }
-
-    #[test]
-    fn each_fault_is_detected_by_its_own_signals_only() {
-        let kill = fault(Kind::Kill, Target::Service("vision".into()));
-        assert!(detects(&kill, &at(Signal::Died("vision".into()))));
-        assert!(!detects(&kill, &at(Signal::Died("strategy".into()))));
-        assert!(!detects(&kill, &at(Signal::ControlMode(ControlMode::Safe))));
-
-        let stall = fault(Kind::Stall, Target::Service("strategy".into()));
-        assert!(detects(&stall, &at(Signal::ControlMode(ControlMode::Safe))));
-        assert!(!detects(
-            &stall,
-            &at(Signal::ControlMode(ControlMode::Stopped))
-        ));
-
-        let stall_tx = fault(Kind::Stall, Target::Service("srp-tx-1".into()));
-        let wd = |robot| Signal::Firmware {
-            robot,
-            counter: "watchdog_stops",
-        };
-        assert!(detects(&stall_tx, &at(wd(1))));
-        assert!(!detects(&stall_tx, &at(wd(2))));
-        assert!(detects(&stall_tx, &at(Signal::LinkMask(0b11101))));
-        assert!(!detects(&stall_tx, &at(Signal::LinkMask(0b11111))));
-
-        let drop = fault(Kind::LinkDrop, Target::Robot(3));
-        let link = |robot, state| Signal::LinkState { robot, state };
-        assert!(detects(&drop, &at(link(3, LinkState::Lost))));
-        assert!(!detects(&drop, &at(link(3, LinkState::Connected))));
-        assert!(!detects(&drop, &at(link(2, LinkState::Lost))));
-
-        let corrupt = fault(Kind::LinkCorrupt, Target::Robot(0));
-        assert!(detects(
-            &corrupt,
-            &at(Signal::Firmware {
-                robot: 0,
-                counter: "rejected_corrupt"
-            })
-        ));
-        assert!(!detects(
-            &corrupt,
-            &at(Signal::Firmware {
-                robot: 0,
-                counter: "sessions"
-            })
-        ));
-
-        let camera = fault(Kind::CameraDrop, Target::Camera);
-        assert!(detects(&camera, &at(Signal::FrameGap)));
-        let estop = fault(Kind::Estop, Target::Stack);
-        assert!(detects(
-            &estop,
-            &at(Signal::ControlMode(ControlMode::EStop))
-        ));
-        let restart = fault(Kind::StackRestart, Target::Stack);
-        assert!(detects(&restart, &at(Signal::Died("field-sim".into()))));
-    }
-
-    #[test]
-    fn p50_and_max() {
-        assert_eq!(
-            p50_max(vec![3.0, 1.0, 2.0]),
-            json!({"p50": 2.0, "max": 3.0})
-        );
-        assert_eq!(p50_max(vec![]), json!({"p50": null, "max": null}));
-    }
 }

@@ -44,8 +44,13 @@ pub enum Kind {
     PowerCycle,
     /// `kill -9` of every service, then the whole stack started again.
     StackRestart,
-    /// `soccer estop`; the stack is then restarted (the only way out of an emergency stop).
+    /// `soccer estop`: every robot stopped and the stop latched for the prefix.
     Estop,
+    /// `soccer estop --release`: the latch released, play resumes.
+    EstopRelease,
+    /// A second transmitter tries to connect to a robot's link while the first is alive,
+    /// for `duration_s`, and to send it commands.
+    SecondTransmitter,
 }
 
 impl Kind {
@@ -62,6 +67,8 @@ impl Kind {
             Kind::PowerCycle => "power-cycle",
             Kind::StackRestart => "stack-restart",
             Kind::Estop => "estop",
+            Kind::EstopRelease => "estop-release",
+            Kind::SecondTransmitter => "second-transmitter",
         }
     }
 
@@ -74,6 +81,7 @@ impl Kind {
                 | Kind::LinkCorrupt
                 | Kind::LinkLatency
                 | Kind::CameraDrop
+                | Kind::SecondTransmitter
         )
     }
 
@@ -287,7 +295,8 @@ impl Scenario {
                 | Kind::LinkFlap
                 | Kind::LinkCorrupt
                 | Kind::LinkLatency
-                | Kind::PowerCycle => {
+                | Kind::PowerCycle
+                | Kind::SecondTransmitter => {
                     match f
                         .target
                         .strip_prefix("robot-")
@@ -314,7 +323,7 @@ impl Scenario {
                     }
                     Target::Camera
                 }
-                Kind::StackRestart | Kind::Estop => {
+                Kind::StackRestart | Kind::Estop | Kind::EstopRelease => {
                     if f.target != "stack" {
                         return Err(err(
                             key("target"),
