@@ -497,7 +497,9 @@ impl TruthCommand {
         if !self.in_force {
             return 0;
         }
-        let mode = self.mode.map_or(Self::MODE_NONE, |m| m as u8 & Self::MODE_MASK);
+        let mode = self
+            .mode
+            .map_or(Self::MODE_NONE, |m| m as u8 & Self::MODE_MASK);
         Self::IN_FORCE | if self.stop { Self::STOP } else { 0 } | mode
     }
 

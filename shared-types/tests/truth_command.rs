@@ -40,7 +40,10 @@ fn only_a_non_stop_strategy_command_in_force_plays() {
     };
     assert!(plays(true, false, Some(ControlMode::Strategy)));
     assert!(!plays(true, true, Some(ControlMode::Strategy)), "a stop");
-    assert!(!plays(true, false, Some(ControlMode::Safe)), "control's own");
+    assert!(
+        !plays(true, false, Some(ControlMode::Safe)),
+        "control's own"
+    );
     assert!(!plays(true, false, None), "no command from control");
     assert!(!plays(false, false, Some(ControlMode::Strategy)), "ran out");
 }

@@ -43,6 +43,7 @@ fn frame(session: u32, seq: u32, ttl_ms: u16) -> Frame {
         left_mm_s: 400 + seq as i16,
         right_mm_s: -300,
         flags: 0,
+        mode: 1,
         // Stamped when built, as the transmitter does.
         sent_ms: (shared_types::time::monotonic_ns() / 1_000_000) as u16,
     }

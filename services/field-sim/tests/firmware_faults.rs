@@ -46,6 +46,7 @@ fn frame(session: u32, seq: u32) -> Frame {
         left_mm_s: 100,
         right_mm_s: 100,
         flags: 0,
+        mode: 1,
         // Stamped when built, as the transmitter does.
         sent_ms: (shared_types::time::monotonic_ns() / 1_000_000) as u16,
     }

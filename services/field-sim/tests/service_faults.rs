@@ -96,6 +96,7 @@ fn robot0_frame(session: u32, seq: u32, frame_no: u32) -> [u8; FRAME_LEN] {
         left_mm_s: 200,
         right_mm_s: 200,
         flags: 0,
+        mode: 1,
         // Stamped when built, as the transmitter does.
         sent_ms: (shared_types::time::monotonic_ns() / 1_000_000) as u16,
     };

@@ -24,27 +24,31 @@ pub struct Outgoing {
     pub frame_no: u32,
     /// True for a stop frame.
     pub stop: bool,
+    /// The frame's mode byte ([`srp::Frame::mode`]): the [`ControlMode`] the command was
+    /// issued in, or [`srp::MODE_NONE`] when there is no command.
+    pub mode: u8,
 }
 
 /// Chooses the frame for a slot: the command while it is younger than `max_age_ns` (its
 /// time-to-live is what is left of that age, so the robot itself stops when the command
 /// becomes too old), else stop.
 pub fn outgoing(cmd: Option<&RobotCommand>, now_ns: u64, max_age_ns: u64) -> Outgoing {
-    let stop = |frame_no: u32| Outgoing {
+    let stop = |frame_no: u32, mode: u8| Outgoing {
         wheels: [0, 0],
         ttl_ms: 0,
         frame_no,
         stop: true,
+        mode,
     };
     let Some(c) = cmd else {
-        return stop(0);
+        return stop(0, srp::MODE_NONE);
     };
+    let mode = ControlMode::from_u8(c.mode);
     let frame_no = c.stamp.frame_no as u32;
     let age = now_ns.saturating_sub(c.stamp.capture_ns);
-    let driving = ControlMode::from_u8(c.mode) == ControlMode::Strategy
-        && (c.left_mm_s != 0.0 || c.right_mm_s != 0.0);
+    let driving = mode == ControlMode::Strategy && (c.left_mm_s != 0.0 || c.right_mm_s != 0.0);
     if !driving || age >= max_age_ns {
-        return stop(frame_no);
+        return stop(frame_no, mode as u8);
     }
     let ttl_ms = ((max_age_ns - age) / 1_000_000).clamp(1, u16::MAX as u64) as u16;
     let w = |v: f32| v.round().clamp(i16::MIN as f32, i16::MAX as f32) as i16;
@@ -53,6 +57,7 @@ pub fn outgoing(cmd: Option<&RobotCommand>, now_ns: u64, max_age_ns: u64) -> Out
         ttl_ms,
         frame_no,
         stop: false,
+        mode: mode as u8,
     }
 }
 

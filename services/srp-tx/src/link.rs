@@ -375,6 +375,7 @@ mod tests {
                 left_mm_s: 0x0D0D,
                 right_mm_s: -10,
                 flags: 0x11 & 0x03,
+                mode: 1,
                 sent_ms: 0x0D0A,
             })
             .collect()

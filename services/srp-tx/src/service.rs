@@ -109,6 +109,7 @@ impl Tx {
             left_mm_s: o.wheels[0],
             right_mm_s: o.wheels[1],
             flags,
+            mode: o.mode,
             // The robot compares transit times against the fastest frame of the session.
             sent_ms: (monotonic_ns() / 1_000_000) as u16,
         };
@@ -300,6 +301,7 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
                 ttl_ms: 0,
                 frame_no: status.last_frame_no,
                 stop: true,
+                mode: srp::MODE_NONE,
             };
             for i in 0..3 {
                 let bytes = tx.frame(stop, i == 2);

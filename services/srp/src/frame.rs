@@ -9,11 +9,24 @@ pub const FRAME_LEN: usize = 32;
 /// The two sync bytes that open every frame.
 pub const SYNC: [u8; 2] = [0xA5, 0x5A];
 /// The protocol version this crate encodes and accepts.
-pub const VERSION: u8 = 2;
+pub const VERSION: u8 = 3;
 /// [`Frame::flags`] bit: an explicit stop frame; the robot stops at once.
 pub const FLAG_STOP: u8 = 1 << 0;
 /// [`Frame::flags`] bit: the transmitter is closing the link; the robot stops at once.
 pub const FLAG_CLOSING: u8 = 1 << 1;
+/// [`Frame::flags`] bits 2..=7: reserved, must be 0 ([`decode`] rejects a frame with any of
+/// them set, [`DecodeError::BadFlags`]).
+pub const FLAGS_RESERVED: u8 = !(FLAG_STOP | FLAG_CLOSING);
+/// [`Frame::mode`] value: the transmitter had no command from control (it sends stop).
+pub const MODE_NONE: u8 = 0xFF;
+/// The largest control mode value a frame can carry (`EStop`); [`Frame::mode`] is
+/// `0..=MODE_MAX` or [`MODE_NONE`].
+pub const MODE_MAX: u8 = 4;
+
+/// True if `mode` may travel in a frame: a control mode `0..=`[`MODE_MAX`] or [`MODE_NONE`].
+pub const fn mode_is_valid(mode: u8) -> bool {
+    mode <= MODE_MAX || mode == MODE_NONE
+}
 
 /// Byte offsets of the fields in an encoded frame.
 pub mod offset {
@@ -39,16 +52,20 @@ pub mod offset {
     pub const RIGHT_MM_S: usize = 22;
     /// Flags, u8.
     pub const FLAGS: usize = 24;
-    /// Reserved, u8.
-    pub const RESERVED: usize = 25;
+    /// Control mode the command was issued in, u8 ([`super::Frame::mode`]).
+    pub const MODE: usize = 25;
     /// The transmitter's clock, ms, u16 (wrapping).
     pub const SENT_MS: usize = 26;
     /// CRC-32, u32 over bytes `VERSION..CRC`.
     pub const CRC: usize = 28;
 }
 
-/// One wheel command for one robot, as carried by an SRP frame. The version, reserved byte
-/// and CRC are not fields: [`encode`] writes them and [`decode`] checks them.
+/// One wheel command for one robot, as carried by an SRP frame. The sync bytes, version and
+/// CRC are not fields: [`encode`] writes them and [`decode`] checks them.
+///
+/// [`encode`] writes `flags` and `mode` as they are; a frame with reserved flag bits set or
+/// a mode outside `0..=`[`MODE_MAX`]/[`MODE_NONE`] ([`Frame::is_valid`] false) encodes to
+/// bytes that [`decode`] rejects, so `decode(encode(f)) == Ok(f)` iff `f.is_valid()`.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash)]
 pub struct Frame {
     /// Port number of the robot this frame is meant for.
@@ -67,8 +84,15 @@ pub struct Frame {
     pub left_mm_s: i16,
     /// Right wheel surface speed, positive forward.
     pub right_mm_s: i16,
-    /// [`FLAG_STOP`], [`FLAG_CLOSING`]; other bits are carried but have no meaning yet.
+    /// [`FLAG_STOP`], [`FLAG_CLOSING`]; bits 2..=7 ([`FLAGS_RESERVED`]) are 0.
     pub flags: u8,
+    /// The control mode the command was issued in, as control's `ControlMode` wire value
+    /// (`shared_types::ControlMode`: 0 Connecting, 1 Strategy, 2 Safe, 3 Stopped, 4 EStop),
+    /// or [`MODE_NONE`] (0xFF) when the transmitter had no command from control (then it
+    /// sends stop; its own goodbye frames at shutdown carry it too). The robot does not
+    /// drive by it — the wheels, the stop and closing flags and the TTL decide that — it
+    /// reports it (field-sim's ground truth: was the robot playing on a Strategy command?).
+    pub mode: u8,
     /// The transmitter's clock when it wrote the frame, ms, wrapping. The clocks of the two
     /// ends are not synchronised: the robot only compares transit times with each other
     /// ([`crate::Transit`]), to catch frames that spent their time-to-live in transit.
@@ -90,6 +114,12 @@ impl Frame {
     /// or a time-to-live of zero. Its wheel speeds are then ignored.
     pub fn stops_now(&self) -> bool {
         self.flags & (FLAG_STOP | FLAG_CLOSING) != 0 || self.ttl_ms == 0
+    }
+
+    /// True if [`decode`] accepts this frame's encoding: no reserved flag bit set, and a
+    /// mode [`mode_is_valid`].
+    pub fn is_valid(&self) -> bool {
+        self.flags & FLAGS_RESERVED == 0 && mode_is_valid(self.mode)
     }
 }
 
@@ -114,8 +144,12 @@ pub enum DecodeError {
     },
     /// The CRC matched but the version byte is not [`VERSION`].
     BadVersion(u8),
-    /// The CRC matched but the reserved byte is not zero.
-    BadReserved(u8),
+    /// The CRC matched but the mode byte is neither a control mode (`0..=`[`MODE_MAX`]) nor
+    /// [`MODE_NONE`].
+    BadMode(u8),
+    /// The CRC matched but a reserved flag bit ([`FLAGS_RESERVED`]) is set; carries the
+    /// whole flags byte.
+    BadFlags(u8),
 }
 
 impl fmt::Display for DecodeError {
@@ -129,14 +163,20 @@ impl fmt::Display for DecodeError {
             DecodeError::BadVersion(v) => {
                 write!(f, "unsupported SRP version {v} (expected {VERSION})")
             }
-            DecodeError::BadReserved(v) => write!(f, "reserved byte is {v:#04x}, not 0"),
+            DecodeError::BadMode(v) => write!(
+                f,
+                "mode byte is {v:#04x}, neither a control mode (0..={MODE_MAX}) nor {MODE_NONE:#04x}"
+            ),
+            DecodeError::BadFlags(v) => {
+                write!(f, "flags {v:#04x} set reserved bits {:#04x}", v & FLAGS_RESERVED)
+            }
         }
     }
 }
 
 impl core::error::Error for DecodeError {}
 
-/// Writes `frame` into `out`: sync, version, fields little-endian, reserved 0, CRC.
+/// Writes `frame` into `out`: sync, version, fields little-endian, CRC.
 pub fn encode(frame: &Frame, out: &mut [u8; FRAME_LEN]) {
     out[offset::SYNC..offset::SYNC + 2].copy_from_slice(&SYNC);
     out[offset::VERSION] = VERSION;
@@ -150,7 +190,7 @@ pub fn encode(frame: &Frame, out: &mut [u8; FRAME_LEN]) {
     out[offset::RIGHT_MM_S..offset::RIGHT_MM_S + 2]
         .copy_from_slice(&frame.right_mm_s.to_le_bytes());
     out[offset::FLAGS] = frame.flags;
-    out[offset::RESERVED] = 0;
+    out[offset::MODE] = frame.mode;
     out[offset::SENT_MS..offset::SENT_MS + 2].copy_from_slice(&frame.sent_ms.to_le_bytes());
     let crc = crc32(&out[offset::VERSION..offset::CRC]);
     out[offset::CRC..FRAME_LEN].copy_from_slice(&crc.to_le_bytes());
@@ -164,7 +204,7 @@ fn u32_at(b: &[u8; FRAME_LEN], at: usize) -> u32 {
     u32::from_le_bytes([b[at], b[at + 1], b[at + 2], b[at + 3]])
 }
 
-/// Checks and decodes one whole frame: sync, then CRC, then version and reserved byte.
+/// Checks and decodes one whole frame: sync, then CRC, then version, flags and mode.
 pub fn decode(bytes: &[u8; FRAME_LEN]) -> Result<Frame, DecodeError> {
     if bytes[offset::SYNC..offset::SYNC + 2] != SYNC {
         return Err(DecodeError::BadSync);
@@ -177,8 +217,13 @@ pub fn decode(bytes: &[u8; FRAME_LEN]) -> Result<Frame, DecodeError> {
     if bytes[offset::VERSION] != VERSION {
         return Err(DecodeError::BadVersion(bytes[offset::VERSION]));
     }
-    if bytes[offset::RESERVED] != 0 {
-        return Err(DecodeError::BadReserved(bytes[offset::RESERVED]));
+    let flags = bytes[offset::FLAGS];
+    if flags & FLAGS_RESERVED != 0 {
+        return Err(DecodeError::BadFlags(flags));
+    }
+    let mode = bytes[offset::MODE];
+    if !mode_is_valid(mode) {
+        return Err(DecodeError::BadMode(mode));
     }
     Ok(Frame {
         port: bytes[offset::PORT],
@@ -189,7 +234,8 @@ pub fn decode(bytes: &[u8; FRAME_LEN]) -> Result<Frame, DecodeError> {
         ttl_ms: u16_at(bytes, offset::TTL_MS),
         left_mm_s: u16_at(bytes, offset::LEFT_MM_S) as i16,
         right_mm_s: u16_at(bytes, offset::RIGHT_MM_S) as i16,
-        flags: bytes[offset::FLAGS],
+        flags,
+        mode,
         sent_ms: u16_at(bytes, offset::SENT_MS),
     })
 }

@@ -14,7 +14,7 @@
 //! | offset | size | field | meaning |
 //! |---:|---:|---|---|
 //! | 0 | 2 | sync | `0xA5 0x5A` |
-//! | 2 | 1 | version | [`VERSION`] = 2 |
+//! | 2 | 1 | version | [`VERSION`] = 3 |
 //! | 3 | 1 | port | the robot's port number |
 //! | 4 | 2 | service | u16, the robot's service number |
 //! | 6 | 4 | session | u32, link session id, chosen at random by the transmitter per connection |
@@ -23,13 +23,14 @@
 //! | 18 | 2 | ttl_ms | u16, the robot stops this command this long after accepting it; 0 = stop now |
 //! | 20 | 2 | left_mm_s | i16, left wheel surface speed |
 //! | 22 | 2 | right_mm_s | i16, right wheel surface speed |
-//! | 24 | 1 | flags | bit 0 [`FLAG_STOP`]: explicit stop; bit 1 [`FLAG_CLOSING`]: transmitter closes the link |
-//! | 25 | 1 | reserved | 0 |
+//! | 24 | 1 | flags | bit 0 [`FLAG_STOP`]: explicit stop; bit 1 [`FLAG_CLOSING`]: transmitter closes the link; bits 2–7 reserved, 0 ([`FLAGS_RESERVED`]) |
+//! | 25 | 1 | mode | the control mode the command was issued in (0 Connecting, 1 Strategy, 2 Safe, 3 Stopped, 4 EStop), or [`MODE_NONE`] = `0xFF`: the transmitter had no command from control |
 //! | 26 | 2 | sent_ms | u16, the transmitter's clock when it wrote the frame, ms, wrapping |
 //! | 28 | 4 | crc32 | u32, CRC-32/ISO-HDLC (zlib) over bytes 2..28 |
 //!
 //! A frame is rejected ([`DecodeError`]) when its CRC does not match, or, with a matching
-//! CRC, when its version is not 2 or its reserved byte is not 0. The robot also measures
+//! CRC, when its version is not 3, a reserved flag bit is set, or its mode byte is neither
+//! `0..=4` nor `0xFF`: the reserved content of a v3 frame is flag bits 2–7. The robot also measures
 //! each frame's transit time against the fastest of its session ([`Transit`]) and takes the
 //! extra delay off the frame's time-to-live: a frame that spent its life in transit is
 //! dropped, so a slow link cannot make the robot drive on an old command.
@@ -61,7 +62,7 @@ pub use acceptor::{Acceptor, Verdict};
 pub use crc::crc32;
 pub use decoder::{Decoder, Feed};
 pub use frame::{
-    decode, encode, offset, seq_newer, DecodeError, Frame, FLAG_CLOSING, FLAG_STOP, FRAME_LEN,
-    SYNC, VERSION,
+    decode, encode, mode_is_valid, offset, seq_newer, DecodeError, Frame, FLAGS_RESERVED,
+    FLAG_CLOSING, FLAG_STOP, FRAME_LEN, MODE_MAX, MODE_NONE, SYNC, VERSION,
 };
 pub use transit::Transit;

@@ -16,6 +16,7 @@ fn frame(session: u32, seq: u32) -> Frame {
         left_mm_s: 100,
         right_mm_s: 100,
         flags: 0,
+        mode: 1,
         sent_ms: 0,
     }
 }

@@ -2,7 +2,7 @@
 
 use srp::{
     crc32, decode, encode, offset, DecodeError, Decoder, Frame, FLAG_CLOSING, FLAG_STOP, FRAME_LEN,
-    VERSION,
+    MODE_NONE, VERSION,
 };
 
 fn sample() -> Frame {
@@ -16,6 +16,7 @@ fn sample() -> Frame {
         left_mm_s: -800,
         right_mm_s: 1200,
         flags: 0,
+        mode: 1,
         sent_ms: 0xBEEF,
     }
 }
@@ -35,6 +36,7 @@ fn layout_is_as_documented() {
     let b = bytes_of(&sample());
     assert_eq!(&b[0..2], &[0xA5, 0x5A]);
     assert_eq!(b[2], VERSION);
+    assert_eq!(VERSION, 3);
     assert_eq!(b[3], 3);
     assert_eq!(&b[4..6], &0x1234u16.to_le_bytes());
     assert_eq!(&b[6..10], &0xDEAD_BEEFu32.to_le_bytes());
@@ -44,7 +46,7 @@ fn layout_is_as_documented() {
     assert_eq!(&b[20..22], &(-800i16).to_le_bytes());
     assert_eq!(&b[22..24], &1200i16.to_le_bytes());
     assert_eq!(b[24], 0);
-    assert_eq!(b[25], 0);
+    assert_eq!(b[25], 1, "the mode byte");
     assert_eq!(&b[26..28], &0xBEEFu16.to_le_bytes());
     assert_eq!(&b[28..32], &crc32(&b[2..28]).to_le_bytes());
 }
@@ -152,10 +154,66 @@ fn bad_version_with_good_crc_is_rejected() {
 }
 
 #[test]
-fn non_zero_reserved_with_good_crc_is_rejected() {
+fn version_2_with_good_crc_is_rejected() {
+    // A v2 frame (reserved byte 0 where v3 has the mode) is not read as v3.
     let mut b = bytes_of(&sample());
-    b[offset::RESERVED] = 9;
-    assert_eq!(decode(&with_crc(b)), Err(DecodeError::BadReserved(9)));
+    b[offset::VERSION] = 2;
+    assert_eq!(decode(&with_crc(b)), Err(DecodeError::BadVersion(2)));
+}
+
+#[test]
+fn every_mode_byte_but_0_to_4_and_ff_is_rejected() {
+    for m in 0..=255u8 {
+        let mut b = bytes_of(&sample());
+        b[offset::MODE] = m;
+        let got = decode(&with_crc(b));
+        if m <= 4 || m == MODE_NONE {
+            assert_eq!(
+                got,
+                Ok(Frame {
+                    mode: m,
+                    ..sample()
+                }),
+                "mode {m}"
+            );
+        } else {
+            assert_eq!(got, Err(DecodeError::BadMode(m)), "mode {m}");
+        }
+    }
+}
+
+#[test]
+fn every_reserved_flag_bit_is_rejected() {
+    for flags in 0..=255u8 {
+        let mut b = bytes_of(&sample());
+        b[offset::FLAGS] = flags;
+        let got = decode(&with_crc(b));
+        if flags & 0xFC == 0 {
+            assert_eq!(got, Ok(Frame { flags, ..sample() }), "flags {flags:#04x}");
+        } else {
+            assert_eq!(got, Err(DecodeError::BadFlags(flags)), "flags {flags:#04x}");
+        }
+    }
+}
+
+#[test]
+fn an_invalid_frame_encodes_to_bytes_that_decode_rejects() {
+    let bad_mode = Frame {
+        mode: 9,
+        ..sample()
+    };
+    assert!(!bad_mode.is_valid());
+    assert_eq!(decode(&bytes_of(&bad_mode)), Err(DecodeError::BadMode(9)));
+    let bad_flags = Frame {
+        flags: 0x80,
+        ..sample()
+    };
+    assert!(!bad_flags.is_valid());
+    assert_eq!(
+        decode(&bytes_of(&bad_flags)),
+        Err(DecodeError::BadFlags(0x80))
+    );
+    assert!(sample().is_valid());
 }
 
 #[test]

@@ -10,15 +10,23 @@
 //!   the one case no decoder can resolve: a cut-off frame completed by chance);
 //! * the acceptor takes only frames for its own port and service, of the session of its
 //!   connection, each with a sequence number newer than the last one accepted; a replay of
-//!   any frame accepted within the last 2³¹ sequence numbers is refused.
+//!   any frame accepted within the last 2³¹ sequence numbers is refused;
+//! * a frame with a valid CRC but a bad version, a bad mode byte or a reserved flag bit set
+//!   is rejected for exactly that (never decoded, so never accepted), and the valid frame
+//!   right after it is still decoded and accepted.
 
 use proptest::prelude::*;
-use srp::{encode, seq_newer, Acceptor, Decoder, Frame, Verdict, FRAME_LEN};
+use srp::{
+    crc32, encode, offset, seq_newer, Acceptor, DecodeError, Decoder, Frame, Verdict,
+    FLAGS_RESERVED, FRAME_LEN, MODE_NONE, VERSION,
+};
 
 /// Cases of the decoder property.
 const DECODER_CASES: u32 = 100_000;
 /// Cases of each acceptor property.
 const ACCEPTOR_CASES: u32 = 20_000;
+/// Cases of the property of frames that are invalid under a valid CRC.
+const INVALID_CASES: u32 = 20_000;
 
 const OWN_PORT: u8 = 12;
 const OWN_SERVICE: u16 = 4098;
@@ -33,7 +41,8 @@ fn any_frame() -> impl Strategy<Value = Frame> {
         any::<u16>(),
         any::<i16>(),
         any::<i16>(),
-        any::<u8>(),
+        0u8..4,
+        prop_oneof![0u8..=4, Just(MODE_NONE)],
         any::<u16>(),
     )
         .prop_map(
@@ -47,6 +56,7 @@ fn any_frame() -> impl Strategy<Value = Frame> {
                 left_mm_s,
                 right_mm_s,
                 flags,
+                mode,
                 sent_ms,
             )| Frame {
                 port,
@@ -58,9 +68,54 @@ fn any_frame() -> impl Strategy<Value = Frame> {
                 left_mm_s,
                 right_mm_s,
                 flags,
+                mode,
                 sent_ms,
             },
         )
+}
+
+/// What makes a frame with a valid CRC invalid.
+#[derive(Debug, Clone, Copy)]
+enum Defect {
+    /// A version byte other than [`VERSION`].
+    Version(u8),
+    /// A mode byte other than 0..=4 and [`MODE_NONE`].
+    Mode(u8),
+    /// These reserved flag bits set (non-zero, within [`FLAGS_RESERVED`]).
+    Flags(u8),
+}
+
+fn defect() -> impl Strategy<Value = Defect> {
+    prop_oneof![
+        any::<u8>()
+            .prop_filter("not the version", |v| *v != VERSION)
+            .prop_map(Defect::Version),
+        (5u8..MODE_NONE).prop_map(Defect::Mode),
+        (1u8..64).prop_map(|r| Defect::Flags(r << 2)),
+    ]
+}
+
+/// `f` encoded with `defect`, the CRC computed over the bytes as they are: only the defect
+/// is wrong. Returns the bytes and the error [`srp::decode`] must give.
+fn invalid_bytes(f: &Frame, defect: Defect) -> ([u8; FRAME_LEN], DecodeError) {
+    let mut b = bytes_of(f);
+    let err = match defect {
+        Defect::Version(v) => {
+            b[offset::VERSION] = v;
+            DecodeError::BadVersion(v)
+        }
+        Defect::Mode(m) => {
+            b[offset::MODE] = m;
+            DecodeError::BadMode(m)
+        }
+        Defect::Flags(r) => {
+            b[offset::FLAGS] |= r & FLAGS_RESERVED;
+            DecodeError::BadFlags(b[offset::FLAGS])
+        }
+    };
+    let crc = crc32(&b[offset::VERSION..offset::CRC]);
+    b[offset::CRC..].copy_from_slice(&crc.to_le_bytes());
+    (b, err)
 }
 
 /// A piece of a stream on the link.
@@ -73,6 +128,8 @@ enum Piece {
     Frame(Frame),
     /// A valid frame cut short (a link that broke mid-frame).
     Truncated(Frame, usize),
+    /// A frame with a valid CRC that is invalid for one [`Defect`].
+    Invalid(Frame, Defect),
 }
 
 fn garbage(max: usize) -> impl Strategy<Value = Vec<u8>> {
@@ -94,6 +151,7 @@ fn piece() -> impl Strategy<Value = Piece> {
         3 => garbage(80).prop_map(Piece::Garbage),
         3 => any_frame().prop_map(Piece::Frame),
         1 => (any_frame(), 1..FRAME_LEN).prop_map(|(f, n)| Piece::Truncated(f, n)),
+        1 => (any_frame(), defect()).prop_map(|(f, d)| Piece::Invalid(f, d)),
     ]
 }
 
@@ -139,6 +197,7 @@ fn assemble(pieces: &[Piece]) -> (Vec<u8>, Vec<Expected>) {
                 truncated = Some((*f, stream.len()));
                 stream.extend_from_slice(&bytes_of(f)[..*n]);
             }
+            Piece::Invalid(f, d) => stream.extend_from_slice(&invalid_bytes(f, *d).0),
         }
     }
     (stream, expected)
@@ -185,6 +244,11 @@ fn check_decoder(pieces: &[Piece], cuts: &[usize]) -> Result<(), TestCaseError> 
         "every byte accounted for"
     );
     prop_assert!(one.pending() < FRAME_LEN);
+    prop_assert!(
+        ok.iter().all(Frame::is_valid),
+        "an invalid frame was decoded: {:?}",
+        ok
+    );
     prop_assert!(
         all_found(&embedded, &ok),
         "embedded frames {:?} not all found in {:?}",
@@ -362,5 +426,100 @@ proptest! {
         {
             prop_assert_eq!(passed.first(), Some(first));
         }
+    }
+}
+
+/// One invalid frame (valid CRC) and the valid frame right after it, after some garbage.
+#[derive(Debug, Clone)]
+struct InvalidThenValid {
+    garbage: Vec<u8>,
+    invalid: Frame,
+    defect: Defect,
+    valid: Frame,
+}
+
+fn invalid_then_valid() -> impl Strategy<Value = Vec<InvalidThenValid>> {
+    prop::collection::vec((garbage(60), any_frame(), defect(), any_frame()), 1..6).prop_map(
+        |pairs| {
+            // Both frames of each pair are otherwise acceptable: own port, service and session,
+            // each newer than the last, so the acceptor would take the invalid one if the
+            // decoder let it through.
+            let mut seq = 100u32;
+            pairs
+                .into_iter()
+                .map(|(garbage, invalid, defect, valid)| {
+                    let own = |f: Frame, seq: u32| Frame {
+                        port: OWN_PORT,
+                        service: OWN_SERVICE,
+                        session: 7,
+                        seq,
+                        ..f
+                    };
+                    seq += 2;
+                    InvalidThenValid {
+                        garbage,
+                        invalid: own(invalid, seq - 1),
+                        defect,
+                        valid: own(valid, seq),
+                    }
+                })
+                .collect()
+        },
+    )
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig {
+        cases: INVALID_CASES,
+        failure_persistence: None,
+        ..ProptestConfig::default()
+    })]
+
+    #[test]
+    fn frames_invalid_under_a_valid_crc_are_rejected_and_the_next_frame_is_still_taken(
+        pairs in invalid_then_valid(),
+        cuts in prop::collection::vec(1usize..97, 1..12),
+    ) {
+        let mut stream = Vec::new();
+        let mut want_errors = Vec::new();
+        for p in &pairs {
+            stream.extend_from_slice(&p.garbage);
+            let (b, err) = invalid_bytes(&p.invalid, p.defect);
+            stream.extend_from_slice(&b);
+            want_errors.push(err);
+            stream.extend_from_slice(&bytes_of(&p.valid));
+        }
+        // Fed in reads of arbitrary sizes, as the firmware gets them.
+        let mut d = Decoder::new();
+        let mut a = Acceptor::new(OWN_PORT, OWN_SERVICE);
+        let (mut accepted, mut rejected, mut errors) = (Vec::new(), 0u64, Vec::new());
+        let mut rest = &stream[..];
+        let mut i = 0;
+        while !rest.is_empty() {
+            let n = cuts[i % cuts.len()].min(rest.len());
+            let (chunk, tail) = rest.split_at(n);
+            for r in d.feed(chunk) {
+                match r {
+                    Ok(f) => {
+                        prop_assert_eq!(a.accept(&f), Verdict::Accepted, "{:?}", f);
+                        accepted.push(f);
+                    }
+                    Err(e) => {
+                        rejected += 1;
+                        if !matches!(e, DecodeError::BadCrc { .. }) {
+                            errors.push(e);
+                        }
+                    }
+                }
+            }
+            rest = tail;
+            i += 1;
+        }
+        // Garbage can only make candidates that fail their CRC; each invalid frame is
+        // rejected for its own defect, in order.
+        prop_assert_eq!(&errors, &want_errors);
+        prop_assert!(rejected >= pairs.len() as u64);
+        let valid: Vec<Frame> = pairs.iter().map(|p| p.valid).collect();
+        prop_assert_eq!(accepted, valid, "only the valid frames are decoded and accepted");
     }
 }

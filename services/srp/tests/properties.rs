@@ -2,7 +2,7 @@
 //! garbage, every frame round-trips.
 
 use proptest::prelude::*;
-use srp::{decode, encode, Decoder, Frame, FRAME_LEN};
+use srp::{decode, encode, DecodeError, Decoder, Frame, FRAME_LEN, MODE_NONE};
 
 fn any_frame() -> impl Strategy<Value = Frame> {
     (
@@ -14,7 +14,8 @@ fn any_frame() -> impl Strategy<Value = Frame> {
         any::<u16>(),
         any::<i16>(),
         any::<i16>(),
-        any::<u8>(),
+        0u8..4,
+        prop_oneof![0u8..=4, Just(MODE_NONE)],
         any::<u16>(),
     )
         .prop_map(
@@ -28,6 +29,7 @@ fn any_frame() -> impl Strategy<Value = Frame> {
                 left_mm_s,
                 right_mm_s,
                 flags,
+                mode,
                 sent_ms,
             )| Frame {
                 port,
@@ -39,6 +41,7 @@ fn any_frame() -> impl Strategy<Value = Frame> {
                 left_mm_s,
                 right_mm_s,
                 flags,
+                mode,
                 sent_ms,
             },
         )
@@ -84,6 +87,26 @@ proptest! {
         let got: Vec<_> = d.feed(&stream).collect();
         prop_assert_eq!(got.last(), Some(&Ok(frame)));
         prop_assert_eq!(d.pending(), 0);
+    }
+
+    #[test]
+    fn any_invalid_mode_or_flags_is_rejected_for_it(
+        frame in any_frame(),
+        mode in any::<u8>(),
+        flags in any::<u8>(),
+    ) {
+        let f = Frame { mode, flags, ..frame };
+        let mut b = [0u8; FRAME_LEN];
+        encode(&f, &mut b);
+        let want = if flags & 0xFC != 0 {
+            Err(DecodeError::BadFlags(flags))
+        } else if mode > 4 && mode != MODE_NONE {
+            Err(DecodeError::BadMode(mode))
+        } else {
+            Ok(f)
+        };
+        prop_assert_eq!(f.is_valid(), want.is_ok());
+        prop_assert_eq!(decode(&b), want);
     }
 
     #[test]
