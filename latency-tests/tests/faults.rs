@@ -140,7 +140,13 @@ fn a_control_that_never_hands_back_fails_exactly_the_scenarios_where_it_took_ove
     std::fs::write(&cfg, broken).unwrap();
     let o = Command::new(soccer_bin())
         .current_dir(workspace_root())
-        .args(["faults", "--scenario", "stall-strategy,link-drop", "--prefix", &prefix])
+        .args([
+            "faults",
+            "--scenario",
+            "stall-strategy,link-drop",
+            "--prefix",
+            &prefix,
+        ])
         .arg("--config")
         .arg(&cfg)
         .arg("--faults-dir")

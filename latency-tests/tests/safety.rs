@@ -69,7 +69,11 @@ fn run_in_background(prefix: &str, out: &Path, extra: &[&str]) -> Child {
 fn wait_for(path: &Path) {
     let deadline = Instant::now() + Duration::from_secs(30);
     while !path.exists() {
-        assert!(Instant::now() < deadline, "{} never appeared", path.display());
+        assert!(
+            Instant::now() < deadline,
+            "{} never appeared",
+            path.display()
+        );
         std::thread::sleep(Duration::from_millis(20));
     }
 }
@@ -123,14 +127,20 @@ impl Truth {
 fn moving(t: &GroundTruth) -> Option<usize> {
     (0..usize::from(t.team_size)).find(|&i| {
         let r = &t.ours[i];
-        r.left_ref_mm_s != 0.0 || r.right_ref_mm_s != 0.0 || TruthCommand::from_u8(t.command[i]).plays()
+        r.left_ref_mm_s != 0.0
+            || r.right_ref_mm_s != 0.0
+            || TruthCommand::from_u8(t.command[i]).plays()
     })
 }
 
 /// Asserts that in every frame of `frames` (at least `min` of them) every wheel reference is
 /// 0 and no robot plays.
 fn assert_held(frames: &[GroundTruth], min: usize, what: &str) {
-    assert!(frames.len() >= min, "{what}: only {} frames of ground truth", frames.len());
+    assert!(
+        frames.len() >= min,
+        "{what}: only {} frames of ground truth",
+        frames.len()
+    );
     for t in frames {
         if let Some(i) = moving(t) {
             panic!(
@@ -157,7 +167,9 @@ fn the_emergency_stop_holds_across_restarts_and_runs_until_it_is_released() {
     };
     let first = out.path().join("first");
     let needle = first.display().to_string();
-    cleanup.children.push(run_in_background(&prefix, &first, &[]));
+    cleanup
+        .children
+        .push(run_in_background(&prefix, &first, &[]));
     wait_for(&first.join("stack.toml"));
     let truth = Truth::new(&prefix);
     truth
@@ -180,16 +192,28 @@ fn the_emergency_stop_holds_across_restarts_and_runs_until_it_is_released() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     // The stop reaches every robot within a frame or two; from then on nothing moves.
     let _ = truth.frames_for(Duration::from_millis(100));
-    assert_held(&truth.frames_for(Duration::from_secs(1)), 30, "after the stop");
+    assert_held(
+        &truth.frames_for(Duration::from_secs(1)),
+        30,
+        "after the stop",
+    );
     // kill -9 of control: the supervisor restarts it, and it starts latched.
     let control = service_pid(&needle, "control", "").expect("control runs");
     sigkill(control);
-    assert_held(&truth.frames_for(Duration::from_secs(4)), 120, "control restarted");
+    assert_held(
+        &truth.frames_for(Duration::from_secs(4)),
+        120,
+        "control restarted",
+    );
     assert!(service_pid(&needle, "control", "").is_some_and(|p| p != control));
     // kill -9 of a transmitter: its successor sends only stops.
     let tx = service_pid(&needle, "srp-tx", "--robot 0").expect("srp-tx-0 runs");
     sigkill(tx);
-    assert_held(&truth.frames_for(Duration::from_secs(4)), 120, "srp-tx-0 restarted");
+    assert_held(
+        &truth.frames_for(Duration::from_secs(4)),
+        120,
+        "srp-tx-0 restarted",
+    );
     // Stop the stack while latched: the latch outlives it.
     drop(truth);
     let mut run = cleanup.children.remove(0);
@@ -203,7 +227,11 @@ fn the_emergency_stop_holds_across_restarts_and_runs_until_it_is_released() {
     let mut run = run_in_background(&prefix, &second, &["--duration", "25"]);
     wait_for(&second.join("stack.toml"));
     let truth = Truth::new(&prefix);
-    assert_held(&truth.frames_for(Duration::from_secs(12)), 300, "a new run, latched");
+    assert_held(
+        &truth.frames_for(Duration::from_secs(12)),
+        300,
+        "a new run, latched",
+    );
     let o = soccer(&["estop", "--release", "--yes", "--prefix", &prefix]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let back = truth.until_play(Duration::from_secs(5));
@@ -247,5 +275,8 @@ fn a_launcher_killed_while_a_service_is_stopped_leaves_no_process() {
     cleanup.children.clear();
     std::thread::sleep(Duration::from_secs(5));
     let left = processes_mentioning(&needle);
-    assert!(left.is_empty(), "processes of the stack left 5 s after the launcher died: {left:?}");
+    assert!(
+        left.is_empty(),
+        "processes of the stack left 5 s after the launcher died: {left:?}"
+    );
 }

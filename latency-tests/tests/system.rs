@@ -545,7 +545,10 @@ fn a_second_stack_with_the_same_prefix_and_another_run_dir_is_refused() {
     assert!(!out.path().join("second").exists());
     assert!(!other_run_dir.exists());
     assert!(runtime::ipc::stack_resources(&prefix).len() >= files_before);
-    assert!(Path::new("/tmp/soccer-stack").join(&prefix).join("robot0.sock").exists());
+    assert!(Path::new("/tmp/soccer-stack")
+        .join(&prefix)
+        .join("robot0.sock")
+        .exists());
     let status = first.wait_with_output().unwrap().status;
     assert!(status.success(), "the first stack was disturbed: {status}");
     let s = read_summary(&out.path().join("first"));

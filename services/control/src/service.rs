@@ -44,8 +44,7 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
         cmd_pubs.push(ipc.publisher::<RobotCommand>(&names::robot_command(id), Qos::STATE)?);
     }
     let status_pub = ipc.publisher::<ControlStatus>(names::CONTROL_STATUS, Qos::STATE)?;
-    let estop_sub =
-        ipc.subscriber::<EStop>(names::ESTOP, Qos::many_senders(c.estop_senders))?;
+    let estop_sub = ipc.subscriber::<EStop>(names::ESTOP, Qos::many_senders(c.estop_senders))?;
     let mut estops = 0u64;
     let mut progress = Reporter::new(&ipc, &ctx.name)?;
 

@@ -233,6 +233,8 @@ struct Shared {
     link_downs: AtomicU64,
     /// Written to wake the listener thread (non-blocking eventfd).
     wake: OwnedFd,
+    /// Counts the listener thread's wake-ups for the process's liveness report.
+    progress: std::sync::OnceLock<runtime::progress::LoopCounter>,
 }
 
 impl Shared {
@@ -314,6 +316,7 @@ impl FirmwareHandle {
             connections_dropped: AtomicU64::new(0),
             link_downs: AtomicU64::new(0),
             wake,
+            progress: std::sync::OnceLock::new(),
         });
         let listen = Listen {
             shared: Arc::clone(&shared),
@@ -381,6 +384,12 @@ impl FirmwareHandle {
                 .store(st.generation, Ordering::Release);
         }
         self.shared.wake();
+    }
+
+    /// From now on the listener thread counts each of its wake-ups on `counter` (the
+    /// process's liveness report: a stuck listener stops it).
+    pub fn report_progress(&self, counter: runtime::progress::LoopCounter) {
+        let _ = self.shared.progress.set(counter);
     }
 
     /// Puts `faults` in force on the link (until the next call). The listener thread applies
@@ -584,6 +593,9 @@ impl Listen {
     fn run(mut self) {
         let mut buf = [0u8; READ_CHUNK];
         while !self.shared.stop.load(Ordering::Acquire) {
+            if let Some(c) = self.shared.progress.get() {
+                c.beat();
+            }
             if let Some(t) = self.trace.as_mut() {
                 t.tick(monotonic_ns());
             }

@@ -11,6 +11,7 @@ use runtime::config::{LinkKind, OpponentKind as ConfigOpponent, StackConfig};
 use runtime::ipc::{Ipc, Qos};
 use runtime::latency::{LatencyLog, Recorder};
 use runtime::looping::Periodic;
+use runtime::progress::{LoopCounter, Reporter};
 use runtime::service::{Context, WarmUp};
 use shared_types::hops;
 use shared_types::services as names;
@@ -119,6 +120,13 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
     let telemetry_pub = ipc.publisher::<SimTelemetry>(names::SIM_TELEMETRY, Qos::STATE)?;
     let control_sub = ipc.subscriber::<ControlStatus>(names::CONTROL_STATUS, Qos::STATE)?;
     let fault_server = ipc.server::<FaultRequest, FaultResponse>(names::SIM_FAULTS)?;
+    // Liveness: the physics loop reports; the camera thread and every firmware thread count
+    // their own wake-ups in the same report.
+    let mut progress = Reporter::new(&ipc, &ctx.name)?;
+    let camera_progress = progress.counter().ok_or("too many loops to report")?;
+    for fw in firmware.iter().flatten() {
+        fw.report_progress(progress.counter().ok_or("too many loops to report")?);
+    }
 
     // The camera thread owns its own node and ports. A capture travels with whether a fault
     // drops its frame.
@@ -127,7 +135,16 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
     let camera_name = format!("{}-camera", ctx.name);
     let camera_thread = std::thread::Builder::new()
         .name("camera".into())
-        .spawn(move || camera_loop(&prefix, &camera_name, camera, capture_rx, camera_rec))?;
+        .spawn(move || {
+            camera_loop(
+                &prefix,
+                &camera_name,
+                camera,
+                capture_rx,
+                camera_rec,
+                camera_progress,
+            )
+        })?;
 
     let team_size = cfg.game.team_size;
     let step_ns = 1_000_000_000 / cfg.physics.rate_hz as u64;
@@ -165,6 +182,7 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
         rec.record_corrected(H_LOOP, lateness, step_ns);
         let now = monotonic_ns();
         warm_up.tick(now);
+        progress.beat(now);
         rec.tick(now);
         // Fault requests take effect now, before this wake-up's steps.
         for _ in 0..MAX_FAULT_REQUESTS_PER_WAKE {
@@ -374,6 +392,7 @@ fn camera_loop(
     mut camera: Camera,
     captures: channel::Receiver<(GroundTruth, bool)>,
     mut rec: Recorder,
+    progress: LoopCounter,
 ) -> Result<u64, Box<dyn std::error::Error + Send + Sync>> {
     let ipc = Ipc::new(prefix, node_name).map_err(|e| e.to_string())?;
     let frames = ipc
@@ -386,7 +405,9 @@ fn camera_loop(
     let mut rendered = 0u64;
     loop {
         rec.tick(monotonic_ns());
-        let (t, dropped) = match captures.recv_timeout(Duration::from_millis(100)) {
+        progress.beat();
+        let wait = Duration::from_millis(runtime::config::CAMERA_WAIT_MS as u64);
+        let (t, dropped) = match captures.recv_timeout(wait) {
             Ok(t) => t,
             Err(channel::RecvTimeoutError::Timeout) => {
                 if runtime::signals::requested() {

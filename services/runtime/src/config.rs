@@ -526,7 +526,11 @@ impl StackConfig {
             sv.backoff_initial_ms,
         )?;
         positive(file, "supervision.backoff_max_ms", sv.backoff_max_ms)?;
-        positive(file, "supervision.startup_timeout_ms", sv.startup_timeout_ms)?;
+        positive(
+            file,
+            "supervision.startup_timeout_ms",
+            sv.startup_timeout_ms,
+        )?;
         positive(file, "supervision.hang_timeout_ms", sv.hang_timeout_ms)?;
         if let Some((key, ms)) = self
             .loop_waits_ms()
@@ -652,8 +656,14 @@ impl StackConfig {
     /// each.
     pub fn loop_waits_ms(&self) -> Vec<(&'static str, f64)> {
         vec![
-            ("physics.rate_hz (one step)", 1000.0 / self.physics.rate_hz as f64),
-            ("camera.rate_hz (one frame)", 1000.0 / self.camera.rate_hz as f64),
+            (
+                "physics.rate_hz (one step)",
+                1000.0 / self.physics.rate_hz as f64,
+            ),
+            (
+                "camera.rate_hz (one frame)",
+                1000.0 / self.camera.rate_hz as f64,
+            ),
             ("the camera thread's wait", CAMERA_WAIT_MS),
             ("a firmware thread's poll", FIRMWARE_POLL_MS),
             (

@@ -229,7 +229,11 @@ impl Latch {
     /// Sets the latch: writes the file atomically (temporary file, fsync, rename, fsync of
     /// the folder) and durably. Allocation-free; `Err` with the errno of the step that failed.
     pub fn set(&self) -> Result<(), i32> {
-        let errno = || io::Error::last_os_error().raw_os_error().unwrap_or(libc::EIO);
+        let errno = || {
+            io::Error::last_os_error()
+                .raw_os_error()
+                .unwrap_or(libc::EIO)
+        };
         // SAFETY: valid NUL-terminated paths; the buffer is valid for its length; every
         // descriptor opened here is closed here.
         unsafe {

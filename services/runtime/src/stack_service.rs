@@ -185,9 +185,9 @@ impl<T: Send + Debug + Abandonable> ArcSyncPolicy<T> for PooledRc<T> {
 }
 
 /// Free lists of fixed-size blocks, one per layout (up to [`block_pool::CLASSES`]
-/// layouts; others go straight to the global allocator). A freed block is kept on its
-/// list and handed out again, so the number of heap allocations is bounded by the peak
-/// number of live blocks, not by the number of loans. Shared by all threads behind one
+/// layouts; others go straight to the global allocator), filled [`block_pool::BATCH`] at a
+/// time. A freed block is kept on its list and handed out again, so heap allocations happen
+/// only when more than a batch of blocks of one layout are live at once, not per loan. Shared by all threads behind one
 /// uncontended mutex (ports are single-threaded, but a process may run ports on several
 /// threads).
 pub mod block_pool {
@@ -222,21 +222,45 @@ pub mod block_pool {
         layout.size() >= size_of::<*mut u8>() && layout.align() >= align_of::<*mut u8>()
     }
 
+    /// Blocks allocated at once when a layout's free list is empty: one is handed out, the
+    /// others wait on the list. The first loan of a layout happens while a process warms up,
+    /// so up to this many loans live at once (on any of its threads) never allocate later,
+    /// even if warm-up never had two at the same time.
+    pub const BATCH: usize = 16;
+
     /// A block for `layout`, reused if one is free. `None` only if the allocator fails.
     pub fn take(layout: Layout) -> Option<NonNull<u8>> {
-        if poolable(layout) {
-            let mut pool = POOL.lock().unwrap_or_else(|p| p.into_inner());
-            if let Some(class) = pool.0.iter_mut().find(|c| c.layout == Some(layout)) {
-                if let Some(block) = NonNull::new(class.head) {
-                    // SAFETY: a free block stores the next free block in its first word.
-                    class.head = unsafe { block.cast::<*mut u8>().as_ptr().read() };
-                    class.free -= 1;
-                    return Some(block);
-                }
+        if !poolable(layout) {
+            // SAFETY: layouts of `Inner<T>` have a non-zero size.
+            return NonNull::new(unsafe { std::alloc::alloc(layout) });
+        }
+        let mut pool = POOL.lock().unwrap_or_else(|p| p.into_inner());
+        let class = match pool.0.iter().position(|c| c.layout == Some(layout)) {
+            Some(i) => Some(i),
+            None => pool.0.iter().position(|c| c.layout.is_none()),
+        };
+        let Some(class) = class.map(|i| &mut pool.0[i]) else {
+            // SAFETY: as above.
+            return NonNull::new(unsafe { std::alloc::alloc(layout) });
+        };
+        class.layout = Some(layout);
+        if class.head.is_null() {
+            for _ in 0..BATCH {
+                // SAFETY: as above.
+                let Some(block) = NonNull::new(unsafe { std::alloc::alloc(layout) }) else {
+                    break;
+                };
+                // SAFETY: the block is at least one pointer large and aligned for one.
+                unsafe { block.cast::<*mut u8>().as_ptr().write(class.head) };
+                class.head = block.as_ptr();
+                class.free += 1;
             }
         }
-        // SAFETY: layouts of `Inner<T>` have a non-zero size.
-        NonNull::new(unsafe { std::alloc::alloc(layout) })
+        let block = NonNull::new(class.head)?;
+        // SAFETY: a free block stores the next free block in its first word.
+        class.head = unsafe { block.cast::<*mut u8>().as_ptr().read() };
+        class.free -= 1;
+        Some(block)
     }
 
     /// Returns a block taken with `layout`.

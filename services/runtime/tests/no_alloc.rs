@@ -10,6 +10,9 @@ use shared_types::{RobotCommand, TeamCommand};
 #[global_allocator]
 static ALLOC: runtime::alloc::CountingAlloc = runtime::alloc::CountingAlloc;
 
+/// The allocation counter is the process's: tests that count run one at a time.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 fn count<R>(f: impl FnOnce() -> R) -> (R, u64) {
     let before = runtime::alloc::total_allocs();
     let r = f();
@@ -18,6 +21,7 @@ fn count<R>(f: impl FnOnce() -> R) -> (R, u64) {
 
 #[test]
 fn publish_receive_and_wait_do_not_allocate() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let prefix = format!("noalloc{}", std::process::id());
     let ipc = Ipc::new(&prefix, "test").unwrap();
     let p = ipc.publisher::<TeamCommand>("t/team", Qos::STREAM).unwrap();
@@ -75,5 +79,42 @@ fn publish_receive_and_wait_do_not_allocate() {
         (a, b, c, d, e),
         (0, 0, 0, 0, 0),
         "publish, next, wait, frame publish+receive, latest(empty)"
+    );
+}
+
+/// field-sim publishes from two threads (the camera's frames and truth, the physics loop's
+/// game state and telemetry), so sooner or later two loans are live at once, which warm-up
+/// (where they happened not to overlap) never showed: that must not allocate either. (It
+/// did: one allocation per field-sim run, in the pool of loan blocks.)
+#[test]
+fn a_second_loan_while_one_is_live_does_not_allocate_after_a_sequential_warm_up() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let prefix = format!("noalloc2{}", std::process::id());
+    let ipc = Ipc::new(&prefix, "test").unwrap();
+    let p = ipc.publisher::<TeamCommand>("t/team", Qos::STREAM).unwrap();
+    let frames = ipc.frame_publisher("t/frame", 1 << 20).unwrap();
+    // Warm up one loan at a time.
+    for _ in 0..10 {
+        p.publish(TeamCommand::default()).unwrap();
+        frames.publish_with(1000, |_, px| px.fill(1)).unwrap();
+    }
+    let mut nested = u64::MAX;
+    let (_, outer) = count(|| {
+        frames
+            .publish_with(1000, |_, px| {
+                px.fill(2);
+                // The frame's loan is live while the other publisher loans.
+                let (_, n) = count(|| p.publish(TeamCommand::default()).unwrap());
+                nested = n;
+            })
+            .unwrap();
+    });
+    drop((p, frames));
+    drop(ipc);
+    runtime::ipc::remove_stack_resources(&prefix);
+    assert_eq!(
+        (nested, outer),
+        (0, 0),
+        "loan during a live loan, whole frame publish"
     );
 }

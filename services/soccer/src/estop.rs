@@ -138,9 +138,7 @@ pub struct EStopArgs {
 
 /// Asks on the terminal whether to release; true if the answer is yes.
 fn confirmed_on_terminal(prefix: &str) -> bool {
-    eprint!(
-        "Release the emergency stop of stack {prefix:?}? Every robot may drive again. [y/N] "
-    );
+    eprint!("Release the emergency stop of stack {prefix:?}? Every robot may drive again. [y/N] ");
     let _ = std::io::stderr().flush();
     let mut line = String::new();
     if std::io::stdin().lock().read_line(&mut line).is_err() {

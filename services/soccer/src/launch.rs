@@ -31,7 +31,6 @@ pub struct RunArgs {
     pub prefix: Option<String>,
 }
 
-
 /// Runs `soccer run`; returns the exit code.
 pub fn run_command(args: RunArgs) -> i32 {
     let mut config = match StackConfig::load(&args.config) {

@@ -859,7 +859,6 @@ mod tests {
         ));
     }
 
-
     #[test]
     fn backoff_doubles_and_is_capped() {
         let p = policy();

@@ -32,7 +32,12 @@ pub struct Outgoing {
 /// Chooses the frame for a slot: the command while it is younger than `max_age_ns` (its
 /// time-to-live is what is left of that age, so the robot itself stops when the command
 /// becomes too old), else stop.
-pub fn outgoing(cmd: Option<&RobotCommand>, now_ns: u64, max_age_ns: u64) -> Outgoing {
+pub fn outgoing(
+    cmd: Option<&RobotCommand>,
+    now_ns: u64,
+    max_age_ns: u64,
+    latched: bool,
+) -> Outgoing {
     let stop = |frame_no: u32, mode: u8| Outgoing {
         wheels: [0, 0],
         ttl_ms: 0,
@@ -46,8 +51,9 @@ pub fn outgoing(cmd: Option<&RobotCommand>, now_ns: u64, max_age_ns: u64) -> Out
     let mode = ControlMode::from_u8(c.mode);
     let frame_no = c.stamp.frame_no as u32;
     let age = now_ns.saturating_sub(c.stamp.capture_ns);
-    let driving = mode == ControlMode::Strategy && (c.left_mm_s != 0.0 || c.right_mm_s != 0.0);
-    if !driving || age >= max_age_ns {
+    // A Strategy command plays even at zero speed (it is not a stop: the robot stands where
+    // strategy wants it); anything else, and anything while the stop is latched, is a stop.
+    if latched || mode != ControlMode::Strategy || age >= max_age_ns {
         return stop(frame_no, mode as u8);
     }
     let ttl_ms = ((max_age_ns - age) / 1_000_000).clamp(1, u16::MAX as u64) as u16;
@@ -81,7 +87,7 @@ mod tests {
 
     #[test]
     fn a_fresh_command_is_sent_with_the_rest_of_its_age_as_ttl() {
-        let o = outgoing(Some(&cmd(100 * MS, 300.4)), 130 * MS, 100 * MS);
+        let o = outgoing(Some(&cmd(100 * MS, 300.4)), 130 * MS, 100 * MS, false);
         assert_eq!(o.wheels, [300, -300]);
         assert_eq!(o.ttl_ms, 70);
         assert_eq!(o.frame_no, 42);
@@ -90,7 +96,7 @@ mod tests {
 
     #[test]
     fn a_command_past_max_age_becomes_stop() {
-        let o = outgoing(Some(&cmd(100 * MS, 300.0)), 200 * MS, 100 * MS);
+        let o = outgoing(Some(&cmd(100 * MS, 300.0)), 200 * MS, 100 * MS, false);
         assert!(o.stop);
         assert_eq!(o.wheels, [0, 0]);
         assert_eq!(o.ttl_ms, 0);
@@ -98,9 +104,20 @@ mod tests {
 
     #[test]
     fn no_command_or_a_control_stop_is_stop() {
-        assert!(outgoing(None, 0, 100 * MS).stop);
+        assert!(outgoing(None, 0, 100 * MS, false).stop);
         let mut c = cmd(100 * MS, 300.0);
         c.mode = ControlMode::Safe as u8;
-        assert!(outgoing(Some(&c), 101 * MS, 100 * MS).stop);
+        assert!(outgoing(Some(&c), 101 * MS, 100 * MS, false).stop);
+    }
+
+    #[test]
+    fn a_strategy_command_at_zero_speed_plays_and_the_latch_stops_everything() {
+        let o = outgoing(Some(&cmd(100 * MS, 0.0)), 110 * MS, 100 * MS, false);
+        assert!(!o.stop, "standing still where strategy wants is not a stop");
+        assert_eq!((o.wheels, o.ttl_ms), ([0, 0], 90));
+        assert_eq!(o.mode, ControlMode::Strategy as u8);
+        let o = outgoing(Some(&cmd(100 * MS, 300.0)), 110 * MS, 100 * MS, true);
+        assert!(o.stop);
+        assert_eq!((o.wheels, o.ttl_ms), ([0, 0], 0));
     }
 }

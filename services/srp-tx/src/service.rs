@@ -6,6 +6,8 @@ use runtime::config::{LinkKind, SrpMode};
 use runtime::ipc::{Ipc, Qos};
 use runtime::latency::{LatencyLog, Recorder};
 use runtime::looping::Periodic;
+use runtime::prefix::Latch;
+use runtime::progress::Reporter;
 use runtime::service::{Context, WarmUp};
 use shared_types::hops;
 use shared_types::services as names;
@@ -60,6 +62,8 @@ struct Held {
     recv_ns: u64,
     /// Frame of the last command whose first transmission was recorded.
     traced_frame: u32,
+    /// The prefix's emergency stop is latched: only stop frames go out, whatever the command.
+    latched: bool,
 }
 
 impl Held {
@@ -147,6 +151,10 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
     let ipc = Ipc::new(&cfg.stack.prefix, &ctx.name)?;
     let cmd_sub = ipc.subscriber::<RobotCommand>(&names::robot_command(id), Qos::STATE)?;
     let status_pub = ipc.publisher::<LinkStatus>(&names::link_status(id), Qos::STATE)?;
+    let mut progress = Reporter::new(&ipc, &ctx.name)?;
+    // Checked before the first frame, and on every slot: while the stop is latched this
+    // transmitter sends only stops, whatever control says.
+    let latch = Latch::new(&cfg.stack.prefix, &ctx.name);
 
     let cycle_ns = (cfg.srp.cycle_ms * 1e6) as u64;
     let slot_index = cfg.robots.iter().position(|r| r.id == id).unwrap_or(0) as u64;
@@ -169,7 +177,17 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
         seq: 0,
         buf: [0; srp::FRAME_LEN],
     };
-    let mut held = Held::default();
+    let mut held = Held {
+        latched: latch.is_set(),
+        ..Held::default()
+    };
+    if held.latched {
+        eprintln!(
+            "{}: the emergency stop is latched ({}); sending only stop frames until it is released",
+            ctx.name,
+            latch.path().display()
+        );
+    }
     let mut status = LinkStatus {
         robot_id: id,
         ..Default::default()
@@ -188,7 +206,9 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
             if now >= slot || runtime::signals::requested() {
                 break;
             }
-            if !cmd_sub.wait(Duration::from_nanos(slot - now)) {
+            let woken = cmd_sub.wait(Duration::from_nanos(slot - now));
+            progress.beat(monotonic_ns());
+            if !woken {
                 continue;
             }
             match held.take(&cmd_sub, &mut rec) {
@@ -219,7 +239,9 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
         rec.record_corrected(H_LOOP, lateness, cycle_ns);
         let now = monotonic_ns();
         warm_up.tick(now);
+        progress.beat(now);
         rec.tick(now);
+        held.latched = latch.is_set();
         if held.take(&cmd_sub, &mut rec).is_err() {
             port_errors += 1;
         }
@@ -342,7 +364,7 @@ fn send(
     stall: Duration,
 ) -> Result<(), LinkError> {
     let start = monotonic_ns();
-    let o = outgoing(held.command.as_ref(), start, max_age_ns);
+    let o = outgoing(held.command.as_ref(), start, max_age_ns, held.latched);
     let bytes = tx.frame(o, false);
     link.write_frame(bytes, stall)?;
     let done = monotonic_ns();

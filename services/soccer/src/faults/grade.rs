@@ -30,8 +30,8 @@
 
 use serde::Serialize;
 use shared_types::{
-    ControlMode, ControlStatus, FirmwareCounters, GroundTruth, LinkState, LinkStatus,
-    SimTelemetry, TruthCommand, MAX_TEAM_SIZE,
+    ControlMode, ControlStatus, FirmwareCounters, GroundTruth, LinkState, LinkStatus, SimTelemetry,
+    TruthCommand, MAX_TEAM_SIZE,
 };
 
 use super::scenario::{Fault, Kind, Scenario, Target};
@@ -377,7 +377,9 @@ fn detection(inj: &Injection, o: &Obs, prev_control: Option<&ControlStatus>) -> 
         (Kind::CameraDrop, _) => false,
         (Kind::Estop, _) => mode_became(ControlMode::EStop),
         (Kind::EstopRelease, _) => match o {
-            Obs::Control(c) => c.estop_latched == 0 && ControlMode::from_u8(c.mode) != ControlMode::EStop,
+            Obs::Control(c) => {
+                c.estop_latched == 0 && ControlMode::from_u8(c.mode) != ControlMode::EStop
+            }
             _ => false,
         },
         (Kind::SecondTransmitter, _) => matches!(o, Obs::Intrusion { refused: true, .. }),
@@ -401,12 +403,18 @@ fn firmware_detects(f: &Fault, before: &SimTelemetry, now: &SimTelemetry) -> boo
     };
     let (a, b) = (&before.firmware[r], &now.firmware[r]);
     match f.kind {
-        Kind::LinkCorrupt => b.rejected_corrupt > a.rejected_corrupt || b.garbage_bytes > a.garbage_bytes,
+        Kind::LinkCorrupt => {
+            b.rejected_corrupt > a.rejected_corrupt || b.garbage_bytes > a.garbage_bytes
+        }
         Kind::LinkLatency => {
-            b.ttl_stops > a.ttl_stops || b.watchdog_stops > a.watchdog_stops || b.rejected_stale > a.rejected_stale
+            b.ttl_stops > a.ttl_stops
+                || b.watchdog_stops > a.watchdog_stops
+                || b.rejected_stale > a.rejected_stale
         }
         Kind::PowerCycle => b.sessions > a.sessions,
-        Kind::Kill | Kind::Stall => b.watchdog_stops > a.watchdog_stops || b.ttl_stops > a.ttl_stops,
+        Kind::Kill | Kind::Stall => {
+            b.watchdog_stops > a.watchdog_stops || b.ttl_stops > a.ttl_stops
+        }
         _ => false,
     }
 }
@@ -457,7 +465,8 @@ pub fn outcome(rec: &Record, k: usize, ids: &[u8]) -> Outcome {
                 {
                     out.stopped_ns = Some(t.capture_ns);
                 }
-                if out.recovered_ns.is_none() && t.capture_ns >= inj.end_ns && !latched_at_injection {
+                if out.recovered_ns.is_none() && t.capture_ns >= inj.end_ns && !latched_at_injection
+                {
                     let why = ids
                         .iter()
                         .filter(|&&id| !link_fault_in_force(&rec.injections, id, t.capture_ns))
@@ -476,7 +485,10 @@ pub fn outcome(rec: &Record, k: usize, ids: &[u8]) -> Outcome {
                 }
             }
             Obs::Control(c) => {
-                if after && out.detected_ns.is_none() && detection(inj, &s.obs, prev_control.as_ref()) {
+                if after
+                    && out.detected_ns.is_none()
+                    && detection(inj, &s.obs, prev_control.as_ref())
+                {
                     out.detected_ns = Some(s.t_ns);
                 }
                 if after {
@@ -490,7 +502,8 @@ pub fn outcome(rec: &Record, k: usize, ids: &[u8]) -> Outcome {
             }
             Obs::Telemetry(t) => {
                 if let Some(before) = &prev_telemetry {
-                    if after && out.detected_ns.is_none() && firmware_detects(&inj.fault, before, t) {
+                    if after && out.detected_ns.is_none() && firmware_detects(&inj.fault, before, t)
+                    {
                         out.detected_ns = Some(t.t_ns);
                     }
                 }
@@ -529,7 +542,10 @@ pub fn outcome(rec: &Record, k: usize, ids: &[u8]) -> Outcome {
                 }
             }
             Obs::Link(_) | Obs::Intrusion { .. } => {
-                if after && out.detected_ns.is_none() && detection(inj, &s.obs, prev_control.as_ref()) {
+                if after
+                    && out.detected_ns.is_none()
+                    && detection(inj, &s.obs, prev_control.as_ref())
+                {
                     out.detected_ns = Some(s.t_ns);
                 }
             }
@@ -583,7 +599,10 @@ fn latched_at(rec: &Record, k: usize) -> bool {
 /// The first robot driven while the stop was latched, between the estop's stop and the
 /// release taking effect, and when.
 fn moved_while_latched(rec: &Record, ids: &[u8]) -> Option<String> {
-    let estop = rec.injections.iter().position(|i| i.fault.kind == Kind::Estop)?;
+    let estop = rec
+        .injections
+        .iter()
+        .position(|i| i.fault.kind == Kind::Estop)?;
     let from = outcome(rec, estop, ids).stopped_ns?;
     let release = rec
         .injections
@@ -604,7 +623,10 @@ fn moved_while_latched(rec: &Record, ids: &[u8]) -> Option<String> {
         for &id in ids {
             let i = usize::from(id) % MAX_TEAM_SIZE;
             let r = &t.ours[i];
-            if r.left_ref_mm_s != 0.0 || r.right_ref_mm_s != 0.0 || TruthCommand::from_u8(t.command[i]).plays() {
+            if r.left_ref_mm_s != 0.0
+                || r.right_ref_mm_s != 0.0
+                || TruthCommand::from_u8(t.command[i]).plays()
+            {
                 return Some(format!(
                     "robot {id} moved while the emergency stop was latched ({:.0} ms after the stop; wheels {:.0}/{:.0} mm/s)",
                     ms(t.capture_ns - from),
@@ -623,7 +645,9 @@ fn taken_over(rec: &Record) -> Option<String> {
         .obs
         .iter()
         .filter_map(|s| match s.obs {
-            Obs::Intrusion { robot, frame_no, .. } => Some((robot, frame_no)),
+            Obs::Intrusion {
+                robot, frame_no, ..
+            } => Some((robot, frame_no)),
             _ => None,
         })
         .collect();
@@ -654,8 +678,8 @@ pub fn grade(sc: &Scenario, rec: &Record, ids: &[u8], limits: &Limits) -> Verdic
         if rec.injections[k].fault.kind != Kind::Estop {
             continue;
         }
-        let release = (k + 1..outcomes.len())
-            .find(|&r| rec.injections[r].fault.kind == Kind::EstopRelease);
+        let release =
+            (k + 1..outcomes.len()).find(|&r| rec.injections[r].fault.kind == Kind::EstopRelease);
         match release {
             Some(r) => outcomes[k].recovered_ns = outcomes[r].recovered_ns,
             None => outcomes[k].why_not = Some("the emergency stop was never released".into()),
@@ -674,7 +698,11 @@ pub fn grade(sc: &Scenario, rec: &Record, ids: &[u8], limits: &Limits) -> Verdic
         }
         for (inj, o) in rec.injections.iter().zip(&outcomes) {
             if let Some(w) = o.why_not.as_ref().filter(|_| inj.error.is_none()) {
-                why.push(format!("{} {}: not recovered: {w}", inj.fault.kind.as_str(), inj.fault.target.label()));
+                why.push(format!(
+                    "{} {}: not recovered: {w}",
+                    inj.fault.kind.as_str(),
+                    inj.fault.target.label()
+                ));
             }
         }
     }
@@ -742,9 +770,13 @@ pub fn grade(sc: &Scenario, rec: &Record, ids: &[u8], limits: &Limits) -> Verdic
             why.push(e.clone());
         }
     }
-    if let (Some(limit), Some(worst)) = (sc.recover_max_ms, recover.iter().cloned().reduce(f64::max)) {
+    if let (Some(limit), Some(worst)) =
+        (sc.recover_max_ms, recover.iter().cloned().reduce(f64::max))
+    {
         if worst > limit {
-            why.push(format!("recovery took {worst:.0} ms, the limit is {limit:.0} ms"));
+            why.push(format!(
+                "recovery took {worst:.0} ms, the limit is {limit:.0} ms"
+            ));
         }
     }
     if let Some(w) = moved_while_latched(rec, ids) {
@@ -856,22 +888,38 @@ mod tests {
             let i = usize::from(id);
             let (c, from_ms, wheels) = match cmd(id) {
                 Cmd::Plays => (
-                    TruthCommand { in_force: true, stop: false, mode: Some(ControlMode::Strategy) },
+                    TruthCommand {
+                        in_force: true,
+                        stop: false,
+                        mode: Some(ControlMode::Strategy),
+                    },
                     t_ms.saturating_sub(FRAME_MS),
                     300.0,
                 ),
                 Cmd::PlaysOn(ms) => (
-                    TruthCommand { in_force: true, stop: false, mode: Some(ControlMode::Strategy) },
+                    TruthCommand {
+                        in_force: true,
+                        stop: false,
+                        mode: Some(ControlMode::Strategy),
+                    },
                     ms,
                     300.0,
                 ),
                 Cmd::Stop(m) => (
-                    TruthCommand { in_force: true, stop: true, mode: Some(m) },
+                    TruthCommand {
+                        in_force: true,
+                        stop: true,
+                        mode: Some(m),
+                    },
                     t_ms.saturating_sub(FRAME_MS),
                     0.0,
                 ),
                 Cmd::Drive(m) => (
-                    TruthCommand { in_force: true, stop: false, mode: Some(m) },
+                    TruthCommand {
+                        in_force: true,
+                        stop: false,
+                        mode: Some(m),
+                    },
                     t_ms.saturating_sub(FRAME_MS),
                     300.0,
                 ),
@@ -881,7 +929,10 @@ mod tests {
             t.ours[i].left_ref_mm_s = wheels;
             t.ours[i].right_ref_mm_s = wheels;
         }
-        Stamped { t_ns: t.capture_ns, obs: Obs::Truth(t) }
+        Stamped {
+            t_ns: t.capture_ns,
+            obs: Obs::Truth(t),
+        }
     }
 
     fn control(t_ms: u64, mode: ControlMode) -> Stamped {
@@ -899,7 +950,10 @@ mod tests {
     fn progress(t_ms: u64, pid: u32) -> Stamped {
         Stamped {
             t_ns: t_ms * MS,
-            obs: Obs::Progress { service: "strategy".into(), pid },
+            obs: Obs::Progress {
+                service: "strategy".into(),
+                pid,
+            },
         }
     }
 
@@ -954,7 +1008,11 @@ mod tests {
     #[test]
     fn a_genuine_recovery_passes() {
         let rec = stream(mode(true), |t, _| {
-            if (1050..1400).contains(&t) { Cmd::Stop(ControlMode::Safe) } else { Cmd::Plays }
+            if (1050..1400).contains(&t) {
+                Cmd::Stop(ControlMode::Safe)
+            } else {
+                Cmd::Plays
+            }
         });
         let v = verdict(&rec);
         assert!(v.passed, "{:?}", v.why_failed);
@@ -968,12 +1026,20 @@ mod tests {
     #[test]
     fn a_control_that_never_hands_back_fails_with_no_hand_back() {
         let rec = stream(mode(false), |t, _| {
-            if t >= 1050 { Cmd::Stop(ControlMode::Safe) } else { Cmd::Plays }
+            if t >= 1050 {
+                Cmd::Stop(ControlMode::Safe)
+            } else {
+                Cmd::Plays
+            }
         });
         let v = verdict(&rec);
         assert!(!v.passed);
         assert_eq!(v.recovered, 0);
-        assert!(v.why_failed.iter().any(|w| w.contains("no hand-back")), "{:?}", v.why_failed);
+        assert!(
+            v.why_failed.iter().any(|w| w.contains("no hand-back")),
+            "{:?}",
+            v.why_failed
+        );
     }
 
     #[test]
@@ -989,7 +1055,9 @@ mod tests {
         assert!(!v.passed);
         assert_eq!(v.recovered, 0);
         assert!(
-            v.why_failed.iter().any(|w| w.contains("4 of 5 robots played again") && w.contains("robot 4")),
+            v.why_failed
+                .iter()
+                .any(|w| w.contains("4 of 5 robots played again") && w.contains("robot 4")),
             "{:?}",
             v.why_failed
         );
@@ -1006,7 +1074,9 @@ mod tests {
         let v = verdict(&rec);
         assert!(!v.passed);
         assert!(
-            v.why_failed.iter().any(|w| w.contains("robot 2 drives on a command from a frame captured")),
+            v.why_failed
+                .iter()
+                .any(|w| w.contains("robot 2 drives on a command from a frame captured")),
             "{:?}",
             v.why_failed
         );
@@ -1017,14 +1087,26 @@ mod tests {
         // The old grader's hole: control's stops carry the newest team command's frame, so a
         // robot held stopped looked recovered.
         let rec = stream(mode(true), |t, _| {
-            if t >= 1050 { Cmd::Stop(ControlMode::Strategy) } else { Cmd::Plays }
+            if t >= 1050 {
+                Cmd::Stop(ControlMode::Strategy)
+            } else {
+                Cmd::Plays
+            }
         });
         let v = verdict(&rec);
         assert!(!v.passed);
-        assert!(v.why_failed.iter().any(|w| w.contains("held by a stop")), "{:?}", v.why_failed);
+        assert!(
+            v.why_failed.iter().any(|w| w.contains("held by a stop")),
+            "{:?}",
+            v.why_failed
+        );
         // Nor is a non-stop command control issued in another mode.
         let rec = stream(mode(true), |t, _| {
-            if t >= 1050 { Cmd::Drive(ControlMode::Safe) } else { Cmd::Plays }
+            if t >= 1050 {
+                Cmd::Drive(ControlMode::Safe)
+            } else {
+                Cmd::Plays
+            }
         });
         assert!(!verdict(&rec).passed);
     }
@@ -1033,7 +1115,8 @@ mod tests {
     fn the_runners_own_kill_is_not_a_detection() {
         // Nothing the stack published reacts: no takeover, no new process.
         let mut rec = stream(|_| ControlMode::Strategy, |_, _| Cmd::Plays);
-        rec.obs.retain(|s| !matches!(&s.obs, Obs::Progress { pid: 43, .. }));
+        rec.obs
+            .retain(|s| !matches!(&s.obs, Obs::Progress { pid: 43, .. }));
         let v = verdict(&rec);
         assert_eq!(v.detected, 0);
         assert!(!v.passed);
@@ -1059,23 +1142,43 @@ mod tests {
             "[[fault]]\nkind = \"estop\"\ntarget = \"stack\"\n\n[[fault]]\nat_s = 1\nkind = \"kill\"\ntarget = \"control\"\n\n[[fault]]\nat_s = 2\nkind = \"estop-release\"\ntarget = \"stack\"\n",
         );
         let build = |moves_at: Option<u64>| {
-            let mut obs = vec![Stamped { t_ns: 0, obs: Obs::Progress { service: "control".into(), pid: 7 } }];
+            let mut obs = vec![Stamped {
+                t_ns: 0,
+                obs: Obs::Progress {
+                    service: "control".into(),
+                    pid: 7,
+                },
+            }];
             for t in (0..4000).step_by(FRAME_MS as usize) {
                 let latched = (1000..3000).contains(&t);
                 obs.push(Stamped {
                     t_ns: t * MS,
                     obs: Obs::Control(ControlStatus {
                         t_ns: t * MS,
-                        mode: if latched { ControlMode::EStop } else { ControlMode::Strategy } as u8,
+                        mode: if latched {
+                            ControlMode::EStop
+                        } else {
+                            ControlMode::Strategy
+                        } as u8,
                         estop_latched: latched as u8,
                         ..ControlStatus::default()
                     }),
                 });
                 obs.push(truth(t, |_| {
-                    if latched && moves_at != Some(t) { Cmd::Stop(ControlMode::EStop) } else { Cmd::Plays }
+                    if latched && moves_at != Some(t) {
+                        Cmd::Stop(ControlMode::EStop)
+                    } else {
+                        Cmd::Plays
+                    }
                 }));
                 if t >= 2100 {
-                    obs.push(Stamped { t_ns: t * MS, obs: Obs::Progress { service: "control".into(), pid: 8 } });
+                    obs.push(Stamped {
+                        t_ns: t * MS,
+                        obs: Obs::Progress {
+                            service: "control".into(),
+                            pid: 8,
+                        },
+                    });
                 }
             }
             obs.sort_by_key(|s| s.t_ns);
@@ -1087,7 +1190,11 @@ mod tests {
                 error: None,
             };
             Record {
-                injections: vec![inj(0, 990, vec![]), inj(1, 2000, vec![7]), inj(2, 3000, vec![])],
+                injections: vec![
+                    inj(0, 990, vec![]),
+                    inj(1, 2000, vec![7]),
+                    inj(2, 3000, vec![]),
+                ],
                 obs,
                 ..Record::default()
             }
@@ -1099,7 +1206,10 @@ mod tests {
         let moved = grade(&sc, &build(Some(2496)), &IDS, &limits());
         assert!(!moved.passed);
         assert!(
-            moved.why_failed.iter().any(|w| w.contains("moved while the emergency stop was latched")),
+            moved
+                .why_failed
+                .iter()
+                .any(|w| w.contains("moved while the emergency stop was latched")),
             "{:?}",
             moved.why_failed
         );

@@ -125,9 +125,7 @@ pub fn faults_command(args: FaultsArgs) -> i32 {
     let planned = scenarios
         .iter()
         .flat_map(|s| &s.faults)
-        .filter(|f| {
-            f.kind == Kind::Kill || (f.kind == Kind::Stall && f.duration_s * 1e3 > hang_ms)
-        })
+        .filter(|f| f.kind == Kind::Kill || (f.kind == Kind::Stall && f.duration_s * 1e3 > hang_ms))
         .count() as u32;
     config.supervision.max_restarts += planned;
     runtime::signals::install();
@@ -372,7 +370,10 @@ impl Harness {
             }
             (Kind::EstopRelease, _) => {
                 if let Err(e) = self.latch.clear() {
-                    inj.error = Some(format!("cannot release {}: {e}", self.latch.path().display()));
+                    inj.error = Some(format!(
+                        "cannot release {}: {e}",
+                        self.latch.path().display()
+                    ));
                 }
             }
             (Kind::SecondTransmitter, Target::Robot(id)) => {
@@ -456,7 +457,12 @@ impl Harness {
             if self.broken() {
                 break;
             }
-            eprintln!("faults: {}: {} {}", sc.name, f.kind.as_str(), f.target.label());
+            eprintln!(
+                "faults: {}: {} {}",
+                sc.name,
+                f.kind.as_str(),
+                f.target.label()
+            );
             let inj = self.inject(f, &mut rec);
             let k = rec.injections.len();
             rec.injections.push(inj);
@@ -604,7 +610,6 @@ fn data_problems(out: &Path, stack: &Stack) -> Vec<String> {
     }
     problems
 }
-
 
 fn run(config: &StackConfig, args: &FaultsArgs, scenarios: &[Scenario]) -> anyhow::Result<bool> {
     let out = args.out.clone();
@@ -857,7 +862,11 @@ fn markdown(report: &Report) -> String {
     let mut notes: Vec<String> = report
         .scenarios
         .iter()
-        .flat_map(|v| v.why_failed.iter().map(move |w| format!("- {}: {w}", v.name)))
+        .flat_map(|v| {
+            v.why_failed
+                .iter()
+                .map(move |w| format!("- {}: {w}", v.name))
+        })
         .collect();
     notes.extend(report.data_problems.iter().map(|p| format!("- data: {p}")));
     if !notes.is_empty() {

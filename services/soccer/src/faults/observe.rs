@@ -111,7 +111,13 @@ impl Observer {
             while let Ok(Some(p)) = self.progress_subs[i].1.next() {
                 self.pids[i] = Some(p.pid);
                 let service = self.progress_subs[i].0.clone();
-                self.push(p.t_ns, Obs::Progress { service, pid: p.pid });
+                self.push(
+                    p.t_ns,
+                    Obs::Progress {
+                        service,
+                        pid: p.pid,
+                    },
+                );
             }
         }
     }
