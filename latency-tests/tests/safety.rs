@@ -261,6 +261,11 @@ fn a_launcher_killed_while_a_service_is_stopped_leaves_no_process() {
     };
     let dir = out.path().join("run");
     let needle = dir.display().to_string();
+    // Become the services' reaper when the launcher dies, as a service manager or a
+    // container's init is: then their process groups are not orphaned, and the kernel's
+    // SIGHUP + SIGCONT to orphaned stopped groups does not come to the rescue.
+    // SAFETY: prctl with plain integer arguments.
+    unsafe { libc::prctl(libc::PR_SET_CHILD_SUBREAPER, 1, 0, 0, 0) };
     let mut run = run_in_background(&prefix, &dir, &[]);
     let deadline = Instant::now() + Duration::from_secs(30);
     while !dir.join("proc/stack.ready").exists() {
@@ -275,6 +280,12 @@ fn a_launcher_killed_while_a_service_is_stopped_leaves_no_process() {
     cleanup.children.clear();
     std::thread::sleep(Duration::from_secs(5));
     let left = processes_mentioning(&needle);
+    // Reap what came to us (and kill what is left, so a failure leaves nothing behind).
+    for &pid in &left {
+        sigkill(pid);
+    }
+    // SAFETY: waitpid on our own (adopted) children, without blocking.
+    while unsafe { libc::waitpid(-1, std::ptr::null_mut(), libc::WNOHANG) } > 0 {}
     assert!(
         left.is_empty(),
         "processes of the stack left 5 s after the launcher died: {left:?}"
