@@ -2,8 +2,11 @@
 //!
 //! One listener thread per robot owns a Unix stream socket, the robot's "radio". It accepts
 //! one connection at a time (a new connection replaces the old one and starts a new link
-//! session), feeds the received bytes through an [`srp::Decoder`] and judges every frame
-//! with an [`srp::Acceptor`] configured with the robot's own port and service number.
+//! session), feeds the received bytes through an [`srp::Decoder`], judges every frame
+//! with an [`srp::Acceptor`] configured with the robot's own port and service number (reset
+//! per connection), and gives every accepted frame to the robot's [`srp::Drive`], the drive
+//! rule a real robot would run too (kept for the whole power-on: its transit baseline is
+//! reset only at start and by a power cycle, never by a new connection).
 //!
 //! **Radio model.** Bytes become available to the decoder at the configured baud rate, 10
 //! bits per byte (8N1): a byte read from the socket at `t` is delivered at
@@ -24,11 +27,13 @@
 //! * latency: added to every byte's delivery, as above.
 //!
 //! **Wheels.** The physics loop reads [`FirmwareHandle::wheel_ref`] each step; it only takes
-//! a short lock and never waits for I/O. The wheels are zero when no frame was accepted
-//! yet, when the last accepted frame is older than `watchdog_ms` (watchdog stop), when its
-//! time-to-live ran out (TTL stop), or when it is an explicit stop (stop or closing flag,
-//! or TTL 0). A new accepted frame replaces the command in force. A dropped connection does
-//! not stop the robot by itself: the TTL and the watchdog do.
+//! a short lock and never waits for I/O. [`srp::Drive`] decides them on the robot's clock
+//! in whole ms: zero when no frame was accepted yet, when the command in force ran out by
+//! its time-to-live (what transit left of it: TTL stop) or by the watchdog (watchdog stop),
+//! or when it is an explicit stop (stop or closing flag, or TTL 0). A new accepted frame
+//! replaces the command in force; a frame that spent its whole TTL in transit is refused
+//! (`rejected_stale`). A dropped connection does not stop the robot by itself: the TTL and
+//! the watchdog do.
 //!
 //! All times are `CLOCK_MONOTONIC` nanoseconds ([`shared_types::time::monotonic_ns`]).
 
@@ -42,8 +47,8 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use std::thread::JoinHandle;
 
 use shared_types::time::monotonic_ns;
-use shared_types::FirmwareCounters;
-use srp::{Acceptor, DecodeError, Decoder, Frame, Transit, Verdict};
+use shared_types::{ControlMode, FirmwareCounters};
+use srp::{Acceptor, DecodeError, Decoder, Drive, Ends, Frame, Offer, Verdict, MODE_NONE};
 
 use crate::faults::{hit, LinkFaults};
 use crate::rng::Rng;
@@ -86,7 +91,8 @@ pub struct FaultEffects {
     pub link_downs: u64,
 }
 
-/// The wheel reference the firmware drives at one instant.
+/// The wheel reference the firmware drives at one instant, and the command in force as it
+/// was received. All zero (`Default`) when no command is in force.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct WheelRef {
     /// Left wheel surface speed reference.
@@ -98,6 +104,14 @@ pub struct WheelRef {
     pub frame_no: u32,
     /// When the command in force was accepted; 0 when none is.
     pub accepted_ns: u64,
+    /// A command is in force (an explicit stop too); false when none is: no frame accepted
+    /// yet (since start or a power cycle), or it ran out by TTL or watchdog.
+    pub in_force: bool,
+    /// The command in force is a stop (stop or closing flag, or TTL 0).
+    pub stop: bool,
+    /// The control mode it was issued in, from the frame's mode byte; `None` when the
+    /// transmitter had no command from control ([`srp::MODE_NONE`]) or none is in force.
+    pub mode: Option<ControlMode>,
 }
 
 /// Why the firmware could not start or stop.
@@ -158,61 +172,49 @@ pub enum FirmwareError {
     },
 }
 
-/// The command in force.
-#[derive(Debug, Clone, Copy)]
-struct Command {
-    left_mm_s: i16,
-    right_mm_s: i16,
-    frame_no: u32,
-    accepted_ns: u64,
-    ttl_ns: u64,
-    stops_now: bool,
-}
-
 /// What the physics loop and the listener thread share, behind one short lock.
-#[derive(Debug, Default)]
+#[derive(Debug)]
 struct State {
     /// Bumped by every power cycle; a frame judged under an older generation is dropped.
     generation: u64,
-    command: Option<Command>,
-    /// The command in force ran out (TTL or watchdog) and the stop was counted.
-    expired: bool,
+    /// The drive rule, for the power-on: the command in force and the transit baseline.
+    drive: Drive,
+    /// When the command in force was accepted, ns (its latency trace).
+    accepted_ns: u64,
     counters: FirmwareCounters,
 }
 
 impl State {
+    fn new(watchdog_ms: u32) -> State {
+        State {
+            generation: 0,
+            drive: Drive::new(watchdog_ms),
+            accepted_ns: 0,
+            counters: FirmwareCounters::default(),
+        }
+    }
+
     /// The wheels at `now_ns`, counting a TTL or watchdog stop once when it happens.
-    fn evaluate(&mut self, now_ns: u64, watchdog_ns: u64) -> WheelRef {
-        let Some(c) = self.command else {
+    fn evaluate(&mut self, now_ns: u64) -> WheelRef {
+        let poll = self.drive.poll(now_ns / 1_000_000);
+        match poll.ended {
+            Some(Ends::Ttl) => self.counters.ttl_stops += 1,
+            Some(Ends::Watchdog) => self.counters.watchdog_stops += 1,
+            None => {}
+        }
+        let Some(c) = poll.command else {
             return WheelRef::default();
         };
-        if self.expired {
-            return WheelRef::default();
+        let [left_mm_s, right_mm_s] = c.wheels();
+        WheelRef {
+            left_mm_s,
+            right_mm_s,
+            frame_no: c.frame_no,
+            accepted_ns: self.accepted_ns,
+            in_force: true,
+            stop: c.stop,
+            mode: (c.mode != MODE_NONE).then(|| ControlMode::from_u8(c.mode)),
         }
-        if c.stops_now {
-            return WheelRef {
-                left_mm_s: 0,
-                right_mm_s: 0,
-                frame_no: c.frame_no,
-                accepted_ns: c.accepted_ns,
-            };
-        }
-        let age_ns = now_ns.saturating_sub(c.accepted_ns);
-        if age_ns < c.ttl_ns.min(watchdog_ns) {
-            return WheelRef {
-                left_mm_s: c.left_mm_s,
-                right_mm_s: c.right_mm_s,
-                frame_no: c.frame_no,
-                accepted_ns: c.accepted_ns,
-            };
-        }
-        self.expired = true;
-        if c.ttl_ns <= watchdog_ns {
-            self.counters.ttl_stops += 1;
-        } else {
-            self.counters.watchdog_stops += 1;
-        }
-        WheelRef::default()
     }
 }
 
@@ -222,7 +224,6 @@ struct Shared {
     /// Mirror of `State::generation`, so the thread can notice a power cycle without the lock.
     generation: AtomicU64,
     stop: AtomicBool,
-    watchdog_ns: u64,
     /// Link faults in force ([`LinkFaults`]).
     link_down: AtomicBool,
     corrupt_per_mille: AtomicU32,
@@ -303,10 +304,9 @@ impl FirmwareHandle {
         let wake = unsafe { OwnedFd::from_raw_fd(wake) };
         let listener = bind(robot_id, &config.socket_path)?;
         let shared = Arc::new(Shared {
-            state: Mutex::new(State::default()),
+            state: Mutex::new(State::new(config.watchdog_ms)),
             generation: AtomicU64::new(0),
             stop: AtomicBool::new(false),
-            watchdog_ns: u64::from(config.watchdog_ms) * 1_000_000,
             link_down: AtomicBool::new(false),
             corrupt_per_mille: AtomicU32::new(0),
             latency_ns: AtomicU64::new(0),
@@ -325,7 +325,6 @@ impl FirmwareHandle {
             judged_epoch: 0,
             decoder: Decoder::new(),
             acceptor: Acceptor::new(config.port, config.service),
-            transit: Transit::new(),
             generation: 0,
             byte_ns: 10_000_000_000u64.div_ceil(u64::from(config.baud)),
             radio_free_ns: 0,
@@ -356,26 +355,26 @@ impl FirmwareHandle {
     /// takes a short lock and never blocks on I/O. Counts a watchdog or TTL stop the first
     /// time it sees the command run out.
     pub fn wheel_ref(&self, now_ns: u64) -> WheelRef {
-        self.shared.lock().evaluate(now_ns, self.shared.watchdog_ns)
+        self.shared.lock().evaluate(now_ns)
     }
 
     /// A snapshot of the counters, with stops evaluated at the current time.
     pub fn counters(&self) -> FirmwareCounters {
         let mut st = self.shared.lock();
-        st.evaluate(monotonic_ns(), self.shared.watchdog_ns);
+        st.evaluate(monotonic_ns());
         st.counters
     }
 
-    /// Restarts the firmware: the command in force is gone at once (wheels zero), and within
-    /// about 10 ms the thread drops the connection, any partial frame and the session. The
-    /// socket stays bound, so a transmitter can reconnect; the counters are kept. Never
-    /// blocks on I/O.
+    /// Restarts the firmware: the command in force and the transit baseline are gone at once
+    /// (wheels zero), and within about 10 ms the thread drops the connection, any partial
+    /// frame and the session. The socket stays bound, so a transmitter can reconnect; the
+    /// counters are kept. Never blocks on I/O.
     pub fn power_cycle(&self) {
         {
             let mut st = self.shared.lock();
             st.generation += 1;
-            st.command = None;
-            st.expired = false;
+            st.drive.power_up();
+            st.accepted_ns = 0;
             self.shared
                 .generation
                 .store(st.generation, Ordering::Release);
@@ -562,9 +561,8 @@ struct Listen {
     /// a newer one.
     judged_epoch: u64,
     decoder: Decoder,
+    /// The acceptance rules; the session starts anew with each connection.
     acceptor: Acceptor,
-    /// Transit-time baseline of the current session.
-    transit: Transit,
     /// Power-cycle generation this thread has handled.
     generation: u64,
     /// Airtime of one byte (10 bits), rounded up.
@@ -607,9 +605,9 @@ impl Listen {
             self.generation = g;
             self.conn = None;
             self.conn_epoch += 1;
+            // The drive rule (with its transit baseline) was reset by the power cycle itself.
             self.decoder.reset();
             self.acceptor.reset_session();
-            self.transit.reset();
             self.in_flight.clear();
             self.radio_free_ns = 0;
             self.publish_garbage();
@@ -652,11 +650,11 @@ impl Listen {
                 return;
             };
             if f.conn_epoch != self.judged_epoch {
-                // The first frame of a newer connection: a new link session.
+                // The first frame of a newer connection: a new link session. The transit
+                // baseline stays: a connection made while the link is slow must not take
+                // the slow link for its fastest.
                 self.judged_epoch = f.conn_epoch;
                 self.acceptor.reset_session();
-                self.transit.reset();
-                self.transit.reset();
             }
             self.judge(f.result, f.t_read);
         }
@@ -826,37 +824,22 @@ impl Listen {
         match self.acceptor.accept(&frame) {
             Verdict::Accepted => {
                 let accepted_ns = monotonic_ns();
-                // The time-to-live counts from the transmitter's write: what the frame spent
-                // in transit beyond the fastest of the session is gone.
-                let late = self
-                    .transit
-                    .lateness_ms(accepted_ns / 1_000_000, frame.sent_ms);
-                let ttl_ms = if frame.stops_now() {
-                    Some(frame.ttl_ms)
-                } else {
-                    Transit::remaining_ttl_ms(frame.ttl_ms, late)
-                };
-                let Some(ttl_ms) = ttl_ms else {
-                    st.counters.rejected_stale += 1;
-                    return;
-                };
-                st.counters.accepted += 1;
+                // The drive rule takes what the frame spent in transit beyond the fastest
+                // since power-up off its time-to-live, and refuses it if nothing is left.
                 if first_of_connection {
+                    // The session started, whether or not its first frame is fresh enough.
                     st.counters.sessions += 1;
                 }
+                if st.drive.offer(accepted_ns / 1_000_000, &frame) == Offer::Stale {
+                    st.counters.rejected_stale += 1;
+                    return;
+                }
+                st.accepted_ns = accepted_ns;
+                st.counters.accepted += 1;
                 st.counters.last_frame_no = frame.frame_no;
                 if let Some(t) = self.trace.as_mut() {
                     t.record(0, accepted_ns.saturating_sub(t_read));
                 }
-                st.command = Some(Command {
-                    left_mm_s: frame.left_mm_s,
-                    right_mm_s: frame.right_mm_s,
-                    frame_no: frame.frame_no,
-                    accepted_ns,
-                    ttl_ns: u64::from(ttl_ms) * 1_000_000,
-                    stops_now: frame.stops_now(),
-                });
-                st.expired = false;
             }
             Verdict::Foreign => st.counters.rejected_foreign += 1,
             Verdict::Stale | Verdict::OldSession => st.counters.rejected_stale += 1,
@@ -872,78 +855,97 @@ impl Listen {
 mod tests {
     use super::*;
 
-    fn command(ttl_ms: u64, stops_now: bool) -> Command {
-        Command {
+    const MS: u64 = 1_000_000;
+    const T0: u64 = 1_000 * MS;
+
+    fn frame(ttl_ms: u16, flags: u8, mode: u8) -> Frame {
+        Frame {
+            frame_no: 9,
+            ttl_ms,
             left_mm_s: 300,
             right_mm_s: -200,
-            frame_no: 9,
-            accepted_ns: 1_000_000_000,
-            ttl_ns: ttl_ms * 1_000_000,
-            stops_now,
+            flags,
+            mode,
+            // Sent at the robot's T0 on a fast link: no lateness.
+            sent_ms: (T0 / MS) as u16,
+            ..Frame::default()
         }
     }
 
-    const WATCHDOG_NS: u64 = 100_000_000;
+    fn state_with(f: Frame) -> State {
+        let mut st = State::new(100);
+        assert_eq!(st.drive.offer(T0 / MS, &f), Offer::Taken);
+        st.accepted_ns = T0;
+        st
+    }
 
     #[test]
-    fn no_command_means_zero_wheels() {
-        let mut st = State::default();
-        assert_eq!(st.evaluate(5, WATCHDOG_NS), WheelRef::default());
+    fn no_command_means_zero_wheels_and_nothing_in_force() {
+        let mut st = State::new(100);
+        assert_eq!(st.evaluate(5), WheelRef::default());
+    }
+
+    #[test]
+    fn the_command_in_force_carries_its_frame_mode_and_acceptance() {
+        let mut st = state_with(frame(50, 0, ControlMode::Strategy as u8));
+        let w = st.evaluate(T0 + 10 * MS);
+        assert_eq!(
+            w,
+            WheelRef {
+                left_mm_s: 300,
+                right_mm_s: -200,
+                frame_no: 9,
+                accepted_ns: T0,
+                in_force: true,
+                stop: false,
+                mode: Some(ControlMode::Strategy),
+            }
+        );
     }
 
     #[test]
     fn ttl_shorter_than_watchdog_counts_a_ttl_stop_once() {
-        let mut st = State {
-            command: Some(command(50, false)),
-            ..State::default()
-        };
-        let t0 = 1_000_000_000;
-        assert_eq!(st.evaluate(t0 + 49_999_999, WATCHDOG_NS).left_mm_s, 300);
-        assert_eq!(
-            st.evaluate(t0 + 50_000_000, WATCHDOG_NS),
-            WheelRef::default()
-        );
-        assert_eq!(
-            st.evaluate(t0 + 60_000_000, WATCHDOG_NS),
-            WheelRef::default()
-        );
+        let mut st = state_with(frame(50, 0, 1));
+        assert_eq!(st.evaluate(T0 + 50 * MS - 1).left_mm_s, 300);
+        assert_eq!(st.evaluate(T0 + 50 * MS), WheelRef::default());
+        assert_eq!(st.evaluate(T0 + 60 * MS), WheelRef::default());
         // An earlier instant after the stop does not bring the command back.
-        assert_eq!(st.evaluate(t0, WATCHDOG_NS), WheelRef::default());
+        assert_eq!(st.evaluate(T0), WheelRef::default());
         assert_eq!((st.counters.ttl_stops, st.counters.watchdog_stops), (1, 0));
     }
 
     #[test]
     fn watchdog_shorter_than_ttl_counts_a_watchdog_stop_once() {
-        let mut st = State {
-            command: Some(command(5_000, false)),
-            ..State::default()
-        };
-        let t0 = 1_000_000_000;
-        assert_eq!(
-            st.evaluate(t0 + WATCHDOG_NS - 1, WATCHDOG_NS).right_mm_s,
-            -200
-        );
-        assert_eq!(
-            st.evaluate(t0 + WATCHDOG_NS, WATCHDOG_NS),
-            WheelRef::default()
-        );
-        assert_eq!(
-            st.evaluate(t0 + 2 * WATCHDOG_NS, WATCHDOG_NS),
-            WheelRef::default()
-        );
+        let mut st = state_with(frame(5_000, 0, 1));
+        assert_eq!(st.evaluate(T0 + 100 * MS - 1).right_mm_s, -200);
+        assert_eq!(st.evaluate(T0 + 100 * MS), WheelRef::default());
+        assert_eq!(st.evaluate(T0 + 200 * MS), WheelRef::default());
         assert_eq!((st.counters.ttl_stops, st.counters.watchdog_stops), (0, 1));
     }
 
     #[test]
-    fn explicit_stop_is_a_command_with_zero_wheels_and_no_stop_count() {
-        let mut st = State {
-            command: Some(command(0, true)),
-            ..State::default()
-        };
-        let w = st.evaluate(1_000_000_000, WATCHDOG_NS);
-        assert_eq!((w.left_mm_s, w.right_mm_s, w.frame_no), (0, 0, 9));
-        let w = st.evaluate(9_000_000_000, WATCHDOG_NS);
-        assert_eq!((w.left_mm_s, w.right_mm_s), (0, 0));
+    fn explicit_stop_is_a_command_in_force_with_zero_wheels_and_no_stop_count() {
+        let mut st = state_with(frame(0, srp::FLAG_STOP, MODE_NONE));
+        for t in [T0, T0 + 9_000 * MS] {
+            let w = st.evaluate(t);
+            assert_eq!((w.left_mm_s, w.right_mm_s, w.frame_no), (0, 0, 9));
+            assert!(w.in_force && w.stop);
+            assert_eq!(w.mode, None, "the transmitter had no command from control");
+        }
         assert_eq!((st.counters.ttl_stops, st.counters.watchdog_stops), (0, 0));
+    }
+
+    #[test]
+    fn every_mode_byte_maps_to_its_control_mode() {
+        for (byte, mode) in [
+            (0, ControlMode::Connecting),
+            (1, ControlMode::Strategy),
+            (2, ControlMode::Safe),
+            (3, ControlMode::Stopped),
+            (4, ControlMode::EStop),
+        ] {
+            let mut st = state_with(frame(50, srp::FLAG_STOP, byte));
+            assert_eq!(st.evaluate(T0).mode, Some(mode));
+        }
     }
 }

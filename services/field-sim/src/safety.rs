@@ -135,6 +135,8 @@ mod tests {
             right_mm_s: 300,
             frame_no,
             accepted_ns: 1,
+            in_force: true,
+            ..WheelRef::default()
         }
     }
 

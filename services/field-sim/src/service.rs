@@ -17,7 +17,7 @@ use shared_types::services as names;
 use shared_types::time::monotonic_ns;
 use shared_types::{
     ControlStatus, FaultKind, FaultRequest, FaultResponse, GameState, GroundTruth, SimTelemetry,
-    MAX_TEAM_SIZE,
+    TruthCommand, MAX_TEAM_SIZE,
 };
 
 use crate::camera::{Camera, CameraConfig};
@@ -157,6 +157,8 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
     let mut last_phase = u8::MAX;
     let mut refs = [[0.0f32; 2]; MAX_TEAM_SIZE];
     let mut command_frames = [0u32; MAX_TEAM_SIZE];
+    // Each robot's command in force as its firmware received it (`GroundTruth::command`).
+    let mut commands = [0u8; MAX_TEAM_SIZE];
     let mut telemetry = SimTelemetry::default();
     let mut team_ready = false;
 
@@ -218,6 +220,12 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
                     }
                 }
                 command_frames[id] = w.frame_no;
+                commands[id] = TruthCommand {
+                    in_force: w.in_force,
+                    stop: w.stop,
+                    mode: w.mode,
+                }
+                .to_u8();
                 safety.observe(id, &w, now);
             }
             safety.end_step();
@@ -230,6 +238,9 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
                 truth.capture_ns = now;
                 for (robot, frame) in truth.ours.iter_mut().zip(command_frames).take(team_size) {
                     robot.command_frame_no = frame;
+                }
+                for (byte, command) in truth.command.iter_mut().zip(commands).take(team_size) {
+                    *byte = command;
                 }
                 safety.record_capture(frame_no as u32, now);
                 let drop_per_mille = faults.camera_drop_per_mille(now);

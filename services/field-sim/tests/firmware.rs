@@ -2,7 +2,8 @@
 //!
 //! Wheel checks pass explicit instants to `wheel_ref`, so no test depends on how fast it
 //! runs; the only timing asserted is a lower bound (airtime), which no scheduling delay can
-//! break.
+//! break. The drive rule counts the robot's clock in whole ms: a command runs for its TTL or
+//! watchdog from the ms in which it was accepted ([`accepted_ms_ns`]).
 
 use std::io::Write;
 use std::os::unix::fs::PermissionsExt;
@@ -88,6 +89,26 @@ fn wait_command(h: &FirmwareHandle, frame_no: u32) -> WheelRef {
             "timed out waiting for frame {frame_no}: {w:?}"
         );
         std::thread::sleep(Duration::from_millis(1));
+    }
+}
+
+/// The start of the ms in which the command of `w` was accepted, ns: its TTL and watchdog run
+/// from there.
+fn accepted_ms_ns(w: &WheelRef) -> u64 {
+    w.accepted_ns / MS * MS
+}
+
+/// Connects to the robot's socket, waiting while it is not (yet, or again) bound.
+fn connect_retry(path: &Path) -> UnixStream {
+    let start = Instant::now();
+    loop {
+        match UnixStream::connect(path) {
+            Ok(s) => return s,
+            Err(e) => {
+                assert!(start.elapsed() < PATIENCE, "cannot connect: {e:?}");
+                std::thread::sleep(Duration::from_millis(1));
+            }
+        }
     }
 }
 
@@ -178,7 +199,7 @@ fn watchdog_zeroes_the_wheels() {
     let mut s = UnixStream::connect(h.socket_path()).expect("connect");
     send(&mut s, &frame(1, 1, u16::MAX));
     let w = wait_command(&h, 1001);
-    let t = w.accepted_ns;
+    let t = accepted_ms_ns(&w);
     assert_eq!(h.wheel_ref(t + 200 * MS - 1).left_mm_s, 401);
     assert_eq!(h.wheel_ref(t + 200 * MS), WheelRef::default());
     assert_eq!(h.wheel_ref(t + 900 * MS), WheelRef::default());
@@ -189,7 +210,10 @@ fn watchdog_zeroes_the_wheels() {
     send(&mut s, &frame(1, 2, u16::MAX));
     let w = wait_command(&h, 1002);
     assert_eq!(h.wheel_ref(w.accepted_ns).left_mm_s, 402);
-    assert_eq!(h.wheel_ref(w.accepted_ns + 200 * MS), WheelRef::default());
+    assert_eq!(
+        h.wheel_ref(accepted_ms_ns(&w) + 200 * MS),
+        WheelRef::default()
+    );
     assert_eq!(h.counters().watchdog_stops, 2);
     h.shutdown().expect("shutdown");
 }
@@ -201,7 +225,7 @@ fn ttl_zeroes_the_wheels() {
     let mut s = UnixStream::connect(h.socket_path()).expect("connect");
     send(&mut s, &frame(1, 1, 50));
     let w = wait_command(&h, 1001);
-    let t = w.accepted_ns;
+    let t = accepted_ms_ns(&w);
     assert_eq!(h.wheel_ref(t + 50 * MS - 1).right_mm_s, -300);
     assert_eq!(h.wheel_ref(t + 50 * MS), WheelRef::default());
     let c = h.counters();
@@ -252,6 +276,49 @@ fn reconnect_with_a_new_session_is_accepted_at_once() {
     assert_eq!((c.accepted, c.sessions, c.rejected_stale), (3, 2, 1));
     // The replaced connection was closed by the firmware.
     wait_dropped(&mut a);
+    h.shutdown().expect("shutdown");
+}
+
+#[test]
+fn a_new_connection_keeps_the_transit_baseline_and_a_power_cycle_forgets_it() {
+    // Mutation: resetting the transit baseline with the session on each new connection (as
+    // SRP v2 did) lets the slow transmitter drive on its first frame, and this test fails.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut h = FirmwareHandle::spawn(config(dir.path(), 10_000)).expect("spawn");
+    let mut a = UnixStream::connect(h.socket_path()).expect("connect a");
+    for seq in 1..=5 {
+        send(&mut a, &frame(1, seq, 1_000));
+    }
+    wait_command(&h, 1005);
+    drop(a);
+
+    // A transmitter that connects while the link is 300 ms slower than it was: its frames
+    // (TTL 100 ms) arrive 300 ms later than the fastest since power-up and are stale, the
+    // first of the new connection too.
+    let slow = |seq: u32| Frame {
+        sent_ms: frame(2, seq, 100).sent_ms.wrapping_sub(300),
+        ..frame(2, seq, 100)
+    };
+    let mut b = connect_retry(h.socket_path());
+    for seq in 1..=5 {
+        send(&mut b, &slow(seq));
+    }
+    wait_counters(&h, "five stale frames", |c| c.rejected_stale == 5);
+    let c = h.counters();
+    assert_eq!((c.accepted, c.sessions), (5, 2), "{c:?}");
+    assert_eq!(
+        h.wheel_ref(0).frame_no,
+        1005,
+        "still the first transmitter's command"
+    );
+
+    // A power cycle forgets the baseline: the first frame after it sets a new one.
+    h.power_cycle();
+    wait_dropped(&mut b);
+    let mut b = connect_retry(h.socket_path());
+    send(&mut b, &slow(6));
+    let w = wait_command(&h, 1006);
+    assert_eq!(w.left_mm_s, 406);
     h.shutdown().expect("shutdown");
 }
 

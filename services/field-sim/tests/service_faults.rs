@@ -3,105 +3,24 @@
 //! the request-response service, and reads the effects from the socket, from SimTelemetry
 //! and from the exit report. It also checks that field-sim refuses an insecure stack folder.
 
+mod common;
+
 use std::io::Write;
 use std::os::unix::net::UnixStream;
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::Command;
 use std::time::{Duration, Instant};
+
+use common::{connect, robot0, write_config, FieldSim, PATIENCE};
 
 use runtime::ipc::{Client, Ipc, Qos, RequestError, Subscriber};
 use shared_types::services as names;
 use shared_types::time::monotonic_ns;
 use shared_types::{FaultKind, FaultRequest, FaultResponse, SimTelemetry, NONE_U8};
-use srp::{encode, Frame, FRAME_LEN};
-
-const PATIENCE: Duration = Duration::from_secs(15);
-
-fn workspace_config() -> String {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/stack.toml");
-    std::fs::read_to_string(p).expect("config/stack.toml")
-}
-
-/// A config file for `prefix` with its run folder inside `dir`.
-fn write_config(dir: &Path, prefix: &str) -> PathBuf {
-    let config = workspace_config()
-        .replace("prefix = \"soccer\"", &format!("prefix = \"{prefix}\""))
-        .replace(
-            "run_dir = \"/tmp/soccer-stack\"",
-            &format!("run_dir = \"{}\"", dir.display()),
-        );
-    let file = dir.join("stack.toml");
-    std::fs::write(&file, config).unwrap();
-    file
-}
-
-/// The field-sim process; stopped (SIGTERM, then SIGKILL) and its stack's files removed on
-/// drop.
-struct FieldSim {
-    child: Option<Child>,
-    prefix: String,
-}
-
-impl FieldSim {
-    fn start(config: &Path, out: &Path, prefix: &str) -> FieldSim {
-        let child = Command::new(env!("CARGO_BIN_EXE_field-sim"))
-            .arg("--config")
-            .arg(config)
-            .arg("--out")
-            .arg(out)
-            .stdin(Stdio::null())
-            .spawn()
-            .expect("field-sim starts");
-        FieldSim {
-            child: Some(child),
-            prefix: prefix.to_string(),
-        }
-    }
-
-    /// SIGTERM and wait; the exit code.
-    fn stop(&mut self) -> Option<i32> {
-        let mut child = self.child.take()?;
-        // SAFETY: signalling our own child, not yet reaped.
-        unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
-        let deadline = Instant::now() + Duration::from_secs(5);
-        loop {
-            if let Ok(Some(status)) = child.try_wait() {
-                return status.code();
-            }
-            if Instant::now() > deadline {
-                let _ = child.kill();
-                let _ = child.wait();
-                return None;
-            }
-            std::thread::sleep(Duration::from_millis(10));
-        }
-    }
-}
-
-impl Drop for FieldSim {
-    fn drop(&mut self) {
-        self.stop();
-        runtime::ipc::remove_stack_resources(&self.prefix);
-    }
-}
+use srp::{encode, FRAME_LEN};
 
 fn robot0_frame(session: u32, seq: u32, frame_no: u32) -> [u8; FRAME_LEN] {
-    let f = Frame {
-        port: 10,
-        service: 4096,
-        session,
-        seq,
-        frame_no,
-        ttl_ms: 1000,
-        left_mm_s: 200,
-        right_mm_s: 200,
-        flags: 0,
-        mode: 1,
-        // Stamped when built, as the transmitter does.
-        sent_ms: (shared_types::time::monotonic_ns() / 1_000_000) as u16,
-    };
     let mut b = [0u8; FRAME_LEN];
-    encode(&f, &mut b);
+    encode(&robot0(session, seq, frame_no), &mut b);
     b
 }
 
@@ -129,19 +48,6 @@ fn inject(client: &Client<FaultRequest, FaultResponse>, req: FaultRequest) -> Fa
                 std::thread::sleep(Duration::from_millis(20));
             }
             Err(e) => panic!("fault request {req:?}: {e}"),
-        }
-    }
-}
-
-fn connect(path: &Path) -> UnixStream {
-    let start = Instant::now();
-    loop {
-        match UnixStream::connect(path) {
-            Ok(s) => return s,
-            Err(e) => {
-                assert!(start.elapsed() < PATIENCE, "cannot connect: {e}");
-                std::thread::sleep(Duration::from_millis(5));
-            }
         }
     }
 }
