@@ -5,6 +5,13 @@
 //! Both are non-blocking after [`Link::open`]; [`Link::write_frame`] waits for room with
 //! `poll(POLLOUT)` and gives up after the stall timeout. Writes never raise `SIGPIPE`.
 //! Nothing here allocates after `open`.
+//!
+//! A serial link is opened exclusively, so that two transmitters never drive one robot: after
+//! `open` the transmitter takes `flock(LOCK_EX | LOCK_NB)` on the tty (a tty another
+//! transmitter holds fails with [`LinkError::Busy`], before the line settings are touched)
+//! and sets `TIOCEXCL`, which makes the kernel refuse any further `open` of the tty (with
+//! `EBUSY`, also [`LinkError::Busy`]) except by root. Both end when the descriptor closes. A
+//! Unix socket needs neither: the simulated robot accepts one connection at a time.
 
 use std::fs::OpenOptions;
 use std::io;
@@ -40,6 +47,11 @@ pub enum LinkError {
     /// The socket path or tty does not exist.
     #[error("link endpoint not found")]
     NotFound,
+    /// The serial tty is in use by another transmitter: it holds the tty's `flock`, or set
+    /// `TIOCEXCL` and we are not root (`EBUSY` from `open`). The state machine sees a
+    /// refused connect ([`FailKind::Refused`]) and backs off.
+    #[error("in use by another transmitter")]
+    Busy,
     /// The peer closed or reset the link, or the device went away (EPIPE, ECONNRESET,
     /// EIO, ENXIO, ENODEV).
     #[error("link reset by peer")]
@@ -71,7 +83,7 @@ impl LinkError {
     /// The failure as the state machine sees it.
     pub fn fail_kind(&self) -> FailKind {
         match self {
-            LinkError::Refused => FailKind::Refused,
+            LinkError::Refused | LinkError::Busy => FailKind::Refused,
             LinkError::NotFound => FailKind::NotFound,
             LinkError::Reset => FailKind::Reset,
             LinkError::Stalled { .. } => FailKind::Stalled,
@@ -97,7 +109,9 @@ pub struct Link {
 
 impl Link {
     /// Opens the link: a non-blocking Unix stream connect, or the tty opened
-    /// `O_RDWR | O_NOCTTY | O_NONBLOCK`, set to raw 8N1 at the baud rate and flushed.
+    /// `O_RDWR | O_NOCTTY | O_NONBLOCK`, locked (`flock`, [`LinkError::Busy`] if another
+    /// transmitter holds it), made exclusive (`TIOCEXCL`), set to raw 8N1 at the baud rate and
+    /// flushed.
     pub fn open(spec: &LinkSpec) -> Result<Link, LinkError> {
         match spec {
             LinkSpec::Unix(path) => Ok(Link {
@@ -310,8 +324,10 @@ fn open_serial(path: &Path, baud: u32) -> Result<OwnedFd, LinkError> {
         .write(true)
         .custom_flags(libc::O_NOCTTY | libc::O_NONBLOCK)
         .open(path)
-        .map_err(|e| match e.kind() {
-            io::ErrorKind::NotFound => LinkError::NotFound,
+        .map_err(|e| match (e.kind(), e.raw_os_error()) {
+            (io::ErrorKind::NotFound, _) => LinkError::NotFound,
+            // Another transmitter set TIOCEXCL (only root may open the tty then).
+            (_, Some(libc::EBUSY)) => LinkError::Busy,
             _ => LinkError::Io {
                 op: "open tty",
                 source: e,
@@ -322,6 +338,24 @@ fn open_serial(path: &Path, baud: u32) -> Result<OwnedFd, LinkError> {
         op,
         source: io::Error::last_os_error(),
     };
+    // One transmitter per robot: the lock first, so that a transmitter that is refused
+    // changes nothing on the line (neither its settings nor what is queued on it).
+    // SAFETY: valid descriptor; flock has no memory arguments.
+    if unsafe { libc::flock(fd.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } != 0 {
+        let e = io::Error::last_os_error();
+        return Err(match e.raw_os_error() {
+            Some(libc::EWOULDBLOCK) => LinkError::Busy,
+            _ => LinkError::Io {
+                op: "flock tty",
+                source: e,
+            },
+        });
+    }
+    // No further open of the tty, except by root (who is refused by the lock above).
+    // SAFETY: valid descriptor; TIOCEXCL takes no argument.
+    if unsafe { libc::ioctl(fd.as_raw_fd(), libc::TIOCEXCL) } != 0 {
+        return Err(os_err("ioctl TIOCEXCL"));
+    }
     // SAFETY: termios is plain old data; tcgetattr fills it in before it is used.
     let mut t: libc::termios = unsafe { std::mem::zeroed() };
     // SAFETY: valid descriptor and termios pointer.
@@ -358,6 +392,8 @@ mod tests {
     use std::os::unix::net::UnixListener;
 
     use srp::{encode, Decoder, Frame, FRAME_LEN};
+
+    use crate::machine::Event;
 
     const STALL: Duration = Duration::from_millis(200);
 
@@ -544,6 +580,68 @@ mod tests {
         }
         let got = read_master(&master, sent.len() * FRAME_LEN);
         assert_eq!(decode_all(&got), (sent, 0));
+    }
+
+    /// Whether the tty of `fd` is in exclusive mode (`TIOCGEXCL`).
+    fn exclusive(fd: RawFd) -> bool {
+        let mut excl: libc::c_int = -1;
+        // SAFETY: valid descriptor and a live c_int for the result.
+        let r = unsafe { libc::ioctl(fd, libc::TIOCGEXCL, &mut excl) };
+        assert_eq!(r, 0, "TIOCGEXCL: {}", io::Error::last_os_error());
+        excl != 0
+    }
+
+    #[test]
+    fn a_serial_link_is_opened_exclusively() {
+        // Mutation: without the TIOCEXCL ioctl in `open_serial` this test fails.
+        let (_master, slave, path) = pty();
+        assert!(
+            !exclusive(slave.as_raw_fd()),
+            "a fresh pty is not exclusive"
+        );
+        let spec = LinkSpec::Serial {
+            path,
+            baud: 115_200,
+        };
+        let link = Link::open(&spec).expect("open pty slave");
+        // Root may open an exclusive tty anyway (and CI runs as root), so read the flag back
+        // rather than try a second open for EBUSY.
+        assert!(exclusive(link.as_raw_fd()));
+        assert!(exclusive(slave.as_raw_fd()), "the flag belongs to the tty");
+    }
+
+    #[test]
+    fn a_second_transmitter_on_the_same_tty_is_busy_until_the_first_closes() {
+        // Mutation: without the flock in `open_serial` the second open succeeds (as root) and
+        // this test fails.
+        let (_master, _slave, path) = pty();
+        let spec = LinkSpec::Serial {
+            path,
+            baud: 115_200,
+        };
+        let first = Link::open(&spec).expect("first transmitter");
+        let second = Link::open(&spec);
+        assert!(matches!(second, Err(LinkError::Busy)), "{second:?}");
+        let e = second.err().map(|e| (e.to_string(), e.fail_kind()));
+        assert_eq!(
+            e,
+            Some((
+                "in use by another transmitter".to_string(),
+                FailKind::Refused
+            ))
+        );
+        // The connection machine takes it as a failed connect and backs off.
+        let (m, _) = crate::machine::step(crate::machine::Machine::new(1), Event::Start);
+        let (m, action) =
+            crate::machine::step(m, Event::ConnectFailed(LinkError::Busy.fail_kind()));
+        assert_eq!(m.state(), shared_types::LinkState::Backoff);
+        assert!(
+            matches!(action, crate::machine::Action::Wait(_)),
+            "{action:?}"
+        );
+        drop(first);
+        let again = Link::open(&spec).expect("free once the first transmitter closed");
+        assert!(again.is_serial());
     }
 
     #[test]

@@ -110,8 +110,9 @@ impl Tx {
             right_mm_s: o.wheels[1],
             flags,
             mode: o.mode,
-            // The robot compares transit times against the fastest frame of the session.
-            sent_ms: (monotonic_ns() / 1_000_000) as u16,
+            // The instant the TTL was computed at: the robot compares transit times against
+            // the fastest frame since its power-up.
+            sent_ms: o.sent_ms,
         };
         srp::encode(&f, &mut self.buf);
         &self.buf
@@ -296,13 +297,7 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
     let mut goodbye_frames = 0u32;
     if machine.handle(Event::Shutdown) == Action::CloseGracefully {
         if let Some(l) = link.as_mut() {
-            let stop = crate::Outgoing {
-                wheels: [0, 0],
-                ttl_ms: 0,
-                frame_no: status.last_frame_no,
-                stop: true,
-                mode: srp::MODE_NONE,
-            };
+            let stop = crate::Outgoing::stop(status.last_frame_no, srp::MODE_NONE, monotonic_ns());
             for i in 0..3 {
                 let bytes = tx.frame(stop, i == 2);
                 if l.write_frame(bytes, stall).is_ok() {
@@ -342,7 +337,7 @@ fn send(
     stall: Duration,
 ) -> Result<(), LinkError> {
     let start = monotonic_ns();
-    let o = outgoing(held.command.as_ref(), start, max_age_ns);
+    let o = outgoing(held.command.as_ref(), start, max_age_ns, false);
     let bytes = tx.frame(o, false);
     link.write_frame(bytes, stall)?;
     let done = monotonic_ns();
