@@ -1,8 +1,12 @@
 //! The embedded firmware of each of our robots: the paper's `sr_listening` (Fig. 15).
 //!
-//! One listener thread per robot owns a Unix stream socket, the robot's "radio". It accepts
-//! one connection at a time (a new connection replaces the old one and starts a new link
-//! session), feeds the received bytes through an [`srp::Decoder`], judges every frame
+//! One listener thread per robot owns a Unix stream socket, the robot's "radio". It holds one
+//! connection at a time, from one transmitter: while it holds one, its listening socket is
+//! closed (the socket file stays), so a second transmitter's connect is refused
+//! (`ECONNREFUSED`) and cannot take the robot over; when the held connection ends (EOF, an
+//! error, a power cycle or a link fault) the socket is bound again and the next transmitter
+//! is accepted, with a new link session. The thread feeds the received bytes through an
+//! [`srp::Decoder`], judges every frame
 //! with an [`srp::Acceptor`] configured with the robot's own port and service number (reset
 //! per connection), and gives every accepted frame to the robot's [`srp::Drive`], the drive
 //! rule a real robot would run too (kept for the whole power-on: its transit baseline is
@@ -550,7 +554,8 @@ impl InFlightQueue {
 /// The listener thread's own state. Nothing here allocates after `spawn`.
 struct Listen {
     shared: Arc<Shared>,
-    /// The listening socket; `None` while the link is down (connections are refused).
+    /// The listening socket; `None` while the link is down or a connection is held
+    /// (connections are refused).
     listener: Option<UnixListener>,
     socket_path: PathBuf,
     robot_id: u8,
@@ -615,8 +620,9 @@ impl Listen {
     }
 
     /// Takes the link down (closes the connection and the listening socket, loses the
-    /// frames in the air) or brings it back (binds the socket again; retried every round
-    /// until it works), as the physics loop asks.
+    /// frames in the air) or brings it back, as the physics loop asks. While the link is up
+    /// and no connection is held, the socket is bound (again; retried every round until it
+    /// works).
     fn apply_link_state(&mut self) {
         let down = self.shared.link_down.load(Ordering::Acquire);
         if down && !self.link_down {
@@ -635,7 +641,7 @@ impl Listen {
             self.publish_garbage();
         } else if !down {
             self.link_down = false;
-            if self.listener.is_none() {
+            if self.listener.is_none() && self.conn.is_none() {
                 // Allocation-free on success (paths are converted on the stack); a failure
                 // is retried next round.
                 self.listener = bind(self.robot_id, &self.socket_path).ok();
@@ -727,6 +733,8 @@ impl Listen {
         (fds[0].revents & any != 0, fds[1].revents & any != 0)
     }
 
+    /// Takes one connection and closes the listening socket behind it: one transmitter at a
+    /// time. (Connections that were already queued are reset with it.)
     fn accept_connections(&mut self) {
         let Some(listener) = self.listener.as_ref() else {
             return;
@@ -737,12 +745,14 @@ impl Listen {
                     if stream.set_nonblocking(true).is_err() {
                         continue;
                     }
-                    // The new connection replaces the old one: a new link session (from
-                    // its first frame on; frames of the old one still in the air land first).
+                    // A new link session (from its first frame on; frames of an earlier
+                    // connection still in the air land first).
                     self.conn = Some(stream);
+                    self.listener = None;
                     self.conn_epoch += 1;
                     self.decoder.reset();
                     self.publish_garbage();
+                    return;
                 }
                 Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
                 Err(e) if e.kind() == io::ErrorKind::WouldBlock => return,
@@ -799,7 +809,8 @@ impl Listen {
         }
     }
 
-    /// The transmitter closed the connection (or it failed): what is in the air still lands.
+    /// The transmitter closed the connection (or it failed): what is in the air still lands,
+    /// and the socket is bound again in the next round.
     fn drop_connection(&mut self) {
         self.conn = None;
         self.decoder.reset();

@@ -5,7 +5,7 @@
 //! break. The drive rule counts the robot's clock in whole ms: a command runs for its TTL or
 //! watchdog from the ms in which it was accepted ([`accepted_ms_ns`]).
 
-use std::io::Write;
+use std::io::{ErrorKind, Write};
 use std::os::unix::fs::PermissionsExt;
 use std::os::unix::net::UnixStream;
 use std::path::Path;
@@ -263,9 +263,10 @@ fn reconnect_with_a_new_session_is_accepted_at_once() {
     let mut a = UnixStream::connect(h.socket_path()).expect("connect a");
     send(&mut a, &frame(111, 500, 10_000));
     wait_command(&h, 1500);
+    drop(a);
 
     // A restarted transmitter: new connection, new session, sequence from 0.
-    let mut b = UnixStream::connect(h.socket_path()).expect("connect b");
+    let mut b = connect_retry(h.socket_path());
     send(&mut b, &frame(222, 0, 10_000));
     wait_command(&h, 1000);
     // The old session is not accepted on the new connection.
@@ -274,8 +275,44 @@ fn reconnect_with_a_new_session_is_accepted_at_once() {
     wait_command(&h, 1001);
     let c = h.counters();
     assert_eq!((c.accepted, c.sessions, c.rejected_stale), (3, 2, 1));
-    // The replaced connection was closed by the firmware.
-    wait_dropped(&mut a);
+    h.shutdown().expect("shutdown");
+}
+
+#[test]
+fn a_second_transmitter_is_refused_while_the_first_holds_the_link() {
+    // Mutation: keeping the listening socket open while a connection is held (the old
+    // "a new connection replaces the old one") lets the second transmitter connect and take
+    // the robot over, and this test fails.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut h = FirmwareHandle::spawn(config(dir.path(), 10_000)).expect("spawn");
+    let mut a = UnixStream::connect(h.socket_path()).expect("connect a");
+    send(&mut a, &frame(111, 1, 10_000));
+    // Accepted: the firmware holds a's connection and has closed its listening socket.
+    wait_command(&h, 1001);
+
+    for seq in 2..=4 {
+        let e = UnixStream::connect(h.socket_path()).expect_err("a second transmitter");
+        assert_eq!(e.kind(), ErrorKind::ConnectionRefused, "{e:?}");
+        assert!(h.socket_path().exists(), "the socket file stays");
+        // The robot keeps obeying the first.
+        send(&mut a, &frame(111, seq, 10_000));
+        let w = wait_command(&h, 1000 + seq);
+        assert_eq!(w.left_mm_s, 400 + seq as i16);
+    }
+    let c = h.counters();
+    assert_eq!((c.accepted, c.sessions), (4, 1), "{c:?}");
+
+    // Once the first transmitter is gone, the next one is accepted: a new session.
+    drop(a);
+    let mut b = connect_retry(h.socket_path());
+    send(&mut b, &frame(222, 1, 10_000));
+    let w = wait_command(&h, 1001);
+    assert_eq!(w.left_mm_s, 401);
+    let c = h.counters();
+    assert_eq!((c.accepted, c.sessions), (5, 2), "{c:?}");
+    // And while b holds the link, a third is refused again.
+    let e = UnixStream::connect(h.socket_path()).expect_err("a third transmitter");
+    assert_eq!(e.kind(), ErrorKind::ConnectionRefused, "{e:?}");
     h.shutdown().expect("shutdown");
 }
 
@@ -355,7 +392,7 @@ fn power_cycle_stops_drops_the_link_and_accepts_a_new_connection() {
     wait_dropped(&mut s);
 
     // The same transmitter session on a new connection starts over.
-    let mut s = UnixStream::connect(h.socket_path()).expect("reconnect");
+    let mut s = connect_retry(h.socket_path());
     send(&mut s, &frame(3, 1, 10_000));
     let w = wait_command(&h, 1001);
     assert_eq!(w.left_mm_s, 401);
