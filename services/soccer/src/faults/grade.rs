@@ -191,6 +191,8 @@ pub struct Verdict {
     pub stale_drive_ms_max: f64,
     /// Physics steps with a safety violation.
     pub safety_violations: u64,
+    /// Control took over (entered Safe) after one of the scenario's faults.
+    pub control_took_over: bool,
     /// Filled in by the runner once the whole run's logs are checked.
     pub data_lost: bool,
     /// Every check passed.
@@ -310,6 +312,8 @@ pub struct Outcome {
     pub stopped_ns: Option<u64>,
     /// Why it did not recover (the last state seen), if it did not.
     pub why_not: Option<String>,
+    /// Control took over (Safe) after the injection.
+    pub took_over: bool,
 }
 
 impl Outcome {
@@ -458,10 +462,7 @@ pub fn outcome(rec: &Record, k: usize, ids: &[u8]) -> Outcome {
                 }
                 if inj.fault.kind == Kind::Estop
                     && out.stopped_ns.is_none()
-                    && ids.iter().all(|&id| {
-                        let r = &t.ours[usize::from(id) % MAX_TEAM_SIZE];
-                        r.left_ref_mm_s == 0.0 && r.right_ref_mm_s == 0.0
-                    })
+                    && ids.iter().all(|&id| held(t, id))
                 {
                     out.stopped_ns = Some(t.capture_ns);
                 }
@@ -564,6 +565,7 @@ pub fn outcome(rec: &Record, k: usize, ids: &[u8]) -> Outcome {
             }
         }
     }
+    out.took_over = safe_after.is_some();
     if out.recovered_ns.is_none() && latched_at_injection {
         out.why_not = Some(format!(
             "{} of {} processes hit came back",
@@ -596,6 +598,16 @@ fn latched_at(rec: &Record, k: usize) -> bool {
     latched
 }
 
+/// Whether robot `id` is held stopped in `t`: zero wheel references and no command that
+/// plays (a Strategy command to stand still has zero wheels but is not a stop).
+fn held(t: &GroundTruth, id: u8) -> bool {
+    let i = usize::from(id) % MAX_TEAM_SIZE;
+    let r = &t.ours[i];
+    r.left_ref_mm_s == 0.0
+        && r.right_ref_mm_s == 0.0
+        && !TruthCommand::from_u8(t.command[i]).plays()
+}
+
 /// The first robot driven while the stop was latched, between the estop's stop and the
 /// release taking effect, and when.
 fn moved_while_latched(rec: &Record, ids: &[u8]) -> Option<String> {
@@ -621,12 +633,8 @@ fn moved_while_latched(rec: &Record, ids: &[u8]) -> Option<String> {
             continue;
         }
         for &id in ids {
-            let i = usize::from(id) % MAX_TEAM_SIZE;
-            let r = &t.ours[i];
-            if r.left_ref_mm_s != 0.0
-                || r.right_ref_mm_s != 0.0
-                || TruthCommand::from_u8(t.command[i]).plays()
-            {
+            let r = &t.ours[usize::from(id) % MAX_TEAM_SIZE];
+            if !held(t, id) {
                 return Some(format!(
                     "robot {id} moved while the emergency stop was latched ({:.0} ms after the stop; wheels {:.0}/{:.0} mm/s)",
                     ms(t.capture_ns - from),
@@ -824,6 +832,7 @@ pub fn grade(sc: &Scenario, rec: &Record, ids: &[u8], limits: &Limits) -> Verdic
         commands_lost: lost.total,
         stale_drive_ms_max: round1(stale_ms),
         safety_violations: violations.total,
+        control_took_over: outcomes.iter().any(|o| o.took_over),
         data_lost: false,
         passed: why.is_empty(),
         why_failed: why,
@@ -1203,6 +1212,27 @@ mod tests {
         assert!(held.passed, "{:?}", held.why_failed);
         assert_eq!(held.recovered, 3);
         assert_eq!(held.estop_stop_ms.max, Some(18.0));
+        // A robot standing still on strategy's command is not stopped yet: the stop counts
+        // from the frame in which every robot is held by a stop.
+        let mut still = build(None);
+        for s in &mut still.obs {
+            if let Obs::Truth(t) = &mut s.obs {
+                if t.capture_ns == 1008 * MS {
+                    t.command[2] = TruthCommand {
+                        in_force: true,
+                        stop: false,
+                        mode: Some(ControlMode::Strategy),
+                    }
+                    .to_u8();
+                }
+            }
+        }
+        let v = grade(&sc, &still, &IDS, &limits());
+        assert_eq!(v.estop_stop_ms.max, Some(34.0));
+        assert_eq!(
+            v.why_failed,
+            ["every robot stopped 34.0 ms after the emergency stop (limit 31.7 ms)"]
+        );
         let moved = grade(&sc, &build(Some(2496)), &IDS, &limits());
         assert!(!moved.passed);
         assert!(

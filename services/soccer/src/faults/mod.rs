@@ -837,11 +837,11 @@ fn markdown(report: &Report) -> String {
         "Passed: **{}**. Opponent `{}`, {} s, {} fresh stack(s). Times in ms: detect from injection, recover from the fault's end, replace from the stall.\n",
         report.passed, report.opponent, report.wall_s, report.fresh_stacks
     );
-    s.push_str("| scenario | fault | target | injected | detected | recovered | detect p50 / max | recover p50 / max | replace max | stale drive max | commands lost | safety violations | passed |\n|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|\n");
+    s.push_str("| scenario | fault | target | injected | detected | recovered | detect p50 / max | recover p50 / max | replace max | stale drive max | commands lost | safety violations | control took over | passed |\n|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|---|\n");
     for v in &report.scenarios {
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} | {} | {} | {} / {} | {} / {} | {} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} / {} | {} / {} | {} | {} | {} | {} | {} | {} |",
             v.name,
             v.fault,
             v.target,
@@ -856,6 +856,7 @@ fn markdown(report: &Report) -> String {
             num(Some(v.stale_drive_ms_max)),
             v.commands_lost,
             v.safety_violations,
+            if v.control_took_over { "yes" } else { "no" },
             if v.passed { "yes" } else { "**no**" }
         );
     }
