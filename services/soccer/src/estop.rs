@@ -57,22 +57,26 @@ impl EStopSender {
         })
     }
 
-    /// Latches the stop, then publishes one request; returns how many subscribers
+    /// Publishes one request, then latches the stop (control latches what it receives too,
+    /// so the robots need not wait for this process's fsync); returns how many subscribers
     /// (controls) it reached.
     pub fn send(&self) -> usize {
-        if let Err(errno) = self.latch.set() {
-            eprintln!(
-                "warning: cannot write the latch {}: {}",
-                self.latch.path().display(),
-                std::io::Error::from_raw_os_error(errno)
-            );
-        }
         let e = EStop {
             t_ns: monotonic_ns(),
             pid: std::process::id(),
             _reserved: [0; 4],
         };
-        self.publisher.publish(e).unwrap_or(0)
+        let reached = self.publisher.publish(e).unwrap_or(0);
+        if !self.latch.is_set() {
+            if let Err(errno) = self.latch.set() {
+                eprintln!(
+                    "warning: cannot write the latch {}: {}",
+                    self.latch.path().display(),
+                    std::io::Error::from_raw_os_error(errno)
+                );
+            }
+        }
+        reached
     }
 
     /// The newest status of control, if one came since the last call.

@@ -67,7 +67,10 @@ struct Held {
 }
 
 impl Held {
-    /// Takes the newest command, if a new one arrived, stamping its arrival.
+    /// Takes the newest command, if a new one arrived, stamping its arrival. True if it
+    /// arrived and should go out at once: it comes from a frame not sent yet, or control's
+    /// mode changed (a stop must not wait for the slot, even one that carries the frame
+    /// number of the last command).
     fn take(
         &mut self,
         sub: &runtime::ipc::Subscriber<RobotCommand>,
@@ -77,9 +80,10 @@ impl Held {
             Ok(Some((c, _))) => {
                 let now = monotonic_ns();
                 rec.record(H_CONTROL_TO_TX, now.saturating_sub(c.stamp.publish_ns));
+                let mode_changed = self.command.is_some_and(|old| old.mode != c.mode);
                 self.command = Some(c);
                 self.recv_ns = now;
-                Ok(true)
+                Ok(mode_changed || self.untraced())
             }
             Ok(None) => Ok(false),
             Err(_) => Err(()),
@@ -213,7 +217,7 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
                 continue;
             }
             match held.take(&cmd_sub, &mut rec) {
-                Ok(true) if immediate && held.untraced() => {
+                Ok(true) if immediate => {
                     if let Some(l) = link
                         .as_mut()
                         .filter(|_| machine.state() == LinkState::Connected)

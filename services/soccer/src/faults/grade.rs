@@ -193,6 +193,9 @@ pub struct Verdict {
     pub safety_violations: u64,
     /// Control took over (entered Safe) after one of the scenario's faults.
     pub control_took_over: bool,
+    /// What the slowest recovery last waited on (why, in the last frame before it, not
+    /// every robot played).
+    pub slowest_recovery_waited_on: Option<String>,
     /// Filled in by the runner once the whole run's logs are checked.
     pub data_lost: bool,
     /// Every check passed.
@@ -314,6 +317,8 @@ pub struct Outcome {
     pub why_not: Option<String>,
     /// Control took over (Safe) after the injection.
     pub took_over: bool,
+    /// What the recovery last waited on (the last frame in which not every robot played).
+    pub waited_on: Option<String>,
 }
 
 impl Outcome {
@@ -566,6 +571,7 @@ pub fn outcome(rec: &Record, k: usize, ids: &[u8]) -> Outcome {
         }
     }
     out.took_over = safe_after.is_some();
+    out.waited_on = last_why.clone();
     if out.recovered_ns.is_none() && latched_at_injection {
         out.why_not = Some(format!(
             "{} of {} processes hit came back",
@@ -833,6 +839,14 @@ pub fn grade(sc: &Scenario, rec: &Record, ids: &[u8], limits: &Limits) -> Verdic
         stale_drive_ms_max: round1(stale_ms),
         safety_violations: violations.total,
         control_took_over: outcomes.iter().any(|o| o.took_over),
+        slowest_recovery_waited_on: rec
+            .injections
+            .iter()
+            .zip(&outcomes)
+            .filter(|(i, _)| i.fault.kind != Kind::Estop)
+            .filter_map(|(i, o)| o.recovered_ns.map(|r| (r.saturating_sub(i.end_ns), o)))
+            .max_by_key(|(d, _)| *d)
+            .and_then(|(_, o)| o.waited_on.clone()),
         data_lost: false,
         passed: why.is_empty(),
         why_failed: why,
