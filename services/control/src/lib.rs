@@ -64,6 +64,10 @@ pub struct Control {
     mode: ControlMode,
     /// The emergency stop is latched: every robot stopped until [`Control::release`].
     latched: bool,
+    /// Control took over from a stale strategy and has not handed back yet. A referee stop
+    /// or a kickoff in between does not hand back: only `handback_commands` fresh commands
+    /// in a row do, counted in every mode.
+    taken_over: bool,
     fresh_in_a_row: u32,
     last_team: Option<TeamCommand>,
     /// Last wheel speeds sent per robot and when, for the acceleration limit.
@@ -80,6 +84,7 @@ impl Control {
             ready: false,
             mode: ControlMode::Connecting,
             latched: false,
+            taken_over: false,
             fresh_in_a_row: 0,
             last_team: None,
             last_sent: [([0.0; 2], now_ns); MAX_TEAM_SIZE],
@@ -138,37 +143,39 @@ impl Control {
             .unwrap_or(false);
         let strategy_fresh = self.last_team.is_some_and(|t| self.is_fresh(&t, now_ns));
 
-        let previous = self.mode;
+        // The hand-back after a takeover: fresh commands in a row, whatever the mode; a stale
+        // one breaks the run.
+        if self.taken_over {
+            match (inputs.team, new_team) {
+                (_, Some(_)) => self.fresh_in_a_row += 1,
+                (Some(_), None) => self.fresh_in_a_row = 0,
+                (None, None) => {}
+            }
+            if self.fresh_in_a_row >= self.cfg.handback_commands {
+                self.taken_over = false;
+            }
+        }
         self.mode = if self.latched {
             ControlMode::EStop
         } else if !self.ready {
             ControlMode::Connecting
         } else if !playing {
-            self.fresh_in_a_row = 0;
             ControlMode::Stopped
         } else if !strategy_fresh {
+            // A takeover from strategy's play is counted (not waiting for its first commands).
+            if !self.taken_over && self.mode == ControlMode::Strategy {
+                self.status.takeovers += 1;
+            }
+            self.taken_over = true;
             self.fresh_in_a_row = 0;
             ControlMode::Safe
+        } else if self.taken_over {
+            ControlMode::Safe
         } else {
-            match previous {
-                ControlMode::Strategy => ControlMode::Strategy,
-                ControlMode::Safe => {
-                    if new_team.is_some() {
-                        self.fresh_in_a_row += 1;
-                    }
-                    if self.fresh_in_a_row >= self.cfg.handback_commands {
-                        ControlMode::Strategy
-                    } else {
-                        ControlMode::Safe
-                    }
-                }
-                // Coming from a stop or from connecting: play starts on fresh commands.
-                _ => ControlMode::Strategy,
-            }
+            // Play starts (after connecting, a stop or a released emergency stop) on fresh
+            // commands.
+            ControlMode::Strategy
         };
-        if self.mode == ControlMode::Safe && previous == ControlMode::Strategy {
-            self.status.takeovers += 1;
-        }
 
         let in_play = if self.ready { link_up } else { 0 };
         let mut commands = [None; MAX_TEAM_SIZE];
@@ -457,6 +464,37 @@ mod tests {
         let o = c.step(t, &inputs(t, Some(team(t, 100.0)), [true, true]));
         assert_eq!(c.mode(), ControlMode::Strategy);
         assert_eq!(o.commands[0].unwrap().left_mm_s, 100.0);
+    }
+
+    #[test]
+    fn a_referee_stop_during_a_takeover_does_not_hand_back() {
+        let mut c = Control::new(cfg(), 0);
+        c.step(
+            10 * MS,
+            &inputs(10 * MS, Some(team(10 * MS, 100.0)), [true, true]),
+        );
+        // Strategy falls silent: take over.
+        c.step(80 * MS, &inputs(80 * MS, None, [true, true]));
+        assert_eq!(c.mode(), ControlMode::Safe);
+        // A goal: the referee stops play, then play resumes. Only one fresh command came in
+        // the meantime, so control still holds the robots.
+        let mut i = inputs(100 * MS, Some(team(100 * MS, 100.0)), [true, true]);
+        i.game = Some(GameState {
+            phase: GamePhase::Stop as u8,
+            ..Default::default()
+        });
+        c.step(100 * MS, &i);
+        assert_eq!(c.mode(), ControlMode::Stopped);
+        let t = 117 * MS;
+        let o = c.step(t, &inputs(t, Some(team(t, 100.0)), [true, true]));
+        assert_eq!(c.mode(), ControlMode::Safe, "no hand-back through a stop");
+        assert_eq!(o.commands[0].unwrap().left_mm_s, 0.0);
+        // The third fresh command in a row hands back.
+        let t = 134 * MS;
+        let o = c.step(t, &inputs(t, Some(team(t, 100.0)), [true, true]));
+        assert_eq!(c.mode(), ControlMode::Strategy);
+        assert_eq!(o.commands[0].unwrap().left_mm_s, 100.0);
+        assert_eq!(o.status.takeovers, 1);
     }
 
     #[test]

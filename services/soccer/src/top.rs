@@ -44,7 +44,7 @@ pub struct TopArgs {
     pub config: PathBuf,
     /// Prefix override.
     pub prefix: Option<String>,
-    /// Report folder override (default: the one named by `<run_dir>/<prefix>/run-dir`).
+    /// Report folder override (default: the one the prefix's `run-dir` names).
     pub dir: Option<PathBuf>,
     /// Print one frame and exit.
     pub once: bool,
