@@ -125,6 +125,9 @@ pub struct Limits {
     pub estop_stop_ms: f64,
     /// A stall longer than this is replaced (`supervision.hang_timeout_ms`).
     pub hang_timeout_ms: f64,
+    /// Control publishes its status every tick: silence this long is a gap in its sequence
+    /// (four ticks).
+    pub status_gap_ms: f64,
     /// A hung process is replaced within this of the stall: hang timeout, the longest
     /// back-off, and a start-up allowance for the new process's first report.
     pub replace_ms: f64,
@@ -441,7 +444,7 @@ fn link_fault_in_force(injections: &[Injection], robot: u8, t_ns: u64) -> bool {
 }
 
 /// What became of injection `k` of `rec`, given robots `ids`.
-pub fn outcome(rec: &Record, k: usize, ids: &[u8]) -> Outcome {
+pub fn outcome(rec: &Record, k: usize, ids: &[u8], limits: &Limits) -> Outcome {
     let inj = &rec.injections[k];
     let mut out = Outcome::default();
     if inj.error.is_some() {
@@ -457,8 +460,17 @@ pub fn outcome(rec: &Record, k: usize, ids: &[u8]) -> Outcome {
     let mut safe_after: Option<u64> = None;
     let mut strategy_after_safe = false;
     let mut last_why: Option<String> = None;
+    // A dead or stalled control shows as a gap in its status sequence.
+    let control_hit = matches!(inj.fault.kind, Kind::Kill | Kind::Stall)
+        && service_of(&inj.fault) == Some("control");
+    let gap_ns = (limits.status_gap_ms * 1e6) as u64;
     for s in &rec.obs {
         let after = s.t_ns >= inj.injected_ns;
+        if let (true, None, Some(c)) = (control_hit, out.detected_ns, prev_control) {
+            if c.t_ns >= inj.injected_ns.saturating_sub(gap_ns) && s.t_ns > c.t_ns + gap_ns {
+                out.detected_ns = Some(c.t_ns + gap_ns);
+            }
+        }
         match &s.obs {
             Obs::Truth(t) => {
                 captures.add(t);
@@ -515,9 +527,8 @@ pub fn outcome(rec: &Record, k: usize, ids: &[u8]) -> Outcome {
                 }
                 prev_telemetry = Some(*t);
             }
-            Obs::Detection { frame_no } => {
-                let _ = frame_no;
-            }
+            // Gaps in vision's frame numbers: below.
+            Obs::Detection { .. } => {}
             Obs::Gone { pid, .. } => {
                 if inj.pids.contains(pid) {
                     out.gone = true;
@@ -616,12 +627,12 @@ fn held(t: &GroundTruth, id: u8) -> bool {
 
 /// The first robot driven while the stop was latched, between the estop's stop and the
 /// release taking effect, and when.
-fn moved_while_latched(rec: &Record, ids: &[u8]) -> Option<String> {
+fn moved_while_latched(rec: &Record, ids: &[u8], limits: &Limits) -> Option<String> {
     let estop = rec
         .injections
         .iter()
         .position(|i| i.fault.kind == Kind::Estop)?;
-    let from = outcome(rec, estop, ids).stopped_ns?;
+    let from = outcome(rec, estop, ids, limits).stopped_ns?;
     let release = rec
         .injections
         .iter()
@@ -630,7 +641,7 @@ fn moved_while_latched(rec: &Record, ids: &[u8]) -> Option<String> {
         .find(|(_, i)| i.fault.kind == Kind::EstopRelease)
         .map(|(k, _)| k);
     let until = match release {
-        Some(k) => outcome(rec, k, ids).detected_ns.unwrap_or(u64::MAX),
+        Some(k) => outcome(rec, k, ids, limits).detected_ns.unwrap_or(u64::MAX),
         None => u64::MAX,
     };
     for s in &rec.obs {
@@ -685,7 +696,7 @@ pub fn grade(sc: &Scenario, rec: &Record, ids: &[u8], limits: &Limits) -> Verdic
         why.push(format!("the stack was not in steady play before it: {w}"));
     }
     let mut outcomes: Vec<Outcome> = (0..rec.injections.len())
-        .map(|k| outcome(rec, k, ids))
+        .map(|k| outcome(rec, k, ids, limits))
         .collect();
     // An emergency stop has recovered when its release has.
     for k in 0..outcomes.len() {
@@ -793,7 +804,7 @@ pub fn grade(sc: &Scenario, rec: &Record, ids: &[u8], limits: &Limits) -> Verdic
             ));
         }
     }
-    if let Some(w) = moved_while_latched(rec, ids) {
+    if let Some(w) = moved_while_latched(rec, ids, limits) {
         why.push(w);
     }
     if let Some(w) = taken_over(rec) {
@@ -870,6 +881,7 @@ mod tests {
         Limits {
             stale_drive_ms: 61.0,
             estop_stop_ms: 31.7,
+            status_gap_ms: 20.0,
             hang_timeout_ms: 500.0,
             replace_ms: 2500.0,
         }
@@ -1256,6 +1268,75 @@ mod tests {
                 .any(|w| w.contains("moved while the emergency stop was latched")),
             "{:?}",
             moved.why_failed
+        );
+    }
+
+    #[test]
+    fn a_stalled_transmitter_is_detected_by_its_robots_watchdog_stop() {
+        let sc = scenario("[[fault]]\nkind = \"stall\"\ntarget = \"srp-tx-1\"\nduration_s = 2.0\n");
+        let obs = (0..20u64)
+            .map(|k| {
+                let mut t = SimTelemetry {
+                    t_ns: k * 100 * MS,
+                    ..SimTelemetry::default()
+                };
+                // Robot 1's command runs out 60 ms after the stall at 1 s.
+                t.firmware[1].watchdog_stops = u64::from(k >= 11);
+                // Robot 2's counter moves too, but it is not the stalled transmitter's robot.
+                t.firmware[2].watchdog_stops = u64::from(k >= 10);
+                Stamped {
+                    t_ns: t.t_ns,
+                    obs: Obs::Telemetry(t),
+                }
+            })
+            .collect();
+        let rec = Record {
+            injections: vec![Injection {
+                fault: sc.faults[0].clone(),
+                injected_ns: 1000 * MS,
+                end_ns: 1500 * MS,
+                pids: vec![5],
+                error: None,
+            }],
+            obs,
+            ..Record::default()
+        };
+        assert_eq!(
+            outcome(&rec, 0, &IDS, &limits()).detected_ns,
+            Some(1100 * MS)
+        );
+    }
+
+    #[test]
+    fn a_killed_control_is_detected_by_the_gap_in_its_status() {
+        let sc = scenario("[[fault]]\nkind = \"kill\"\ntarget = \"control\"\n");
+        let mut obs: Vec<Stamped> = (0..=200u64)
+            .map(|k| control(k * 5, ControlMode::Strategy))
+            .collect();
+        // Silence after 1 s; the next thing anyone publishes is ground truth at 1.03 s.
+        obs.push(truth(1030, |_| Cmd::PlaysOn(976)));
+        obs.push(Stamped {
+            t_ns: 1120 * MS,
+            obs: Obs::Progress {
+                service: "control".into(),
+                pid: 9,
+            },
+        });
+        let rec = Record {
+            injections: vec![Injection {
+                fault: sc.faults[0].clone(),
+                injected_ns: 1000 * MS,
+                end_ns: 1000 * MS,
+                pids: vec![8],
+                error: None,
+            }],
+            obs,
+            ..Record::default()
+        };
+        // The last status at 1000 ms, four ticks of silence.
+        assert_eq!(
+            outcome(&rec, 0, &IDS, &limits()).detected_ns,
+            Some(1020 * MS)
         );
     }
 }

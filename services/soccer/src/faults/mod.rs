@@ -60,6 +60,8 @@ const START_TIMEOUT_NS: u64 = 40_000_000_000;
 const STEADY_TIMEOUT_NS: u64 = 10_000_000_000;
 /// Quiet time after a scenario, before the next one.
 const SETTLE_NS: u64 = 1_500_000_000;
+/// Observation recorded before a scenario's first fault.
+const PRE_ROLL_NS: u64 = 300_000_000;
 /// Observation kept after a scenario's last fault settled (the tail of the stale-drive
 /// accounting).
 const TAIL_NS: u64 = 500_000_000;
@@ -450,6 +452,9 @@ impl Harness {
         if rec.not_steady.is_some() {
             return rec;
         }
+        // What the stack published just before the first fault: the base its reactions are
+        // measured from (the telemetry's counters come at 10 Hz).
+        self.idle_until(monotonic_ns() + PRE_ROLL_NS, &mut rec);
         let start = monotonic_ns();
         let timeout = (sc.timeout_s * 1e9) as u64;
         for f in &sc.faults {
@@ -476,7 +481,7 @@ impl Harness {
                 let now = monotonic_ns();
                 if now >= next_grade {
                     next_grade = now + GRADE_EVERY_NS;
-                    let o = grade::outcome(&rec, k, &self.ids);
+                    let o = grade::outcome(&rec, k, &self.ids, &self.limits);
                     if o.settled(&rec.injections[k], &self.limits) {
                         break;
                     }
@@ -630,6 +635,7 @@ fn run(config: &StackConfig, args: &FaultsArgs, scenarios: &[Scenario]) -> anyho
         stale_drive_ms: config.srp.watchdog_ms as f64 + 1e3 / config.physics.rate_hz as f64,
         estop_stop_ms: config.srp.cycle_ms + 1e3 / config.camera.rate_hz as f64,
         hang_timeout_ms: sv.hang_timeout_ms,
+        status_gap_ms: 4.0 * config.control.tick_ms,
         replace_ms: sv.hang_timeout_ms + sv.backoff_max_ms + START_ALLOWANCE_MS,
     };
     let mut h = Harness {
