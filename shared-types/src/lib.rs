@@ -1,5 +1,6 @@
 //! `shared-types` owns every payload that crosses a process boundary, the service names,
-//! the field geometry and the clock. It holds no logic beyond constructors and small
+//! the field geometry, the clock, and the exit reports every process writes for the launcher
+//! ([`reports`]). It holds no logic beyond constructors and small
 //! conversions.
 //!
 //! Conventions, for every payload:
@@ -15,6 +16,7 @@ pub mod geometry;
 pub mod hops;
 pub mod markings;
 pub mod payloads;
+pub mod reports;
 pub mod services;
 pub mod time;
 

@@ -610,6 +610,17 @@ pub enum FaultKind {
 }
 
 impl FaultKind {
+    /// Every kind, in wire order.
+    pub const ALL: [FaultKind; 7] = [
+        FaultKind::Clear,
+        FaultKind::LinkDrop,
+        FaultKind::LinkFlap,
+        FaultKind::LinkCorrupt,
+        FaultKind::LinkLatency,
+        FaultKind::CameraDrop,
+        FaultKind::PowerCycle,
+    ];
+
     /// From the wire value.
     pub fn from_u8(v: u8) -> Option<FaultKind> {
         Some(match v {

@@ -1,6 +1,8 @@
-//! field-sim's process: the physics loop (main thread), one firmware thread per robot, and
-//! the camera thread, which renders each captured world state straight into a loaned
-//! shared-memory frame. The physics loop also serves the fault service
+//! field-sim's process: the physics loop (main thread, on the stage driver
+//! [`runtime::stage`], ticking at the physics rate), one firmware thread per robot, and the
+//! camera thread, which renders each captured world state straight into a loaned
+//! shared-memory frame; all three record into the process's one latency log and report their
+//! wake-ups in its one progress report. The physics loop also serves the fault service
 //! (`soccer/sim/faults`, [`crate::faults`]) and keeps the safety accounting
 //! ([`crate::safety`]).
 
@@ -8,12 +10,13 @@ use std::time::Duration;
 
 use crossbeam::channel;
 use runtime::config::{LinkKind, OpponentKind as ConfigOpponent, StackConfig};
-use runtime::ipc::{Ipc, Qos};
+use runtime::ipc::{Ipc, Publisher, Qos, Server, Subscriber};
 use runtime::latency::{LatencyLog, Recorder};
-use runtime::looping::Periodic;
-use runtime::progress::{LoopCounter, Reporter};
-use runtime::service::{Context, WarmUp};
+use runtime::progress::LoopCounter;
+use runtime::service::Context;
+use runtime::stage::{self, Cx, DriverCounts, NoInput, Spec, Stage, Wake};
 use shared_types::hops;
+use shared_types::reports::{FaultsServed, FieldSimReport, MatchReport, RobotReport, Score};
 use shared_types::services as names;
 use shared_types::time::monotonic_ns;
 use shared_types::{
@@ -89,15 +92,265 @@ fn spawn_firmware(
     Ok(handles)
 }
 
+/// The physics loop: everything the world keeps between two wake-ups.
+struct Physics {
+    world: World,
+    firmware: Vec<Option<FirmwareHandle>>,
+    faults: Faults,
+    link_faults: [LinkFaults; MAX_TEAM_SIZE],
+    fault_log: FaultLog,
+    fault_server: Server<FaultRequest, FaultResponse>,
+    safety: SafetyMonitor,
+    camera_drop_rng: Rng,
+    capture_tx: Option<channel::Sender<(GroundTruth, bool)>>,
+    camera_thread: Option<std::thread::JoinHandle<CameraResult>>,
+    game_pub: Publisher<GameState>,
+    telemetry_pub: Publisher<SimTelemetry>,
+    control_sub: Subscriber<ControlStatus>,
+    team_size: usize,
+    step_ns: u64,
+    dt_s: f32,
+    frame_period_ns: u64,
+    started_ns: u64,
+    sim_elapsed_ns: u64,
+    next_capture_sim_ns: u64,
+    frame_no: u64,
+    frames_dropped: u64,
+    frames_dropped_fault: u64,
+    frames_rendered: u64,
+    last_telemetry: u64,
+    last_phase: u8,
+    refs: [[f32; 2]; MAX_TEAM_SIZE],
+    command_frames: [u32; MAX_TEAM_SIZE],
+    /// Each robot's command in force as its firmware received it (`GroundTruth::command`).
+    commands: [u8; MAX_TEAM_SIZE],
+    telemetry: SimTelemetry,
+    team_ready: bool,
+    robots: Vec<RobotReport>,
+}
+
+type CameraResult = Result<u64, Box<dyn std::error::Error + Send + Sync>>;
+
+impl Physics {
+    /// Fault requests take effect now, before this wake-up's steps.
+    fn serve_faults(&mut self, now: u64) {
+        for _ in 0..MAX_FAULT_REQUESTS_PER_WAKE {
+            let Ok(Some(active)) = self.fault_server.next_request() else {
+                break;
+            };
+            let req = active.request();
+            let t = monotonic_ns();
+            let st = self.faults.apply(&req, t);
+            self.fault_log.note(&req, st);
+            let _ = active.respond(FaultResponse {
+                id: req.id,
+                applied_ns: if st == status::APPLIED { t } else { 0 },
+                status: st,
+                _reserved: [0; 7],
+            });
+        }
+        for (id, fw) in self.firmware.iter().enumerate().take(self.team_size) {
+            let Some(fw) = fw else { continue };
+            if self.faults.take_power_cycle(id) {
+                fw.power_cycle();
+            }
+            let lf = self.faults.link(id, now);
+            if lf != self.link_faults[id] {
+                self.link_faults[id] = lf;
+                fw.set_link_faults(lf);
+            }
+        }
+    }
+
+    /// One physics step at `now`: the robots' wheels, the world, and a camera capture when
+    /// one is due.
+    fn step(&mut self, cx: &mut Cx, now: u64) {
+        self.sim_elapsed_ns += self.step_ns;
+        for (id, fw) in self.firmware.iter().enumerate().take(self.team_size) {
+            let Some(fw) = fw else { continue };
+            let w = fw.wheel_ref(now);
+            self.refs[id] = [f32::from(w.left_mm_s), f32::from(w.right_mm_s)];
+            if w.frame_no != 0 && w.frame_no != self.command_frames[id] {
+                // The first acceptance of a command computed from this frame.
+                if let Some(captured) = self.safety.capture_ns(w.frame_no) {
+                    cx.record(H_CAPTURE_TO_ROBOT, w.accepted_ns.saturating_sub(captured));
+                }
+            }
+            self.command_frames[id] = w.frame_no;
+            self.commands[id] = TruthCommand {
+                in_force: w.in_force,
+                stop: w.stop,
+                mode: w.mode,
+            }
+            .to_u8();
+            self.safety.observe(id, &w, now);
+        }
+        self.safety.end_step();
+        self.world.step(self.dt_s, &self.refs);
+        if self.sim_elapsed_ns >= self.next_capture_sim_ns {
+            self.next_capture_sim_ns += self.frame_period_ns;
+            self.capture(now);
+        }
+    }
+
+    /// Hands the world's state to the camera thread (or drops the frame by a camera fault).
+    fn capture(&mut self, now: u64) {
+        self.frame_no += 1;
+        let mut truth = self.world.truth();
+        truth.frame_no = self.frame_no;
+        truth.capture_ns = now;
+        let n = self.team_size;
+        for (robot, frame) in truth.ours.iter_mut().zip(self.command_frames).take(n) {
+            robot.command_frame_no = frame;
+        }
+        for (byte, command) in truth.command.iter_mut().zip(self.commands).take(n) {
+            *byte = command;
+        }
+        self.safety.record_capture(self.frame_no as u32, now);
+        let drop_per_mille = self.faults.camera_drop_per_mille(now);
+        let dropped = drop_per_mille > 0 && hit(drop_per_mille, self.camera_drop_rng.next_u64());
+        let Some(tx) = self.capture_tx.as_ref() else {
+            return;
+        };
+        if dropped {
+            // Not rendered either way; the camera thread still publishes the truth.
+            self.frames_dropped_fault += 1;
+            let _ = tx.try_send((truth, true));
+        } else if tx.try_send((truth, false)).is_err() {
+            self.frames_dropped += 1;
+        }
+    }
+
+    /// Game state on every change and each telemetry period; telemetry each period.
+    fn publish(&mut self, cx: &Cx, now: u64) {
+        let game = self.world.game_state();
+        if game.phase != self.last_phase || now - self.last_telemetry >= TELEMETRY_PERIOD_NS {
+            self.last_phase = game.phase;
+            let _ = self.game_pub.publish(GameState { t_ns: now, ..game });
+        }
+        if now - self.last_telemetry < TELEMETRY_PERIOD_NS {
+            return;
+        }
+        self.last_telemetry = now;
+        let t = &mut self.telemetry;
+        t.t_ns = now;
+        t.physics_steps = self.sim_elapsed_ns / self.step_ns;
+        t.physics_overruns = cx.loop_stats().overruns;
+        t.frames_rendered = self.frame_no - self.frames_dropped - self.frames_dropped_fault;
+        t.safety_violations = self.safety.safety_violations();
+        t.stale_drive_max_us = self.safety.take_stale_drive_max_us();
+        t.frames_dropped = self.frames_dropped_fault;
+        for (id, fw) in self.firmware.iter().enumerate().take(self.team_size) {
+            if let Some(fw) = fw {
+                t.firmware[id] = fw.counters();
+            }
+        }
+        let _ = self.telemetry_pub.publish(*t);
+    }
+}
+
+impl Stage for Physics {
+    type In = ();
+    type Report = FieldSimReport;
+
+    fn on_input(&mut self, _cx: &mut Cx, _input: (), _skipped: u32) {}
+
+    fn on_tick(&mut self, cx: &mut Cx) {
+        let now = cx.now_ns();
+        self.serve_faults(now);
+        if !self.team_ready {
+            if let Ok(Some((s, _))) = self.control_sub.latest() {
+                if s.ready == 1 {
+                    self.team_ready = true;
+                    self.world.set_team_ready(true);
+                }
+            }
+        }
+        // Keep simulated time with wall time, a bounded number of steps per wake-up.
+        let wall_elapsed = now - self.started_ns;
+        let mut steps = 0;
+        while self.sim_elapsed_ns + self.step_ns <= wall_elapsed && steps < MAX_CATCH_UP_STEPS {
+            steps += 1;
+            self.step(cx, now);
+        }
+        if self.sim_elapsed_ns + 10 * self.step_ns < wall_elapsed {
+            // Too far behind to catch up: let simulated time slip rather than burst.
+            self.sim_elapsed_ns = wall_elapsed - self.step_ns;
+        }
+        self.publish(cx, now);
+    }
+
+    fn on_stop(&mut self, _now_ns: u64) -> Result<(), Box<dyn std::error::Error>> {
+        // The camera thread ends when its channel closes.
+        self.capture_tx = None;
+        if let Some(t) = self.camera_thread.take() {
+            self.frames_rendered = t
+                .join()
+                .map_err(|_| "camera thread panicked")?
+                .map_err(|e| e.to_string())?;
+        }
+        for (id, fw) in self.firmware.iter_mut().enumerate() {
+            if let Some(fw) = fw {
+                let c = fw.counters();
+                let f = fw.fault_effects();
+                self.robots.push(RobotReport {
+                    id: id as u8,
+                    accepted: c.accepted,
+                    rejected_corrupt: c.rejected_corrupt,
+                    rejected_foreign: c.rejected_foreign,
+                    rejected_stale: c.rejected_stale,
+                    garbage_bytes: c.garbage_bytes,
+                    watchdog_stops: c.watchdog_stops,
+                    ttl_stops: c.ttl_stops,
+                    sessions: c.sessions,
+                    last_frame_no: c.last_frame_no,
+                    fault_bytes_corrupted: f.bytes_corrupted,
+                    fault_connections_dropped: f.connections_dropped,
+                    fault_link_downs: f.link_downs,
+                });
+                let _ = fw.shutdown();
+            }
+        }
+        self.firmware.clear();
+        Ok(())
+    }
+
+    fn report(&mut self, counts: &DriverCounts) -> FieldSimReport {
+        let game = self.world.game_state();
+        FieldSimReport {
+            loop_stats: counts.stage.loop_stats,
+            latency: counts.stage.latency,
+            physics_steps: self.sim_elapsed_ns / self.step_ns,
+            frames_captured: self.frame_no,
+            frames_rendered: self.frames_rendered,
+            frames_dropped_busy_camera: self.frames_dropped,
+            frames_dropped_fault: self.frames_dropped_fault,
+            safety_violations: self.safety.safety_violations(),
+            faults: self.fault_log.report(),
+            score: Score {
+                us: game.score_us,
+                them: game.score_them,
+            },
+            game: MatchReport {
+                match_clock_ms: game.match_clock_ms,
+                free_balls: game.free_balls,
+                phase: game.phase,
+                team_ready: self.team_ready,
+            },
+            robots: std::mem::take(&mut self.robots),
+        }
+    }
+}
+
 /// Runs the world until shutdown.
-pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error>> {
+pub fn run(ctx: &Context) -> Result<FieldSimReport, Box<dyn std::error::Error>> {
     let cfg = &ctx.config;
     runtime::rt::apply(
         &ctx.name,
         runtime::rt::RtRequest::from_config(cfg, cfg.physics.cpu),
     );
     runtime::report::create_private_dir(&cfg.stack_dir())?;
-    let mut world = World::new(world_config(cfg))?;
+    let world = World::new(world_config(cfg))?;
     let camera = Camera::new(CameraConfig {
         width: cfg.camera.width,
         height: cfg.camera.height,
@@ -108,25 +361,18 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
         geometry: cfg.geometry(),
         ..CameraConfig::default()
     })?;
-    let latency = LatencyLog::create(&ctx.out, &ctx.name)?;
-    let mut fault_rng = Rng::new(cfg.game.seed ^ FAULT_SEED);
-    let mut firmware = spawn_firmware(cfg, &latency, &mut fault_rng)?;
-    let mut camera_drop_rng = fault_rng.fork();
-    let mut rec = latency.recorder(&LOOP_HOPS)?;
-    let camera_rec = latency.recorder(&CAMERA_HOPS)?;
-
     let ipc = Ipc::new(&cfg.stack.prefix, &ctx.name)?;
-    let game_pub = ipc.publisher::<GameState>(names::GAME_STATE, Qos::STATE)?;
-    let telemetry_pub = ipc.publisher::<SimTelemetry>(names::SIM_TELEMETRY, Qos::STATE)?;
-    let control_sub = ipc.subscriber::<ControlStatus>(names::CONTROL_STATUS, Qos::STATE)?;
-    let fault_server = ipc.server::<FaultRequest, FaultResponse>(names::SIM_FAULTS)?;
-    // Liveness: the physics loop reports; the camera thread and every firmware thread count
-    // their own wake-ups in the same report.
-    let mut progress = Reporter::new(&ipc, &ctx.name)?;
-    let camera_progress = progress.counter().ok_or("too many loops to report")?;
+    // The physics loop reports; the camera thread and every firmware thread record into the
+    // same latency log and count their own wake-ups in the same progress report.
+    let mut runner = stage::Runner::new(ctx, &ipc)?;
+    let mut fault_rng = Rng::new(cfg.game.seed ^ FAULT_SEED);
+    let firmware = spawn_firmware(cfg, runner.latency(), &mut fault_rng)?;
     for fw in firmware.iter().flatten() {
-        fw.report_progress(progress.counter().ok_or("too many loops to report")?);
+        fw.report_progress(runner.loop_counter().ok_or("too many loops to report")?);
     }
+    let camera_progress = runner.loop_counter().ok_or("too many loops to report")?;
+    let camera_drop_rng = fault_rng.fork();
+    let camera_rec = runner.latency().recorder(&CAMERA_HOPS)?;
 
     // The camera thread owns its own node and ports. A capture travels with whether a fault
     // drops its frame.
@@ -146,212 +392,59 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
             )
         })?;
 
-    let team_size = cfg.game.team_size;
     let step_ns = 1_000_000_000 / cfg.physics.rate_hz as u64;
-    let dt_s = step_ns as f32 * 1e-9;
-    let frame_period_ns = 1_000_000_000 / cfg.camera.rate_hz as u64;
     let stale_age_ns = (cfg.control.max_command_age_ms * 1e6) as u64;
     let violation_age_ns =
         ((cfg.control.max_command_age_ms + cfg.srp.watchdog_ms as f64) * 1e6) as u64;
-
-    let mut safety = SafetyMonitor::new(stale_age_ns, violation_age_ns, step_ns);
     let mut simulated = [false; MAX_TEAM_SIZE];
     for (id, fw) in firmware.iter().enumerate().take(MAX_TEAM_SIZE) {
         simulated[id] = fw.is_some();
     }
-    let mut faults = Faults::new(simulated);
-    let mut link_faults = [LinkFaults::default(); MAX_TEAM_SIZE];
-    let mut fault_log = FaultLog::default();
-    let mut periodic = Periodic::new(step_ns);
-    let started = monotonic_ns();
-    let mut warm_up = WarmUp::new(ctx, started);
-    let mut sim_elapsed_ns = 0u64;
-    let mut next_capture_sim_ns = frame_period_ns;
-    let mut frame_no = 0u64;
-    let mut frames_dropped = 0u64;
-    let mut frames_dropped_fault = 0u64;
-    let mut last_telemetry = 0u64;
-    let mut last_phase = u8::MAX;
-    let mut refs = [[0.0f32; 2]; MAX_TEAM_SIZE];
-    let mut command_frames = [0u32; MAX_TEAM_SIZE];
-    // Each robot's command in force as its firmware received it (`GroundTruth::command`).
-    let mut commands = [0u8; MAX_TEAM_SIZE];
-    let mut telemetry = SimTelemetry::default();
-    let mut team_ready = false;
-
-    while !runtime::signals::requested() {
-        let (_, lateness) = periodic.wait();
-        rec.record_corrected(H_LOOP, lateness, step_ns);
-        let now = monotonic_ns();
-        warm_up.tick(now);
-        progress.beat(now);
-        rec.tick(now);
-        // Fault requests take effect now, before this wake-up's steps.
-        for _ in 0..MAX_FAULT_REQUESTS_PER_WAKE {
-            let Ok(Some(active)) = fault_server.next_request() else {
-                break;
-            };
-            let req = active.request();
-            let t = monotonic_ns();
-            let st = faults.apply(&req, t);
-            fault_log.note(&req, st);
-            let _ = active.respond(FaultResponse {
-                id: req.id,
-                applied_ns: if st == status::APPLIED { t } else { 0 },
-                status: st,
-                _reserved: [0; 7],
-            });
-        }
-        for (id, fw) in firmware.iter().enumerate().take(team_size) {
-            let Some(fw) = fw else { continue };
-            if faults.take_power_cycle(id) {
-                fw.power_cycle();
-            }
-            let lf = faults.link(id, now);
-            if lf != link_faults[id] {
-                link_faults[id] = lf;
-                fw.set_link_faults(lf);
-            }
-        }
-        if !team_ready {
-            if let Ok(Some((s, _))) = control_sub.latest() {
-                if s.ready == 1 {
-                    team_ready = true;
-                    world.set_team_ready(true);
-                }
-            }
-        }
-        // Keep simulated time with wall time, a bounded number of steps per wake-up.
-        let wall_elapsed = now - started;
-        let mut steps = 0;
-        while sim_elapsed_ns + step_ns <= wall_elapsed && steps < MAX_CATCH_UP_STEPS {
-            steps += 1;
-            sim_elapsed_ns += step_ns;
-            for (id, fw) in firmware.iter().enumerate().take(team_size) {
-                let Some(fw) = fw else { continue };
-                let w = fw.wheel_ref(now);
-                refs[id] = [f32::from(w.left_mm_s), f32::from(w.right_mm_s)];
-                if w.frame_no != 0 && w.frame_no != command_frames[id] {
-                    // The first acceptance of a command computed from this frame.
-                    if let Some(captured) = safety.capture_ns(w.frame_no) {
-                        rec.record(H_CAPTURE_TO_ROBOT, w.accepted_ns.saturating_sub(captured));
-                    }
-                }
-                command_frames[id] = w.frame_no;
-                commands[id] = TruthCommand {
-                    in_force: w.in_force,
-                    stop: w.stop,
-                    mode: w.mode,
-                }
-                .to_u8();
-                safety.observe(id, &w, now);
-            }
-            safety.end_step();
-            world.step(dt_s, &refs);
-            if sim_elapsed_ns >= next_capture_sim_ns {
-                next_capture_sim_ns += frame_period_ns;
-                frame_no += 1;
-                let mut truth = world.truth();
-                truth.frame_no = frame_no;
-                truth.capture_ns = now;
-                for (robot, frame) in truth.ours.iter_mut().zip(command_frames).take(team_size) {
-                    robot.command_frame_no = frame;
-                }
-                for (byte, command) in truth.command.iter_mut().zip(commands).take(team_size) {
-                    *byte = command;
-                }
-                safety.record_capture(frame_no as u32, now);
-                let drop_per_mille = faults.camera_drop_per_mille(now);
-                let dropped = drop_per_mille > 0 && hit(drop_per_mille, camera_drop_rng.next_u64());
-                if dropped {
-                    // Not rendered either way; the camera thread still publishes the truth.
-                    frames_dropped_fault += 1;
-                    let _ = capture_tx.try_send((truth, true));
-                } else if capture_tx.try_send((truth, false)).is_err() {
-                    frames_dropped += 1;
-                }
-            }
-        }
-        if sim_elapsed_ns + 10 * step_ns < wall_elapsed {
-            // Too far behind to catch up: let simulated time slip rather than burst.
-            sim_elapsed_ns = wall_elapsed - step_ns;
-        }
-        let game = world.game_state();
-        if game.phase != last_phase || now - last_telemetry >= TELEMETRY_PERIOD_NS {
-            last_phase = game.phase;
-            let _ = game_pub.publish(GameState { t_ns: now, ..game });
-        }
-        if now - last_telemetry >= TELEMETRY_PERIOD_NS {
-            last_telemetry = now;
-            let stats = periodic.stats();
-            telemetry.t_ns = now;
-            telemetry.physics_steps = sim_elapsed_ns / step_ns;
-            telemetry.physics_overruns = stats.overruns;
-            telemetry.frames_rendered = frame_no - frames_dropped - frames_dropped_fault;
-            telemetry.safety_violations = safety.safety_violations();
-            telemetry.stale_drive_max_us = safety.take_stale_drive_max_us();
-            telemetry.frames_dropped = frames_dropped_fault;
-            for (id, fw) in firmware.iter().enumerate().take(team_size) {
-                if let Some(fw) = fw {
-                    telemetry.firmware[id] = fw.counters();
-                }
-            }
-            let _ = telemetry_pub.publish(telemetry);
-        }
-    }
-
-    runtime::alloc::end_steady();
-    rec.finish(monotonic_ns());
-    drop(capture_tx);
-    let rendered = camera_thread
-        .join()
-        .map_err(|_| "camera thread panicked")?
-        .map_err(|e| e.to_string())?;
-    let game = world.game_state();
-    let mut robots = Vec::new();
-    for (id, fw) in firmware.iter_mut().enumerate() {
-        if let Some(fw) = fw {
-            let c = fw.counters();
-            let f = fw.fault_effects();
-            robots.push(serde_json::json!({
-                "id": id,
-                "accepted": c.accepted,
-                "rejected_corrupt": c.rejected_corrupt,
-                "rejected_foreign": c.rejected_foreign,
-                "rejected_stale": c.rejected_stale,
-                "garbage_bytes": c.garbage_bytes,
-                "watchdog_stops": c.watchdog_stops,
-                "ttl_stops": c.ttl_stops,
-                "sessions": c.sessions,
-                "last_frame_no": c.last_frame_no,
-                "fault_bytes_corrupted": f.bytes_corrupted,
-                "fault_connections_dropped": f.connections_dropped,
-                "fault_link_downs": f.link_downs,
-            }));
-            let _ = fw.shutdown();
-        }
-    }
-    drop(firmware);
-    let latency = latency.close()?;
-    Ok(serde_json::json!({
-        "loop": periodic.stats(),
-        "latency": latency,
-        "physics_steps": sim_elapsed_ns / step_ns,
-        "frames_captured": frame_no,
-        "frames_rendered": rendered,
-        "frames_dropped_busy_camera": frames_dropped,
-        "frames_dropped_fault": frames_dropped_fault,
-        "safety_violations": safety.safety_violations(),
-        "faults": fault_log.json(),
-        "score": { "us": game.score_us, "them": game.score_them },
-        "game": {
-            "match_clock_ms": game.match_clock_ms,
-            "free_balls": game.free_balls,
-            "phase": game.phase,
-            "team_ready": team_ready,
+    let frame_period_ns = 1_000_000_000 / cfg.camera.rate_hz as u64;
+    let physics = Physics {
+        world,
+        firmware,
+        faults: Faults::new(simulated),
+        link_faults: [LinkFaults::default(); MAX_TEAM_SIZE],
+        fault_log: FaultLog::default(),
+        fault_server: ipc.server::<FaultRequest, FaultResponse>(names::SIM_FAULTS)?,
+        safety: SafetyMonitor::new(stale_age_ns, violation_age_ns, step_ns),
+        camera_drop_rng,
+        capture_tx: Some(capture_tx),
+        camera_thread: Some(camera_thread),
+        game_pub: ipc.publisher::<GameState>(names::GAME_STATE, Qos::STATE)?,
+        telemetry_pub: ipc.publisher::<SimTelemetry>(names::SIM_TELEMETRY, Qos::STATE)?,
+        control_sub: ipc.subscriber::<ControlStatus>(names::CONTROL_STATUS, Qos::STATE)?,
+        team_size: cfg.game.team_size,
+        step_ns,
+        dt_s: step_ns as f32 * 1e-9,
+        frame_period_ns,
+        started_ns: monotonic_ns(),
+        sim_elapsed_ns: 0,
+        next_capture_sim_ns: frame_period_ns,
+        frame_no: 0,
+        frames_dropped: 0,
+        frames_dropped_fault: 0,
+        frames_rendered: 0,
+        last_telemetry: 0,
+        last_phase: u8::MAX,
+        refs: [[0.0; 2]; MAX_TEAM_SIZE],
+        command_frames: [0; MAX_TEAM_SIZE],
+        commands: [0; MAX_TEAM_SIZE],
+        telemetry: SimTelemetry::default(),
+        team_ready: false,
+        robots: Vec::with_capacity(MAX_TEAM_SIZE),
+    };
+    let spec = Spec {
+        hops: &LOOP_HOPS,
+        loop_hop: Some(H_LOOP),
+        trigger: stage::Trigger {
+            wake: Wake::Poll { period_ns: step_ns },
+            tick: None,
         },
-        "robots": robots,
-    }))
+        latched_by_estop: false,
+    };
+    runner.run(spec, NoInput, physics)
 }
 
 /// Fault requests served, by kind and outcome, for the exit report (fixed size).
@@ -374,26 +467,16 @@ impl FaultLog {
         }
     }
 
-    fn json(&self) -> serde_json::Value {
-        let kinds = [
-            FaultKind::Clear,
-            FaultKind::LinkDrop,
-            FaultKind::LinkFlap,
-            FaultKind::LinkCorrupt,
-            FaultKind::LinkLatency,
-            FaultKind::CameraDrop,
-            FaultKind::PowerCycle,
-        ];
-        let applied: serde_json::Map<String, serde_json::Value> = kinds
-            .iter()
-            .map(|k| (format!("{k:?}"), self.applied[*k as usize].into()))
-            .collect();
-        serde_json::json!({
-            "applied": applied,
-            "refused_unknown_kind": self.refused[1],
-            "refused_no_such_robot": self.refused[2],
-            "refused_bad_parameter": self.refused[3],
-        })
+    fn report(&self) -> FaultsServed {
+        FaultsServed {
+            applied: FaultKind::ALL
+                .iter()
+                .map(|k| (format!("{k:?}"), self.applied[*k as usize]))
+                .collect(),
+            refused_unknown_kind: self.refused[1],
+            refused_no_such_robot: self.refused[2],
+            refused_bad_parameter: self.refused[3],
+        }
     }
 }
 

@@ -1,6 +1,6 @@
 //! `runtime` owns what every service process shares: the iceoryx2 node and typed ports
 //! ([`ipc`]), the loop drivers ([`looping`]), real-time setup ([`rt`]), the strict config
-//! ([`config`]), the counting allocator ([`alloc`]), shutdown signals ([`signals`]), the
+//! ([`config`]), the one way to write a stage ([`stage`]), the counting allocator ([`alloc`]), shutdown signals ([`signals`]), the
 //! common command line of a service ([`args`]), the per-process exit report ([`report`]) and
 //! owner-only files and the check of the stack's own folders ([`security`]), what belongs to
 //! a stack prefix machine-wide: its lock and emergency-stop latch ([`prefix`]), and each
@@ -22,3 +22,4 @@ pub mod security;
 pub mod service;
 pub mod signals;
 pub mod stack_service;
+pub mod stage;

@@ -5,18 +5,7 @@
 
 use shared_types::time::monotonic_ns;
 
-/// Counters of a loop.
-#[derive(Debug, Clone, Copy, Default, serde::Serialize)]
-pub struct LoopStats {
-    /// Ticks run.
-    pub iterations: u64,
-    /// Ticks that woke more than one period late (the missed ticks were skipped).
-    pub overruns: u64,
-    /// Ticks skipped because of overruns.
-    pub skipped_ticks: u64,
-    /// Largest wake-up lateness seen.
-    pub max_lateness_ns: u64,
-}
+pub use shared_types::reports::LoopStats;
 
 /// A fixed-period loop.
 #[derive(Debug)]
@@ -82,9 +71,28 @@ impl Periodic {
     /// Sleeps until the next tick and returns its scheduled time and the wake-up lateness.
     pub fn wait(&mut self) -> (u64, u64) {
         sleep_until(self.next_ns);
-        let now = monotonic_ns();
         let scheduled = self.next_ns;
-        let lateness = now.saturating_sub(scheduled);
+        let lateness = monotonic_ns().saturating_sub(scheduled);
+        self.advance(lateness);
+        (scheduled, lateness)
+    }
+
+    /// The tick due at `now_ns`, if one is (its scheduled time and lateness), for a loop that
+    /// sleeps on something else (an input's event) until [`Periodic::next_deadline_ns`].
+    /// Counts it as [`Periodic::wait`] does: an overrun when a whole period late, the missed
+    /// ticks skipped.
+    pub fn due(&mut self, now_ns: u64) -> Option<(u64, u64)> {
+        if now_ns < self.next_ns {
+            return None;
+        }
+        let scheduled = self.next_ns;
+        let lateness = now_ns - scheduled;
+        self.advance(lateness);
+        Some((scheduled, lateness))
+    }
+
+    /// Counts a tick woken `lateness` after its time and moves to the next one.
+    fn advance(&mut self, lateness: u64) {
         self.stats.iterations += 1;
         self.stats.max_lateness_ns = self.stats.max_lateness_ns.max(lateness);
         if lateness >= self.period_ns {
@@ -95,7 +103,15 @@ impl Periodic {
         } else {
             self.next_ns += self.period_ns;
         }
-        (scheduled, lateness)
+    }
+
+    /// A loop whose first tick is at `first_ns` (for a mock clock).
+    pub fn starting_at(period_ns: u64, first_ns: u64) -> Periodic {
+        Periodic {
+            period_ns: period_ns.max(1),
+            next_ns: first_ns,
+            stats: LoopStats::default(),
+        }
     }
 
     /// The counters so far.

@@ -26,11 +26,17 @@ pub struct Context {
     pub name: String,
 }
 
-/// Runs a service: `body` returns the service's own report fields (a JSON object) or an
-/// error. Never returns.
-pub fn main(
+/// A service body's error meaning "this cannot run as configured" (a policy file that cannot
+/// be used): like a bad config, one line and exit code 2, no exit report.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct BadConfig(pub String);
+
+/// Runs a service: `body` returns the service's own report fields (a struct of
+/// `shared_types::reports`) or an error. Never returns.
+pub fn main<R: serde::Serialize>(
     base_name: &str,
-    body: impl FnOnce(&Context) -> Result<serde_json::Value, Box<dyn std::error::Error>>,
+    body: impl FnOnce(&Context) -> Result<R, Box<dyn std::error::Error>>,
 ) -> ! {
     // Before anything is created: every file of the stack is owner-only.
     crate::security::set_private_umask();
@@ -65,25 +71,31 @@ pub fn main(
     };
     let result = body(&ctx);
     crate::alloc::end_steady();
-    let (code, mut report) = match result {
-        Ok(v) => (0, v),
+    let (code, body, error) = match result {
+        Ok(v) => (0, Some(v), None),
+        Err(e) if e.is::<BadConfig>() => {
+            eprintln!("error: {}: {e}", ctx.name);
+            std::process::exit(EXIT_BAD_CONFIG);
+        }
         Err(e) => {
             eprintln!("error: {}: {e}", ctx.name);
-            (1, serde_json::json!({ "error": e.to_string() }))
+            (1, None, Some(e.to_string()))
         }
     };
-    if let Some(obj) = report.as_object_mut() {
-        obj.insert("name".into(), ctx.name.clone().into());
-        obj.insert("pid".into(), std::process::id().into());
-        obj.insert("exit_code".into(), code.into());
-        obj.insert("steady_allocs".into(), crate::alloc::steady_allocs().into());
-        obj.insert("total_allocs".into(), crate::alloc::total_allocs().into());
-        obj.insert("steady_marked".into(), crate::alloc::is_steady().into());
-        obj.insert(
-            "exempt_threads".into(),
-            crate::alloc::exempt_threads().into(),
-        );
-    }
+    let report = shared_types::reports::ExitReport {
+        body,
+        error,
+        name: ctx.name.clone(),
+        pid: std::process::id(),
+        exit_code: code,
+        steady_allocs: crate::alloc::steady_allocs(),
+        total_allocs: crate::alloc::total_allocs(),
+        steady_marked: crate::alloc::is_steady(),
+        exempt_threads: crate::alloc::exempt_threads()
+            .into_iter()
+            .map(String::from)
+            .collect(),
+    };
     if let Err(e) = crate::report::write_process_report(&ctx.out, &ctx.name, &report) {
         eprintln!("error: {}: cannot write its report: {e}", ctx.name);
     }

@@ -1,15 +1,16 @@
-//! srp-tx's process: slot loop, connection maintenance, status publication.
+//! srp-tx's process, on the stage driver ([`runtime::stage`]): every command from control
+//! wakes it (in immediate mode a new one goes out at once), and its slot of the round-robin
+//! cycle is its tick, in which it carries out the connection machine's actions, streams the
+//! command in hand (or a stop) and publishes its link status.
 
 use std::time::Duration;
 
 use runtime::config::{LinkKind, SrpMode};
 use runtime::ipc::{Ipc, Qos};
-use runtime::latency::{LatencyLog, Recorder};
-use runtime::looping::Periodic;
-use runtime::prefix::Latch;
-use runtime::progress::Reporter;
-use runtime::service::{Context, WarmUp};
+use runtime::service::Context;
+use runtime::stage::{self, Cx, DriverCounts, Sink, Spec, Stage, Tick, Wake};
 use shared_types::hops;
+use shared_types::reports::SrpTxReport;
 use shared_types::services as names;
 use shared_types::time::monotonic_ns;
 use shared_types::{LinkState, LinkStatus, RobotCommand};
@@ -67,27 +68,14 @@ struct Held {
 }
 
 impl Held {
-    /// Takes the newest command, if a new one arrived, stamping its arrival. True if it
-    /// arrived and should go out at once: it comes from a frame not sent yet, or control's
-    /// mode changed (a stop must not wait for the slot, even one that carries the frame
-    /// number of the last command).
-    fn take(
-        &mut self,
-        sub: &runtime::ipc::Subscriber<RobotCommand>,
-        rec: &mut Recorder,
-    ) -> Result<bool, ()> {
-        match sub.latest() {
-            Ok(Some((c, _))) => {
-                let now = monotonic_ns();
-                rec.record(H_CONTROL_TO_TX, now.saturating_sub(c.stamp.publish_ns));
-                let mode_changed = self.command.is_some_and(|old| old.mode != c.mode);
-                self.command = Some(c);
-                self.recv_ns = now;
-                Ok(mode_changed || self.untraced())
-            }
-            Ok(None) => Ok(false),
-            Err(_) => Err(()),
-        }
+    /// Takes a new command that arrived at `now_ns`. True if it should go out at once: it
+    /// comes from a frame not sent yet, or control's mode changed (a stop must not wait for
+    /// the slot, even one that carries the frame number of the last command).
+    fn take(&mut self, c: RobotCommand, now_ns: u64) -> bool {
+        let mode_changed = self.command.is_some_and(|old| old.mode != c.mode);
+        self.command = Some(c);
+        self.recv_ns = now_ns;
+        mode_changed || self.untraced()
     }
 
     /// True while the command in hand was never transmitted.
@@ -134,8 +122,186 @@ fn fail_event(e: &LinkError) -> Event {
     }
 }
 
+/// One robot's transmitter.
+struct TxStage {
+    name: String,
+    robot: u8,
+    spec: LinkSpec,
+    tx: Tx,
+    held: Held,
+    machine: Machine,
+    link: Option<Link>,
+    action: Action,
+    wait_until: u64,
+    status: LinkStatus,
+    status_out: Box<dyn Sink<LinkStatus>>,
+    last_status_ns: u64,
+    stop_frames: u64,
+    goodbye_frames: u32,
+    immediate: bool,
+    max_age_ns: u64,
+    stall: Duration,
+    mode: &'static str,
+}
+
+impl TxStage {
+    /// Writes the frame for the command in hand (or a stop) to the link, and traces it; a
+    /// failure goes to the connection machine.
+    fn send(&mut self, cx: &mut Cx) {
+        if self.machine.state() != LinkState::Connected {
+            return;
+        }
+        let Some(link) = self.link.as_mut() else {
+            return;
+        };
+        let start = monotonic_ns();
+        let held = &mut self.held;
+        let o = outgoing(held.command.as_ref(), start, self.max_age_ns, held.latched);
+        let bytes = self.tx.frame(o, false);
+        if let Err(e) = link.write_frame(bytes, self.stall) {
+            self.action = self.machine.handle(fail_event(&e));
+            return;
+        }
+        let done = monotonic_ns();
+        cx.record(H_WRITE, done - start);
+        self.status.frames_sent += 1;
+        self.status.bytes_sent += srp::FRAME_LEN as u64;
+        self.status.last_frame_no = o.frame_no;
+        if o.stop {
+            self.stop_frames += 1;
+        }
+        if let Some(c) = held.command.filter(|_| held.untraced()) {
+            // The first transmission of a command computed from this frame.
+            held.traced_frame = c.stamp.frame_no as u32;
+            cx.record(H_SLOT_WAIT, start.saturating_sub(held.recv_ns));
+            if c.stamp.frame_no != 0 {
+                cx.record(H_END_TO_END, done.saturating_sub(c.stamp.capture_ns));
+            }
+        }
+    }
+
+    /// Carries out what the connection machine asked for, feeding back what happened.
+    fn maintain(&mut self, now: u64) {
+        loop {
+            let event = match self.action {
+                Action::Connect => Some(match Link::open(&self.spec) {
+                    Ok(l) => {
+                        self.link = Some(l);
+                        Event::Connected
+                    }
+                    Err(e) => Event::ConnectFailed(e.fail_kind()),
+                }),
+                Action::BeginSession => {
+                    self.tx.session = random_u32();
+                    self.tx.seq = random_u32();
+                    self.status.connects += 1;
+                    self.status.session_id = self.tx.session;
+                    self.action = Action::None;
+                    None
+                }
+                Action::CloseAndWait(d) | Action::Wait(d) => {
+                    if self.wait_until == 0 {
+                        self.link = None;
+                        self.status.failures += 1;
+                        self.wait_until = now + d.as_nanos() as u64;
+                    }
+                    if now >= self.wait_until {
+                        self.wait_until = 0;
+                        Some(Event::BackoffElapsed)
+                    } else {
+                        None
+                    }
+                }
+                Action::None | Action::CloseGracefully | Action::Close => None,
+            };
+            match event {
+                Some(ev) => self.action = self.machine.handle(ev),
+                None => break,
+            }
+        }
+    }
+}
+
+impl Stage for TxStage {
+    type In = RobotCommand;
+    type Report = SrpTxReport;
+
+    fn on_wake(&mut self, cx: &mut Cx) {
+        if cx.latched() && !self.held.latched {
+            eprintln!(
+                "{}: the emergency stop is latched; sending only stop frames until it is released",
+                self.name
+            );
+        }
+        self.held.latched = cx.latched();
+    }
+
+    fn on_input(&mut self, cx: &mut Cx, c: RobotCommand, _skipped: u32) {
+        cx.record(
+            H_CONTROL_TO_TX,
+            cx.now_ns().saturating_sub(c.stamp.publish_ns),
+        );
+        let at_once = self.held.take(c, cx.now_ns());
+        // In the slot it goes out anyway.
+        if self.immediate && at_once && cx.tick().is_none() {
+            self.send(cx);
+        }
+    }
+
+    fn on_tick(&mut self, cx: &mut Cx) {
+        let now = cx.now_ns();
+        self.maintain(now);
+        // Stream in our slot.
+        self.send(cx);
+        let state = self.machine.state() as u8;
+        if state != self.status.state || now - self.last_status_ns >= STATUS_PERIOD_NS {
+            self.status.state = state;
+            self.status.t_ns = now;
+            self.last_status_ns = now;
+            let _ = cx.count(self.status_out.send(self.status));
+        }
+    }
+
+    fn on_stop(&mut self, _now_ns: u64) -> Result<(), Box<dyn std::error::Error>> {
+        // Shutdown: stop frames, then one closing frame, then close.
+        if self.machine.handle(Event::Shutdown) == Action::CloseGracefully {
+            if let Some(l) = self.link.as_mut() {
+                let stop = crate::Outgoing::stop(
+                    self.status.last_frame_no,
+                    srp::MODE_NONE,
+                    monotonic_ns(),
+                );
+                for i in 0..3 {
+                    let bytes = self.tx.frame(stop, i == 2);
+                    if l.write_frame(bytes, self.stall).is_ok() {
+                        self.goodbye_frames += 1;
+                    }
+                }
+            }
+        }
+        self.link = None;
+        self.status.state = self.machine.state() as u8;
+        self.status.t_ns = monotonic_ns();
+        let _ = self.status_out.send(self.status);
+        Ok(())
+    }
+
+    fn report(&mut self, counts: &DriverCounts) -> SrpTxReport {
+        SrpTxReport {
+            counts: counts.stage,
+            robot: self.robot,
+            frames_sent: self.status.frames_sent,
+            stop_frames: self.stop_frames,
+            goodbye_frames: self.goodbye_frames,
+            connects: self.status.connects,
+            failures: self.status.failures,
+            mode: self.mode.to_string(),
+        }
+    }
+}
+
 /// Runs one robot's transmitter until shutdown.
-pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error>> {
+pub fn run(ctx: &Context) -> Result<SrpTxReport, Box<dyn std::error::Error>> {
     let cfg = &ctx.config;
     let id = ctx.robot.ok_or("srp-tx needs --robot ID")?;
     let robot = cfg
@@ -146,7 +312,7 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
         runtime::rt::RtRequest::from_config(cfg, robot.cpu),
     );
     let endpoint = cfg.endpoint_path(robot);
-    let spec = match robot.link {
+    let link_spec = match robot.link {
         LinkKind::Unix => LinkSpec::Unix(endpoint),
         LinkKind::Serial => LinkSpec::Serial {
             path: endpoint,
@@ -154,233 +320,57 @@ pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error
         },
     };
     let ipc = Ipc::new(&cfg.stack.prefix, &ctx.name)?;
-    let cmd_sub = ipc.subscriber::<RobotCommand>(&names::robot_command(id), Qos::STATE)?;
-    let status_pub = ipc.publisher::<LinkStatus>(&names::link_status(id), Qos::STATE)?;
-    let mut progress = Reporter::new(&ipc, &ctx.name)?;
-    // Checked before the first frame, and on every slot: while the stop is latched this
-    // transmitter sends only stops, whatever control says.
-    let latch = Latch::new(&cfg.stack.prefix, &ctx.name);
-
+    let commands = ipc.subscriber::<RobotCommand>(&names::robot_command(id), Qos::STATE)?;
     let cycle_ns = (cfg.srp.cycle_ms * 1e6) as u64;
     let slot_index = cfg.robots.iter().position(|r| r.id == id).unwrap_or(0) as u64;
     let slot_ns = cycle_ns / cfg.game.team_size as u64;
-    let max_age_ns = (cfg.control.max_command_age_ms * 1e6) as u64;
-    let stall = Duration::from_nanos((cfg.srp.stall_timeout_ms * 1e6) as u64);
-    let mut periodic = Periodic::with_phase(cycle_ns, slot_index * slot_ns);
-    let immediate = cfg.srp.mode == SrpMode::Immediate;
-    let latency = LatencyLog::create(&ctx.out, &ctx.name)?;
-    let mut rec = latency.recorder(&HOPS)?;
-
     let mut machine = Machine::new(random_u32() as u64 | 1);
-    let mut link: Option<Link> = None;
-    let mut action = machine.handle(Event::Start);
-    let mut wait_until = 0u64;
-    let mut tx = Tx {
-        port: robot.port,
-        service: robot.service,
-        session: 0,
-        seq: 0,
-        buf: [0; srp::FRAME_LEN],
+    let action = machine.handle(Event::Start);
+    let stage = TxStage {
+        name: ctx.name.clone(),
+        robot: id,
+        spec: link_spec,
+        tx: Tx {
+            port: robot.port,
+            service: robot.service,
+            session: 0,
+            seq: 0,
+            buf: [0; srp::FRAME_LEN],
+        },
+        held: Held::default(),
+        machine,
+        link: None,
+        action,
+        wait_until: 0,
+        status: LinkStatus {
+            robot_id: id,
+            ..Default::default()
+        },
+        status_out: Box::new(ipc.publisher::<LinkStatus>(&names::link_status(id), Qos::STATE)?),
+        last_status_ns: 0,
+        stop_frames: 0,
+        goodbye_frames: 0,
+        immediate: cfg.srp.mode == SrpMode::Immediate,
+        max_age_ns: (cfg.control.max_command_age_ms * 1e6) as u64,
+        stall: Duration::from_nanos((cfg.srp.stall_timeout_ms * 1e6) as u64),
+        mode: cfg.srp.mode.as_str(),
     };
-    let mut held = Held {
-        latched: latch.is_set(),
-        ..Held::default()
+    let spec = Spec {
+        hops: &HOPS,
+        loop_hop: Some(H_LOOP),
+        trigger: stage::Trigger {
+            // Every command wakes it; the slot is its tick.
+            wake: Wake::Event {
+                deadline_ns: u64::MAX,
+            },
+            tick: Some(Tick {
+                period_ns: cycle_ns,
+                phase_ns: slot_index * slot_ns,
+            }),
+        },
+        // Checked before the first frame and in every slot: while the stop is latched this
+        // transmitter sends only stops, whatever control says.
+        latched_by_estop: true,
     };
-    if held.latched {
-        eprintln!(
-            "{}: the emergency stop is latched ({}); sending only stop frames until it is released",
-            ctx.name,
-            latch.path().display()
-        );
-    }
-    let mut status = LinkStatus {
-        robot_id: id,
-        ..Default::default()
-    };
-    let mut last_status_ns = 0u64;
-    let (mut stop_frames, mut port_errors) = (0u64, 0u64);
-    let started = monotonic_ns();
-    let mut warm_up = WarmUp::new(ctx, started);
-
-    while !runtime::signals::requested() {
-        // Until the slot: wake on every new command to stamp its arrival and, in immediate
-        // mode, send it at once.
-        loop {
-            let now = monotonic_ns();
-            let slot = periodic.next_deadline_ns();
-            if now >= slot || runtime::signals::requested() {
-                break;
-            }
-            let woken = cmd_sub.wait(Duration::from_nanos(slot - now));
-            progress.beat(monotonic_ns());
-            if !woken {
-                continue;
-            }
-            match held.take(&cmd_sub, &mut rec) {
-                Ok(true) if immediate => {
-                    if let Some(l) = link
-                        .as_mut()
-                        .filter(|_| machine.state() == LinkState::Connected)
-                    {
-                        if let Err(e) = send(
-                            &mut tx,
-                            l,
-                            &mut held,
-                            &mut status,
-                            &mut stop_frames,
-                            &mut rec,
-                            max_age_ns,
-                            stall,
-                        ) {
-                            action = machine.handle(fail_event(&e));
-                        }
-                    }
-                }
-                Ok(_) => {}
-                Err(()) => port_errors += 1,
-            }
-        }
-        let (_, lateness) = periodic.wait();
-        rec.record_corrected(H_LOOP, lateness, cycle_ns);
-        let now = monotonic_ns();
-        warm_up.tick(now);
-        progress.beat(now);
-        rec.tick(now);
-        held.latched = latch.is_set();
-        if held.take(&cmd_sub, &mut rec).is_err() {
-            port_errors += 1;
-        }
-        // Carry out what the connection machine asked for, feeding back what happened.
-        loop {
-            let event = match action {
-                Action::Connect => Some(match Link::open(&spec) {
-                    Ok(l) => {
-                        link = Some(l);
-                        Event::Connected
-                    }
-                    Err(e) => Event::ConnectFailed(e.fail_kind()),
-                }),
-                Action::BeginSession => {
-                    tx.session = random_u32();
-                    tx.seq = random_u32();
-                    status.connects += 1;
-                    status.session_id = tx.session;
-                    action = Action::None;
-                    None
-                }
-                Action::CloseAndWait(d) | Action::Wait(d) => {
-                    if wait_until == 0 {
-                        link = None;
-                        status.failures += 1;
-                        wait_until = now + d.as_nanos() as u64;
-                    }
-                    if now >= wait_until {
-                        wait_until = 0;
-                        Some(Event::BackoffElapsed)
-                    } else {
-                        None
-                    }
-                }
-                Action::None | Action::CloseGracefully | Action::Close => None,
-            };
-            match event {
-                Some(ev) => action = machine.handle(ev),
-                None => break,
-            }
-        }
-        // Stream in our slot.
-        if machine.state() == LinkState::Connected {
-            if let Some(l) = link.as_mut() {
-                if let Err(e) = send(
-                    &mut tx,
-                    l,
-                    &mut held,
-                    &mut status,
-                    &mut stop_frames,
-                    &mut rec,
-                    max_age_ns,
-                    stall,
-                ) {
-                    action = machine.handle(fail_event(&e));
-                }
-            }
-        }
-        let state = machine.state() as u8;
-        if state != status.state || now - last_status_ns >= STATUS_PERIOD_NS {
-            status.state = state;
-            status.t_ns = now;
-            last_status_ns = now;
-            if status_pub.publish(status).is_err() {
-                port_errors += 1;
-            }
-        }
-    }
-
-    runtime::alloc::end_steady();
-    rec.finish(monotonic_ns());
-    let latency = latency.close()?;
-    // Shutdown: stop frames, then one closing frame, then close.
-    let mut goodbye_frames = 0u32;
-    if machine.handle(Event::Shutdown) == Action::CloseGracefully {
-        if let Some(l) = link.as_mut() {
-            let stop = crate::Outgoing::stop(status.last_frame_no, srp::MODE_NONE, monotonic_ns());
-            for i in 0..3 {
-                let bytes = tx.frame(stop, i == 2);
-                if l.write_frame(bytes, stall).is_ok() {
-                    goodbye_frames += 1;
-                }
-            }
-        }
-    }
-    drop(link);
-    status.state = machine.state() as u8;
-    status.t_ns = monotonic_ns();
-    let _ = status_pub.publish(status);
-    Ok(serde_json::json!({
-        "robot": id,
-        "loop": periodic.stats(),
-        "frames_sent": status.frames_sent,
-        "stop_frames": stop_frames,
-        "goodbye_frames": goodbye_frames,
-        "connects": status.connects,
-        "failures": status.failures,
-        "port_errors": port_errors,
-        "mode": cfg.srp.mode.as_str(),
-        "latency": latency,
-    }))
-}
-
-/// Writes the frame for the command in hand (or a stop) to the link, and traces it.
-#[allow(clippy::too_many_arguments)]
-fn send(
-    tx: &mut Tx,
-    link: &mut Link,
-    held: &mut Held,
-    status: &mut LinkStatus,
-    stop_frames: &mut u64,
-    rec: &mut Recorder,
-    max_age_ns: u64,
-    stall: Duration,
-) -> Result<(), LinkError> {
-    let start = monotonic_ns();
-    let o = outgoing(held.command.as_ref(), start, max_age_ns, held.latched);
-    let bytes = tx.frame(o, false);
-    link.write_frame(bytes, stall)?;
-    let done = monotonic_ns();
-    rec.record(H_WRITE, done - start);
-    status.frames_sent += 1;
-    status.bytes_sent += srp::FRAME_LEN as u64;
-    status.last_frame_no = o.frame_no;
-    if o.stop {
-        *stop_frames += 1;
-    }
-    if let Some(c) = held.command.filter(|_| held.untraced()) {
-        // The first transmission of a command computed from this frame.
-        held.traced_frame = c.stamp.frame_no as u32;
-        rec.record(H_SLOT_WAIT, start.saturating_sub(held.recv_ns));
-        if c.stamp.frame_no != 0 {
-            rec.record(H_END_TO_END, done.saturating_sub(c.stamp.capture_ns));
-        }
-    }
-    Ok(())
+    stage::run(ctx, &ipc, spec, commands, stage)
 }

@@ -21,6 +21,7 @@ use std::path::{Path, PathBuf};
 
 use learning::PolicyFileError;
 use runtime::config::StackConfig;
+use shared_types::reports::{ByDefenderPosition, ByFormation, PolicyReport};
 
 use crate::learned::{
     policy_paths, Choice, FormationPolicy, LearnParams, LearnerRole, PolicyOptions, Rewards,
@@ -118,45 +119,37 @@ pub fn report(
     cfg: &StackConfig,
     policy: &FormationPolicy,
     saved: &Result<Vec<PathBuf>, String>,
-) -> serde_json::Value {
+) -> PolicyReport {
     let s = policy.stats();
     let source = &cfg.strategy.policy;
-    let mut v = serde_json::json!({
-        "source": if source.as_os_str().is_empty() {
-            serde_json::Value::Null
-        } else {
-            source.display().to_string().into()
+    let (saved, save_error) = match saved {
+        Ok(files) if files.is_empty() => (None, None),
+        Ok(files) => (
+            Some(files.iter().map(|p| p.display().to_string()).collect()),
+            None,
+        ),
+        Err(e) => (None, Some(e.clone())),
+    };
+    PolicyReport {
+        source: (!source.as_os_str().is_empty()).then(|| source.display().to_string()),
+        algorithm: policy.algo().map(|a| a.name().to_string()),
+        learn_online: cfg.strategy.learn_online,
+        decisions: s.decisions,
+        transitions: s.transitions,
+        attacker_changes: s.attacker_changes,
+        formations: ByFormation {
+            attack: s.formations[0],
+            normal: s.formations[1],
+            defense: s.formations[2],
         },
-        "algorithm": policy.algo().map(|a| a.name()),
-        "learn_online": cfg.strategy.learn_online,
-        "decisions": s.decisions,
-        "transitions": s.transitions,
-        "attacker_changes": s.attacker_changes,
-        "formations": {
-            "attack": s.formations[0], "normal": s.formations[1], "defense": s.formations[2],
+        defender_positions: ByDefenderPosition {
+            left: s.defender_positions[0],
+            middle: s.defender_positions[1],
+            right: s.defender_positions[2],
         },
-        "defender_positions": {
-            "left": s.defender_positions[0],
-            "middle": s.defender_positions[1],
-            "right": s.defender_positions[2],
-        },
-    });
-    if let Some(obj) = v.as_object_mut() {
-        match saved {
-            Ok(files) if files.is_empty() => {
-                obj.insert("saved".into(), serde_json::Value::Null);
-            }
-            Ok(files) => {
-                let files: Vec<String> = files.iter().map(|p| p.display().to_string()).collect();
-                obj.insert("saved".into(), files.into());
-            }
-            Err(e) => {
-                obj.insert("saved".into(), serde_json::Value::Null);
-                obj.insert("save_error".into(), e.clone().into());
-            }
-        }
+        saved,
+        save_error,
     }
-    v
 }
 
 #[cfg(test)]
@@ -186,9 +179,9 @@ mod tests {
         assert_eq!(p.algo(), None);
         assert_eq!(p.choice(), Choice::DEFAULT);
         let r = report(&config(), &p, &Ok(Vec::new()));
-        assert_eq!(r["source"], serde_json::Value::Null);
-        assert_eq!(r["algorithm"], serde_json::Value::Null);
-        assert_eq!(r["learn_online"], false);
+        assert_eq!(r.source, None);
+        assert_eq!(r.algorithm, None);
+        assert!(!r.learn_online);
     }
 
     #[test]

@@ -1,24 +1,23 @@
-//! strategy's process: detections in, team commands out. The helpers' formation and the
-//! defender's position come from the policy of `[strategy]` ([`crate::deploy`]), consulted
-//! after every frame as in the headless trainer.
+//! strategy's process: detections in, team commands out, on the stage driver
+//! ([`runtime::stage`]). The helpers' formation and the defender's position come from the
+//! policy of `[strategy]` ([`crate::deploy`]), consulted after every frame as in the headless
+//! trainer.
 
-use std::time::Duration;
+use std::path::PathBuf;
 
-use runtime::config::{Trigger, EXIT_BAD_CONFIG};
 use runtime::ipc::{Ipc, Qos};
-use runtime::latency::LatencyLog;
-use runtime::looping::{LoopStats, Periodic};
-use runtime::progress::Reporter;
-use runtime::service::{Context, WarmUp};
+use runtime::service::{BadConfig, Context};
+use runtime::stage::{self, Cx, DriverCounts, Sink, Source, Spec, Stage, Wake};
 use shared_types::hops;
+use shared_types::reports::{ByDefenderPosition, ByFormation, StrategyReport};
 use shared_types::services as names;
-use shared_types::time::monotonic_ns;
 use shared_types::{ControlStatus, Detections, GameState, TeamCommand};
 
+use crate::learned::FormationPolicy;
 use crate::{Strategy, StrategyConfig};
 
 /// What strategy records; the indices below name them.
-static HOPS: [&str; 3] = [
+pub static HOPS: [&str; 3] = [
     hops::VISION_TO_STRATEGY,
     hops::STRATEGY,
     hops::LOOP_STRATEGY_POLL,
@@ -27,125 +26,168 @@ const H_IN: usize = 0;
 const H_PROCESS: usize = 1;
 const H_POLL: usize = 2;
 
-/// Runs strategy until shutdown.
-pub fn run(ctx: &Context) -> Result<serde_json::Value, Box<dyn std::error::Error>> {
-    let cfg = &ctx.config;
+/// How strategy's loop wakes, from `[strategy]`.
+pub fn spec(cfg: &runtime::config::StackConfig) -> Spec {
     let s = &cfg.strategy;
-    runtime::rt::apply(&ctx.name, runtime::rt::RtRequest::from_config(cfg, s.cpu));
-    let strategy_cfg = StrategyConfig {
-        geometry: cfg.geometry(),
-        team_size: cfg.game.team_size,
-        max_speed_mm_s: cfg.control.max_speed_mm_s,
-    };
-    strategy_cfg.validate()?;
-    // The policy is refused before any port exists, like a bad config.
-    let mut policy = match crate::deploy::load(cfg) {
-        Ok(p) => p,
-        Err(e) => {
-            eprintln!("error: {}: {e}", ctx.name);
-            std::process::exit(EXIT_BAD_CONFIG);
-        }
-    };
-    let mut strategy = Strategy::new(strategy_cfg);
-    strategy.set_choice(policy.choice());
-    let ipc = Ipc::new(&cfg.stack.prefix, &ctx.name)?;
-    let det_sub = ipc.subscriber::<Detections>(names::DETECTIONS, Qos::STREAM)?;
-    let game_sub = ipc.subscriber::<GameState>(names::GAME_STATE, Qos::STATE)?;
-    let control_sub = ipc.subscriber::<ControlStatus>(names::CONTROL_STATUS, Qos::STATE)?;
-    let team_pub = ipc.publisher::<TeamCommand>(names::TEAM_COMMAND, Qos::STREAM)?;
-    let deadline = Duration::from_nanos((s.deadline_ms * 1e6) as u64);
-    let poll_ns = (s.poll_period_ms * 1e6) as u64;
-    let mut progress = Reporter::new(&ipc, &ctx.name)?;
-    let latency = LatencyLog::create(&ctx.out, &ctx.name)?;
-    let mut rec = latency.recorder(&HOPS)?;
-    let mut poll = Periodic::new(poll_ns);
-    let started = monotonic_ns();
-    let mut warm_up = WarmUp::new(ctx, started);
-    let mut stats = LoopStats::default();
-    let mut game = GameState::default();
-    let mut in_play_mask = 0u8;
-    let (mut decided, mut skipped, mut deadline_misses, mut port_errors) = (0u64, 0u64, 0u64, 0u64);
-    let mut formation_frames = [0u64; 3];
-    let mut defender_frames = [0u64; 3];
-    let mut attacker_changes = 0u64;
+    Spec {
+        hops: &HOPS,
+        loop_hop: Some(H_POLL),
+        trigger: stage::Trigger {
+            wake: Wake::from_config(s.trigger, s.poll_period_ms, s.deadline_ms),
+            tick: None,
+        },
+        latched_by_estop: false,
+    }
+}
 
-    while !runtime::signals::requested() {
-        match s.trigger {
-            Trigger::Event => {
-                if !det_sub.wait(deadline) {
-                    deadline_misses += 1;
-                }
-            }
-            Trigger::Poll => {
-                let (_, late) = poll.wait();
-                rec.record_corrected(H_POLL, late, poll_ns);
-            }
-        }
-        stats.iterations += 1;
-        let recv_ns = monotonic_ns();
-        warm_up.tick(recv_ns);
-        progress.beat(recv_ns);
-        rec.tick(recv_ns);
-        if let Ok(Some((g, _))) = game_sub.latest() {
-            game = g;
-        }
-        if let Ok(Some((c, _))) = control_sub.latest() {
-            in_play_mask = c.in_play_mask;
-        }
-        let (det, dropped) = match det_sub.latest() {
-            Ok(Some(d)) => d,
-            Ok(None) => continue,
-            Err(_) => {
-                port_errors += 1;
-                continue;
-            }
+/// The strategy stage: one team command per detection message.
+pub struct StrategyStage {
+    strategy: Strategy,
+    policy: FormationPolicy,
+    game_in: Box<dyn Source<GameState>>,
+    control_in: Box<dyn Source<ControlStatus>>,
+    out: Box<dyn Sink<TeamCommand>>,
+    game: GameState,
+    in_play_mask: u8,
+    decided: u64,
+    skipped: u64,
+    attacker_changes: u64,
+    formation_frames: [u64; 3],
+    defender_frames: [u64; 3],
+    /// Where to save what was learnt at the end, and what saving gave.
+    save_to: PathBuf,
+    saved: Result<Vec<PathBuf>, String>,
+    config: runtime::config::StackConfig,
+}
+
+impl StrategyStage {
+    /// The stage playing by `policy`, reading game state and control's status from the
+    /// sources and writing team commands to `out`.
+    pub fn new(
+        config: &runtime::config::StackConfig,
+        policy: FormationPolicy,
+        game_in: Box<dyn Source<GameState>>,
+        control_in: Box<dyn Source<ControlStatus>>,
+        out: Box<dyn Sink<TeamCommand>>,
+    ) -> Result<StrategyStage, Box<dyn std::error::Error>> {
+        let strategy_cfg = StrategyConfig {
+            geometry: config.geometry(),
+            team_size: config.game.team_size,
+            max_speed_mm_s: config.control.max_speed_mm_s,
         };
-        skipped += dropped as u64;
-        rec.record(H_IN, recv_ns.saturating_sub(det.stamp.publish_ns));
-        let mut cmd = strategy.decide(&det, &game, in_play_mask);
-        if strategy.attacker_changed() {
-            attacker_changes += 1;
+        strategy_cfg.validate()?;
+        let mut strategy = Strategy::new(strategy_cfg);
+        strategy.set_choice(policy.choice());
+        Ok(StrategyStage {
+            strategy,
+            policy,
+            game_in,
+            control_in,
+            out,
+            game: GameState::default(),
+            in_play_mask: 0,
+            decided: 0,
+            skipped: 0,
+            attacker_changes: 0,
+            formation_frames: [0; 3],
+            defender_frames: [0; 3],
+            save_to: config.strategy.save_policy.clone(),
+            saved: Ok(Vec::new()),
+            config: config.clone(),
+        })
+    }
+}
+
+impl Stage for StrategyStage {
+    type In = Detections;
+    type Report = StrategyReport;
+
+    fn on_wake(&mut self, cx: &mut Cx) {
+        let now = cx.now_ns();
+        if let Some(g) = cx.count(self.game_in.latest(now)).flatten() {
+            self.game = g;
+        }
+        if let Some(c) = cx.count(self.control_in.latest(now)).flatten() {
+            self.in_play_mask = c.in_play_mask;
+        }
+    }
+
+    fn on_input(&mut self, cx: &mut Cx, det: Detections, skipped: u32) {
+        let recv_ns = cx.now_ns();
+        self.skipped += u64::from(skipped);
+        cx.record(H_IN, recv_ns.saturating_sub(det.stamp.publish_ns));
+        let mut cmd = self.strategy.decide(&det, &self.game, self.in_play_mask);
+        if self.strategy.attacker_changed() {
+            self.attacker_changes += 1;
         }
         // A new formation and defender position only when the attacker changed hands (the
         // policy's rule); they take effect from the next frame.
-        let choice = policy.on_frame(&det, &game, strategy.last_assignment());
-        strategy.set_choice(choice);
-        formation_frames[(cmd.formation as usize).min(2)] += 1;
-        defender_frames[(cmd.defender_position as usize).min(2)] += 1;
+        let choice = self
+            .policy
+            .on_frame(&det, &self.game, self.strategy.last_assignment());
+        self.strategy.set_choice(choice);
+        self.formation_frames[usize::from(cmd.formation).min(2)] += 1;
+        self.defender_frames[usize::from(cmd.defender_position).min(2)] += 1;
         cmd.stamp.recv_ns = recv_ns;
-        cmd.stamp.publish_ns = monotonic_ns();
-        rec.record(H_PROCESS, cmd.stamp.publish_ns - recv_ns);
-        match team_pub.publish(cmd) {
-            Ok(_) => decided += 1,
-            Err(_) => port_errors += 1,
+        cmd.stamp.publish_ns = cx.clock_ns();
+        cx.record(H_PROCESS, cmd.stamp.publish_ns - recv_ns);
+        if cx.count(self.out.send(cmd)).is_some() {
+            self.decided += 1;
         }
     }
-    runtime::alloc::end_steady();
-    rec.finish(monotonic_ns());
-    let latency = latency.close()?;
-    let save = &s.save_policy;
-    let saved = if save.as_os_str().is_empty() {
-        Ok(Vec::new())
-    } else {
-        crate::deploy::save(&policy, save).map_err(|e| {
-            eprintln!("error: {}: strategy.save_policy: {e}", ctx.name);
-            e.to_string()
-        })
-    };
-    Ok(serde_json::json!({
-        "loop": stats,
-        "latency": latency,
-        "commands": decided,
-        "detections_skipped": skipped,
-        "deadline_misses": deadline_misses,
-        "port_errors": port_errors,
-        "attacker_changes": attacker_changes,
-        "formation_frames": {
-            "attack": formation_frames[0], "normal": formation_frames[1], "defense": formation_frames[2],
-        },
-        "defender_position_frames": {
-            "left": defender_frames[0], "middle": defender_frames[1], "right": defender_frames[2],
-        },
-        "policy": crate::deploy::report(cfg, &policy, &saved),
-    }))
+
+    fn on_stop(&mut self, _now_ns: u64) -> Result<(), Box<dyn std::error::Error>> {
+        if !self.save_to.as_os_str().is_empty() {
+            // A failed save is reported (`save_error`), not a failed run.
+            self.saved = crate::deploy::save(&self.policy, &self.save_to).map_err(|e| {
+                eprintln!("error: strategy.save_policy: {e}");
+                e.to_string()
+            });
+        }
+        Ok(())
+    }
+
+    fn report(&mut self, counts: &DriverCounts) -> StrategyReport {
+        let f = self.formation_frames;
+        let d = self.defender_frames;
+        StrategyReport {
+            counts: counts.stage,
+            commands: self.decided,
+            detections_skipped: self.skipped,
+            deadline_misses: counts.deadline_misses,
+            attacker_changes: self.attacker_changes,
+            formation_frames: ByFormation {
+                attack: f[0],
+                normal: f[1],
+                defense: f[2],
+            },
+            defender_position_frames: ByDefenderPosition {
+                left: d[0],
+                middle: d[1],
+                right: d[2],
+            },
+            policy: crate::deploy::report(&self.config, &self.policy, &self.saved),
+        }
+    }
+}
+
+/// Runs strategy until shutdown.
+pub fn run(ctx: &Context) -> Result<StrategyReport, Box<dyn std::error::Error>> {
+    let cfg = &ctx.config;
+    runtime::rt::apply(
+        &ctx.name,
+        runtime::rt::RtRequest::from_config(cfg, cfg.strategy.cpu),
+    );
+    // The policy is refused before any port exists, like a bad config.
+    let policy = crate::deploy::load(cfg).map_err(|e| BadConfig(e.to_string()))?;
+    let ipc = Ipc::new(&cfg.stack.prefix, &ctx.name)?;
+    let detections = ipc.subscriber::<Detections>(names::DETECTIONS, Qos::STREAM)?;
+    let stage = StrategyStage::new(
+        cfg,
+        policy,
+        Box::new(ipc.subscriber::<GameState>(names::GAME_STATE, Qos::STATE)?),
+        Box::new(ipc.subscriber::<ControlStatus>(names::CONTROL_STATUS, Qos::STATE)?),
+        Box::new(ipc.publisher::<TeamCommand>(names::TEAM_COMMAND, Qos::STREAM)?),
+    )?;
+    stage::run(ctx, &ipc, spec(cfg), detections, stage)
 }

@@ -11,7 +11,7 @@ use hdrhistogram::serialization::Deserializer;
 use hdrhistogram::Histogram;
 
 use super::base64;
-use super::record::LatencyStats;
+use super::record::{parse_stats_comment, LatencyStats};
 
 /// The key under which [`LogContents::tags`] keeps intervals that carry no tag.
 pub const UNTAGGED: &str = "";
@@ -196,7 +196,7 @@ impl LogContents {
             } else if let Some(v) = bracketed(comment, "CoordinatedOmissionCorrected") {
                 self.corrected_tags.insert(v.to_owned());
             } else if comment.starts_with("[LatencyStats: ") {
-                let s = LatencyStats::from_comment(comment).ok_or(SkipReason::Unparseable)?;
+                let s = parse_stats_comment(comment).ok_or(SkipReason::Unparseable)?;
                 self.stats.get_or_insert_with(LatencyStats::default).add(&s);
             }
             return Ok(());

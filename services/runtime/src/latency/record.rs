@@ -75,64 +75,34 @@ pub enum LatencyError {
     WriterPanicked(PathBuf),
 }
 
-/// Counters of one log, summed over all its recorders. Also written as the log's last line
-/// (`#[LatencyStats: ...]`).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-pub struct LatencyStats {
-    /// Interval histograms written to the file.
-    pub intervals_written: u64,
-    /// Interval boundaries at which a hop could not hand over its histogram (no spare back
-    /// from the writer, or its queue full) and kept accumulating into the same interval.
-    pub intervals_merged: u64,
-    /// Values above [`HIGHEST_NS`], recorded as [`HIGHEST_NS`].
-    pub values_saturated: u64,
-    /// Calls with a hop index the recorder does not have (ignored).
-    pub bad_hop: u64,
-    /// Intervals the writer failed to write.
-    pub write_errors: u64,
+pub use shared_types::reports::LatencyStats;
+
+/// The `#[LatencyStats: ...]` comment body: a log's counters, its last line.
+pub(crate) fn stats_comment(s: LatencyStats) -> String {
+    format!(
+        "[LatencyStats: intervals_written={} intervals_merged={} values_saturated={} \
+         bad_hop={} write_errors={}]",
+        s.intervals_written, s.intervals_merged, s.values_saturated, s.bad_hop, s.write_errors
+    )
 }
 
-impl LatencyStats {
-    /// The `#[LatencyStats: ...]` comment body.
-    pub(crate) fn to_comment(self) -> String {
-        format!(
-            "[LatencyStats: intervals_written={} intervals_merged={} values_saturated={} \
-             bad_hop={} write_errors={}]",
-            self.intervals_written,
-            self.intervals_merged,
-            self.values_saturated,
-            self.bad_hop,
-            self.write_errors
-        )
-    }
-
-    /// Parses the body of a `#[LatencyStats: ...]` comment (without `#`).
-    pub(crate) fn from_comment(line: &str) -> Option<LatencyStats> {
-        let body = line.strip_prefix("[LatencyStats: ")?.strip_suffix(']')?;
-        let mut s = LatencyStats::default();
-        for field in body.split(' ') {
-            let (key, value) = field.split_once('=')?;
-            let value: u64 = value.parse().ok()?;
-            match key {
-                "intervals_written" => s.intervals_written = value,
-                "intervals_merged" => s.intervals_merged = value,
-                "values_saturated" => s.values_saturated = value,
-                "bad_hop" => s.bad_hop = value,
-                "write_errors" => s.write_errors = value,
-                _ => {}
-            }
+/// Parses the body of a `#[LatencyStats: ...]` comment (without `#`).
+pub(crate) fn parse_stats_comment(line: &str) -> Option<LatencyStats> {
+    let body = line.strip_prefix("[LatencyStats: ")?.strip_suffix(']')?;
+    let mut s = LatencyStats::default();
+    for field in body.split(' ') {
+        let (key, value) = field.split_once('=')?;
+        let value: u64 = value.parse().ok()?;
+        match key {
+            "intervals_written" => s.intervals_written = value,
+            "intervals_merged" => s.intervals_merged = value,
+            "values_saturated" => s.values_saturated = value,
+            "bad_hop" => s.bad_hop = value,
+            "write_errors" => s.write_errors = value,
+            _ => {}
         }
-        Some(s)
     }
-
-    /// Adds `other` field by field.
-    pub fn add(&mut self, other: &LatencyStats) {
-        self.intervals_written += other.intervals_written;
-        self.intervals_merged += other.intervals_merged;
-        self.values_saturated += other.values_saturated;
-        self.bad_hop += other.bad_hop;
-        self.write_errors += other.write_errors;
-    }
+    Some(s)
 }
 
 #[derive(Default)]
@@ -506,7 +476,7 @@ fn run_writer(
         }
     }
     if let Some(mut log) = log {
-        let line = stats.snapshot().to_comment();
+        let line = stats_comment(stats.snapshot());
         if let Err(e) = log.write_comment(&line) {
             note(e, &mut failures);
         }
@@ -747,8 +717,8 @@ mod tests {
             bad_hop: 3,
             write_errors: 4,
         };
-        let line = s.to_comment();
-        assert_eq!(LatencyStats::from_comment(&line), Some(s));
+        let line = stats_comment(s);
+        assert_eq!(parse_stats_comment(&line), Some(s));
     }
 
     #[test]
