@@ -7,7 +7,7 @@ use shared_types::{Detections, GroundTruth, MAX_TEAM_SIZE};
 const RING: usize = 256;
 
 /// Error percentiles of vision.
-#[derive(Debug, Clone, Copy, Default, serde::Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct VisionError {
     /// Ball position error p99.
     pub ball_mm_p99: f64,

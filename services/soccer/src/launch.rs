@@ -168,7 +168,7 @@ pub fn remove_resources(prefix: &str) -> (usize, usize) {
 }
 
 /// Writes summary.json with the latency sections and prints the summary and the table.
-pub fn write_summary(inputs: summary::Inputs<'_>) -> anyhow::Result<serde_json::Value> {
+pub fn write_summary(inputs: summary::Inputs<'_>) -> anyhow::Result<summary::Summary> {
     let out = inputs.out.to_path_buf();
     let mut s = summary::build(inputs);
     let latency = match crate::latency_report::run_report(&out) {
@@ -178,11 +178,11 @@ pub fn write_summary(inputs: summary::Inputs<'_>) -> anyhow::Result<serde_json::
             None
         }
     };
-    if let (Some(r), Some(obj)) = (&latency, s.as_object_mut()) {
+    if let Some(r) = &latency {
         let mut l = r.summary_json();
         let loops = l.as_object_mut().and_then(|m| m.remove("loops"));
-        obj.insert("loops".into(), loops.unwrap_or_default());
-        obj.insert("latency_us".into(), l);
+        s.loops = loops.and_then(|v| serde_json::from_value(v).ok());
+        s.latency_us = serde_json::from_value(l).ok();
     }
     runtime::report::write_json_atomic(&out.join("summary.json"), &s)?;
     summary::print(&s, &out);

@@ -1,10 +1,18 @@
-//! The run's `summary.json`, built from every process's exit report
-//! (`DIR/proc/<name>.json`), the launcher's own evaluation and its supervision record.
+//! The run's `summary.json` ([`Summary`]), built from every process's exit report
+//! (`DIR/proc/<name>.json`, read as the typed [`shared_types::reports`]), the launcher's own
+//! evaluation and its supervision record. `tests/summary.rs` reads summaries written before
+//! this struct existed and writes them out unchanged.
 
+use std::collections::BTreeMap;
 use std::path::Path;
 
 use runtime::config::StackConfig;
-use serde_json::{json, Value};
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+use shared_types::reports::{
+    ByDefenderPosition, ByFormation, ExitReport, FieldSimReport, MatchReport, Score,
+    StrategyReport, VisionReport,
+};
 use shared_types::GameState;
 
 use crate::evaluate::VisionError;
@@ -32,198 +40,382 @@ pub struct Inputs<'a> {
     pub iceoryx2_files_left: usize,
 }
 
-fn read_report(out: &Path, name: &str) -> Value {
+/// `summary.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    /// Wall time from the first start to the last stop, s.
+    pub duration_s: f64,
+    /// The opposing team.
+    pub opponent: String,
+    /// Robots per team.
+    pub team_size: usize,
+    /// The stack's prefix.
+    pub prefix: String,
+    /// The score.
+    pub score: Score,
+    /// Every service process.
+    pub processes: Vec<ProcessSummary>,
+    /// Camera frames.
+    pub frames: Frames,
+    /// Our robots' firmware counters.
+    pub robots: Vec<RobotSummary>,
+    /// Vision against ground truth.
+    pub vision_error: VisionError,
+    /// Physics steps with a safety violation.
+    pub safety_violations: u64,
+    /// The match as the referee left it (`null` without field-sim's report).
+    #[serde(rename = "match")]
+    pub game: Option<MatchReport>,
+    /// Stopped by a signal.
+    pub interrupted: bool,
+    /// Why the run was stopped early.
+    pub failure: Option<String>,
+    /// Restarts of all services.
+    pub restarts: u32,
+    /// From the stop request to the last service reaped, ms.
+    pub stop_ms: Option<f64>,
+    /// The prefix's emergency stop.
+    pub estop: EStopSummary,
+    /// The supervisor's event log (in the report folder).
+    pub supervisor_events: String,
+    /// The stack's iceoryx2 files.
+    pub iceoryx2: Iceoryx2Summary,
+    /// The formation policy (`null` without strategy's report).
+    pub strategy: Option<StrategySummary>,
+    /// The latency report (absent if it could not be made).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub latency_us: Option<LatencySummary>,
+    /// Each periodic loop's lateness (absent with `latency_us`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub loops: Option<BTreeMap<String, LoopSummary>>,
+}
+
+/// One service process.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ProcessSummary {
+    /// Its name.
+    pub name: String,
+    /// Its last pid.
+    pub pid: u32,
+    /// Its exit code (`null` if it was never reaped).
+    pub exit_code: Option<i32>,
+    /// Its restarts.
+    pub restarts: u32,
+    /// Its steady-state allocations (`null`: not measured).
+    pub steady_allocs: Option<u64>,
+    /// Its exit report exists.
+    pub report: bool,
+}
+
+/// Camera frames.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Frames {
+    /// Rendered by field-sim.
+    pub rendered: u64,
+    /// Processed by vision.
+    pub processed: u64,
+}
+
+/// One robot's firmware counters.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RobotSummary {
+    /// Robot id.
+    pub id: u8,
+    /// Frames accepted.
+    pub accepted: u64,
+    /// Frames rejected, all reasons.
+    pub rejected: u64,
+    /// Watchdog stops.
+    pub watchdog_stops: u64,
+    /// Time-to-live stops.
+    pub ttl_stops: u64,
+    /// Rejected: bad CRC or malformed.
+    pub rejected_corrupt: u64,
+    /// Rejected: another robot's.
+    pub rejected_foreign: u64,
+    /// Rejected: not newer or stale.
+    pub rejected_stale: u64,
+    /// Link sessions.
+    pub sessions: u32,
+}
+
+/// The prefix's emergency stop when the stack started and when it stopped.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct EStopSummary {
+    /// Latched at the start.
+    pub latched_at_start: bool,
+    /// Latched at the end.
+    pub latched_at_end: bool,
+}
+
+/// The stack's iceoryx2 files after the stop.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Iceoryx2Summary {
+    /// Removed.
+    pub files_removed_at_stop: usize,
+    /// Still there.
+    pub files_left: usize,
+}
+
+/// The formation policy's decisions, from strategy's exit report.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StrategySummary {
+    /// The policy file base (`null`: the built-in choice).
+    pub policy: Option<String>,
+    /// Its learning rule.
+    pub algorithm: Option<String>,
+    /// Online learning was on.
+    pub learn_online: bool,
+    /// Choices made.
+    pub decisions: u64,
+    /// Choices by formation.
+    pub formations: ByFormation,
+    /// Choices by defender position.
+    pub defender_positions: ByDefenderPosition,
+    /// Updates learnt online.
+    pub transitions: u64,
+    /// Files written at the end.
+    pub saved: Option<Vec<String>>,
+    /// Why saving failed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub save_error: Option<String>,
+}
+
+/// Percentiles of one hop, µs.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct HopSummary {
+    /// Median.
+    pub p50: f64,
+    /// 90th percentile.
+    pub p90: f64,
+    /// 99th percentile.
+    pub p99: f64,
+    /// 99.9th percentile.
+    pub p999: f64,
+    /// Largest value.
+    pub max: f64,
+    /// Values.
+    pub count: u64,
+}
+
+/// Which hops are corrected for coordinated omission.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct CoordinatedOmission {
+    /// Some are.
+    pub corrected: bool,
+    /// Which.
+    pub tags: Vec<String>,
+    /// The caller declared every value corrected.
+    pub declared_by_caller: bool,
+}
+
+/// What the logs held.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RecordingSummary {
+    /// Interval logs read.
+    pub logs: usize,
+    /// Lines skipped (unreadable).
+    pub skipped_lines: u64,
+    /// Intervals written.
+    pub intervals_written: u64,
+    /// Intervals merged into the next.
+    pub intervals_merged: u64,
+    /// Values above the histograms' range.
+    pub values_saturated: u64,
+}
+
+/// The latency report's section of the summary.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LatencySummary {
+    /// `"us"`.
+    pub unit: String,
+    /// Capture → the robot's frame on the link (`null` if not logged).
+    pub end_to_end: Option<HopSummary>,
+    /// Every hop.
+    pub hops: BTreeMap<String, HopSummary>,
+    /// Coordinated-omission correction.
+    pub coordinated_omission: CoordinatedOmission,
+    /// What the logs held.
+    pub recording: RecordingSummary,
+}
+
+/// A periodic loop's lateness, µs.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct LoopSummary {
+    /// Median lateness.
+    pub p50: f64,
+    /// 99th percentile.
+    pub p99: f64,
+    /// Largest.
+    pub max: f64,
+    /// Iterations.
+    pub count: u64,
+    /// The loop's period.
+    pub period: f64,
+    /// Overruns.
+    pub overruns: u64,
+}
+
+/// The exit report of process `name`, if it wrote one that reads as `T`'s.
+fn read_report<T: DeserializeOwned>(out: &Path, name: &str) -> Option<ExitReport<T>> {
     let path = runtime::report::process_report_path(out, name);
-    std::fs::read(&path)
-        .ok()
-        .and_then(|b| serde_json::from_slice(&b).ok())
-        .unwrap_or(Value::Null)
+    let bytes = std::fs::read(&path).ok()?;
+    serde_json::from_slice(&bytes).ok()
 }
 
-fn u(v: &Value, key: &str) -> u64 {
-    v.get(key).and_then(Value::as_u64).unwrap_or(0)
+/// Whether process `name` wrote an exit report (of any shape).
+fn has_report(out: &Path, name: &str) -> bool {
+    read_report::<serde_json::Value>(out, name).is_some()
 }
 
-/// Builds the summary.
-pub fn build(i: Inputs<'_>) -> Value {
-    let sim = read_report(i.out, "field-sim");
-    let vision = read_report(i.out, "vision");
-    let strategy = read_report(i.out, "strategy");
-    let processes: Vec<Value> = i
+/// Builds the summary (without the latency sections: [`crate::launch::write_summary`] adds
+/// them).
+pub fn build(i: Inputs<'_>) -> Summary {
+    let sim = read_report::<FieldSimReport>(i.out, "field-sim").and_then(|r| r.body);
+    let vision = read_report::<VisionReport>(i.out, "vision").and_then(|r| r.body);
+    let strategy = read_report::<StrategyReport>(i.out, "strategy").and_then(|r| r.body);
+    let processes = i
         .services
         .iter()
         .map(|s| {
-            let r = read_report(i.out, &s.name);
-            json!({
-                "name": s.name,
-                "pid": s.pid,
-                "exit_code": s.exit_code,
-                "restarts": s.restarts,
-                "steady_allocs": r.get("steady_allocs").cloned().unwrap_or(Value::Null),
-                "report": !r.is_null(),
-            })
+            let steady_allocs =
+                read_report::<serde_json::Value>(i.out, &s.name).and_then(|r| r.steady_allocs);
+            ProcessSummary {
+                name: s.name.clone(),
+                pid: s.pid,
+                exit_code: s.exit_code,
+                restarts: s.restarts,
+                steady_allocs,
+                report: has_report(i.out, &s.name),
+            }
         })
         .collect();
-    let score = match sim.get("score") {
-        Some(s) if s.is_object() => s.clone(),
-        _ => {
+    let score = match &sim {
+        Some(s) => s.score,
+        None => {
             let g = i.last_game.unwrap_or_default();
-            json!({"us": g.score_us, "them": g.score_them})
+            Score {
+                us: g.score_us,
+                them: g.score_them,
+            }
         }
     };
-    let robots: Vec<Value> = match sim.get("robots").and_then(Value::as_array) {
-        Some(list) => list
-            .iter()
-            .map(|r| {
-                let rejected =
-                    u(r, "rejected_corrupt") + u(r, "rejected_foreign") + u(r, "rejected_stale");
-                json!({
-                    "id": u(r, "id"),
-                    "accepted": u(r, "accepted"),
-                    "rejected": rejected,
-                    "watchdog_stops": u(r, "watchdog_stops"),
-                    "ttl_stops": u(r, "ttl_stops"),
-                    "rejected_corrupt": u(r, "rejected_corrupt"),
-                    "rejected_foreign": u(r, "rejected_foreign"),
-                    "rejected_stale": u(r, "rejected_stale"),
-                    "sessions": u(r, "sessions"),
-                })
-            })
-            .collect(),
-        None => Vec::new(),
-    };
-    let ve = i.vision_error;
-    json!({
-        "duration_s": (i.wall_s * 1000.0).round() / 1000.0,
-        "opponent": i.config.game.opponent.as_str(),
-        "team_size": i.config.game.team_size,
-        "prefix": i.config.stack.prefix,
-        "score": score,
-        "processes": processes,
-        "frames": {
-            "rendered": u(&sim, "frames_rendered"),
-            "processed": u(&vision, "frames_processed"),
+    let robots = sim
+        .iter()
+        .flat_map(|s| &s.robots)
+        .map(|r| RobotSummary {
+            id: r.id,
+            accepted: r.accepted,
+            rejected: r.rejected_corrupt + r.rejected_foreign + r.rejected_stale,
+            watchdog_stops: r.watchdog_stops,
+            ttl_stops: r.ttl_stops,
+            rejected_corrupt: r.rejected_corrupt,
+            rejected_foreign: r.rejected_foreign,
+            rejected_stale: r.rejected_stale,
+            sessions: r.sessions,
+        })
+        .collect();
+    Summary {
+        duration_s: (i.wall_s * 1000.0).round() / 1000.0,
+        opponent: i.config.game.opponent.as_str().to_string(),
+        team_size: i.config.game.team_size,
+        prefix: i.config.stack.prefix.clone(),
+        score,
+        processes,
+        frames: Frames {
+            rendered: sim.as_ref().map_or(0, |s| s.frames_rendered),
+            processed: vision.as_ref().map_or(0, |v| v.frames_processed),
         },
-        "robots": robots,
-        "vision_error": {
-            "ball_mm_p99": ve.ball_mm_p99,
-            "robot_mm_p99": ve.robot_mm_p99,
-            "heading_deg_p99": ve.heading_deg_p99,
-            "ball_mm_p50": ve.ball_mm_p50,
-            "robot_mm_p50": ve.robot_mm_p50,
-            "heading_deg_p50": ve.heading_deg_p50,
-            "frames_matched": ve.frames_matched,
-            "robots_missed": ve.robots_missed,
-            "robot_samples": ve.robot_samples,
-            "ball_samples": ve.ball_samples,
+        robots,
+        vision_error: i.vision_error,
+        safety_violations: sim.as_ref().map_or(0, |s| s.safety_violations),
+        game: sim.as_ref().map(|s| s.game),
+        interrupted: i.outcome.interrupted,
+        failure: i.outcome.failed.clone(),
+        restarts: i.services.iter().map(|s| s.restarts).sum(),
+        stop_ms: i.outcome.stop_ms.map(|ms| (ms * 10.0).round() / 10.0),
+        estop: EStopSummary {
+            latched_at_start: i.outcome.estop_latched_at_start,
+            latched_at_end: runtime::prefix::Latch::new(&i.config.stack.prefix, "soccer").is_set(),
         },
-        "safety_violations": u(&sim, "safety_violations"),
-        "match": sim.get("game").cloned().unwrap_or(Value::Null),
-        "interrupted": i.outcome.interrupted,
-        "failure": i.outcome.failed,
-        "stop_ms": i.outcome.stop_ms.map(|ms| (ms * 10.0).round() / 10.0),
-        "estop": {
-            "latched_at_start": i.outcome.estop_latched_at_start,
-            "latched_at_end": runtime::prefix::Latch::new(&i.config.stack.prefix, "soccer").is_set(),
+        supervisor_events: crate::supervisor::EVENTS_FILE.to_string(),
+        iceoryx2: Iceoryx2Summary {
+            files_removed_at_stop: i.iceoryx2_files_removed,
+            files_left: i.iceoryx2_files_left,
         },
-        "restarts": i.services.iter().map(|s| s.restarts).sum::<u32>(),
-        "supervisor_events": crate::supervisor::EVENTS_FILE,
-        "iceoryx2": {
-            "files_removed_at_stop": i.iceoryx2_files_removed,
-            "files_left": i.iceoryx2_files_left,
-        },
-        "strategy": strategy_section(&strategy),
-    })
-}
-
-/// The formation policy's decisions, from strategy's exit report (`null` without one).
-fn strategy_section(report: &Value) -> Value {
-    let Some(p) = report.get("policy").filter(|p| p.is_object()) else {
-        return Value::Null;
-    };
-    let mut s = json!({
-        "policy": p.get("source").cloned().unwrap_or(Value::Null),
-        "algorithm": p.get("algorithm").cloned().unwrap_or(Value::Null),
-        "learn_online": p.get("learn_online").cloned().unwrap_or(Value::Null),
-        "decisions": u(p, "decisions"),
-        "formations": p.get("formations").cloned().unwrap_or(Value::Null),
-        "defender_positions": p.get("defender_positions").cloned().unwrap_or(Value::Null),
-        "transitions": u(p, "transitions"),
-        "saved": p.get("saved").cloned().unwrap_or(Value::Null),
-    });
-    if let (Some(e), Some(obj)) = (p.get("save_error"), s.as_object_mut()) {
-        obj.insert("save_error".into(), e.clone());
+        strategy: strategy.map(|s| {
+            let p = s.policy;
+            StrategySummary {
+                policy: p.source,
+                algorithm: p.algorithm,
+                learn_online: p.learn_online,
+                decisions: p.decisions,
+                formations: p.formations,
+                defender_positions: p.defender_positions,
+                transitions: p.transitions,
+                saved: p.saved,
+                save_error: p.save_error,
+            }
+        }),
+        latency_us: None,
+        loops: None,
     }
-    s
 }
 
 /// Prints the score and a short summary.
-pub fn print(s: &Value, out: &Path) {
-    let g = |p: &str| s.pointer(p).cloned().unwrap_or(Value::Null);
+pub fn print(s: &Summary, out: &Path) {
     println!(
         "score: us {} - {} them   ({} opponent, {:.1} s)",
-        g("/score/us"),
-        g("/score/them"),
-        g("/opponent").as_str().unwrap_or("?"),
-        g("/duration_s").as_f64().unwrap_or(0.0)
+        s.score.us, s.score.them, s.opponent, s.duration_s
     );
     println!(
         "frames: {} rendered, {} processed by vision",
-        g("/frames/rendered"),
-        g("/frames/processed")
+        s.frames.rendered, s.frames.processed
     );
     println!(
         "vision error p99: ball {:.1} mm, robots {:.1} mm, heading {:.1} deg",
-        g("/vision_error/ball_mm_p99").as_f64().unwrap_or(0.0),
-        g("/vision_error/robot_mm_p99").as_f64().unwrap_or(0.0),
-        g("/vision_error/heading_deg_p99").as_f64().unwrap_or(0.0)
+        s.vision_error.ball_mm_p99, s.vision_error.robot_mm_p99, s.vision_error.heading_deg_p99
     );
-    if let Some(robots) = s.get("robots").and_then(Value::as_array) {
-        for r in robots {
-            println!(
-                "robot {}: {} frames accepted, {} rejected, {} watchdog stops",
-                r["id"], r["accepted"], r["rejected"], r["watchdog_stops"]
-            );
-        }
-    }
-    if let Some(ps) = s.get("processes").and_then(Value::as_array) {
-        for p in ps {
-            let steady = match &p["steady_allocs"] {
-                Value::Null => "NOT MEASURED (never reached its steady state)".to_string(),
-                v => v.to_string(),
-            };
-            println!(
-                "process {:<10} pid {:<7} exit {:<4} steady allocations {steady}",
-                p["name"].as_str().unwrap_or("?"),
-                p["pid"],
-                p["exit_code"],
-            );
-        }
-    }
-    if let Some(st) = s.get("strategy").filter(|v| v.is_object()) {
-        let n = |p: &str| st.pointer(p).and_then(Value::as_u64).unwrap_or(0);
+    for r in &s.robots {
         println!(
-            "strategy: policy {}, {} decisions: formations attack {} / normal {} / defense {}, defender left {} / middle {} / right {}",
-            st["policy"].as_str().unwrap_or("built-in"),
-            n("/decisions"),
-            n("/formations/attack"),
-            n("/formations/normal"),
-            n("/formations/defense"),
-            n("/defender_positions/left"),
-            n("/defender_positions/middle"),
-            n("/defender_positions/right"),
+            "robot {}: {} frames accepted, {} rejected, {} watchdog stops",
+            r.id, r.accepted, r.rejected, r.watchdog_stops
         );
     }
-    println!("safety violations: {}", g("/safety_violations"));
-    if let Some(ms) = s.get("stop_ms").and_then(Value::as_f64) {
+    for p in &s.processes {
+        let steady = match p.steady_allocs {
+            None => "NOT MEASURED (never reached its steady state)".to_string(),
+            Some(n) => n.to_string(),
+        };
+        let exit = p.exit_code.map_or("null".to_string(), |c| c.to_string());
+        println!(
+            "process {:<10} pid {:<7} exit {exit:<4} steady allocations {steady}",
+            p.name, p.pid,
+        );
+    }
+    if let Some(st) = &s.strategy {
+        println!(
+            "strategy: policy {}, {} decisions: formations attack {} / normal {} / defense {}, defender left {} / middle {} / right {}",
+            st.policy.as_deref().unwrap_or("built-in"),
+            st.decisions,
+            st.formations.attack,
+            st.formations.normal,
+            st.formations.defense,
+            st.defender_positions.left,
+            st.defender_positions.middle,
+            st.defender_positions.right,
+        );
+    }
+    println!("safety violations: {}", s.safety_violations);
+    if let Some(ms) = s.stop_ms {
         println!("stopped in {ms:.0} ms");
     }
-    if g("/estop/latched_at_end") == true {
+    if s.estop.latched_at_end {
         println!(
             "EMERGENCY STOP LATCHED: the robots stay stopped at the next start until `soccer estop --release`"
         );
     }
-    if let Some(f) = s.get("failure").and_then(Value::as_str) {
+    if let Some(f) = &s.failure {
         println!("FAILED: {f}");
     }
     println!("summary: {}", out.join("summary.json").display());

@@ -28,7 +28,7 @@
 //! The scenario also fails on a safety violation, on a stale drive longer than the limit, on
 //! a scenario that began before the stack was in steady play, and on a prefix left latched.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use shared_types::{
     ControlMode, ControlStatus, FirmwareCounters, GroundTruth, LinkState, LinkStatus, SimTelemetry,
     TruthCommand, MAX_TEAM_SIZE,
@@ -117,7 +117,7 @@ pub struct Record {
 }
 
 /// The limits a scenario is judged by (from the stack's config).
-#[derive(Debug, Clone, Copy, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Limits {
     /// Longest stale drive allowed: `srp.watchdog_ms` + one physics step.
     pub stale_drive_ms: f64,
@@ -134,7 +134,7 @@ pub struct Limits {
 }
 
 /// p50 and max of some times, ms.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct Spread {
     /// Median (the lower one of an even count).
     pub p50: Option<f64>,
@@ -164,7 +164,7 @@ fn ms(ns: u64) -> f64 {
 }
 
 /// The verdict of one scenario.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Verdict {
     /// The scenario.
     pub name: String,

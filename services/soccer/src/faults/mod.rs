@@ -25,7 +25,7 @@ use anyhow::Context as _;
 use runtime::config::{OpponentKind, StackConfig, EXIT_BAD_CONFIG};
 use runtime::ipc::Ipc;
 use runtime::prefix::Latch;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use shared_types::time::monotonic_ns;
 use shared_types::{FaultKind, NONE_U8};
 
@@ -504,31 +504,49 @@ impl Harness {
 }
 
 /// The whole campaign's report, `DIR/faults.json`.
-#[derive(Debug, Serialize)]
-struct Report {
-    passed: bool,
-    scenarios: Vec<Verdict>,
-    data_lost: bool,
-    data_problems: Vec<String>,
-    limits: Limits,
-    limits_note: &'static str,
-    not_run: Vec<String>,
-    failure: Option<String>,
-    interrupted: bool,
-    opponent: &'static str,
-    supervision: SupervisionNote,
-    fresh_stacks: u32,
-    wall_s: f64,
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Report {
+    /// Every scenario ran and passed.
+    pub passed: bool,
+    /// Each scenario's verdict.
+    pub scenarios: Vec<Verdict>,
+    /// A report or log of the run is missing or cut short.
+    pub data_lost: bool,
+    /// What is missing.
+    pub data_problems: Vec<String>,
+    /// The limits the scenarios were judged by.
+    pub limits: Limits,
+    /// Where the limits come from.
+    pub limits_note: String,
+    /// Scenarios not run (the run broke).
+    pub not_run: Vec<String>,
+    /// Why the run broke.
+    pub failure: Option<String>,
+    /// Stopped by Ctrl-C.
+    pub interrupted: bool,
+    /// The opposing team.
+    pub opponent: String,
+    /// The supervision settings.
+    pub supervision: SupervisionNote,
+    /// Fresh stacks started because one was not in steady play after a scenario.
+    pub fresh_stacks: u32,
+    /// Wall time, s.
+    pub wall_s: f64,
 }
 
 /// The supervision settings the campaign ran with.
-#[derive(Debug, Serialize)]
-struct SupervisionNote {
-    max_restarts: u32,
-    within_s: f64,
-    hang_timeout_ms: f64,
-    handback_commands: u32,
-    note: &'static str,
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SupervisionNote {
+    /// Restarts allowed in the window.
+    pub max_restarts: u32,
+    /// The window, s.
+    pub within_s: f64,
+    /// The hang timeout, ms.
+    pub hang_timeout_ms: f64,
+    /// Control's hand-back.
+    pub handback_commands: u32,
+    /// Where `max_restarts` comes from.
+    pub note: String,
 }
 
 fn ms(ns: u64) -> f64 {
@@ -763,16 +781,16 @@ fn run(config: &StackConfig, args: &FaultsArgs, scenarios: &[Scenario]) -> anyho
         data_lost,
         data_problems: problems,
         limits,
-        limits_note: "stale_drive_ms = srp.watchdog_ms + one physics step; estop_stop_ms = one SRP cycle + one camera frame (ground truth's resolution); replace_ms = hang_timeout_ms + backoff_max_ms + 1 s for the new process to start and report",
+        limits_note: "stale_drive_ms = srp.watchdog_ms + one physics step; estop_stop_ms = one SRP cycle + one camera frame (ground truth's resolution); replace_ms = hang_timeout_ms + backoff_max_ms + 1 s for the new process to start and report".into(),
         failure: outcome.failed.clone(),
         interrupted: outcome.interrupted,
-        opponent: config.game.opponent.as_str(),
+        opponent: config.game.opponent.as_str().into(),
         supervision: SupervisionNote {
             max_restarts: config.supervision.max_restarts,
             within_s: config.supervision.within_s,
             hang_timeout_ms: config.supervision.hang_timeout_ms,
             handback_commands: config.control.handback_commands,
-            note: "max_restarts is the config's plus one per planned kill and per stall longer than the hang timeout",
+            note: "max_restarts is the config's plus one per planned kill and per stall longer than the hang timeout".into(),
         },
         fresh_stacks,
         wall_s: (wall_s * 10.0).round() / 10.0,
