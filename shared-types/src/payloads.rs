@@ -609,8 +609,24 @@ pub enum FaultKind {
     PowerCycle = 6,
 }
 
+/// What a [`FaultKind`] is applied to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FaultTarget {
+    /// One of our robots (its link or firmware).
+    Robot,
+    /// The camera.
+    Camera,
+    /// One robot, or every robot and the camera ([`NONE_U8`]).
+    RobotOrAll,
+}
+
+/// Largest link latency a [`FaultKind::LinkLatency`] request may add, ms.
+pub const MAX_FAULT_LATENCY_MS: u32 = 10_000;
+
 impl FaultKind {
-    /// Every kind, in wire order.
+    /// Every kind, in wire order (each at its wire value). A kind is added here and in each
+    /// exhaustive `match` the compiler then names: [`FaultKind::name`], its rules below,
+    /// field-sim's `Faults::apply` and the fault grader's detection.
     pub const ALL: [FaultKind; 7] = [
         FaultKind::Clear,
         FaultKind::LinkDrop,
@@ -623,18 +639,78 @@ impl FaultKind {
 
     /// From the wire value.
     pub fn from_u8(v: u8) -> Option<FaultKind> {
-        Some(match v {
-            0 => FaultKind::Clear,
-            1 => FaultKind::LinkDrop,
-            2 => FaultKind::LinkFlap,
-            3 => FaultKind::LinkCorrupt,
-            4 => FaultKind::LinkLatency,
-            5 => FaultKind::CameraDrop,
-            6 => FaultKind::PowerCycle,
-            _ => return None,
-        })
+        Self::ALL.get(usize::from(v)).copied()
+    }
+
+    /// The spelling in fault scenarios and reports (`link-drop`).
+    pub fn name(self) -> &'static str {
+        match self {
+            FaultKind::Clear => "clear",
+            FaultKind::LinkDrop => "link-drop",
+            FaultKind::LinkFlap => "link-flap",
+            FaultKind::LinkCorrupt => "link-corrupt",
+            FaultKind::LinkLatency => "link-latency",
+            FaultKind::CameraDrop => "camera-drop",
+            FaultKind::PowerCycle => "power-cycle",
+        }
+    }
+
+    /// The kind spelled `name`.
+    pub fn from_name(name: &str) -> Option<FaultKind> {
+        Self::ALL.iter().copied().find(|k| k.name() == name)
+    }
+
+    /// What it applies to.
+    pub fn target(self) -> FaultTarget {
+        match self {
+            FaultKind::Clear => FaultTarget::RobotOrAll,
+            FaultKind::CameraDrop => FaultTarget::Camera,
+            FaultKind::LinkDrop
+            | FaultKind::LinkFlap
+            | FaultKind::LinkCorrupt
+            | FaultKind::LinkLatency
+            | FaultKind::PowerCycle => FaultTarget::Robot,
+        }
+    }
+
+    /// Whether it lasts (`duration_ms` > 0) rather than happening once.
+    pub fn lasts(self) -> bool {
+        match self {
+            FaultKind::Clear | FaultKind::PowerCycle => false,
+            FaultKind::LinkDrop
+            | FaultKind::LinkFlap
+            | FaultKind::LinkCorrupt
+            | FaultKind::LinkLatency
+            | FaultKind::CameraDrop => true,
+        }
+    }
+
+    /// The values its `param` may take (`None`: it has no parameter).
+    pub fn param_range(self) -> Option<core::ops::RangeInclusive<u32>> {
+        match self {
+            FaultKind::Clear | FaultKind::LinkDrop | FaultKind::PowerCycle => None,
+            FaultKind::LinkFlap => Some(1..=u32::MAX),
+            FaultKind::LinkCorrupt | FaultKind::CameraDrop => Some(1..=1000),
+            FaultKind::LinkLatency => Some(1..=MAX_FAULT_LATENCY_MS),
+        }
+    }
+
+    /// Whether `duration_ms` and `param` fit the kind.
+    pub fn fits(self, duration_ms: u32, param: u32) -> bool {
+        (!self.lasts() || duration_ms > 0) && self.param_range().is_none_or(|r| r.contains(&param))
     }
 }
+
+const _: () = {
+    let mut i = 0;
+    while i < FaultKind::ALL.len() {
+        assert!(
+            FaultKind::ALL[i] as usize == i,
+            "FaultKind::ALL is in wire order"
+        );
+        i += 1;
+    }
+};
 
 /// A request to field-sim's fault service (`soccer/sim/faults`, request-response).
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]

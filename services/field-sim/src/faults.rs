@@ -22,7 +22,7 @@
 //! itself `duration_ms` after it was applied. `robot` must be a robot of the team whose
 //! firmware this process simulates (a robot on a serial link is a real one).
 
-use shared_types::{FaultKind, FaultRequest, MAX_TEAM_SIZE, NONE_U8};
+use shared_types::{FaultKind, FaultRequest, FaultTarget, MAX_TEAM_SIZE, NONE_U8};
 
 /// Status of a [`shared_types::FaultResponse`].
 pub mod status {
@@ -37,7 +37,7 @@ pub mod status {
 }
 
 /// Largest link latency a request may add, ms.
-pub const MAX_LATENCY_MS: u32 = 10_000;
+pub const MAX_LATENCY_MS: u32 = shared_types::MAX_FAULT_LATENCY_MS;
 
 const MS: u64 = 1_000_000;
 
@@ -111,57 +111,39 @@ impl Faults {
         let until_ns = now_ns.saturating_add(u64::from(req.duration_ms) * MS);
         let robot = usize::from(req.robot);
         let robot_ok = robot < MAX_TEAM_SIZE && self.simulated[robot];
+        let target_ok = match kind.target() {
+            FaultTarget::Robot => robot_ok,
+            FaultTarget::RobotOrAll => robot_ok || req.robot == NONE_U8,
+            FaultTarget::Camera => true,
+        };
+        if !target_ok {
+            return status::NO_SUCH_ROBOT;
+        }
+        if !kind.fits(req.duration_ms, req.param) {
+            return status::BAD_PARAMETER;
+        }
+        let value = |param: u32| Until {
+            value: param,
+            until_ns,
+        };
         match kind {
-            FaultKind::Clear => {
-                if req.robot == NONE_U8 {
-                    self.robots = [RobotFaults::default(); MAX_TEAM_SIZE];
-                    self.camera_drop = Until::default();
-                } else if robot_ok {
-                    self.robots[robot] = RobotFaults::default();
-                } else {
-                    return status::NO_SUCH_ROBOT;
-                }
+            FaultKind::Clear if req.robot == NONE_U8 => {
+                self.robots = [RobotFaults::default(); MAX_TEAM_SIZE];
+                self.camera_drop = Until::default();
             }
-            FaultKind::CameraDrop => {
-                if req.duration_ms == 0 || !(1..=1000).contains(&req.param) {
-                    return status::BAD_PARAMETER;
-                }
-                self.camera_drop = Until {
-                    value: req.param,
-                    until_ns,
-                };
-            }
-            _ if !robot_ok => return status::NO_SUCH_ROBOT,
+            FaultKind::Clear => self.robots[robot] = RobotFaults::default(),
+            FaultKind::CameraDrop => self.camera_drop = value(req.param),
             FaultKind::PowerCycle => self.robots[robot].power_cycle = true,
-            FaultKind::LinkDrop => {
-                if req.duration_ms == 0 {
-                    return status::BAD_PARAMETER;
-                }
-                self.robots[robot].drop_until_ns = until_ns;
-            }
+            FaultKind::LinkDrop => self.robots[robot].drop_until_ns = until_ns,
             FaultKind::LinkFlap => {
-                if req.duration_ms == 0 || req.param == 0 {
-                    return status::BAD_PARAMETER;
-                }
                 self.robots[robot].flap = Flap {
                     start_ns: now_ns,
                     half_ns: u64::from(req.param) * MS,
                     until_ns,
                 };
             }
-            FaultKind::LinkCorrupt => {
-                if req.duration_ms == 0 || !(1..=1000).contains(&req.param) {
-                    return status::BAD_PARAMETER;
-                }
-                self.robots[robot].corrupt = Until {
-                    value: req.param,
-                    until_ns,
-                };
-            }
+            FaultKind::LinkCorrupt => self.robots[robot].corrupt = value(req.param),
             FaultKind::LinkLatency => {
-                if req.duration_ms == 0 || !(1..=MAX_LATENCY_MS).contains(&req.param) {
-                    return status::BAD_PARAMETER;
-                }
                 self.robots[robot].latency = Until {
                     value: u64::from(req.param) * MS,
                     until_ns,
