@@ -19,6 +19,7 @@ pub fn soccer_bin() -> PathBuf {
     let dir = bin_dir();
     for name in [
         "soccer",
+        "soccer-trainer",
         "field-sim",
         "vision",
         "strategy",

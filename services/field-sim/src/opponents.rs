@@ -14,7 +14,7 @@
 //!   behind it on the line to our goal and pushes through, a defender on the ball's line to
 //!   its goal that joins in close to its goal, a goalie that clears slow balls out of its
 //!   goal area, and a back-off for robots that are stuck. It beats `basic` clearly
-//!   (`soccer experiment` measures it; the test is in `services/soccer/tests`).
+//!   (`soccer experiment` measures it; the test is in `services/trainer/tests`).
 
 use core::f32::consts::{FRAC_PI_2, PI};
 use core::fmt;

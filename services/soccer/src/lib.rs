@@ -5,17 +5,17 @@
 //!
 //! It is the only part besides field-sim that opens the ground-truth service, and it does
 //! so only to evaluate; it never sends anything to the robots.
+//!
+//! `soccer train` and `soccer experiment` run the trainer crate's own binary
+//! ([`external`]): the launcher does not link the simulator.
 
 pub mod attach;
 pub mod estop;
 pub mod evaluate;
-pub mod experiment;
+pub mod external;
 pub mod faults;
-pub mod headless;
 pub mod latency_report;
 pub mod launch;
-pub mod plot;
 pub mod summary;
 pub mod supervisor;
 pub mod top;
-pub mod train;

@@ -1,5 +1,6 @@
 //! `soccer`: run the stack.
 
+use std::ffi::OsString;
 use std::path::PathBuf;
 
 use clap::{Parser, Subcommand};
@@ -97,50 +98,23 @@ enum Command {
     },
     /// Train the formation learners headless (field-sim and strategy in one process, no
     /// clock) and write DIR/scores.csv, DIR/policy.*.json, DIR/curve.svg, DIR/summary.json.
+    ///
+    /// Run by the trainer's own binary (`soccer-trainer`), which parses the arguments.
+    #[command(disable_help_flag = true)]
     Train {
-        /// The learning rule.
-        #[arg(long, value_enum)]
-        algo: soccer::train::AlgoArg,
-        /// The opposing team.
-        #[arg(long, value_enum)]
-        opponent: soccer::train::OpponentArg,
-        /// Rounds to play.
-        #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
-        rounds: u32,
-        /// Match clock per round, minutes.
-        #[arg(long, default_value_t = 10.0)]
-        round_minutes: f64,
-        /// Seed of everything (same seed, same scores).
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
-        /// The output folder.
-        #[arg(long)]
-        out: PathBuf,
+        /// Passed through to `soccer-trainer train`.
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<OsString>,
     },
     /// The paper's experiments over several seeds (Fig. 9-11, Table 2, rule-based vs basic)
     /// with 95% confidence intervals: DIR/report.md, figures, per-job scores.
+    ///
+    /// Run by the trainer's own binary (`soccer-trainer`), which parses the arguments.
+    #[command(disable_help_flag = true)]
     Experiment {
-        /// Rounds of each learning curve.
-        #[arg(long, default_value_t = 50, value_parser = clap::value_parser!(u32).range(2..))]
-        rounds: u32,
-        /// Seeds (independent repetitions).
-        #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(2..))]
-        seeds: u32,
-        /// Match clock per round, minutes.
-        #[arg(long, default_value_t = 10.0)]
-        round_minutes: f64,
-        /// Rounds of each team of the trained-vs-untrained comparison (Table 2).
-        #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..))]
-        table2_rounds: u32,
-        /// Match clock per Table 2 round, minutes.
-        #[arg(long, default_value_t = 5.0)]
-        table2_minutes: f64,
-        /// Worker threads (independent jobs; results do not depend on it).
-        #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(1..=64))]
-        workers: u32,
-        /// The output folder.
-        #[arg(long)]
-        out: PathBuf,
+        /// Passed through to `soccer-trainer experiment`.
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<OsString>,
     },
 }
 
@@ -163,6 +137,11 @@ fn main() {
     // Before anything is created: every file of the stack (iceoryx2's in /dev/shm and
     // /tmp/iceoryx2, the lock, reports, logs) is owner-only; the services inherit the mask.
     runtime::security::set_private_umask();
+    // `soccer train …` and `soccer experiment …` are the trainer's: it gets every argument.
+    let argv: Vec<OsString> = std::env::args_os().skip(1).collect();
+    if let Some((sub, args)) = soccer::external::trainer_command(&argv) {
+        std::process::exit(soccer::external::run_trainer(sub, &args));
+    }
     let cli = match Cli::try_parse() {
         Ok(c) => c,
         Err(e) => {
@@ -225,38 +204,10 @@ fn main() {
             opponent,
         }),
         Command::Report { dir } => soccer::latency_report::report_command(&dir),
-        Command::Train {
-            algo,
-            opponent,
-            rounds,
-            round_minutes,
-            seed,
-            out,
-        } => soccer::train::train_command(soccer::train::TrainArgs {
-            algo: algo.into(),
-            opponent: opponent.into(),
-            rounds,
-            round_minutes,
-            seed,
-            out,
-        }),
-        Command::Experiment {
-            rounds,
-            seeds,
-            round_minutes,
-            table2_rounds,
-            table2_minutes,
-            workers,
-            out,
-        } => soccer::experiment::experiment_command(soccer::experiment::ExperimentArgs {
-            rounds,
-            seeds,
-            round_minutes,
-            table2_rounds,
-            table2_minutes,
-            workers: workers as usize,
-            out,
-        }),
+        // Not reached: `main` hands these to the trainer before parsing (above), so that
+        // every argument reaches it untouched.
+        Command::Train { args } => soccer::external::run_trainer("train", &args),
+        Command::Experiment { args } => soccer::external::run_trainer("experiment", &args),
     };
     std::process::exit(code)
 }

@@ -2,14 +2,14 @@
 //! allocate: a round twice as long makes exactly as many allocations (all of them setup).
 
 use field_sim::opponents::OpponentKind;
-use soccer::headless::{play_round, OurTeam, RoundConfig};
 use strategy::learned::Algo;
+use trainer::headless::{play_round, OurTeam, RoundConfig};
 
 #[global_allocator]
 static ALLOC: runtime::alloc::CountingAlloc = runtime::alloc::CountingAlloc;
 
 fn allocations_of_a_round(algo: Algo, minutes: f64) -> u64 {
-    let mut policy = soccer::train::new_policy(algo, 3).unwrap();
+    let mut policy = trainer::train::new_policy(algo, 3).unwrap();
     let cfg = RoundConfig::new(OpponentKind::RuleBased, minutes, 11);
     let before = runtime::alloc::total_allocs();
     let r = play_round(&cfg, OurTeam::Strategy(&mut policy), &mut |_| {}).unwrap();

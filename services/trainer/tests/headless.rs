@@ -1,18 +1,18 @@
 //! Headless matches and `soccer train`: determinism, the files written, argument errors, and
-//! `rule-based` beating `basic`. Run in release (`cargo test --release -p soccer`): the
+//! `rule-based` beating `basic`. Run in release (`cargo test --release -p trainer`): the
 //! matches are simulated minutes.
 
 use std::path::Path;
 use std::process::Command;
 
 use field_sim::opponents::OpponentKind;
-use soccer::headless::{play_round, round_seed, OurTeam, RoundConfig, VisionModel};
-use soccer::plot::mean_ci95;
+use trainer::headless::{play_round, round_seed, OurTeam, RoundConfig, VisionModel};
+use trainer::plot::mean_ci95;
 
-const SOCCER: &str = env!("CARGO_BIN_EXE_soccer");
+const TRAINER: &str = env!("CARGO_BIN_EXE_soccer-trainer");
 
 fn train(out: &Path, seed: u64) -> std::process::Output {
-    Command::new(SOCCER)
+    Command::new(TRAINER)
         .args([
             "train",
             "--algo",
@@ -83,7 +83,7 @@ fn train_writes_its_files_and_the_same_seed_gives_the_same_scores() {
 
 #[test]
 fn train_refuses_bad_arguments_and_has_help() {
-    let o = Command::new(SOCCER)
+    let o = Command::new(TRAINER)
         .args([
             "train",
             "--algo",
@@ -102,7 +102,7 @@ fn train_refuses_bad_arguments_and_has_help() {
     for v in ["sarsa", "zsq", "qlambda", "minimaxq"] {
         assert!(err.contains(v), "{err}");
     }
-    let o = Command::new(SOCCER)
+    let o = Command::new(TRAINER)
         .args([
             "train",
             "--algo",
@@ -118,7 +118,7 @@ fn train_refuses_bad_arguments_and_has_help() {
         .unwrap();
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("rule-based"));
-    let o = Command::new(SOCCER)
+    let o = Command::new(TRAINER)
         .args([
             "train",
             "--algo",
@@ -133,7 +133,7 @@ fn train_refuses_bad_arguments_and_has_help() {
         .output()
         .unwrap();
     assert_eq!(o.status.code(), Some(2));
-    let o = Command::new(SOCCER)
+    let o = Command::new(TRAINER)
         .args(["train", "--help"])
         .output()
         .unwrap();
@@ -143,7 +143,7 @@ fn train_refuses_bad_arguments_and_has_help() {
         help.contains("--round-minutes") && help.contains("--seed"),
         "{help}"
     );
-    let o = Command::new(SOCCER)
+    let o = Command::new(TRAINER)
         .args(["experiment", "--help"])
         .output()
         .unwrap();

@@ -1,0 +1,117 @@
+//! `soccer-trainer`: the headless trainer's binary. Users run it as `soccer train …` and
+//! `soccer experiment …` (the launcher passes every argument through), so its usage lines
+//! name `soccer`.
+
+use std::path::PathBuf;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "soccer",
+    bin_name = "soccer",
+    version,
+    about = "The headless trainer of soccer-stack: `soccer train` and `soccer experiment`"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Train the formation learners headless (field-sim and strategy in one process, no
+    /// clock) and write DIR/scores.csv, DIR/policy.*.json, DIR/curve.svg, DIR/summary.json.
+    Train {
+        /// The learning rule.
+        #[arg(long, value_enum)]
+        algo: trainer::train::AlgoArg,
+        /// The opposing team.
+        #[arg(long, value_enum)]
+        opponent: trainer::train::OpponentArg,
+        /// Rounds to play.
+        #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+        rounds: u32,
+        /// Match clock per round, minutes.
+        #[arg(long, default_value_t = 10.0)]
+        round_minutes: f64,
+        /// Seed of everything (same seed, same scores).
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// The output folder.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// The paper's experiments over several seeds (Fig. 9-11, Table 2, rule-based vs basic)
+    /// with 95% confidence intervals: DIR/report.md, figures, per-job scores.
+    Experiment {
+        /// Rounds of each learning curve.
+        #[arg(long, default_value_t = 50, value_parser = clap::value_parser!(u32).range(2..))]
+        rounds: u32,
+        /// Seeds (independent repetitions).
+        #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(2..))]
+        seeds: u32,
+        /// Match clock per round, minutes.
+        #[arg(long, default_value_t = 10.0)]
+        round_minutes: f64,
+        /// Rounds of each team of the trained-vs-untrained comparison (Table 2).
+        #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..))]
+        table2_rounds: u32,
+        /// Match clock per Table 2 round, minutes.
+        #[arg(long, default_value_t = 5.0)]
+        table2_minutes: f64,
+        /// Worker threads (independent jobs; results do not depend on it).
+        #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(1..=64))]
+        workers: u32,
+        /// The output folder.
+        #[arg(long)]
+        out: PathBuf,
+    },
+}
+
+fn main() {
+    // As in `soccer`, which runs this binary: every file written is owner-only.
+    runtime::security::set_private_umask();
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let _ = e.print();
+            std::process::exit(if e.use_stderr() { 2 } else { 0 });
+        }
+    };
+    let code = match cli.command {
+        Command::Train {
+            algo,
+            opponent,
+            rounds,
+            round_minutes,
+            seed,
+            out,
+        } => trainer::train::train_command(trainer::train::TrainArgs {
+            algo: algo.into(),
+            opponent: opponent.into(),
+            rounds,
+            round_minutes,
+            seed,
+            out,
+        }),
+        Command::Experiment {
+            rounds,
+            seeds,
+            round_minutes,
+            table2_rounds,
+            table2_minutes,
+            workers,
+            out,
+        } => trainer::experiment::experiment_command(trainer::experiment::ExperimentArgs {
+            rounds,
+            seeds,
+            round_minutes,
+            table2_rounds,
+            table2_minutes,
+            workers: workers as usize,
+            out,
+        }),
+    };
+    std::process::exit(code)
+}
