@@ -33,7 +33,9 @@ use field_sim::opponents::OpponentKind;
 use strategy::learned::{Algo, FormationPolicy, LearnParams, ENCODING_ID};
 
 use crate::headless::{play_round, round_seed, OurTeam, RoundConfig, RoundResult, VisionModel};
-use crate::plot::{self, mean_ci95, Band, Chart, Series, PALETTE};
+use charts::line::{self as plot, Band, Chart, Series, PALETTE};
+
+use crate::stats::mean_ci95;
 use crate::train::{fixed_policy, new_policy, play_rounds, scores_csv, ProgressBar, RunSpec};
 
 /// Arguments of `soccer experiment`.

@@ -1,12 +1,13 @@
 //! The headless trainer: field-sim's [`field_sim::world::World`] and the strategy library in
 //! one process, no clock, no IPC ([`headless`]); the training of the formation learners
 //! against a built-in opponent ([`train`], `soccer train`); the paper's experiments over
-//! several seeds ([`experiment`], `soccer experiment`); and their line charts ([`plot`]).
+//! several seeds ([`experiment`], `soccer experiment`); the statistics of their reports ([`stats`]); their charts are
+//! [`charts::line`].
 //!
 //! Its binary, `soccer-trainer`, is what `soccer train` and `soccer experiment` run (the
 //! launcher passes every argument through), so the launcher never links the simulator.
 
 pub mod experiment;
 pub mod headless;
-pub mod plot;
+pub mod stats;
 pub mod train;

@@ -24,7 +24,7 @@ use strategy::learned::{
 };
 
 use crate::headless::{play_round, round_seed, OurTeam, RoundConfig, RoundResult, VisionModel};
-use crate::plot::{self, Chart, Series, PALETTE};
+use charts::line::{self as plot, Chart, Series, PALETTE};
 
 /// `--algo` values.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]

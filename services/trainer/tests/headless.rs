@@ -7,7 +7,7 @@ use std::process::Command;
 
 use field_sim::opponents::OpponentKind;
 use trainer::headless::{play_round, round_seed, OurTeam, RoundConfig, VisionModel};
-use trainer::plot::mean_ci95;
+use trainer::stats::mean_ci95;
 
 const TRAINER: &str = env!("CARGO_BIN_EXE_soccer-trainer");
 

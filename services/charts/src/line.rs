@@ -1,8 +1,10 @@
-//! Line charts as SVG, written by hand: the score curves of `soccer train` and the figures of
-//! `soccer experiment` (Fig. 9–11 style: a saw-toothed score per round and its regression
-//! line). Also the least-squares line and the statistics the reports use.
+//! Line charts: the score curves of `soccer train` and the figures of `soccer experiment`
+//! (Fig. 9–11 style: a saw-toothed score per round and its regression line, bands for
+//! confidence intervals), and the least-squares line the regression series draw.
 
 use std::fmt::Write as _;
+
+use crate::escape;
 
 /// One line of a chart.
 #[derive(Debug, Clone, PartialEq)]
@@ -117,12 +119,6 @@ pub fn tick_step(span: f64, target: usize) -> f64 {
     nice * mag
 }
 
-fn esc(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-}
-
 fn fmt_tick(v: f64, step: f64) -> String {
     if step >= 1.0 {
         format!("{v:.0}")
@@ -214,9 +210,9 @@ pub fn render(chart: &Chart) -> String {
                 out,
                 r#"<text x="{}" y="17" text-anchor="middle" font-size="15" font-weight="bold">{}</text><text x="{}" y="33" text-anchor="middle" font-size="12">{}</text>"#,
                 W / 2.0,
-                esc(head),
+                escape(head),
                 W / 2.0,
-                esc(rest)
+                escape(rest)
             );
         }
         None => {
@@ -224,7 +220,7 @@ pub fn render(chart: &Chart) -> String {
                 out,
                 r#"<text x="{}" y="22" text-anchor="middle" font-size="15" font-weight="bold">{}</text>"#,
                 W / 2.0,
-                esc(&chart.title)
+                escape(&chart.title)
             );
         }
     }
@@ -263,14 +259,14 @@ pub fn render(chart: &Chart) -> String {
         r#"<text x="{:.1}" y="{:.1}" text-anchor="middle">{}</text>"#,
         LEFT + pw / 2.0,
         H - 14.0,
-        esc(&chart.x_label)
+        escape(&chart.x_label)
     );
     let _ = writeln!(
         out,
         r#"<text x="16" y="{:.1}" text-anchor="middle" transform="rotate(-90 16 {:.1})">{}</text>"#,
         TOP + ph / 2.0,
         TOP + ph / 2.0,
-        esc(&chart.y_label)
+        escape(&chart.y_label)
     );
     // Bands.
     for b in &chart.bands {
@@ -364,7 +360,7 @@ pub fn render(chart: &Chart) -> String {
             s.width,
             lx + 32.0,
             ly,
-            esc(&s.label)
+            escape(&s.label)
         );
     }
     out.push_str("</svg>\n");
@@ -388,36 +384,6 @@ pub fn linear_fit(points: &[(f64, f64)]) -> Option<(f64, f64)> {
     Some((slope, my - slope * mx))
 }
 
-/// Two-sided 97.5 % quantile of Student's t with `df` degrees of freedom (df ≥ 1; above 30
-/// the normal's 1.96 is used).
-pub fn t_975(df: usize) -> f64 {
-    const T: [f64; 30] = [
-        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160,
-        2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056,
-        2.052, 2.048, 2.045, 2.042,
-    ];
-    match df {
-        0 => f64::NAN,
-        1..=30 => T[df - 1],
-        _ => 1.96,
-    }
-}
-
-/// Mean and the half-width of its 95 % confidence interval (Student's t; NaN half-width
-/// with fewer than two values).
-pub fn mean_ci95(values: &[f64]) -> (f64, f64) {
-    let n = values.len();
-    if n == 0 {
-        return (f64::NAN, f64::NAN);
-    }
-    let mean = values.iter().sum::<f64>() / n as f64;
-    if n < 2 {
-        return (mean, f64::NAN);
-    }
-    let var = values.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / (n - 1) as f64;
-    (mean, t_975(n - 1) * (var / n as f64).sqrt())
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -429,15 +395,6 @@ mod tests {
         assert!((m - 2.0).abs() < 1e-12 && (b + 1.0).abs() < 1e-12);
         assert!(linear_fit(&[(1.0, 1.0)]).is_none());
         assert!(linear_fit(&[(1.0, 1.0), (1.0, 2.0)]).is_none());
-    }
-
-    #[test]
-    fn confidence_interval_of_known_values() {
-        let (m, h) = mean_ci95(&[1.0, 2.0, 3.0, 4.0, 5.0]);
-        assert_eq!(m, 3.0);
-        // s = sqrt(2.5), t(4) = 2.776.
-        assert!((h - 2.776 * (2.5f64 / 5.0).sqrt()).abs() < 1e-9);
-        assert!(mean_ci95(&[1.0]).1.is_nan());
     }
 
     #[test]
@@ -467,5 +424,24 @@ mod tests {
         assert!(svg.starts_with("<svg") && svg.ends_with("</svg>\n"));
         assert!(svg.contains("a &lt; b"));
         assert_eq!(svg.matches("<path").count(), 3);
+    }
+
+    #[test]
+    fn every_text_of_a_chart_is_escaped() {
+        let c = Chart {
+            title: r#"the "best" <team> & 'others'"#.into(),
+            x_label: "x & y".into(),
+            y_label: "a < b".into(),
+            series: vec![Series::line(
+                "it's",
+                vec![(1.0, 2.0), (2.0, 3.0)],
+                PALETTE[0],
+            )],
+            ..Chart::default()
+        };
+        let svg = render(&c);
+        assert!(svg.contains("the &quot;best&quot; &lt;team&gt; &amp; &apos;others&apos;"));
+        assert!(svg.contains(">x &amp; y<") && svg.contains(">a &lt; b<"));
+        assert!(svg.contains(">it&apos;s<"));
     }
 }
