@@ -1,0 +1,73 @@
+//! The paper's learning of positions (§2.2, §3): the state and opponent-action encoding,
+//! the rewards, the "new action only when the attacker changes" rule, and
+//! [`FormationPolicy`], which owns the two learners (helpers: the three formations of
+//! Fig. 2; defender: the three positions of Fig. 3).
+//!
+//! It sees only what the control path sees: [`Detections`], the [`GameState`] and the
+//! [`Assignment`] the strategy made from them. It never allocates after construction.
+//!
+//! # The encoding (id [`ENCODING_ID`])
+//!
+//! **State**, [`N_STATES`] = 6 × 9 × 2 × 8 = 864:
+//! * *ball position*: the field (goal lines and side walls, without the goal boxes) cut
+//!   into [`GRID_X`] = 9 equal columns along its length (x, 244 mm on the 5-vs-5 field) and
+//!   [`GRID_Y`] = 6 equal rows across (y, 300 mm); a ball outside (in a goal box, or by
+//!   noise) counts in the nearest cell;
+//! * *ball speed*, bipolar: fast when the tracked speed is at least
+//!   [`FAST_BALL_MM_S`] (250 mm/s), else slow;
+//! * *ball direction*, one of eight symbols: the direction of the tracked velocity in the
+//!   field frame (x towards the opponent's goal), in 45° sectors centred on 0°, 45°, …,
+//!   315° (symbol `k` covers `k·45° ± 22.5°`, a boundary angle goes to the higher symbol).
+//!   A ball with zero or non-finite velocity has symbol 0. Slow balls keep their direction
+//!   symbol (the paper encodes all three independently).
+//!
+//! `state = ((column · 6 + row) · 2 + fast) · 8 + direction`.
+//!
+//! **Opponent action**, [`N_OPPONENT_ACTIONS`] = 17: the cell of Fig. 4 in which the
+//! opponent closest to the ball stands. The cells are two rings around the ball, of radii
+//! 3 and 6 units with one unit = [`UNIT_MM`] = 75 mm (a robot's side: 225 mm and 450 mm),
+//! each cut into the same eight 45° sectors as the ball direction (sector of the vector
+//! ball → opponent): cells 0–7 inside the inner circle (distance ≤ 3 units), 8–15 in the
+//! outer ring (≤ 6 units). [`FAR_CELL`] = 16 means no opponent within 6 units (or none
+//! seen). Ties in distance go to the lower opponent index.
+//!
+//! # Steps, rewards and the attacker rule
+//!
+//! A step of the learners starts with an action (a formation and a defender position,
+//! chosen in the step's start state) and ends when the attacker role moves to another
+//! robot, or when a goal is scored:
+//! * **attacker change** (during Play, the new attacker a robot other than the last one):
+//!   the step ends, the transition goes to both learners with the state and opponent cell
+//!   observed at that frame, and a new action is chosen there — the only way a new action
+//!   is taken in play. Rewards at that moment: helpers +0.5 when the new attacker was a
+//!   helper in the previous frame's assignment; defender +1 when it was the defender.
+//! * **goal** (the score in [`GameState`] goes up): helpers +1 for us, −1 against; defender
+//!   −1 against. The step ends as a *terminal* transition (the kickoff that follows
+//!   teleports every robot, so nothing carries over); the next step starts at the first
+//!   frame of Play after it.
+//! * **first frame of Play** without a step running (match start, after a goal): a step
+//!   starts (action chosen) without a transition.
+//!
+//! Rewards received during a step add up. The opponent action of a transition is the cell
+//! observed when the step ends. The end of a round is not terminal: the running step is
+//! dropped and traces are cleared ([`FormationPolicy::end_episode`]).
+//!
+//! The choice takes effect from the frame after the one that triggered it (the caller
+//! applies it with [`crate::Strategy::set_formation`] and
+//! [`crate::Strategy::set_defender_position`], which act from the next frame).
+
+mod encoding;
+mod learners;
+mod policy;
+
+pub use encoding::{
+    encode_state, encoding_id, grid_cell, opponent_action, policy_paths, ring_cell, sector,
+    state_index, LearnerRole, DIRECTIONS, ENCODING_ID, FAR_CELL, FAST_BALL_MM_S, GRID_X, GRID_Y,
+    INNER_RADIUS_UNITS, N_ACTIONS, N_OPPONENT_ACTIONS, N_STATES, OUTER_RADIUS_UNITS, RING_CELLS,
+    SPEED_LEVELS, UNIT_MM,
+};
+pub use learners::{Algo, AnyLearner, LearnParams, TableLearner};
+pub use policy::{Choice, FormationPolicy, PolicyOptions, PolicyStats, Rewards};
+
+#[cfg(test)]
+mod tests;
