@@ -1,0 +1,58 @@
+//! The boundary polygon and the geometry helpers (the model's behaviour is tested in
+//! `tests/physics.rs`).
+
+use super::*;
+
+fn field() -> Physics {
+    Physics::new(
+        FieldGeometry::FIVE_A_SIDE,
+        PhysicsParams::default(),
+        5,
+        &mut Rng::new(1),
+    )
+}
+
+#[test]
+fn boundary_has_four_posts() {
+    let p = field();
+    let posts: Vec<V2> = p
+        .vertices
+        .iter()
+        .zip(p.reflex.iter())
+        .filter(|(_, r)| **r)
+        .map(|(v, _)| *v)
+        .collect();
+    assert_eq!(posts.len(), 4);
+    for v in posts {
+        assert_eq!(v.x.abs(), 1100.0);
+        assert_eq!(v.y.abs(), 200.0);
+    }
+}
+
+#[test]
+fn inward_normals_point_at_the_centre_side() {
+    let p = field();
+    for w in &p.walls {
+        let mid = w.a + w.dir * (0.5 * w.len);
+        let probe = mid + w.n * 1.0;
+        // A probe just inside every wall is inside the outline.
+        let q = p.clamp_inside(probe, 0.0);
+        assert!((q - probe).norm2() < 1e-9, "{probe:?} -> {q:?}");
+    }
+}
+
+#[test]
+fn wrap_angle_range() {
+    for a in [-10.0, -PI, -1.0, 0.0, 1.0, PI, 7.0, f64::NAN] {
+        let w = wrap_angle(a);
+        assert!(w > -PI - 1e-12 && w <= PI + 1e-12, "{a} -> {w}");
+    }
+}
+
+#[test]
+fn disc_inside_square_leaves_through_nearest_face() {
+    let (ax, ay) = body_axes(0.0);
+    let (n, depth, _) = box_disc_contact(V2::ZERO, ax, ay, V2::new(30.0, 5.0), BALL_R).unwrap();
+    assert!((n.x - 1.0).abs() < 1e-12 && n.y.abs() < 1e-12);
+    assert!((depth - (7.5 + BALL_R)).abs() < 1e-9);
+}
