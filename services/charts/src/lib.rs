@@ -1,4 +1,4 @@
-//! The workspace's one SVG writer, written by hand (no dependencies): [`line`] charts (the
+//! The workspace's one SVG writer, written by hand (no dependencies): [`line`](mod@line) charts (the
 //! training curves of `soccer train`, the figures of `soccer experiment`) and latency by
 //! [`percentile`] (`soccer report`'s `latency.svg`). Every piece of text that goes into a
 //! document goes through [`escape`].

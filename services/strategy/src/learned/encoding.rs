@@ -63,9 +63,9 @@ pub fn policy_paths(base: &Path) -> [std::path::PathBuf; 2] {
 /// Which of the two learners.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum LearnerRole {
-    /// The helpers' learner: actions are [`Formation`]s.
+    /// The helpers' learner: actions are [`Formation`](shared_types::Formation)s.
     Helpers,
-    /// The defender's learner: actions are [`DefenderPosition`]s.
+    /// The defender's learner: actions are [`DefenderPosition`](shared_types::DefenderPosition)s.
     Defender,
 }
 

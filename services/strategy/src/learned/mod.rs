@@ -55,6 +55,10 @@
 //! The choice takes effect from the frame after the one that triggered it (the caller
 //! applies it with [`crate::Strategy::set_formation`] and
 //! [`crate::Strategy::set_defender_position`], which act from the next frame).
+//!
+//! [`Detections`]: shared_types::Detections
+//! [`GameState`]: shared_types::GameState
+//! [`Assignment`]: crate::assignment::Assignment
 
 mod encoding;
 mod learners;

@@ -7,7 +7,7 @@
 //! For every injection:
 //!
 //! * **detected**: the first publication after the injection that belongs to the fault
-//!   ([`outcome::detection`]);
+//!   (`detection` in `outcome.rs`);
 //! * **recovered**: the first ground-truth frame after the fault ended in which every robot
 //!   whose link is not under a fault still in force *plays*: it drives on a command in force
 //!   that is not a stop, that control issued in Strategy mode, and that was computed from a
