@@ -15,9 +15,9 @@
 
 pub mod grade;
 pub mod observe;
+mod report;
 pub mod scenario;
 
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -25,15 +25,15 @@ use anyhow::Context as _;
 use runtime::config::{OpponentKind, StackConfig, EXIT_BAD_CONFIG};
 use runtime::ipc::Ipc;
 use runtime::prefix::Latch;
-use serde::{Deserialize, Serialize};
 use shared_types::time::monotonic_ns;
 use shared_types::{FaultKind, NONE_U8};
 
 use crate::estop::EStopSender;
 use crate::launch::{self, Outcome};
 use crate::supervisor::{EventKind, Stack};
-use grade::{Injection, Limits, Obs, Record, Verdict};
+use grade::{Injection, Limits, Obs, Record};
 use observe::Observer;
+pub use report::{Report, SupervisionNote};
 use scenario::{Fault, Kind, Scenario, Target};
 
 /// Arguments of `soccer faults`.
@@ -298,60 +298,34 @@ impl Harness {
             Target::Robot(id) => id,
             _ => NONE_U8,
         };
-        let world = |kind| (kind, robot, (f.duration_s * 1e3) as u32, f.param);
-        let request = match f.kind {
-            Kind::LinkDrop => Some(world(FaultKind::LinkDrop)),
-            Kind::LinkFlap => Some(world(FaultKind::LinkFlap)),
-            Kind::LinkCorrupt => Some(world(FaultKind::LinkCorrupt)),
-            Kind::LinkLatency => Some(world(FaultKind::LinkLatency)),
-            Kind::CameraDrop => Some(world(FaultKind::CameraDrop)),
-            Kind::PowerCycle => Some((FaultKind::PowerCycle, robot, 0, 0)),
-            _ => None,
+        // The scenario's parser let through only what the kind takes (0 otherwise).
+        let ms = (f.duration_s * 1e3) as u32;
+        // The process a kill or a stall hits (the parser checked that its target is one).
+        let hit = match &f.target {
+            Target::Service(name) => self.pid_of(name).map(|pid| (name.clone(), pid)),
+            Target::Robot(_) | Target::Camera | Target::Stack => None,
         };
-        if let Some((kind, robot, ms, param)) = request {
-            match self.world.inject(kind, robot, ms, param) {
+        match f.kind {
+            Kind::World(kind) => match self.world.inject(kind, robot, ms, f.param) {
                 Ok(applied) => {
                     inj.injected_ns = applied;
                     inj.end_ns = applied + duration_ns;
                 }
                 Err(e) => inj.error = Some(e),
-            }
-            return inj;
-        }
-        match (&f.kind, &f.target) {
-            (Kind::Kill, Target::Service(name)) => match self.pid_of(name) {
-                Some(pid) => {
+            },
+            Kind::Kill | Kind::Stall => match hit {
+                None => inj.error = Some(format!("{} is not running", f.target.label())),
+                Some((name, pid)) => {
                     inj.pids.push(pid);
                     self.watched.push((name.clone(), pid));
-                    self.stack.signal(name, libc::SIGKILL);
-                }
-                None => inj.error = Some(format!("{name} is not running")),
-            },
-            (Kind::Stall, Target::Service(name)) => match self.pid_of(name) {
-                Some(pid) => {
-                    inj.pids.push(pid);
-                    self.watched.push((name.clone(), pid));
-                    self.stack.signal(name, libc::SIGSTOP);
-                    // Stalled for the duration, unless the supervisor replaces it first;
-                    // everything else keeps being watched.
-                    let until = now + duration_ns;
-                    let mut gone_at = None;
-                    while monotonic_ns() < until && !self.broken() {
-                        self.poll(rec);
-                        if gone_at.is_none() && self.pid_of(name) != Some(pid) {
-                            gone_at = Some(monotonic_ns());
-                        }
-                        std::thread::sleep(POLL);
+                    if f.kind == Kind::Kill {
+                        self.stack.signal(&name, libc::SIGKILL);
+                    } else {
+                        inj.end_ns = self.stall(&name, pid, now + duration_ns, rec);
                     }
-                    // Only the stalled process is continued, never its successor.
-                    if self.pid_of(name) == Some(pid) {
-                        self.stack.signal(name, libc::SIGCONT);
-                    }
-                    inj.end_ns = gone_at.unwrap_or_else(monotonic_ns);
                 }
-                None => inj.error = Some(format!("{name} is not running")),
             },
-            (Kind::StackRestart, _) => {
+            Kind::StackRestart => {
                 inj.pids = self
                     .stack
                     .services
@@ -365,12 +339,12 @@ impl Harness {
                 }
                 inj.end_ns = monotonic_ns();
             }
-            (Kind::Estop, _) => {
+            Kind::Estop => {
                 if self.estop.send() == 0 {
                     inj.error = Some("no control subscribed to the emergency stop".into());
                 }
             }
-            (Kind::EstopRelease, _) => {
+            Kind::EstopRelease => {
                 if let Err(e) = self.latch.clear() {
                     inj.error = Some(format!(
                         "cannot release {}: {e}",
@@ -378,13 +352,31 @@ impl Harness {
                     ));
                 }
             }
-            (Kind::SecondTransmitter, Target::Robot(id)) => {
+            Kind::SecondTransmitter => {
                 inj.end_ns = now + duration_ns;
-                self.intrude(*id, inj.end_ns, rec);
+                self.intrude(robot, inj.end_ns, rec);
             }
-            _ => inj.error = Some("kind and target do not fit".into()),
         }
         inj
+    }
+
+    /// SIGSTOP of `name` (process `pid`) until `until_ns`, unless the supervisor replaces
+    /// it first, everything else watched meanwhile; returns when the stall ended.
+    fn stall(&mut self, name: &str, pid: u32, until_ns: u64, rec: &mut Record) -> u64 {
+        self.stack.signal(name, libc::SIGSTOP);
+        let mut gone_at = None;
+        while monotonic_ns() < until_ns && !self.broken() {
+            self.poll(rec);
+            if gone_at.is_none() && self.pid_of(name) != Some(pid) {
+                gone_at = Some(monotonic_ns());
+            }
+            std::thread::sleep(POLL);
+        }
+        // Only the stalled process is continued, never its successor.
+        if self.pid_of(name) == Some(pid) {
+            self.stack.signal(name, libc::SIGCONT);
+        }
+        gone_at.unwrap_or_else(monotonic_ns)
     }
 
     /// A second transmitter on robot `id`'s link until `until_ns`: it connects as srp-tx
@@ -501,52 +493,6 @@ impl Harness {
         }
         rec
     }
-}
-
-/// The whole campaign's report, `DIR/faults.json`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Report {
-    /// Every scenario ran and passed.
-    pub passed: bool,
-    /// Each scenario's verdict.
-    pub scenarios: Vec<Verdict>,
-    /// A report or log of the run is missing or cut short.
-    pub data_lost: bool,
-    /// What is missing.
-    pub data_problems: Vec<String>,
-    /// The limits the scenarios were judged by.
-    pub limits: Limits,
-    /// Where the limits come from.
-    pub limits_note: String,
-    /// Scenarios not run (the run broke).
-    pub not_run: Vec<String>,
-    /// Why the run broke.
-    pub failure: Option<String>,
-    /// Stopped by Ctrl-C.
-    pub interrupted: bool,
-    /// The opposing team.
-    pub opponent: String,
-    /// The supervision settings.
-    pub supervision: SupervisionNote,
-    /// Fresh stacks started because one was not in steady play after a scenario.
-    pub fresh_stacks: u32,
-    /// Wall time, s.
-    pub wall_s: f64,
-}
-
-/// The supervision settings the campaign ran with.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct SupervisionNote {
-    /// Restarts allowed in the window.
-    pub max_restarts: u32,
-    /// The window, s.
-    pub within_s: f64,
-    /// The hang timeout, ms.
-    pub hang_timeout_ms: f64,
-    /// Control's hand-back.
-    pub handback_commands: u32,
-    /// Where `max_restarts` comes from.
-    pub note: String,
 }
 
 fn ms(ns: u64) -> f64 {
@@ -796,108 +742,8 @@ fn run(config: &StackConfig, args: &FaultsArgs, scenarios: &[Scenario]) -> anyho
         wall_s: (wall_s * 10.0).round() / 10.0,
     };
     runtime::report::write_json_atomic(&out.join("faults.json"), &report)?;
-    runtime::report::write_atomic(&out.join("faults.md"), markdown(&report).as_bytes())?;
-    print!("{}", table(&report));
+    runtime::report::write_atomic(&out.join("faults.md"), report::markdown(&report).as_bytes())?;
+    print!("{}", report::table(&report));
     println!("faults: {}", out.join("faults.json").display());
     Ok(passed)
-}
-
-fn num(v: Option<f64>) -> String {
-    v.map_or_else(|| "-".into(), |x| format!("{x:.1}"))
-}
-
-/// The table printed at the end.
-fn table(report: &Report) -> String {
-    let mut s = String::new();
-    let _ = writeln!(
-        s,
-        "{:<20} {:>3}/{:>3}/{:>3} {:>9} {:>9} {:>10} {:>10} {:>8} {:>6} {:>5}  result",
-        "scenario",
-        "inj",
-        "det",
-        "rec",
-        "detect50",
-        "detectMax",
-        "recover50",
-        "recoverMax",
-        "staleMs",
-        "lost",
-        "viol"
-    );
-    for v in &report.scenarios {
-        let _ = writeln!(
-            s,
-            "{:<20} {:>3}/{:>3}/{:>3} {:>9} {:>9} {:>10} {:>10} {:>8} {:>6} {:>5}  {}",
-            v.name,
-            v.injected,
-            v.detected,
-            v.recovered,
-            num(v.detect_ms.p50),
-            num(v.detect_ms.max),
-            num(v.recover_ms.p50),
-            num(v.recover_ms.max),
-            num(Some(v.stale_drive_ms_max)),
-            v.commands_lost,
-            v.safety_violations,
-            if v.passed {
-                "passed".to_string()
-            } else {
-                format!("FAILED: {}", v.why_failed.join("; "))
-            }
-        );
-    }
-    let _ = writeln!(
-        s,
-        "data lost: {}   fresh stacks: {}   passed: {}",
-        report.data_lost, report.fresh_stacks, report.passed
-    );
-    s
-}
-
-fn markdown(report: &Report) -> String {
-    let mut s = String::from("# Fault campaign\n\n");
-    let _ = writeln!(
-        s,
-        "Passed: **{}**. Opponent `{}`, {} s, {} fresh stack(s). Times in ms: detect from injection, recover from the fault's end, replace from the stall.\n",
-        report.passed, report.opponent, report.wall_s, report.fresh_stacks
-    );
-    s.push_str("| scenario | fault | target | injected | detected | recovered | detect p50 / max | recover p50 / max | replace max | stale drive max | commands lost | safety violations | control took over | passed |\n|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|---|\n");
-    for v in &report.scenarios {
-        let _ = writeln!(
-            s,
-            "| {} | {} | {} | {} | {} | {} | {} / {} | {} / {} | {} | {} | {} | {} | {} | {} |",
-            v.name,
-            v.fault,
-            v.target,
-            v.injected,
-            v.detected,
-            v.recovered,
-            num(v.detect_ms.p50),
-            num(v.detect_ms.max),
-            num(v.recover_ms.p50),
-            num(v.recover_ms.max),
-            num(v.replace_ms.max),
-            num(Some(v.stale_drive_ms_max)),
-            v.commands_lost,
-            v.safety_violations,
-            if v.control_took_over { "yes" } else { "no" },
-            if v.passed { "yes" } else { "**no**" }
-        );
-    }
-    let mut notes: Vec<String> = report
-        .scenarios
-        .iter()
-        .flat_map(|v| {
-            v.why_failed
-                .iter()
-                .map(move |w| format!("- {}: {w}", v.name))
-        })
-        .collect();
-    notes.extend(report.data_problems.iter().map(|p| format!("- data: {p}")));
-    if !notes.is_empty() {
-        s.push_str("\n## Failures\n\n");
-        s.push_str(&notes.join("\n"));
-        s.push('\n');
-    }
-    s
 }

@@ -21,27 +21,19 @@
 use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
+use shared_types::{FaultKind, FaultTarget};
 
-/// What a fault does.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
-#[serde(rename_all = "kebab-case")]
+/// What a fault does: a fault of the world, which field-sim applies when asked through its
+/// fault service (its rules, spelling and parameter live with [`FaultKind`]), or one the
+/// runner does itself to the stack's processes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Kind {
+    /// A fault of the world (a robot's link or firmware, the camera), applied by field-sim.
+    World(FaultKind),
     /// `kill -9` of a service (the supervisor restarts it).
     Kill,
     /// SIGSTOP of a service for `duration_s`, then SIGCONT.
     Stall,
-    /// A robot's link down for `duration_s`.
-    LinkDrop,
-    /// A robot's link down and up every `param` ms for `duration_s`.
-    LinkFlap,
-    /// `param` ‰ of a robot's link bytes corrupted for `duration_s`.
-    LinkCorrupt,
-    /// A robot's link bytes delayed by `param` ms for `duration_s`.
-    LinkLatency,
-    /// `param` ‰ of camera frames dropped for `duration_s`.
-    CameraDrop,
-    /// A robot's firmware restarted.
-    PowerCycle,
     /// `kill -9` of every service, then the whole stack started again.
     StackRestart,
     /// `soccer estop`: every robot stopped and the stop latched for the prefix.
@@ -53,18 +45,35 @@ pub enum Kind {
     SecondTransmitter,
 }
 
+/// What a kind's target names.
+enum Hits {
+    /// A service process.
+    Service,
+    /// One of the config's robots.
+    Robot,
+    /// The camera.
+    Camera,
+    /// The whole stack (every robot and the camera for a world kind).
+    Stack,
+}
+
 impl Kind {
+    /// The runner's own kinds (world kinds are listed by [`FaultKind::ALL`]).
+    const RUNNER: [Kind; 6] = [
+        Kind::Kill,
+        Kind::Stall,
+        Kind::StackRestart,
+        Kind::Estop,
+        Kind::EstopRelease,
+        Kind::SecondTransmitter,
+    ];
+
     /// The spelling in scenario files and reports.
     pub fn as_str(&self) -> &'static str {
         match self {
+            Kind::World(k) => k.name(),
             Kind::Kill => "kill",
             Kind::Stall => "stall",
-            Kind::LinkDrop => "link-drop",
-            Kind::LinkFlap => "link-flap",
-            Kind::LinkCorrupt => "link-corrupt",
-            Kind::LinkLatency => "link-latency",
-            Kind::CameraDrop => "camera-drop",
-            Kind::PowerCycle => "power-cycle",
             Kind::StackRestart => "stack-restart",
             Kind::Estop => "estop",
             Kind::EstopRelease => "estop-release",
@@ -72,24 +81,69 @@ impl Kind {
         }
     }
 
-    fn needs_duration(&self) -> bool {
-        matches!(
-            self,
-            Kind::Stall
-                | Kind::LinkDrop
-                | Kind::LinkFlap
-                | Kind::LinkCorrupt
-                | Kind::LinkLatency
-                | Kind::CameraDrop
-                | Kind::SecondTransmitter
-        )
+    /// The kind spelled `name`. `clear` is field-sim's request to end faults, not a fault.
+    pub fn from_name(name: &str) -> Option<Kind> {
+        Kind::RUNNER
+            .into_iter()
+            .find(|k| k.as_str() == name)
+            .or_else(|| FaultKind::from_name(name).map(Kind::World))
+            .filter(|k| *k != Kind::World(FaultKind::Clear))
     }
 
-    fn needs_param(&self) -> bool {
-        matches!(
-            self,
-            Kind::LinkFlap | Kind::LinkCorrupt | Kind::LinkLatency | Kind::CameraDrop
-        )
+    /// Every spelling, for error messages.
+    fn names() -> Vec<&'static str> {
+        let world = FaultKind::ALL.into_iter().map(Kind::World);
+        let all = world
+            .chain(Kind::RUNNER)
+            .filter(|k| *k != Kind::World(FaultKind::Clear));
+        all.map(|k| k.as_str()).collect()
+    }
+
+    fn lasts(&self) -> bool {
+        match self {
+            Kind::World(k) => k.lasts(),
+            Kind::Stall | Kind::SecondTransmitter => true,
+            Kind::Kill | Kind::StackRestart | Kind::Estop | Kind::EstopRelease => false,
+        }
+    }
+
+    /// The values `param` may take (`None`: the kind has none).
+    fn param_range(&self) -> Option<std::ops::RangeInclusive<u32>> {
+        match self {
+            Kind::World(k) => k.param_range(),
+            Kind::Kill
+            | Kind::Stall
+            | Kind::StackRestart
+            | Kind::Estop
+            | Kind::EstopRelease
+            | Kind::SecondTransmitter => None,
+        }
+    }
+
+    /// What its target names.
+    fn hits(&self) -> Hits {
+        match self {
+            Kind::World(k) => match k.target() {
+                FaultTarget::Robot => Hits::Robot,
+                FaultTarget::Camera => Hits::Camera,
+                FaultTarget::RobotOrAll => Hits::Stack,
+            },
+            Kind::Kill | Kind::Stall => Hits::Service,
+            Kind::SecondTransmitter => Hits::Robot,
+            Kind::StackRestart | Kind::Estop | Kind::EstopRelease => Hits::Stack,
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for Kind {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Kind, D::Error> {
+        let name = String::deserialize(d)?;
+        Kind::from_name(&name).ok_or_else(|| {
+            serde::de::Error::custom(format!(
+                "unknown kind {name:?}, expected one of {}",
+                Kind::names().join(", ")
+            ))
+        })
     }
 }
 
@@ -259,26 +313,65 @@ impl Scenario {
                     format!("{} is not in 0..=60", f.duration_s),
                 ));
             }
-            if f.kind.needs_duration() && f.duration_s == 0.0 {
+            if f.kind.lasts() && f.duration_s == 0.0 {
                 return Err(err(
                     key("duration_s"),
                     format!("a {} fault needs a duration", f.kind.as_str()),
                 ));
             }
-            if f.kind.needs_param() && f.param == 0 {
+            if !f.kind.lasts() && f.duration_s != 0.0 {
                 return Err(err(
-                    key("param"),
-                    format!("a {} fault needs a parameter", f.kind.as_str()),
+                    key("duration_s"),
+                    format!(
+                        "a {} fault happens at once: it takes no duration",
+                        f.kind.as_str()
+                    ),
                 ));
             }
-            if matches!(f.kind, Kind::LinkCorrupt | Kind::CameraDrop) && f.param > 1000 {
-                return Err(err(
-                    key("param"),
-                    format!("{} ‰ is more than 1000", f.param),
-                ));
+            match f.kind.param_range() {
+                None if f.param != 0 => {
+                    return Err(err(
+                        key("param"),
+                        format!("a {} fault takes no parameter", f.kind.as_str()),
+                    ))
+                }
+                None => {}
+                Some(range) if !range.contains(&f.param) => {
+                    return Err(err(
+                        key("param"),
+                        format!(
+                            "a {} fault needs a parameter in {}..={} ({} given)",
+                            f.kind.as_str(),
+                            range.start(),
+                            range.end(),
+                            f.param
+                        ),
+                    ))
+                }
+                Some(_) => {}
             }
-            let target = match f.kind {
-                Kind::Kill | Kind::Stall => {
+            let robot = |target: &str| match target
+                .strip_prefix("robot-")
+                .and_then(|n| n.parse::<u8>().ok())
+            {
+                Some(id) if robot_ids.contains(&id) => Ok(Target::Robot(id)),
+                _ => Err(err(
+                    key("target"),
+                    format!("{target:?} is not one of the config's robots (robot-<id>)"),
+                )),
+            };
+            let named = |want: &str, target: Target| {
+                if f.target == want {
+                    Ok(target)
+                } else {
+                    Err(err(
+                        key("target"),
+                        format!("a {} targets {want:?}", f.kind.as_str()),
+                    ))
+                }
+            };
+            let target = match f.kind.hits() {
+                Hits::Service => {
                     if !services.contains(&f.target) {
                         return Err(err(
                             key("target"),
@@ -289,49 +382,11 @@ impl Scenario {
                             ),
                         ));
                     }
-                    Target::Service(f.target)
+                    Target::Service(f.target.clone())
                 }
-                Kind::LinkDrop
-                | Kind::LinkFlap
-                | Kind::LinkCorrupt
-                | Kind::LinkLatency
-                | Kind::PowerCycle
-                | Kind::SecondTransmitter => {
-                    match f
-                        .target
-                        .strip_prefix("robot-")
-                        .and_then(|n| n.parse::<u8>().ok())
-                    {
-                        Some(id) if robot_ids.contains(&id) => Target::Robot(id),
-                        _ => {
-                            return Err(err(
-                                key("target"),
-                                format!(
-                                    "{:?} is not one of the config's robots (robot-<id>)",
-                                    f.target
-                                ),
-                            ))
-                        }
-                    }
-                }
-                Kind::CameraDrop => {
-                    if f.target != "camera" {
-                        return Err(err(
-                            key("target"),
-                            "a camera-drop targets \"camera\"".into(),
-                        ));
-                    }
-                    Target::Camera
-                }
-                Kind::StackRestart | Kind::Estop | Kind::EstopRelease => {
-                    if f.target != "stack" {
-                        return Err(err(
-                            key("target"),
-                            format!("a {} targets \"stack\"", f.kind.as_str()),
-                        ));
-                    }
-                    Target::Stack
-                }
+                Hits::Robot => robot(&f.target)?,
+                Hits::Camera => named("camera", Target::Camera)?,
+                Hits::Stack => named("stack", Target::Stack)?,
             };
             faults.push(Fault {
                 at_s: f.at_s,
@@ -462,6 +517,24 @@ mod tests {
             assert!(e.contains(key), "{key}: {e}");
             assert!(!e.contains('\n'), "{e}");
         }
+    }
+
+    #[test]
+    fn every_kind_is_spelled_once_and_clear_is_not_a_fault() {
+        let names = Kind::names();
+        for n in &names {
+            assert_eq!(Kind::from_name(n).map(|k| k.as_str()), Some(*n));
+        }
+        let mut unique = names.clone();
+        unique.sort();
+        unique.dedup();
+        assert_eq!(unique.len(), FaultKind::ALL.len() - 1 + Kind::RUNNER.len());
+        assert_eq!(Kind::from_name("clear"), None);
+        let e = parse("[[fault]]\nkind = \"clear\"\ntarget = \"stack\"\n").unwrap_err();
+        assert!(
+            e.contains("fault[0].kind") && e.contains("link-drop"),
+            "{e}"
+        );
     }
 
     #[test]

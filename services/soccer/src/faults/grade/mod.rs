@@ -144,11 +144,15 @@ fn rejected(f: &FirmwareCounters) -> u64 {
 fn latched_at(rec: &Record, k: usize) -> bool {
     let mut latched = false;
     for inj in &rec.injections[..k] {
-        match inj.fault.kind {
-            Kind::Estop => latched = true,
-            Kind::EstopRelease => latched = false,
-            _ => {}
-        }
+        latched = match inj.fault.kind {
+            Kind::Estop => true,
+            Kind::EstopRelease => false,
+            Kind::World(_)
+            | Kind::Kill
+            | Kind::Stall
+            | Kind::StackRestart
+            | Kind::SecondTransmitter => latched,
+        };
     }
     latched
 }

@@ -3,7 +3,8 @@
 //! every robot.
 
 use shared_types::{
-    ControlMode, ControlStatus, GroundTruth, LinkState, SimTelemetry, TruthCommand, MAX_TEAM_SIZE,
+    ControlMode, ControlStatus, FaultKind, FaultTarget, FirmwareCounters, GroundTruth, LinkState,
+    SimTelemetry, TruthCommand, MAX_TEAM_SIZE,
 };
 
 use super::record::{Injection, Limits, Obs, Record};
@@ -151,76 +152,86 @@ fn detection(inj: &Injection, o: &Obs, prev_control: Option<&ControlStatus>) -> 
         }
         _ => false,
     };
-    match (f.kind, service_of(f)) {
-        (Kind::Kill | Kind::Stall, Some(name)) => {
-            new_incarnation(inj, o, Some(name))
-                || match name {
-                    "vision" | "strategy" | "field-sim" => mode_became(ControlMode::Safe),
-                    n if n.starts_with("srp-tx-") => mask_lost || link_not_up,
-                    // A dead control stops publishing its status; its successor's first
-                    // report is the stack noticing.
-                    _ => false,
-                }
-        }
-        (Kind::StackRestart, _) => new_incarnation(inj, o, None),
-        (Kind::LinkDrop | Kind::LinkFlap, _) => link_not_up || mask_lost,
-        (Kind::LinkCorrupt, _) => false,
-        (Kind::LinkLatency, _) => link_not_up,
-        (Kind::PowerCycle, _) => link_not_up,
-        (Kind::CameraDrop, _) => false,
-        (Kind::Estop, _) => mode_became(ControlMode::EStop),
-        (Kind::EstopRelease, _) => match o {
+    match f.kind {
+        Kind::World(w) => match w {
+            FaultKind::LinkDrop | FaultKind::LinkFlap => link_not_up || mask_lost,
+            FaultKind::LinkLatency | FaultKind::PowerCycle => link_not_up,
+            // Seen by the firmware's counters, by field-sim's dropped frames and by the gaps
+            // in vision's frame numbers (below and in `outcome`).
+            FaultKind::LinkCorrupt | FaultKind::CameraDrop => false,
+            FaultKind::Clear => false,
+        },
+        Kind::Kill | Kind::Stall => match service_of(f) {
+            Some(name) => {
+                new_incarnation(inj, o, Some(name))
+                    || match name {
+                        "vision" | "strategy" | "field-sim" => mode_became(ControlMode::Safe),
+                        n if n.starts_with("srp-tx-") => mask_lost || link_not_up,
+                        // A dead control stops publishing its status; its successor's first
+                        // report is the stack noticing.
+                        _ => false,
+                    }
+            }
+            None => false,
+        },
+        Kind::StackRestart => new_incarnation(inj, o, None),
+        Kind::Estop => mode_became(ControlMode::EStop),
+        Kind::EstopRelease => match o {
             Obs::Control(c) => {
                 c.estop_latched == 0 && ControlMode::from_u8(c.mode) != ControlMode::EStop
             }
             _ => false,
         },
-        (Kind::SecondTransmitter, _) => matches!(o, Obs::Intrusion { refused: true, .. }),
-        (Kind::Kill | Kind::Stall, None) => false,
+        Kind::SecondTransmitter => matches!(o, Obs::Intrusion { refused: true, .. }),
     }
 }
 
-/// Firmware counters that moved between two telemetry samples, for the robot of `f`.
+/// Firmware counters (or field-sim's dropped frames) that moved between two telemetry
+/// samples and belong to fault `f`.
 fn firmware_detects(f: &Fault, before: &SimTelemetry, now: &SimTelemetry) -> bool {
-    let Some(r) = robot_of(f).map(|r| usize::from(r) % MAX_TEAM_SIZE) else {
-        return match f.kind {
-            Kind::CameraDrop => now.frames_dropped > before.frames_dropped,
-            Kind::Kill | Kind::Stall if service_of(f) == Some("control") => {
-                (0..MAX_TEAM_SIZE).any(|i| {
-                    let (a, b) = (&before.firmware[i], &now.firmware[i]);
-                    b.watchdog_stops > a.watchdog_stops || b.ttl_stops > a.ttl_stops
-                })
-            }
-            _ => false,
-        };
+    let robot = robot_of(f).map(|r| usize::from(r) % MAX_TEAM_SIZE);
+    let moved = |r: usize, counter: fn(&FirmwareCounters) -> u64| {
+        counter(&now.firmware[r]) > counter(&before.firmware[r])
     };
-    let (a, b) = (&before.firmware[r], &now.firmware[r]);
-    match f.kind {
-        Kind::LinkCorrupt => {
-            b.rejected_corrupt > a.rejected_corrupt || b.garbage_bytes > a.garbage_bytes
+    let stopped = |r: usize| moved(r, |c| c.watchdog_stops) || moved(r, |c| c.ttl_stops);
+    match (f.kind, robot) {
+        (Kind::World(w), r) => match (w, r) {
+            (FaultKind::CameraDrop, _) => now.frames_dropped > before.frames_dropped,
+            (FaultKind::LinkCorrupt, Some(r)) => {
+                moved(r, |c| c.rejected_corrupt) || moved(r, |c| c.garbage_bytes)
+            }
+            (FaultKind::LinkLatency, Some(r)) => stopped(r) || moved(r, |c| c.rejected_stale),
+            (FaultKind::PowerCycle, Some(r)) => moved(r, |c| c.sessions.into()),
+            // A link that is down is seen by its transmitter first (`detection`).
+            (FaultKind::LinkDrop | FaultKind::LinkFlap | FaultKind::Clear, _) => false,
+            (FaultKind::LinkCorrupt | FaultKind::LinkLatency | FaultKind::PowerCycle, None) => {
+                false
+            }
+        },
+        // A robot's transmitter: that robot stops on its own; control: every robot may.
+        (Kind::Kill | Kind::Stall, Some(r)) => stopped(r),
+        (Kind::Kill | Kind::Stall, None) => {
+            service_of(f) == Some("control") && (0..MAX_TEAM_SIZE).any(stopped)
         }
-        Kind::LinkLatency => {
-            b.ttl_stops > a.ttl_stops
-                || b.watchdog_stops > a.watchdog_stops
-                || b.rejected_stale > a.rejected_stale
+        (Kind::StackRestart | Kind::Estop | Kind::EstopRelease | Kind::SecondTransmitter, _) => {
+            false
         }
-        Kind::PowerCycle => b.sessions > a.sessions,
-        Kind::Kill | Kind::Stall => {
-            b.watchdog_stops > a.watchdog_stops || b.ttl_stops > a.ttl_stops
-        }
-        _ => false,
     }
 }
 
-/// Whether the fault `f` on a robot's link is still in force at `t_ns`.
+/// Whether a fault of robot `robot`'s link or firmware is still in force at `t_ns`.
 fn link_fault_in_force(injections: &[Injection], robot: u8, t_ns: u64) -> bool {
     injections.iter().any(|i| {
-        matches!(
-            i.fault.kind,
-            Kind::LinkDrop | Kind::LinkFlap | Kind::LinkCorrupt | Kind::LinkLatency
-        ) && robot_of(&i.fault) == Some(robot)
-            && i.injected_ns <= t_ns
-            && t_ns < i.end_ns
+        let robot_world = match i.fault.kind {
+            Kind::World(w) => w.lasts() && w.target() == FaultTarget::Robot,
+            Kind::Kill
+            | Kind::Stall
+            | Kind::StackRestart
+            | Kind::Estop
+            | Kind::EstopRelease
+            | Kind::SecondTransmitter => false,
+        };
+        robot_world && robot_of(&i.fault) == Some(robot) && i.injected_ns <= t_ns && t_ns < i.end_ns
     })
 }
 
@@ -323,10 +334,7 @@ pub fn outcome(rec: &Record, k: usize, ids: &[u8], limits: &Limits) -> Outcome {
                     out.detected_ns = Some(s.t_ns);
                 }
                 let target = service_of(&inj.fault);
-                let hit = match inj.fault.kind {
-                    Kind::StackRestart => true,
-                    _ => target == Some(service.as_str()),
-                };
+                let hit = inj.fault.kind == Kind::StackRestart || target == Some(service.as_str());
                 if hit && new_incarnation(inj, &s.obs, None) && !back.contains(&service.as_str()) {
                     back.push(service);
                     if target.is_some() && out.replaced_ns.is_none() {
@@ -350,7 +358,7 @@ pub fn outcome(rec: &Record, k: usize, ids: &[u8], limits: &Limits) -> Outcome {
         }
     }
     // Gaps in vision's frame numbers detect dropped camera frames.
-    if inj.fault.kind == Kind::CameraDrop && out.detected_ns.is_none() {
+    if inj.fault.kind == Kind::World(FaultKind::CameraDrop) && out.detected_ns.is_none() {
         let mut last: Option<u64> = None;
         for s in &rec.obs {
             if let Obs::Detection { frame_no } = s.obs {
