@@ -625,8 +625,11 @@ pub const MAX_FAULT_LATENCY_MS: u32 = 10_000;
 
 impl FaultKind {
     /// Every kind, in wire order (each at its wire value). A kind is added here and in each
-    /// exhaustive `match` the compiler then names: [`FaultKind::name`], its rules below,
-    /// field-sim's `Faults::apply` and the fault grader's detection.
+    /// exhaustive `match` the compiler then names: [`FaultKind::name`] and its rules below,
+    /// field-sim's `Faults::apply` (a new effect on a link is a field of its `LinkFaults`,
+    /// which the firmware destructures) and the fault grader's `detection` and
+    /// `firmware_detects`. Scenario files, their parser and the runner need nothing more.
+    /// A kind left out of this list is refused by name and by wire value.
     pub const ALL: [FaultKind; 7] = [
         FaultKind::Clear,
         FaultKind::LinkDrop,

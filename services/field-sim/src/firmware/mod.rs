@@ -405,11 +405,17 @@ impl FirmwareHandle {
     /// Puts `faults` in force on the link (until the next call). The listener thread applies
     /// them at once (it is woken); never blocks, never allocates.
     pub fn set_link_faults(&self, faults: LinkFaults) {
+        // Destructured, so that a new kind of link fault is a compile error here.
+        let LinkFaults {
+            down,
+            corrupt_per_mille,
+            latency_ns,
+        } = faults;
         let sh = &self.shared;
         sh.corrupt_per_mille
-            .store(faults.corrupt_per_mille, Ordering::Relaxed);
-        sh.latency_ns.store(faults.latency_ns, Ordering::Relaxed);
-        sh.link_down.store(faults.down, Ordering::Release);
+            .store(corrupt_per_mille, Ordering::Relaxed);
+        sh.latency_ns.store(latency_ns, Ordering::Relaxed);
+        sh.link_down.store(down, Ordering::Release);
         sh.wake();
     }
 
