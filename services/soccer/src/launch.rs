@@ -179,10 +179,9 @@ pub fn write_summary(inputs: summary::Inputs<'_>) -> anyhow::Result<summary::Sum
         }
     };
     if let Some(r) = &latency {
-        let mut l = r.summary_json();
-        let loops = l.as_object_mut().and_then(|m| m.remove("loops"));
-        s.loops = loops.and_then(|v| serde_json::from_value(v).ok());
-        s.latency_us = serde_json::from_value(l).ok();
+        let (latency_us, loops) = r.summary();
+        s.latency_us = Some(latency_us);
+        s.loops = Some(loops);
     }
     runtime::report::write_json_atomic(&out.join("summary.json"), &s)?;
     summary::print(&s, &out);

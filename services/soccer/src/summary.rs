@@ -16,6 +16,7 @@ use shared_types::reports::{
 use shared_types::GameState;
 
 use crate::evaluate::VisionError;
+use crate::latency_report::Percentiles;
 use crate::launch::{Outcome, Service};
 
 /// What the summary is made of.
@@ -181,23 +182,6 @@ pub struct StrategySummary {
     pub save_error: Option<String>,
 }
 
-/// Percentiles of one hop, µs.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
-pub struct HopSummary {
-    /// Median.
-    pub p50: f64,
-    /// 90th percentile.
-    pub p90: f64,
-    /// 99th percentile.
-    pub p99: f64,
-    /// 99.9th percentile.
-    pub p999: f64,
-    /// Largest value.
-    pub max: f64,
-    /// Values.
-    pub count: u64,
-}
-
 /// Which hops are corrected for coordinated omission.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct CoordinatedOmission {
@@ -230,9 +214,9 @@ pub struct LatencySummary {
     /// `"us"`.
     pub unit: String,
     /// Capture → the robot's frame on the link (`null` if not logged).
-    pub end_to_end: Option<HopSummary>,
+    pub end_to_end: Option<Percentiles>,
     /// Every hop.
-    pub hops: BTreeMap<String, HopSummary>,
+    pub hops: BTreeMap<String, Percentiles>,
     /// Coordinated-omission correction.
     pub coordinated_omission: CoordinatedOmission,
     /// What the logs held.
@@ -250,10 +234,10 @@ pub struct LoopSummary {
     pub max: f64,
     /// Iterations.
     pub count: u64,
-    /// The loop's period.
-    pub period: f64,
-    /// Overruns.
-    pub overruns: u64,
+    /// The loop's period (`null` if not known).
+    pub period: Option<f64>,
+    /// Overruns (`null` if not known).
+    pub overruns: Option<u64>,
 }
 
 /// The exit report of process `name`, if it wrote one that reads as `T`'s.

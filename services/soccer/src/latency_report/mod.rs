@@ -29,8 +29,10 @@ use std::path::{Path, PathBuf};
 
 use hdrhistogram::Histogram;
 use runtime::latency::{self, LatencyStats, LogContents};
-use serde::Serialize;
-use serde_json::{json, Value};
+use serde::{Deserialize, Serialize};
+use shared_types::reports::{ExitReport, LoopStats};
+
+use crate::summary::{CoordinatedOmission, LatencySummary, LoopSummary, RecordingSummary};
 
 pub use shared_types::hops::{END_TO_END, LOOP_PREFIX, PIPELINE};
 
@@ -79,7 +81,7 @@ pub struct ReportOptions {
 }
 
 /// Percentiles of one histogram, in µs.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct Percentiles {
     /// Median.
     pub p50: f64,
@@ -327,67 +329,50 @@ impl LatencyReport {
         s
     }
 
-    /// The `latency` section of `summary.json`, µs:
+    /// The `latency_us` and `loops` sections of `summary.json`, µs:
     /// `{"unit": "us", "end_to_end": {p50, p90, p99, p999, max, count} | null,
-    ///   "hops": {"<hop>": {...}}, "loops": {"<loop>": {p50, p99, max, count, period,
-    ///   overruns}}, "coordinated_omission": {"corrected": bool, "tags": [...],
-    ///   "declared_by_caller": bool}, "recording": {...}}`.
-    pub fn summary_json(&self) -> Value {
-        let hops: serde_json::Map<String, Value> = self
-            .hops
-            .iter()
-            .map(|h| (h.name.clone(), percentiles_json(&h.stats)))
-            .collect();
-        let loops: serde_json::Map<String, Value> = self
+    ///   "hops": {"<hop>": {...}}, "coordinated_omission": {"corrected": bool, "tags": [...],
+    ///   "declared_by_caller": bool}, "recording": {...}}` and
+    /// `{"<loop>": {p50, p99, max, count, period, overruns}}`.
+    pub fn summary(&self) -> (LatencySummary, BTreeMap<String, LoopSummary>) {
+        let loops = self
             .loops
             .iter()
             .map(|l| {
-                (
-                    l.name.clone(),
-                    json!({
-                        "p50": l.p50,
-                        "p99": l.p99,
-                        "max": l.max,
-                        "count": l.count,
-                        "period": l.period,
-                        "overruns": l.overruns,
-                    }),
-                )
+                let s = LoopSummary {
+                    p50: l.p50,
+                    p99: l.p99,
+                    max: l.max,
+                    count: l.count,
+                    period: l.period,
+                    overruns: l.overruns,
+                };
+                (l.name.clone(), s)
             })
             .collect();
-        let end_to_end = self
-            .hop(END_TO_END)
-            .map_or(Value::Null, |h| percentiles_json(&h.stats));
-        json!({
-            "unit": "us",
-            "end_to_end": end_to_end,
-            "hops": hops,
-            "loops": loops,
-            "coordinated_omission": {
-                "corrected": self.co_corrected(),
-                "tags": self.co_corrected_tags(),
-                "declared_by_caller": self.co_corrected_by_caller,
+        let latency = LatencySummary {
+            unit: "us".into(),
+            end_to_end: self.hop(END_TO_END).map(|h| h.stats),
+            hops: self
+                .hops
+                .iter()
+                .map(|h| (h.name.clone(), h.stats))
+                .collect(),
+            coordinated_omission: CoordinatedOmission {
+                corrected: self.co_corrected(),
+                tags: self.co_corrected_tags(),
+                declared_by_caller: self.co_corrected_by_caller,
             },
-            "recording": {
-                "logs": self.logs.len(),
-                "skipped_lines": self.skipped_lines,
-                "intervals_written": self.recording.intervals_written,
-                "intervals_merged": self.recording.intervals_merged,
-                "values_saturated": self.recording.values_saturated,
+            recording: RecordingSummary {
+                logs: self.logs.len(),
+                skipped_lines: self.skipped_lines as u64,
+                intervals_written: self.recording.intervals_written,
+                intervals_merged: self.recording.intervals_merged,
+                values_saturated: self.recording.values_saturated,
             },
-        })
+        };
+        (latency, loops)
     }
-}
-
-fn percentiles_json(p: &Percentiles) -> Value {
-    json!({
-        "p50": p.p50,
-        "p90": p.p90,
-        "p99": p.p99,
-        "p999": p.p999,
-        "max": p.max,
-        "count": p.count,
-    })
 }
 
 /// The position of `name` in report order: the pipeline's hops first, in order, then the
@@ -628,6 +613,13 @@ pub fn svg_plot(hops: &[(&str, &Histogram<u64>)], title: &str, subtitle: &str) -
     charts::percentile::render(&lines, title, subtitle)
 }
 
+/// The part of an exit report this reads: its loop's counters.
+#[derive(Deserialize)]
+struct LoopOf {
+    #[serde(rename = "loop")]
+    loop_stats: LoopStats,
+}
+
 /// The latency report of a run folder ([`report`]), with each loop's period and overruns
 /// taken from the run's config (`DIR/stack.toml`) and the processes' exit reports
 /// (`DIR/proc/<name>.json`) where those exist. Used at the end of `soccer run` and by
@@ -649,11 +641,11 @@ pub fn run_report(dir: &Path) -> Result<LatencyReport, ReportError> {
                     .strip_prefix(prefix)
                     .is_some_and(|r| r.starts_with('-'))
             {
-                let v: Value = std::fs::read(entry.path())
+                let report: Option<ExitReport<LoopOf>> = std::fs::read(entry.path())
                     .ok()
-                    .and_then(|b| serde_json::from_slice(&b).ok())?;
-                if let Some(n) = v.pointer("/loop/overruns").and_then(Value::as_u64) {
-                    *total.get_or_insert(0) += n;
+                    .and_then(|b| serde_json::from_slice(&b).ok());
+                if let Some(l) = report.and_then(|r| r.body) {
+                    *total.get_or_insert(0) += l.loop_stats.overruns;
                 }
             }
         }

@@ -4,6 +4,7 @@
 use std::time::{Duration, UNIX_EPOCH};
 
 use runtime::latency::{Clock, LatencyLog, RecorderOptions, INTERVAL_NS};
+use serde_json::{json, Value};
 
 use super::hgrm::next_tick;
 use super::*;
@@ -320,6 +321,15 @@ fn report_writes_hgrm_svg_and_summary() {
     assert!(table.contains("coordinated-omission correction: applied to loop.physics"));
 }
 
+/// The report's two sections of `summary.json` as JSON, `loops` inside `latency_us` as the
+/// checks below read them.
+fn summary_json(r: &LatencyReport) -> Value {
+    let (latency, loops) = r.summary();
+    let mut v = serde_json::to_value(latency).unwrap();
+    v["loops"] = serde_json::to_value(loops).unwrap();
+    v
+}
+
 #[test]
 fn summary_json_has_the_agreed_keys() {
     let dir = tempfile::tempdir().unwrap();
@@ -327,7 +337,7 @@ fn summary_json_has_the_agreed_keys() {
     let mut r = analyse(dir.path(), &ReportOptions::default()).unwrap();
     r.set_loop_timing("physics", 1_000.0, 3);
     r.set_loop_timing("camera", 16_666.7, 0);
-    let v = r.summary_json();
+    let v = summary_json(&r);
     let keys = |v: &Value| -> Vec<String> {
         let mut k: Vec<String> = v.as_object().unwrap().keys().cloned().collect();
         k.sort();
@@ -369,7 +379,7 @@ fn caller_declared_correction_covers_every_hop() {
     assert!(r.hops.iter().all(|h| h.co_corrected));
     assert!(r.co_statement().contains("applied to all values"));
     assert!(
-        r.summary_json()["coordinated_omission"]["declared_by_caller"]
+        summary_json(&r)["coordinated_omission"]["declared_by_caller"]
             .as_bool()
             .unwrap()
     );
@@ -389,10 +399,10 @@ fn without_correction_the_report_says_so() {
     assert!(r
         .table()
         .contains("coordinated-omission correction: not applied"));
-    assert!(!r.summary_json()["coordinated_omission"]["corrected"]
+    assert!(!summary_json(&r)["coordinated_omission"]["corrected"]
         .as_bool()
         .unwrap());
-    assert_eq!(r.summary_json()["end_to_end"]["count"], 1);
+    assert_eq!(summary_json(&r)["end_to_end"]["count"], 1);
     let svg = std::fs::read_to_string(dir.path().join("latency/latency.svg")).unwrap();
     assert_well_formed(&svg);
     assert_eq!(svg.matches("<polyline").count(), 1);
@@ -404,7 +414,7 @@ fn no_logs_is_an_empty_report_and_writes_nothing() {
     let r = report(dir.path(), &ReportOptions::default()).unwrap();
     assert!(r.hops.is_empty() && r.loops.is_empty() && r.written.is_empty());
     assert!(r.table().starts_with("latency: no logs in"));
-    assert_eq!(r.summary_json()["end_to_end"], Value::Null);
+    assert_eq!(summary_json(&r)["end_to_end"], Value::Null);
     assert!(!dir.path().join("latency").exists());
 }
 
