@@ -17,10 +17,7 @@
 //!   (`soccer experiment` measures it; the test is in `services/trainer/tests`).
 
 use core::f32::consts::{FRAC_PI_2, PI};
-use core::fmt;
-use core::str::FromStr;
 
-use serde::Deserialize;
 use shared_types::{
     FieldGeometry, GamePhase, GroundTruth, TruthRobot, BALL_RADIUS_MM, MAX_TEAM_SIZE,
     MAX_WHEEL_SPEED_MM_S, ROBOT_SIZE_MM, WHEEL_BASE_MM,
@@ -29,56 +26,9 @@ use shared_types::{
 use crate::physics::{wrap_angle, Team};
 use crate::referee::kickoff_pose;
 
-/// Which built-in opponent plays.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum OpponentKind {
-    /// Stands still at its kickoff positions.
-    Still,
-    /// A ball-chasing team with a goalie.
-    Basic,
-    /// Roles, a fixed formation, positioning and shooting: stronger than `basic`.
-    RuleBased,
-}
-
-impl OpponentKind {
-    /// Every kind, in order.
-    pub const ALL: [OpponentKind; 3] = [
-        OpponentKind::Still,
-        OpponentKind::Basic,
-        OpponentKind::RuleBased,
-    ];
-
-    /// The config name.
-    pub fn name(self) -> &'static str {
-        match self {
-            OpponentKind::Still => "still",
-            OpponentKind::Basic => "basic",
-            OpponentKind::RuleBased => "rule-based",
-        }
-    }
-}
-
-impl fmt::Display for OpponentKind {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-/// An opponent name that is not one of [`OpponentKind::ALL`].
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("unknown opponent `{0}`: expected one of still, basic, rule-based")]
-pub struct UnknownOpponent(pub String);
-
-impl FromStr for OpponentKind {
-    type Err = UnknownOpponent;
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        OpponentKind::ALL
-            .into_iter()
-            .find(|k| k.name() == s)
-            .ok_or_else(|| UnknownOpponent(s.to_string()))
-    }
-}
+/// Which built-in opponent plays: the config's kind (one enum for config, command line and
+/// reports).
+pub use runtime::config::{OpponentKind, UnknownOpponent};
 
 /// Gains and limits of [`go_to_point`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -745,16 +695,6 @@ impl Opponents {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn parse_names() {
-        assert_eq!("still".parse::<OpponentKind>(), Ok(OpponentKind::Still));
-        assert_eq!("basic".parse::<OpponentKind>(), Ok(OpponentKind::Basic));
-        assert!("Basic".parse::<OpponentKind>().is_err());
-        for k in OpponentKind::ALL {
-            assert_eq!(k.to_string().parse::<OpponentKind>(), Ok(k));
-        }
-    }
 
     #[test]
     fn go_to_point_drives_forward_turns_and_stops() {

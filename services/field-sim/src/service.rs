@@ -9,7 +9,7 @@
 use std::time::Duration;
 
 use crossbeam::channel;
-use runtime::config::{LinkKind, OpponentKind as ConfigOpponent, StackConfig};
+use runtime::config::{LinkKind, StackConfig};
 use runtime::ipc::{Ipc, Publisher, Qos, Server, Subscriber};
 use runtime::latency::{LatencyLog, Recorder};
 use runtime::progress::LoopCounter;
@@ -27,7 +27,6 @@ use shared_types::{
 use crate::camera::{Camera, CameraConfig};
 use crate::faults::{hit, status, Faults, LinkFaults};
 use crate::firmware::{FirmwareConfig, FirmwareHandle};
-use crate::opponents::OpponentKind;
 use crate::rng::Rng;
 use crate::safety::SafetyMonitor;
 use crate::world::{World, WorldConfig};
@@ -51,12 +50,7 @@ static CAMERA_HOPS: [&str; 1] = [hops::CAMERA];
 static LINK_HOPS: [&str; 1] = [hops::LINK];
 
 fn world_config(cfg: &StackConfig) -> WorldConfig {
-    let opponent = match cfg.game.opponent {
-        ConfigOpponent::Still => OpponentKind::Still,
-        ConfigOpponent::Basic => OpponentKind::Basic,
-        ConfigOpponent::RuleBased => OpponentKind::RuleBased,
-    };
-    let mut w = WorldConfig::new(cfg.game.team_size, opponent, cfg.game.seed);
+    let mut w = WorldConfig::new(cfg.game.team_size, cfg.game.opponent, cfg.game.seed);
     w.referee.pregame_timeout_s = cfg.game.pre_game_timeout_s as f32;
     w.referee.half_length_s = (cfg.game.half_minutes * 60.0) as f32;
     w

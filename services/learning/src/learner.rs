@@ -9,8 +9,14 @@ use crate::policy::{Policy, PolicyError, PolicyFileError, PolicySpec};
 use crate::rng::Rng;
 use crate::value::{ShapeError, ValueFunction};
 
-/// Which learning rule produced a policy.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+/// A learning rule: the one enum of them, for the learners, policy files, the command line
+/// (`--algo`) and reports. Its order (`Ord`) is the declaration order, which is
+/// [`Algorithm::ALL`]'s.
+///
+/// A new rule is added here, counted in `COUNT` and listed in `ALL` (the compiler asks for
+/// both), named in the exhaustive matches of its names below, and then in each exhaustive
+/// `match` the compiler names in the crates that build learners by rule.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Algorithm {
     /// [`ZeroSumQLambda`](crate::ZeroSumQLambda): the paper's Fig. 5.
@@ -22,19 +28,86 @@ pub enum Algorithm {
 }
 
 impl Algorithm {
-    /// The name used in policy files.
-    pub fn as_str(self) -> &'static str {
+    /// How many rules there are: an exhaustive match, so a new rule does not compile until
+    /// it is counted here, and then not until it is listed in [`Algorithm::ALL`].
+    const COUNT: usize = match Algorithm::ZeroSumQLambda {
+        Algorithm::ZeroSumQLambda | Algorithm::WatkinsQLambda | Algorithm::MinimaxQ => 3,
+    };
+
+    /// Every rule, in declaration order (the order `--algo` lists them in).
+    pub const ALL: [Algorithm; Algorithm::COUNT] = [
+        Algorithm::ZeroSumQLambda,
+        Algorithm::WatkinsQLambda,
+        Algorithm::MinimaxQ,
+    ];
+
+    /// The short name: `--algo`, reports, file names (`zsq`, `qlambda`, `minimaxq`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Algorithm::ZeroSumQLambda => "zsq",
+            Algorithm::WatkinsQLambda => "qlambda",
+            Algorithm::MinimaxQ => "minimaxq",
+        }
+    }
+
+    /// The name in policy files (`zero_sum_q_lambda`; serde's spelling of the variant).
+    pub fn policy_name(self) -> &'static str {
         match self {
             Algorithm::ZeroSumQLambda => "zero_sum_q_lambda",
             Algorithm::WatkinsQLambda => "watkins_q_lambda",
             Algorithm::MinimaxQ => "minimax_q",
         }
     }
+
+    /// The paper's name (`Zero-Sum Q(λ)`), for figures and reports.
+    pub fn paper_name(self) -> &'static str {
+        match self {
+            Algorithm::ZeroSumQLambda => "Zero-Sum Q(λ)",
+            Algorithm::WatkinsQLambda => "Q(λ)",
+            Algorithm::MinimaxQ => "minimax-Q",
+        }
+    }
 }
 
+// `ALL` holds each rule once, in declaration order.
+const _: () = {
+    let mut i = 0;
+    while i < Algorithm::ALL.len() {
+        assert!(
+            Algorithm::ALL[i] as usize == i,
+            "Algorithm::ALL is in order"
+        );
+        i += 1;
+    }
+};
+
+/// [`Algorithm::name`].
 impl std::fmt::Display for Algorithm {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.as_str())
+        f.write_str(self.name())
+    }
+}
+
+/// A name that is not an [`Algorithm::name`].
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown algorithm `{0}`: expected {names}", names = one_of_the_names())]
+pub struct UnknownAlgorithm(pub String);
+
+/// `zsq, qlambda or minimaxq`.
+fn one_of_the_names() -> String {
+    let names = Algorithm::ALL.map(Algorithm::name);
+    let (last, rest) = names.split_last().unwrap_or((&"", &[]));
+    format!("{} or {last}", rest.join(", "))
+}
+
+/// From [`Algorithm::name`].
+impl std::str::FromStr for Algorithm {
+    type Err = UnknownAlgorithm;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Algorithm::ALL
+            .into_iter()
+            .find(|a| a.name() == s)
+            .ok_or_else(|| UnknownAlgorithm(s.to_string()))
     }
 }
 
@@ -372,6 +445,27 @@ pub(crate) fn argmax(values: impl Iterator<Item = f64>, rng: &mut Rng) -> (usize
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn algorithm_names_parse() {
+        for a in Algorithm::ALL {
+            assert_eq!(a.name().parse::<Algorithm>(), Ok(a));
+        }
+        assert!("sarsa".parse::<Algorithm>().is_err());
+    }
+
+    #[test]
+    fn policy_files_spell_an_algorithm_by_its_policy_name() {
+        for a in Algorithm::ALL {
+            let json = serde_json::to_string(&a).unwrap();
+            assert_eq!(json, format!("\"{}\"", a.policy_name()));
+            assert_eq!(serde_json::from_str::<Algorithm>(&json).unwrap(), a);
+        }
+        assert_eq!(
+            "x".parse::<Algorithm>().unwrap_err().to_string(),
+            "unknown algorithm `x`: expected zsq, qlambda or minimaxq"
+        );
+    }
 
     #[test]
     fn defaults_are_valid_and_bad_values_are_named() {

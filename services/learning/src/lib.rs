@@ -75,7 +75,9 @@ pub use game::{
     train, Adversary, FnOpponent, MarkovGame, MatrixGame, Opponent, Step, TrainConfig, TrainError,
     TrainReport, UniformOpponent,
 };
-pub use learner::{Algorithm, BuildError, Learner, MinimaxQParams, QLambdaParams, Transition};
+pub use learner::{
+    Algorithm, BuildError, Learner, MinimaxQParams, QLambdaParams, Transition, UnknownAlgorithm,
+};
 pub use lp::{solve_matrix_game, LpError, MatrixGameSolution, MatrixGameSolver, Simplex};
 pub use minimax::MinimaxQ;
 pub use policy::{Policy, PolicyError, PolicyFileError, PolicySpec, FORMAT_VERSION};

@@ -102,7 +102,11 @@ pub enum PolicyError {
         expected: u32,
     },
     /// Learnt by another algorithm.
-    #[error("policy learnt by {found}, expected {expected}")]
+    #[error(
+        "policy learnt by {}, expected {}",
+        .found.policy_name(),
+        .expected.policy_name()
+    )]
     Algorithm {
         /// The policy's algorithm.
         found: Algorithm,
@@ -170,7 +174,11 @@ fn checksum(p: &Policy) -> String {
         }
     };
     eat(&u64::from(p.format_version).to_le_bytes());
-    for text in [p.algorithm.as_str(), &p.encoding, &layout_json(&p.layout)] {
+    for text in [
+        p.algorithm.policy_name(),
+        &p.encoding,
+        &layout_json(&p.layout),
+    ] {
         eat(&(text.len() as u64).to_le_bytes());
         eat(text.as_bytes());
     }

@@ -8,6 +8,9 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+mod opponent;
+pub use opponent::{OpponentKind, UnknownOpponent};
+
 /// Exit code of every process for a bad config or bad command line.
 pub const EXIT_BAD_CONFIG: i32 = 2;
 
@@ -52,39 +55,6 @@ pub enum Trigger {
     Event,
     /// Poll the input at a fixed period.
     Poll,
-}
-
-/// The opposing team's built-in strategy.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum OpponentKind {
-    /// Stands at its kickoff positions.
-    Still,
-    /// Chases the ball, with a goalie (stands in for the FIRA default strategy).
-    Basic,
-    /// Roles, a fixed formation, positioning and shooting (stronger than `basic`).
-    RuleBased,
-}
-
-impl OpponentKind {
-    /// Parses the command-line spelling.
-    pub fn parse(s: &str) -> Option<OpponentKind> {
-        match s {
-            "still" => Some(OpponentKind::Still),
-            "basic" => Some(OpponentKind::Basic),
-            "rule-based" => Some(OpponentKind::RuleBased),
-            _ => None,
-        }
-    }
-
-    /// The spelling used in config and reports.
-    pub fn as_str(&self) -> &'static str {
-        match self {
-            OpponentKind::Still => "still",
-            OpponentKind::Basic => "basic",
-            OpponentKind::RuleBased => "rule-based",
-        }
-    }
 }
 
 /// `[stack]`

@@ -41,10 +41,10 @@ pub fn run_command(args: RunArgs) -> i32 {
         }
     };
     if let Some(o) = &args.opponent {
-        match OpponentKind::parse(o) {
-            Some(k) => config.game.opponent = k,
-            None => {
-                eprintln!("error: --opponent {o:?}: expected still, basic or rule-based");
+        match parse_opponent(o) {
+            Ok(k) => config.game.opponent = k,
+            Err(e) => {
+                eprintln!("error: {e}");
                 return EXIT_BAD_CONFIG;
             }
         }
@@ -74,6 +74,17 @@ pub fn run_command(args: RunArgs) -> i32 {
             1
         }
     }
+}
+
+/// `--opponent` of `soccer run` and `soccer faults`: an [`OpponentKind`] by its name, or the
+/// one-line error that names the kinds (`--opponent "x": expected still, basic or
+/// rule-based`).
+pub fn parse_opponent(o: &str) -> Result<OpponentKind, String> {
+    o.parse::<OpponentKind>().map_err(|_| {
+        let names = OpponentKind::ALL.map(OpponentKind::name);
+        let (last, rest) = names.split_last().unwrap_or((&"", &[]));
+        format!("--opponent {o:?}: expected {} or {last}", rest.join(", "))
+    })
 }
 
 fn bin_dir() -> anyhow::Result<PathBuf> {
@@ -265,7 +276,7 @@ fn supervise(
         "stack {:?} running: {} processes, opponent {}, report in {}{}",
         config.stack.prefix,
         stack.services.len(),
-        config.game.opponent.as_str(),
+        config.game.opponent.name(),
         out.display(),
         match args.duration_s {
             Some(d) => format!(", for {d} s"),
@@ -304,4 +315,18 @@ fn supervise(
         evaluator.add_detection(&d);
     }
     Ok((outcome, evaluator.result(), last_game))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_unknown_opponent_is_refused_with_the_kinds_named() {
+        assert_eq!(parse_opponent("rule-based"), Ok(OpponentKind::RuleBased));
+        assert_eq!(
+            parse_opponent("lingo"),
+            Err("--opponent \"lingo\": expected still, basic or rule-based".to_string())
+        );
+    }
 }

@@ -317,7 +317,7 @@ pub fn build(i: Inputs<'_>) -> Summary {
         .collect();
     Summary {
         duration_s: (i.wall_s * 1000.0).round() / 1000.0,
-        opponent: i.config.game.opponent.as_str().to_string(),
+        opponent: i.config.game.opponent.name().to_string(),
         team_size: i.config.game.team_size,
         prefix: i.config.stack.prefix.clone(),
         score,

@@ -155,7 +155,7 @@ pub fn report(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::learned::Algo;
+    use crate::learned::Algorithm;
     use shared_types::{DetectedBall, Detections, GamePhase, GameState};
 
     fn config() -> StackConfig {
@@ -190,7 +190,7 @@ mod tests {
         let dir = temp("save");
         let mut p = FormationPolicy::learning(
             shared_types::FieldGeometry::FIVE_A_SIDE,
-            Algo::QLambda,
+            Algorithm::WatkinsQLambda,
             &LearnParams::default(),
             PolicyOptions::default(),
         )
@@ -224,7 +224,7 @@ mod tests {
         let mut cfg = config();
         cfg.strategy.policy = dir.join("online");
         let q = load(&cfg).unwrap();
-        assert_eq!(q.algo(), Some(Algo::QLambda));
+        assert_eq!(q.algo(), Some(Algorithm::WatkinsQLambda));
         assert_eq!(q.policy_json(), p.policy_json());
         // Frozen unless asked to learn.
         assert!(!options(&cfg).learn);
@@ -245,7 +245,7 @@ mod tests {
 
         let p = FormationPolicy::learning(
             cfg.geometry(),
-            Algo::Zsq,
+            Algorithm::ZeroSumQLambda,
             &LearnParams::default(),
             PolicyOptions::default(),
         )

@@ -24,11 +24,11 @@ enum Command {
     /// clock) and write DIR/scores.csv, DIR/policy.*.json, DIR/curve.svg, DIR/summary.json.
     Train {
         /// The learning rule.
-        #[arg(long, value_enum)]
-        algo: trainer::train::AlgoArg,
+        #[arg(long, value_parser = trainer::train::algorithm_arg())]
+        algo: strategy::learned::Algorithm,
         /// The opposing team.
         #[arg(long, value_enum)]
-        opponent: trainer::train::OpponentArg,
+        opponent: field_sim::opponents::OpponentKind,
         /// Rounds to play.
         #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
         rounds: u32,
@@ -88,8 +88,8 @@ fn main() {
             seed,
             out,
         } => trainer::train::train_command(trainer::train::TrainArgs {
-            algo: algo.into(),
-            opponent: opponent.into(),
+            algo,
+            opponent,
             rounds,
             round_minutes,
             seed,

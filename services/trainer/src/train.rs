@@ -20,59 +20,31 @@ use std::time::Instant;
 use anyhow::{bail, Context as _};
 use field_sim::opponents::OpponentKind;
 use strategy::learned::{
-    Algo, Choice, FormationPolicy, LearnParams, PolicyOptions, PolicyStats, ENCODING_ID,
+    Algorithm, Choice, FormationPolicy, LearnParams, PolicyOptions, PolicyStats, ENCODING_ID,
 };
 
 use crate::headless::{play_round, round_seed, OurTeam, RoundConfig, RoundResult, VisionModel};
 use charts::line::{self as plot, Chart, Series, PALETTE};
 
-/// `--algo` values.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum AlgoArg {
-    /// The paper's Zero-Sum Q(λ).
-    Zsq,
-    /// Watkins's Q(λ).
-    Qlambda,
-    /// Littman's minimax-Q.
-    Minimaxq,
-}
-
-impl From<AlgoArg> for Algo {
-    fn from(a: AlgoArg) -> Algo {
-        match a {
-            AlgoArg::Zsq => Algo::Zsq,
-            AlgoArg::Qlambda => Algo::QLambda,
-            AlgoArg::Minimaxq => Algo::MinimaxQ,
-        }
-    }
-}
-
-/// `--opponent` values.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum OpponentArg {
-    /// Stands at its kickoff positions.
-    Still,
-    /// Ball chaser with a goalie (stands in for Lingo).
-    Basic,
-    /// Roles, fixed formation, positioning and shooting.
-    RuleBased,
-}
-
-impl From<OpponentArg> for OpponentKind {
-    fn from(o: OpponentArg) -> OpponentKind {
-        match o {
-            OpponentArg::Still => OpponentKind::Still,
-            OpponentArg::Basic => OpponentKind::Basic,
-            OpponentArg::RuleBased => OpponentKind::RuleBased,
-        }
-    }
+/// `--algo`: an [`Algorithm`] by its [name](Algorithm::name), each listed with a line of
+/// help (`soccer train --help`).
+pub fn algorithm_arg() -> impl clap::builder::TypedValueParser<Value = Algorithm> {
+    use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser as _};
+    PossibleValuesParser::new(Algorithm::ALL.map(|a| {
+        PossibleValue::new(a.name()).help(match a {
+            Algorithm::ZeroSumQLambda => "The paper's Zero-Sum Q(λ)",
+            Algorithm::WatkinsQLambda => "Watkins's Q(λ)",
+            Algorithm::MinimaxQ => "Littman's minimax-Q",
+        })
+    }))
+    .try_map(|name| name.parse::<Algorithm>())
 }
 
 /// Arguments of `soccer train`.
 #[derive(Debug, Clone)]
 pub struct TrainArgs {
     /// Learning rule.
-    pub algo: Algo,
+    pub algo: Algorithm,
     /// Opponent.
     pub opponent: OpponentKind,
     /// Rounds to play.
@@ -129,7 +101,7 @@ pub fn thread_cpu_s() -> f64 {
 }
 
 /// A fresh learning policy of `algo` (the options' seed is `seed`).
-pub fn new_policy(algo: Algo, seed: u64) -> anyhow::Result<FormationPolicy> {
+pub fn new_policy(algo: Algorithm, seed: u64) -> anyhow::Result<FormationPolicy> {
     let options = PolicyOptions {
         seed,
         ..PolicyOptions::default()

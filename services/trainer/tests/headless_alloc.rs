@@ -2,13 +2,13 @@
 //! allocate: a round twice as long makes exactly as many allocations (all of them setup).
 
 use field_sim::opponents::OpponentKind;
-use strategy::learned::Algo;
+use strategy::learned::Algorithm;
 use trainer::headless::{play_round, OurTeam, RoundConfig};
 
 #[global_allocator]
 static ALLOC: runtime::alloc::CountingAlloc = runtime::alloc::CountingAlloc;
 
-fn allocations_of_a_round(algo: Algo, minutes: f64) -> u64 {
+fn allocations_of_a_round(algo: Algorithm, minutes: f64) -> u64 {
     let mut policy = trainer::train::new_policy(algo, 3).unwrap();
     let cfg = RoundConfig::new(OpponentKind::RuleBased, minutes, 11);
     let before = runtime::alloc::total_allocs();
@@ -23,8 +23,12 @@ fn a_longer_round_allocates_nothing_more() {
     // The counter is process-wide: while this test starts, the harness's own thread may
     // still allocate (seen as 4 extra allocations in the first round, now and then). A
     // short warm-up round lets it finish first.
-    allocations_of_a_round(Algo::Zsq, 0.2);
-    for algo in [Algo::Zsq, Algo::MinimaxQ, Algo::QLambda] {
+    allocations_of_a_round(Algorithm::ZeroSumQLambda, 0.2);
+    for algo in [
+        Algorithm::ZeroSumQLambda,
+        Algorithm::MinimaxQ,
+        Algorithm::WatkinsQLambda,
+    ] {
         let short = allocations_of_a_round(algo, 1.0);
         let long = allocations_of_a_round(algo, 2.0);
         assert_eq!(

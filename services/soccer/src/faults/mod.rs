@@ -22,7 +22,7 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use anyhow::Context as _;
-use runtime::config::{OpponentKind, StackConfig, EXIT_BAD_CONFIG};
+use runtime::config::{StackConfig, EXIT_BAD_CONFIG};
 use runtime::ipc::Ipc;
 use runtime::prefix::Latch;
 use shared_types::time::monotonic_ns;
@@ -87,10 +87,10 @@ pub fn faults_command(args: FaultsArgs) -> i32 {
         config.stack.prefix = p.clone();
     }
     let opponent = args.opponent.as_deref().unwrap_or("basic");
-    match OpponentKind::parse(opponent) {
-        Some(k) => config.game.opponent = k,
-        None => {
-            eprintln!("error: --opponent {opponent:?}: expected still, basic or rule-based");
+    match crate::launch::parse_opponent(opponent) {
+        Ok(k) => config.game.opponent = k,
+        Err(e) => {
+            eprintln!("error: {e}");
             return EXIT_BAD_CONFIG;
         }
     }
@@ -730,7 +730,7 @@ fn run(config: &StackConfig, args: &FaultsArgs, scenarios: &[Scenario]) -> anyho
         limits_note: "stale_drive_ms = srp.watchdog_ms + one physics step; estop_stop_ms = one SRP cycle + one camera frame (ground truth's resolution); replace_ms = hang_timeout_ms + backoff_max_ms + 1 s for the new process to start and report".into(),
         failure: outcome.failed.clone(),
         interrupted: outcome.interrupted,
-        opponent: config.game.opponent.as_str().into(),
+        opponent: config.game.opponent.name().into(),
         supervision: SupervisionNote {
             max_restarts: config.supervision.max_restarts,
             within_s: config.supervision.within_s,

@@ -2,71 +2,11 @@
 //! the table of this encoding.
 
 use learning::{
-    Learner, MinimaxQ, MinimaxQParams, QLambdaParams, Tabular, WatkinsQLambda, ZeroSumQLambda,
+    Algorithm, Learner, MinimaxQ, MinimaxQParams, QLambdaParams, Tabular, WatkinsQLambda,
+    ZeroSumQLambda,
 };
 
 use super::encoding::{N_ACTIONS, N_OPPONENT_ACTIONS, N_STATES};
-
-/// One of the three learning rules.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum Algo {
-    /// The paper's Zero-Sum Q(λ).
-    Zsq,
-    /// Watkins's Q(λ) (ignores the opponent's action).
-    QLambda,
-    /// Littman's minimax-Q.
-    MinimaxQ,
-}
-
-impl Algo {
-    /// All three, in the paper's order of Fig. 9.
-    pub const ALL: [Algo; 3] = [Algo::QLambda, Algo::MinimaxQ, Algo::Zsq];
-
-    /// The command-line name.
-    pub fn name(self) -> &'static str {
-        match self {
-            Algo::Zsq => "zsq",
-            Algo::QLambda => "qlambda",
-            Algo::MinimaxQ => "minimaxq",
-        }
-    }
-
-    /// The paper's name.
-    pub fn paper_name(self) -> &'static str {
-        match self {
-            Algo::Zsq => "Zero-Sum Q(λ)",
-            Algo::QLambda => "Q(λ)",
-            Algo::MinimaxQ => "minimax-Q",
-        }
-    }
-}
-
-impl Algo {
-    /// The rule of a policy file's algorithm.
-    pub fn of(algorithm: learning::Algorithm) -> Algo {
-        match algorithm {
-            learning::Algorithm::ZeroSumQLambda => Algo::Zsq,
-            learning::Algorithm::WatkinsQLambda => Algo::QLambda,
-            learning::Algorithm::MinimaxQ => Algo::MinimaxQ,
-        }
-    }
-}
-
-impl core::fmt::Display for Algo {
-    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-impl core::str::FromStr for Algo {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        Algo::ALL
-            .into_iter()
-            .find(|a| a.name() == s)
-            .ok_or_else(|| format!("unknown algorithm `{s}`: expected zsq, qlambda or minimaxq"))
-    }
-}
 
 /// The hyperparameters, the same for the three rules so that only the rule differs. The
 /// paper gives none; these are the learning crate's Q(λ) defaults.
@@ -130,20 +70,20 @@ pub type TableLearner = dyn Learner<State = usize, Values = Tabular>;
 
 impl AnyLearner {
     /// A fresh learner (all values 0).
-    pub fn new(algo: Algo, params: &LearnParams) -> Result<AnyLearner, learning::BuildError> {
+    pub fn new(algo: Algorithm, params: &LearnParams) -> Result<AnyLearner, learning::BuildError> {
         Ok(match algo {
-            Algo::Zsq => AnyLearner::Zsq(ZeroSumQLambda::tabular(
+            Algorithm::ZeroSumQLambda => AnyLearner::Zsq(ZeroSumQLambda::tabular(
                 N_STATES,
                 N_ACTIONS,
                 N_OPPONENT_ACTIONS,
                 params.q_lambda(),
             )?),
-            Algo::QLambda => AnyLearner::QLambda(WatkinsQLambda::tabular(
+            Algorithm::WatkinsQLambda => AnyLearner::QLambda(WatkinsQLambda::tabular(
                 N_STATES,
                 N_ACTIONS,
                 params.q_lambda(),
             )?),
-            Algo::MinimaxQ => AnyLearner::MinimaxQ(MinimaxQ::tabular(
+            Algorithm::MinimaxQ => AnyLearner::MinimaxQ(MinimaxQ::tabular(
                 N_STATES,
                 N_ACTIONS,
                 N_OPPONENT_ACTIONS,

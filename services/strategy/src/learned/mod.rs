@@ -70,7 +70,9 @@ pub use encoding::{
     INNER_RADIUS_UNITS, N_ACTIONS, N_OPPONENT_ACTIONS, N_STATES, OUTER_RADIUS_UNITS, RING_CELLS,
     SPEED_LEVELS, UNIT_MM,
 };
-pub use learners::{Algo, AnyLearner, LearnParams, TableLearner};
+pub use learners::{AnyLearner, LearnParams, TableLearner};
+/// The learning rule (the learning crate's one enum of them).
+pub use learning::Algorithm;
 pub use policy::{Choice, FormationPolicy, PolicyOptions, PolicyStats, Rewards};
 
 #[cfg(test)]

@@ -3,14 +3,14 @@
 
 use std::path::Path;
 
-use learning::{PolicyFileError, Rng};
+use learning::{Algorithm, PolicyFileError, Rng};
 use shared_types::{
     DefenderPosition, Detections, FieldGeometry, Formation, GamePhase, GameState, Role,
     MAX_TEAM_SIZE,
 };
 
 use super::encoding::{encode_state, encoding_id, opponent_action, policy_paths, LearnerRole};
-use super::learners::{Algo, AnyLearner, LearnParams};
+use super::learners::{AnyLearner, LearnParams};
 use crate::assignment::Assignment;
 
 /// The reward rules of §2.2.
@@ -172,7 +172,7 @@ impl FormationPolicy {
     /// A learning policy with fresh tables.
     pub fn learning(
         geometry: FieldGeometry,
-        algo: Algo,
+        algo: Algorithm,
         params: &LearnParams,
         options: PolicyOptions,
     ) -> Result<FormationPolicy, learning::BuildError> {
@@ -209,14 +209,10 @@ impl FormationPolicy {
     }
 
     /// The learning rule, `None` when fixed.
-    pub fn algo(&self) -> Option<Algo> {
+    pub fn algo(&self) -> Option<Algorithm> {
         match &self.mode {
             Mode::Fixed => None,
-            Mode::Learning(l) => Some(match l[0] {
-                AnyLearner::Zsq(_) => Algo::Zsq,
-                AnyLearner::QLambda(_) => Algo::QLambda,
-                AnyLearner::MinimaxQ(_) => Algo::MinimaxQ,
-            }),
+            Mode::Learning(l) => Some(l[0].get_ref().algorithm()),
         }
     }
 
@@ -294,7 +290,7 @@ impl FormationPolicy {
         options: PolicyOptions,
     ) -> Result<FormationPolicy, PolicyFileError> {
         let [helpers, defender] = policy_paths(base);
-        let algo = Algo::of(learning::Policy::read(&helpers)?.algorithm);
+        let algo = learning::Policy::read(&helpers)?.algorithm;
         let mut p = FormationPolicy::learning(geometry, algo, params, options).map_err(|e| {
             PolicyFileError {
                 path: helpers.clone(),

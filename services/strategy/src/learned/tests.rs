@@ -133,7 +133,13 @@ fn zsq(learn: bool) -> FormationPolicy {
         explore: false,
         ..PolicyOptions::default()
     };
-    FormationPolicy::learning(G, Algo::Zsq, &LearnParams::default(), options).unwrap()
+    FormationPolicy::learning(
+        G,
+        Algorithm::ZeroSumQLambda,
+        &LearnParams::default(),
+        options,
+    )
+    .unwrap()
 }
 
 fn q(p: &FormationPolicy, role: LearnerRole, s: usize, a: usize, o: usize) -> f64 {
@@ -281,7 +287,7 @@ fn policies_round_trip_and_refuse_another_encoding_or_algorithm() {
     );
     let mut m = FormationPolicy::learning(
         G,
-        Algo::MinimaxQ,
+        Algorithm::MinimaxQ,
         &LearnParams::default(),
         PolicyOptions::default(),
     )
@@ -308,7 +314,7 @@ fn a_saved_policy_is_found_by_folder_or_base_name_and_knows_its_algorithm() {
     std::fs::create_dir_all(&dir).unwrap();
     let mut m = FormationPolicy::learning(
         G,
-        Algo::MinimaxQ,
+        Algorithm::MinimaxQ,
         &LearnParams::default(),
         PolicyOptions::default(),
     )
@@ -333,7 +339,7 @@ fn a_saved_policy_is_found_by_folder_or_base_name_and_knows_its_algorithm() {
             PolicyOptions::default(),
         )
         .unwrap();
-        assert_eq!(q.algo(), Some(Algo::MinimaxQ));
+        assert_eq!(q.algo(), Some(Algorithm::MinimaxQ));
         for role in LearnerRole::ALL {
             assert_eq!(weights(&q, role), weights(&m, role));
         }
@@ -382,12 +388,4 @@ fn a_fixed_policy_counts_its_decision_points() {
     assert_eq!(s.formations, [0, 2, 0]);
     assert_eq!(s.defender_positions, [0, 2, 0]);
     assert_eq!(f.choice(), Choice::DEFAULT);
-}
-
-#[test]
-fn algorithm_names_parse() {
-    for a in Algo::ALL {
-        assert_eq!(a.name().parse::<Algo>(), Ok(a));
-    }
-    assert!("sarsa".parse::<Algo>().is_err());
 }

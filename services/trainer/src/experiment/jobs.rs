@@ -8,7 +8,7 @@ use std::sync::Mutex;
 use anyhow::Context as _;
 use charts::line::PALETTE;
 use field_sim::opponents::OpponentKind;
-use strategy::learned::{Algo, FormationPolicy};
+use strategy::learned::{Algorithm, FormationPolicy};
 
 use super::{ExperimentArgs, TABLE2_SEED_OFFSET};
 use crate::headless::{play_round, round_seed, OurTeam, RoundConfig, RoundResult, VisionModel};
@@ -20,36 +20,16 @@ pub enum Team {
     /// Normal formation, middle defender, no learning.
     Fixed,
     /// Learning with this rule.
-    Learner(AlgoKey),
-}
-
-/// [`Algo`] with an order, for maps.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
-pub enum AlgoKey {
-    /// Q(λ).
-    QLambda,
-    /// minimax-Q.
-    MinimaxQ,
-    /// Zero-Sum Q(λ).
-    Zsq,
-}
-
-impl AlgoKey {
-    fn algo(self) -> Algo {
-        match self {
-            AlgoKey::QLambda => Algo::QLambda,
-            AlgoKey::MinimaxQ => Algo::MinimaxQ,
-            AlgoKey::Zsq => Algo::Zsq,
-        }
-    }
+    Learner(Algorithm),
 }
 
 impl Team {
-    /// The teams, in report order.
+    /// The teams, in report order: the paper's three rules in the order of its Fig. 9, then
+    /// the fixed team.
     pub const ALL: [Team; 4] = [
-        Team::Learner(AlgoKey::QLambda),
-        Team::Learner(AlgoKey::MinimaxQ),
-        Team::Learner(AlgoKey::Zsq),
+        Team::Learner(Algorithm::WatkinsQLambda),
+        Team::Learner(Algorithm::MinimaxQ),
+        Team::Learner(Algorithm::ZeroSumQLambda),
         Team::Fixed,
     ];
 
@@ -57,7 +37,7 @@ impl Team {
     pub fn name(self) -> &'static str {
         match self {
             Team::Fixed => "fixed",
-            Team::Learner(a) => a.algo().name(),
+            Team::Learner(a) => a.name(),
         }
     }
 
@@ -65,15 +45,15 @@ impl Team {
     pub fn label(self) -> &'static str {
         match self {
             Team::Fixed => "untrained fixed (Normal / Middle, no learning)",
-            Team::Learner(a) => a.algo().paper_name(),
+            Team::Learner(a) => a.paper_name(),
         }
     }
 
     pub(super) fn color(self) -> &'static str {
         match self {
-            Team::Learner(AlgoKey::QLambda) => PALETTE[0],
-            Team::Learner(AlgoKey::MinimaxQ) => PALETTE[2],
-            Team::Learner(AlgoKey::Zsq) => PALETTE[1],
+            Team::Learner(Algorithm::WatkinsQLambda) => PALETTE[0],
+            Team::Learner(Algorithm::MinimaxQ) => PALETTE[2],
+            Team::Learner(Algorithm::ZeroSumQLambda) => PALETTE[1],
             Team::Fixed => "#7f7f7f",
         }
     }
@@ -134,7 +114,7 @@ fn run_job(
         } => {
             let mut policy = match team {
                 Team::Fixed => fixed_policy(),
-                Team::Learner(a) => new_policy(a.algo(), seed)?,
+                Team::Learner(a) => new_policy(a, seed)?,
             };
             let spec = RunSpec {
                 opponent,
@@ -144,8 +124,8 @@ fn run_job(
                 vision: VisionModel::MEASURED,
             };
             let out = play_rounds(&spec, &mut policy, &mut |_, _| {}, &mut progress)?;
-            let keep =
-                matches!(team, Team::Learner(AlgoKey::Zsq)) && opponent == OpponentKind::Basic;
+            let keep = matches!(team, Team::Learner(Algorithm::ZeroSumQLambda))
+                && opponent == OpponentKind::Basic;
             Ok(JobOutput::Curve {
                 rounds: out.rounds,
                 policy: keep.then(|| Box::new(policy)),
@@ -169,7 +149,7 @@ fn run_job(
             })
         }
         Job::Table2 { trained: t, seed } => {
-            let mut policy = new_policy(Algo::Zsq, seed)?;
+            let mut policy = new_policy(Algorithm::ZeroSumQLambda, seed)?;
             if t {
                 let from = trained.context("the trained Zero-Sum Q(lambda) tables are missing")?;
                 policy.copy_tables_from(from)?;

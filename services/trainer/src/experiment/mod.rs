@@ -37,8 +37,8 @@ mod jobs;
 mod report;
 mod series;
 
+pub use jobs::Team;
 use jobs::{run_pool, Job, JobOutput};
-pub use jobs::{AlgoKey, Team};
 use series::Series2;
 
 /// Arguments of `soccer experiment`.

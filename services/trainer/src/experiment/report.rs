@@ -4,9 +4,9 @@
 use std::fmt::Write as _;
 
 use anyhow::Context as _;
-use strategy::learned::{LearnParams, ENCODING_ID};
+use strategy::learned::{Algorithm, LearnParams, ENCODING_ID};
 
-use super::jobs::{AlgoKey, Team};
+use super::jobs::Team;
 use super::series::{ci, ci_plain, ga, gd, gf, sign_of, Series2};
 use super::{write, ExperimentArgs, Results, RuleVsBasicScore, OPPONENTS};
 use crate::headless::RoundResult;
@@ -109,10 +109,10 @@ pub(super) fn write_report(
             "| comparison | Δ goal difference / round | Δ goals against / round |"
         );
         let _ = writeln!(md, "|---|---|---|");
-        let zsq = Team::Learner(AlgoKey::Zsq);
+        let zsq = Team::Learner(Algorithm::ZeroSumQLambda);
         for other in [
-            Team::Learner(AlgoKey::QLambda),
-            Team::Learner(AlgoKey::MinimaxQ),
+            Team::Learner(Algorithm::WatkinsQLambda),
+            Team::Learner(Algorithm::MinimaxQ),
             Team::Fixed,
         ] {
             if let (Some(a), Some(b)) =
@@ -244,13 +244,13 @@ pub(super) fn write_report(
         "\"Better\" or \"worse\" means that the 95 % interval of the paired difference of the goal \
          difference per round lies above or below 0; \"not distinguishable\" means that it contains 0.\n"
     );
-    let zsq = Team::Learner(AlgoKey::Zsq);
+    let zsq = Team::Learner(Algorithm::ZeroSumQLambda);
     for (oi, opponent) in OPPONENTS.iter().enumerate() {
         let get = |t: Team| curves.get(&(t, oi as u8));
         if let (Some(z), Some(q), Some(m), Some(f)) = (
             get(zsq),
-            get(Team::Learner(AlgoKey::QLambda)),
-            get(Team::Learner(AlgoKey::MinimaxQ)),
+            get(Team::Learner(Algorithm::WatkinsQLambda)),
+            get(Team::Learner(Algorithm::MinimaxQ)),
             get(Team::Fixed),
         ) {
             let diff = |a: &Series2, b: &Series2| -> Vec<f64> {
