@@ -112,10 +112,8 @@ fn mix(h: u64, x: u64) -> u64 {
 }
 
 /// Final avalanche of the tile hash (SplitMix64's finaliser).
-fn finish(mut z: u64) -> u64 {
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
+fn finish(z: u64) -> u64 {
+    prng::mix64(z)
 }
 
 fn gcd(mut a: usize, mut b: usize) -> usize {

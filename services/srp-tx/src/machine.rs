@@ -20,11 +20,12 @@
 //!
 //! Every wait is an exponential back-off with jitter: nominally 20 ms, doubling per failed
 //! attempt, capped at 500 ms, and shortened by a random 0–25 % drawn from a deterministic
-//! xorshift generator seeded by the caller (so transmitters started together do not retry
+//! xorshift generator ([`prng::XorShift64`]) seeded by the caller (so transmitters started together do not retry
 //! in lock-step). A successful connection resets the back-off.
 
 use core::time::Duration;
 
+use prng::XorShift64;
 use shared_types::LinkState;
 
 /// First back-off delay (nominal).
@@ -91,8 +92,8 @@ pub enum Action {
 pub struct Backoff {
     /// Waits since the last successful connection.
     attempt: u32,
-    /// xorshift64 state, never zero.
-    rng: u64,
+    /// The jitter's generator.
+    rng: XorShift64,
 }
 
 impl Backoff {
@@ -100,11 +101,7 @@ impl Backoff {
     pub const fn new(seed: u64) -> Backoff {
         Backoff {
             attempt: 0,
-            rng: if seed == 0 {
-                0x9E37_79B9_7F4A_7C15
-            } else {
-                seed
-            },
+            rng: XorShift64::new(seed),
         }
     }
 
@@ -121,19 +118,10 @@ impl Backoff {
         Duration::from_millis(ms.checked_shl(attempt.min(16)).unwrap_or(max).min(max))
     }
 
-    fn next_u64(&mut self) -> u64 {
-        let mut x = self.rng;
-        x ^= x << 13;
-        x ^= x >> 7;
-        x ^= x << 17;
-        self.rng = x;
-        x
-    }
-
     /// The next delay: the nominal one, shortened by a random 0–25 %.
     fn next_delay(&mut self) -> Duration {
         let nominal_us = Self::nominal(self.attempt).as_micros() as u64;
-        let jitter_us = self.next_u64() % (nominal_us / 4 + 1);
+        let jitter_us = self.rng.next_u64() % (nominal_us / 4 + 1);
         self.attempt = self.attempt.saturating_add(1);
         Duration::from_micros(nominal_us - jitter_us)
     }

@@ -202,16 +202,12 @@ fn an_instant_before_the_acceptance_does_not_end_the_command() {
 // ---------------------------------------------------------------------------------------
 // The simulation.
 
-/// SplitMix64: the per-frame draws of one case, from the case's seed.
-struct Rng(u64);
+/// The per-frame draws of one case, from the case's seed (the workspace's SplitMix64).
+struct Rng(prng::SplitMix64);
 
 impl Rng {
     fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
+        self.0.next_u64()
     }
 
     /// Uniform in `lo..=hi`.
@@ -602,7 +598,7 @@ struct Outcome {
 }
 
 fn run(c: &Case) -> Outcome {
-    let mut rng = Rng(c.seed);
+    let mut rng = Rng(prng::SplitMix64::new(c.seed));
     let (sent, breaks) = transmit(c, &mut rng);
     let events = deliver(c, &mut rng, &sent, &breaks);
     let bound_ns = (c.max_age_ms + u64::from(c.watchdog_ms)) * MS;

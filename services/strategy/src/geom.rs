@@ -218,11 +218,9 @@ mod tests {
     fn norm_is_hypot() {
         // A fixed xorshift sweep over magnitudes from 1e-3 to 1e5 mm, both signs, plus the
         // special values.
-        let mut s = 0x9E37_79B9_7F4A_7C15u64;
+        let mut rng = prng::XorShift64::new(0x9E37_79B9_7F4A_7C15);
         let mut next = || {
-            s ^= s << 13;
-            s ^= s >> 7;
-            s ^= s << 17;
+            let s = rng.next_u64();
             let m = (s >> 40) as f32 / (1u64 << 24) as f32;
             let e = ((s >> 8) % 9) as i32 - 3;
             let sign = if s & 1 == 0 { 1.0 } else { -1.0 };

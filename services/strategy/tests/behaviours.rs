@@ -227,13 +227,8 @@ fn deflection_turns_to_the_tangent_only_when_needed() {
 /// positions, headings and ball, invalid flags, every team size, every phase.
 #[test]
 fn outputs_are_bounded_and_finite_for_any_input() {
-    let mut seed: u64 = 0x1234_5678_9abc_def0;
-    let mut rnd = move || {
-        seed ^= seed << 13;
-        seed ^= seed >> 7;
-        seed ^= seed << 17;
-        seed
-    };
+    let mut rng = prng::XorShift64::new(0x1234_5678_9abc_def0);
+    let mut rnd = move || rng.next_u64();
     let weird = [f32::NAN, f32::INFINITY, f32::NEG_INFINITY, 1e30, -1e30, 0.0];
     for team_size in 0..=MAX_TEAM_SIZE + 2 {
         for max in [1200.0, 700.0, 5000.0, -3.0, f32::NAN] {

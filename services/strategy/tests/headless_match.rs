@@ -271,13 +271,8 @@ fn survey() {
 #[test]
 #[ignore]
 fn shot_drill() {
-    let mut seed: u64 = 0x9e37_79b9_7f4a_7c15;
-    let mut rnd = move || {
-        seed ^= seed << 13;
-        seed ^= seed >> 7;
-        seed ^= seed << 17;
-        (seed >> 11) as f32 / (1u64 << 53) as f32
-    };
+    let mut rng = prng::XorShift64::new(0x9e37_79b9_7f4a_7c15);
+    let mut rnd = move || (rng.next_u64() >> 11) as f32 / (1u64 << 53) as f32;
     let trials = 60;
     let (mut goals, mut total_ms) = (0, 0u64);
     let only: Option<u64> = std::env::var("DRILL_TRIAL")

@@ -148,12 +148,10 @@ pub struct RoundResult {
 
 /// The seed of round `round` (from 0) of a run seeded `seed` (SplitMix64 of both).
 pub fn round_seed(seed: u64, round: u64) -> u64 {
-    let mut z = seed
-        .wrapping_mul(0x9E37_79B9_7F4A_7C15)
-        .wrapping_add(round.wrapping_add(1).wrapping_mul(0xD1B5_4A32_D192_ED03));
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
+    prng::mix64(
+        seed.wrapping_mul(prng::GOLDEN_GAMMA)
+            .wrapping_add(round.wrapping_add(1).wrapping_mul(0xD1B5_4A32_D192_ED03)),
+    )
 }
 
 fn wrap(a: f32) -> f32 {
