@@ -132,3 +132,40 @@ pub const CALIBRATION_MARK_COUNT: usize = 15;
 pub const CALIBRATION_MARK_DIAMETER_MM: f32 = 14.0;
 /// Width of the painted white lines.
 pub const LINE_WIDTH_MM: f32 = 6.0;
+
+/// Defines `$name`, which wraps an angle (radians) into (−π, π]; non-finite input gives 0.
+/// One algorithm for both float widths: `%` is exact, so an angle already in range comes
+/// back unchanged and one within a turn of it is moved by exactly one 2π.
+macro_rules! wrap_angle_fn {
+    ($(#[$doc:meta])* $name:ident, $t:ident) => {
+        $(#[$doc])*
+        pub fn $name(a: $t) -> $t {
+            use core::$t::consts::{PI, TAU};
+            if a > -PI && a <= PI {
+                return a;
+            }
+            if !a.is_finite() {
+                return 0.0;
+            }
+            let w = a % TAU;
+            if w > PI {
+                w - TAU
+            } else if w <= -PI {
+                w + TAU
+            } else {
+                w
+            }
+        }
+    };
+}
+
+wrap_angle_fn!(
+    /// `a` (radians, `f64`) wrapped into (−π, π]; non-finite input gives 0.
+    wrap_angle,
+    f64
+);
+wrap_angle_fn!(
+    /// `a` (radians, `f32`) wrapped into (−π, π]; non-finite input gives 0.
+    wrap_angle_f32,
+    f32
+);

@@ -228,8 +228,27 @@ pub enum ControlMode {
 }
 
 impl ControlMode {
-    /// The name used in reports and on screen.
-    pub fn as_str(self) -> &'static str {
+    /// How many modes there are: an exhaustive match, so a new mode does not compile until
+    /// it is counted here, and then not until it is listed in [`ControlMode::ALL`].
+    pub const COUNT: usize = match ControlMode::Connecting {
+        ControlMode::Connecting
+        | ControlMode::Strategy
+        | ControlMode::Safe
+        | ControlMode::Stopped
+        | ControlMode::EStop => 5,
+    };
+
+    /// Every mode, each at its wire value.
+    pub const ALL: [ControlMode; ControlMode::COUNT] = [
+        ControlMode::Connecting,
+        ControlMode::Strategy,
+        ControlMode::Safe,
+        ControlMode::Stopped,
+        ControlMode::EStop,
+    ];
+
+    /// The name used in reports (control's `ticks_by_mode`), fault verdicts and on screen.
+    pub fn name(self) -> &'static str {
         match self {
             ControlMode::Connecting => "connecting",
             ControlMode::Strategy => "strategy",
@@ -241,13 +260,55 @@ impl ControlMode {
 
     /// From the wire value; unknown values are `Safe`.
     pub fn from_u8(v: u8) -> ControlMode {
-        match v {
-            0 => ControlMode::Connecting,
-            1 => ControlMode::Strategy,
-            3 => ControlMode::Stopped,
-            4 => ControlMode::EStop,
-            _ => ControlMode::Safe,
+        Self::ALL
+            .get(usize::from(v))
+            .copied()
+            .unwrap_or(ControlMode::Safe)
+    }
+}
+
+// `ALL` holds each mode at its wire value.
+const _: () = {
+    let mut i = 0;
+    while i < ControlMode::ALL.len() {
+        assert!(
+            ControlMode::ALL[i] as usize == i,
+            "ControlMode::ALL is in wire order"
+        );
+        i += 1;
+    }
+};
+
+impl core::fmt::Display for ControlMode {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// A name that is not one of [`ControlMode::ALL`]'s.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct UnknownControlMode(pub String);
+
+impl core::fmt::Display for UnknownControlMode {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(f, "unknown control mode `{}`: expected one of ", self.0)?;
+        for (i, m) in ControlMode::ALL.iter().enumerate() {
+            let sep = if i == 0 { "" } else { ", " };
+            write!(f, "{sep}{m}")?;
         }
+        Ok(())
+    }
+}
+
+impl std::error::Error for UnknownControlMode {}
+
+impl core::str::FromStr for ControlMode {
+    type Err = UnknownControlMode;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        ControlMode::ALL
+            .into_iter()
+            .find(|m| m.name() == s)
+            .ok_or_else(|| UnknownControlMode(s.to_string()))
     }
 }
 

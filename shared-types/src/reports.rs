@@ -5,6 +5,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::ControlMode;
+
 /// Counters of a loop.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct LoopStats {
@@ -179,19 +181,45 @@ pub struct StrategyReport {
     pub policy: PolicyReport,
 }
 
-/// Supervision ticks by control mode.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
-pub struct TicksByMode {
-    /// Connecting.
-    pub connecting: u64,
-    /// Strategy.
-    pub strategy: u64,
-    /// Safe.
-    pub safe: u64,
-    /// Stopped.
-    pub stopped: u64,
-    /// Emergency stop.
-    pub estop: u64,
+/// Supervision ticks by control mode, indexed by the mode's wire value. In JSON, an object
+/// keyed by [`ControlMode::name`] in [`ControlMode::ALL`]'s order, so the names are written
+/// once, on the enum.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct TicksByMode(pub [u64; ControlMode::COUNT]);
+
+impl TicksByMode {
+    /// The ticks spent in `mode`.
+    pub fn get(&self, mode: ControlMode) -> u64 {
+        self.0[mode as usize]
+    }
+}
+
+impl Serialize for TicksByMode {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeMap;
+        let mut map = s.serialize_map(Some(ControlMode::COUNT))?;
+        for m in ControlMode::ALL {
+            map.serialize_entry(m.name(), &self.get(m))?;
+        }
+        map.end()
+    }
+}
+
+impl<'de> Deserialize<'de> for TicksByMode {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        use serde::de::Error;
+        let by_name = std::collections::BTreeMap::<String, u64>::deserialize(d)?;
+        let mut ticks = [None; ControlMode::COUNT];
+        for (name, n) in by_name {
+            let mode: ControlMode = name.parse().map_err(D::Error::custom)?;
+            ticks[mode as usize] = Some(n);
+        }
+        let mut out = [0; ControlMode::COUNT];
+        for m in ControlMode::ALL {
+            out[m as usize] = ticks[m as usize].ok_or_else(|| D::Error::missing_field(m.name()))?;
+        }
+        Ok(TicksByMode(out))
+    }
 }
 
 /// control's exit report.

@@ -49,3 +49,28 @@ fn a_failed_service_reports_its_error_and_no_body() {
     assert_eq!(r.error.as_deref(), Some("robot 9 is not in the config"));
     assert_eq!((r.exit_code, r.steady_allocs), (1, None));
 }
+
+/// `ticks_by_mode` is keyed by `ControlMode::name`; a name it does not know, or a missing
+/// one, is refused rather than dropped or zeroed.
+#[test]
+fn ticks_by_mode_is_keyed_by_the_mode_names() {
+    use shared_types::reports::TicksByMode;
+    use shared_types::ControlMode;
+    let t = TicksByMode([1, 2, 3, 4, 5]);
+    let text = serde_json::to_string(&t).unwrap();
+    assert_eq!(
+        text,
+        r#"{"connecting":1,"strategy":2,"safe":3,"stopped":4,"estop":5}"#
+    );
+    assert_eq!(serde_json::from_str::<TicksByMode>(&text).unwrap(), t);
+    for m in ControlMode::ALL {
+        assert_eq!(m.name().parse::<ControlMode>(), Ok(m));
+        assert_eq!(m.to_string(), m.name());
+    }
+    let unknown = r#"{"connecting":1,"strategy":2,"safe":3,"stopped":4,"halt":5}"#;
+    let e = serde_json::from_str::<TicksByMode>(unknown).unwrap_err();
+    assert!(e.to_string().contains("unknown control mode `halt`"), "{e}");
+    let missing = r#"{"connecting":1,"strategy":2,"safe":3,"stopped":4}"#;
+    let e = serde_json::from_str::<TicksByMode>(missing).unwrap_err();
+    assert!(e.to_string().contains("missing field `estop`"), "{e}");
+}

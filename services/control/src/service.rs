@@ -72,7 +72,7 @@ pub struct ControlStage {
     estops: u64,
     releases: u64,
     latch_errors: u64,
-    modes: [u64; 5],
+    modes: [u64; ControlMode::COUNT],
 }
 
 impl ControlStage {
@@ -101,7 +101,7 @@ impl ControlStage {
             estops: 0,
             releases: 0,
             latch_errors: 0,
-            modes: [0; 5],
+            modes: [0; ControlMode::COUNT],
         }
     }
 
@@ -197,14 +197,13 @@ impl Stage for ControlStage {
         // The status goes out on the supervision tick.
         if cx.tick().is_some() {
             if let Some(out) = self.stepped {
-                self.modes[usize::from(out.status.mode).min(4)] += 1;
+                self.modes[ControlMode::from_u8(out.status.mode) as usize] += 1;
                 let _ = cx.count(self.ports.status.send(out.status));
             }
         }
     }
 
     fn report(&mut self, counts: &DriverCounts) -> ControlReport {
-        let m = self.modes;
         ControlReport {
             counts: counts.stage,
             commands_in: self.commands_in,
@@ -212,13 +211,7 @@ impl Stage for ControlStage {
             estop_requests: self.estops,
             estop_releases: self.releases,
             estop_latch_write_errors: self.latch_errors,
-            ticks_by_mode: TicksByMode {
-                connecting: m[ControlMode::Connecting as usize],
-                strategy: m[ControlMode::Strategy as usize],
-                safe: m[ControlMode::Safe as usize],
-                stopped: m[ControlMode::Stopped as usize],
-                estop: m[ControlMode::EStop as usize],
-            },
+            ticks_by_mode: TicksByMode(self.modes),
         }
     }
 }

@@ -1,44 +1,16 @@
 //! `act` and `update` never allocate: counted by a global allocator, on this thread only.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
 use learning::{
     Cmac, CmacDimension, CmacShape, Learner, MinimaxQ, MinimaxQParams, QLambdaParams, Rng,
     WatkinsQLambda, ZeroSumQLambda,
 };
 
-struct Counting;
-
-thread_local! {
-    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
-}
-
-// SAFETY: forwards every call to the system allocator unchanged; it only counts.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.with(|c| c.set(c.get() + 1));
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc(layout) }
-    }
-
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: same contract as the caller's.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.with(|c| c.set(c.get() + 1));
-        // SAFETY: same contract as the caller's.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static ALLOC: test_support::ThreadCounting = test_support::ThreadCounting;
 
+/// Allocations this thread has made so far.
 fn allocations() -> u64 {
-    ALLOCATIONS.with(Cell::get)
+    test_support::this_thread().allocs
 }
 
 /// Allocations made by 20 000 steps of `learner` on a random 10-state game, long enough to

@@ -2,61 +2,21 @@
 //! and `tick`, across many interval boundaries (where histograms are handed to the writer
 //! and spares come back), make no heap allocation on the recording thread.
 //!
-//! The counting allocator here counts only on the thread that armed it: the writer thread
+//! `test_support::ThreadCounting` counts only on the measuring thread: the writer thread
 //! allocates freely (serialising, compressing, formatting) at the same time, and that is
 //! allowed. `runtime::alloc::CountingAlloc` counts every thread, so it cannot tell the two
 //! apart.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::time::{Duration, UNIX_EPOCH};
 
 use runtime::latency::{read_log, Clock, LatencyLog, RecorderOptions, INTERVAL_NS};
 
-struct ThisThreadCounting;
-
-thread_local! {
-    static ARMED: Cell<bool> = const { Cell::new(false) };
-    static COUNT: Cell<u64> = const { Cell::new(0) };
-}
-
-fn note() {
-    if ARMED.try_with(Cell::get).unwrap_or(false) {
-        let _ = COUNT.try_with(|c| c.set(c.get() + 1));
-    }
-}
-
-// SAFETY: forwards to the system allocator unchanged; the counters are thread-local cells
-// with const initialisers (no lazy allocation, no destructor).
-unsafe impl GlobalAlloc for ThisThreadCounting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        note();
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        note();
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        note();
-        unsafe { System.alloc_zeroed(layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        note();
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static ALLOC: ThisThreadCounting = ThisThreadCounting;
+static ALLOC: test_support::ThreadCounting = test_support::ThreadCounting;
 
 /// Heap operations (allocations, reallocations and frees) made by `f` on this thread.
 fn heap_ops_of(f: impl FnOnce()) -> u64 {
-    COUNT.with(|c| c.set(0));
-    ARMED.with(|a| a.set(true));
-    f();
-    ARMED.with(|a| a.set(false));
-    COUNT.with(Cell::get)
+    test_support::heap_ops(f).1.total()
 }
 
 static HOPS: [&str; 3] = ["vision", "vision_to_strategy", "loop.vision"];

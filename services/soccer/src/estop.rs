@@ -224,7 +224,7 @@ pub fn estop_command(args: EStopArgs) -> i32 {
                 println!(
                     "released: control of stack {prefix:?} left the emergency stop ({:.1} ms; mode {})",
                     d.as_secs_f64() * 1e3,
-                    mode.as_str()
+                    mode.name()
                 );
                 0
             }

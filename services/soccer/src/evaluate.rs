@@ -51,15 +51,9 @@ fn hist() -> Histogram<u64> {
     Histogram::new_with_bounds(1, 100_000_000, 3).expect("static bounds")
 }
 
+/// The size of angle `a` (radians), wrapped, in degrees.
 fn wrap_deg(a: f32) -> f32 {
-    let mut d = a.to_degrees() % 360.0;
-    if d > 180.0 {
-        d -= 360.0;
-    }
-    if d < -180.0 {
-        d += 360.0;
-    }
-    d.abs()
+    shared_types::wrap_angle_f32(a).abs().to_degrees()
 }
 
 impl Evaluator {

@@ -124,19 +124,7 @@ impl Mul<f32> for Vec2 {
     }
 }
 
-/// `a` wrapped into (-π, π]. Non-finite input gives 0.
-pub fn wrap_angle(a: f32) -> f32 {
-    if !a.is_finite() {
-        return 0.0;
-    }
-    let mut r = a % (2.0 * PI);
-    if r > PI {
-        r -= 2.0 * PI;
-    } else if r <= -PI {
-        r += 2.0 * PI;
-    }
-    r
-}
+pub use shared_types::wrap_angle_f32 as wrap_angle;
 
 /// `a` wrapped into (-π/2, π/2]: the angle error when either end of the robot may lead.
 pub fn wrap_half_turn(a: f32) -> f32 {

@@ -1,13 +1,13 @@
-//! `Strategy::decide` does not allocate: counted with the stack's counting allocator over
-//! many frames of a simulated-looking scene (moving ball, every phase, link changes,
-//! invalid and non-finite detections). The only test in this binary, so nothing else
-//! allocates meanwhile.
+//! `Strategy::decide` does not allocate: counted on this thread by the shared test
+//! allocator over many frames of a simulated-looking scene (moving ball, every phase, link
+//! changes, invalid and non-finite detections). A process-wide count also caught the test
+//! harness's own thread allocating as the test started (seen once, under load).
 
 use shared_types::{Detections, FieldGeometry, GamePhase, GameState, MAX_TEAM_SIZE};
 use strategy::{Strategy, StrategyConfig};
 
 #[global_allocator]
-static ALLOC: runtime::alloc::CountingAlloc = runtime::alloc::CountingAlloc;
+static ALLOC: test_support::ThreadCounting = test_support::ThreadCounting;
 
 fn scene(k: u32) -> (Detections, GameState, u8) {
     let t = k as f32 * 0.016;
@@ -60,11 +60,11 @@ fn decide_does_not_allocate() {
     for (d, g, m) in &scenes[..100] {
         std::hint::black_box(s.decide(d, g, *m));
     }
-    let before = runtime::alloc::total_allocs();
+    let before = test_support::this_thread().allocs;
     for (d, g, m) in &scenes {
         std::hint::black_box(s.decide(d, g, *m));
     }
-    let allocs = runtime::alloc::total_allocs() - before;
+    let allocs = test_support::this_thread().allocs - before;
     assert_eq!(
         allocs,
         0,

@@ -5,7 +5,7 @@
 //! What is the same as the live stack: the physics code and its step ([`PHYSICS_STEP_NS`],
 //! `physics.rate_hz = 1000`), the referee, the opponents, [`Strategy::decide`] at the camera
 //! rate (60 Hz), and control's speed and acceleration limits (`control::limit_speed`,
-//! `control::limit_accel` with `config/stack.toml`'s 1200 mm/s and 10 m/s²).
+//! `control::limit_accel` with the limits of `config/stack.toml`, [`ControlLimits`]).
 //!
 //! What stands in for the rest ([`VisionModel`]):
 //! * **vision** is the ground truth plus Gaussian noise, per axis, with standard deviations
@@ -27,13 +27,16 @@
 //! A round is one half of `round_minutes` of match clock (time in play); stoppages add
 //! simulated time. The per-step loop does not allocate.
 
+use std::path::Path;
+
 use field_sim::opponents::{OpponentKind, Opponents};
 use field_sim::physics::Team;
 use field_sim::rng::Rng as SimRng;
 use field_sim::world::{World, WorldConfig, WorldError};
+use runtime::config::StackConfig;
 use shared_types::{
-    DetectedBall, DetectedRobot, Detections, GamePhase, GroundTruth, HopStamp, TruthRobot,
-    MAX_TEAM_SIZE, MAX_WHEEL_SPEED_MM_S, WHEEL_BASE_MM,
+    wrap_angle_f32, DetectedBall, DetectedRobot, Detections, GamePhase, GroundTruth, HopStamp,
+    TruthRobot, MAX_TEAM_SIZE, MAX_WHEEL_SPEED_MM_S, WHEEL_BASE_MM,
 };
 use strategy::learned::FormationPolicy;
 use strategy::{Strategy, StrategyConfig};
@@ -44,10 +47,44 @@ pub const PHYSICS_STEP_NS: u64 = 1_000_000;
 pub const CAMERA_PERIOD_NS: u64 = 1_000_000_000 / 60;
 /// Capture → wheels delay of the vision model.
 pub const DEFAULT_PIPELINE_DELAY_NS: u64 = 10_000_000;
-/// control's wheel speed limit (`control.max_speed_mm_s`).
-pub const CONTROL_MAX_SPEED_MM_S: f32 = 1200.0;
-/// control's wheel acceleration limit (`control.max_accel_mm_s2`).
-pub const CONTROL_MAX_ACCEL_MM_S2: f32 = 10_000.0;
+
+/// The shipped stack config, compiled in: the trainer plays with its control limits.
+const SHIPPED_CONFIG: &str = include_str!(concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../../config/stack.toml"
+));
+
+/// control's wheel limits, as a stack config sets them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControlLimits {
+    /// `control.max_speed_mm_s`.
+    pub max_speed_mm_s: f32,
+    /// `control.max_accel_mm_s2`.
+    pub max_accel_mm_s2: f32,
+}
+
+impl ControlLimits {
+    /// The limits `config` gives control.
+    pub fn of(config: &StackConfig) -> ControlLimits {
+        ControlLimits {
+            max_speed_mm_s: config.control.max_speed_mm_s,
+            max_accel_mm_s2: config.control.max_accel_mm_s2,
+        }
+    }
+
+    /// The limits of the shipped `config/stack.toml` (read when the trainer is built, so
+    /// they cannot drift from what the live stack runs with).
+    pub fn shipped() -> ControlLimits {
+        static SHIPPED: std::sync::OnceLock<ControlLimits> = std::sync::OnceLock::new();
+        *SHIPPED.get_or_init(|| {
+            let file = Path::new("config/stack.toml");
+            let config = StackConfig::parse(file, SHIPPED_CONFIG)
+                .and_then(|c| c.validate(file).map(|()| c))
+                .unwrap_or_else(|e| panic!("the shipped config is valid: {e}"));
+            ControlLimits::of(&config)
+        })
+    }
+}
 /// Frames in flight at most (delays up to 4 camera periods).
 const QUEUE: usize = 5;
 
@@ -105,6 +142,8 @@ pub struct RoundConfig {
     pub seed: u64,
     /// The vision model.
     pub vision: VisionModel,
+    /// control's limits on our wheels.
+    pub limits: ControlLimits,
 }
 
 impl RoundConfig {
@@ -116,6 +155,7 @@ impl RoundConfig {
             round_minutes,
             seed,
             vision: VisionModel::MEASURED,
+            limits: ControlLimits::shipped(),
         }
     }
 }
@@ -154,16 +194,6 @@ pub fn round_seed(seed: u64, round: u64) -> u64 {
     )
 }
 
-fn wrap(a: f32) -> f32 {
-    let mut a = a;
-    if a > core::f32::consts::PI {
-        a -= core::f32::consts::TAU;
-    } else if a <= -core::f32::consts::PI {
-        a += core::f32::consts::TAU;
-    }
-    a
-}
-
 fn detected(r: &TruthRobot, id: u8, v: &VisionModel, rng: &mut SimRng) -> DetectedRobot {
     let speed = (r.left_mm_s + r.right_mm_s) / 2.0;
     let (s, c) = r.heading_rad.sin_cos();
@@ -177,7 +207,7 @@ fn detected(r: &TruthRobot, id: u8, v: &VisionModel, rng: &mut SimRng) -> Detect
     DetectedRobot {
         x_mm: r.x_mm + noise(v.robot_sigma_mm),
         y_mm: r.y_mm + noise(v.robot_sigma_mm),
-        heading_rad: wrap(r.heading_rad + noise(v.heading_sigma_rad)),
+        heading_rad: wrap_angle_f32(r.heading_rad + noise(v.heading_sigma_rad)),
         vx_mm_s: speed * c,
         vy_mm_s: speed * s,
         omega_rad_s: (r.right_mm_s - r.left_mm_s) / WHEEL_BASE_MM,
@@ -235,7 +265,7 @@ pub fn mirrored(t: &GroundTruth) -> GroundTruth {
     let m = |r: &TruthRobot| TruthRobot {
         x_mm: -r.x_mm,
         y_mm: r.y_mm,
-        heading_rad: wrap(core::f32::consts::PI - r.heading_rad),
+        heading_rad: wrap_angle_f32(core::f32::consts::PI - r.heading_rad),
         left_mm_s: r.right_mm_s,
         right_mm_s: r.left_mm_s,
         left_ref_mm_s: r.right_ref_mm_s,
@@ -312,7 +342,7 @@ pub fn play_round(
             let mut strategy = Strategy::new(StrategyConfig {
                 geometry: world.config().geometry,
                 team_size: n,
-                max_speed_mm_s: CONTROL_MAX_SPEED_MM_S,
+                max_speed_mm_s: cfg.limits.max_speed_mm_s,
             });
             strategy.set_choice(policy.choice());
             let in_play_mask = ((1u16 << n) - 1) as u8;
@@ -346,11 +376,11 @@ pub fn play_round(
                         } else {
                             [0.0; 2]
                         };
-                        let target = control::limit_speed(target, CONTROL_MAX_SPEED_MM_S);
+                        let target = control::limit_speed(target, cfg.limits.max_speed_mm_s);
                         let w = control::limit_accel(
                             last_sent[i],
                             target,
-                            CONTROL_MAX_ACCEL_MM_S2 * dt,
+                            cfg.limits.max_accel_mm_s2 * dt,
                         );
                         last_sent[i] = w;
                         wheels[i] = w;

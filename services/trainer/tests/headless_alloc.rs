@@ -6,24 +6,23 @@ use strategy::learned::Algorithm;
 use trainer::headless::{play_round, OurTeam, RoundConfig};
 
 #[global_allocator]
-static ALLOC: runtime::alloc::CountingAlloc = runtime::alloc::CountingAlloc;
+static ALLOC: test_support::ThreadCounting = test_support::ThreadCounting;
 
 fn allocations_of_a_round(algo: Algorithm, minutes: f64) -> u64 {
     let mut policy = trainer::train::new_policy(algo, 3).unwrap();
     let cfg = RoundConfig::new(OpponentKind::RuleBased, minutes, 11);
-    let before = runtime::alloc::total_allocs();
+    let before = test_support::this_thread().allocs;
     let r = play_round(&cfg, OurTeam::Strategy(&mut policy), &mut |_| {}).unwrap();
-    let after = runtime::alloc::total_allocs();
+    let after = test_support::this_thread().allocs;
     assert!(r.frames > 0 && policy.stats().decisions > 0);
     after - before
 }
 
 #[test]
 fn a_longer_round_allocates_nothing_more() {
-    // The counter is process-wide: while this test starts, the harness's own thread may
-    // still allocate (seen as 4 extra allocations in the first round, now and then). A
-    // short warm-up round lets it finish first.
-    allocations_of_a_round(Algorithm::ZeroSumQLambda, 0.2);
+    // Counted on this thread only: with a process-wide count, the harness's own thread
+    // could still be allocating as the test started (seen as 4 extra allocations in the
+    // first round, now and then).
     for algo in [
         Algorithm::ZeroSumQLambda,
         Algorithm::MinimaxQ,

@@ -6,6 +6,7 @@
 //! object not measured is predicted for up to `max_unseen` frames, then dropped.
 
 use nalgebra::{SMatrix, SVector};
+use shared_types::wrap_angle;
 
 type V4 = SVector<f64, 4>;
 type M4 = SMatrix<f64, 4, 4>;
@@ -77,15 +78,6 @@ pub struct TrackState {
     pub frames_unseen: u8,
 }
 
-fn wrap(a: f64) -> f64 {
-    let w = (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
-    if w <= -std::f64::consts::PI {
-        w + std::f64::consts::TAU
-    } else {
-        w
-    }
-}
-
 impl Track {
     /// An empty (dead) track.
     pub fn new(params: TrackParams) -> Track {
@@ -119,7 +111,7 @@ impl Track {
         let pm = self.params.measure_mm.powi(2);
         self.x = V4::new(pos[0], pos[1], 0.0, 0.0);
         self.p = M4::from_diagonal(&V4::new(pm, pm, 1.0e6, 1.0e6));
-        self.heading = V2::new(wrap(heading), 0.0);
+        self.heading = V2::new(wrap_angle(heading), 0.0);
         self.hp = M2::from_diagonal(&V2::new(self.params.measure_rad.powi(2), 100.0));
         self.alive = true;
         self.unseen = 0;
@@ -152,7 +144,7 @@ impl Track {
         let qa = self.params.angular_accel_rad_s2.powi(2);
         let qh = M2::new(d4 * qa, d3 * qa, d3 * qa, d2 * qa);
         self.heading = fh * self.heading;
-        self.heading[0] = wrap(self.heading[0]);
+        self.heading[0] = wrap_angle(self.heading[0]);
         self.hp = fh * self.hp * fh.transpose() + qh;
     }
 
@@ -188,9 +180,9 @@ impl Track {
         let rh = self.params.measure_rad.powi(2);
         let sh = self.hp[(0, 0)] + rh;
         let kh = V2::new(self.hp[(0, 0)] / sh, self.hp[(1, 0)] / sh);
-        let innov = wrap(heading - self.heading[0]);
+        let innov = wrap_angle(heading - self.heading[0]);
         self.heading += kh * innov;
-        self.heading[0] = wrap(self.heading[0]);
+        self.heading[0] = wrap_angle(self.heading[0]);
         let mut ikh = M2::identity();
         ikh[(0, 0)] -= kh[0];
         ikh[(1, 0)] -= kh[1];
@@ -216,7 +208,7 @@ impl Track {
             y_mm: self.x[1],
             vx_mm_s: self.x[2],
             vy_mm_s: self.x[3],
-            heading_rad: wrap(self.heading[0]),
+            heading_rad: wrap_angle(self.heading[0]),
             omega_rad_s: self.heading[1],
             frames_unseen: self.unseen,
         })

@@ -285,22 +285,7 @@ pub fn sanitize_wheel_ref(v: f32) -> f64 {
     }
 }
 
-/// Wraps an angle to (−π, π].
-pub fn wrap_angle(a: f64) -> f64 {
-    if a > -PI && a <= PI {
-        return a;
-    }
-    if !a.is_finite() {
-        return 0.0;
-    }
-    let mut w = a % (2.0 * PI);
-    if w <= -PI {
-        w += 2.0 * PI;
-    } else if w > PI {
-        w -= 2.0 * PI;
-    }
-    w
-}
+pub use shared_types::wrap_angle;
 
 fn body_axes(heading: f64) -> (V2, V2) {
     let (s, c) = heading.sin_cos();

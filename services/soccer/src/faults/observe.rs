@@ -145,7 +145,7 @@ impl Observer {
         }
         let mode = ControlMode::from_u8(c.mode);
         if mode != ControlMode::Strategy {
-            return Some(format!("control is in {}", mode.as_str()));
+            return Some(format!("control is in {}", mode.name()));
         }
         let Some(t) = self.truth else {
             return Some("no ground truth".into());

@@ -157,7 +157,7 @@ pub fn render(v: &View) -> String {
         let _ = write!(
             s,
             "  control {} ({} in play, {} links up)",
-            ControlMode::as_str(c.mode),
+            ControlMode::name(c.mode),
             c.in_play_mask.count_ones(),
             c.link_up_mask.count_ones()
         );

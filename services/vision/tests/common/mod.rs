@@ -134,8 +134,7 @@ impl Rig {
 
 /// Smallest angle between two headings, radians.
 pub fn angle_error(a: f32, b: f32) -> f32 {
-    let d = (a - b).rem_euclid(2.0 * PI);
-    d.min(2.0 * PI - d)
+    shared_types::wrap_angle_f32(a - b).abs()
 }
 
 /// Percentile (0..=100) of unsorted samples.

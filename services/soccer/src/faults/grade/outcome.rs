@@ -65,7 +65,7 @@ fn not_playing(t: &GroundTruth, id: u8, since_ns: u64, captures: &Captures) -> O
     if !c.in_force {
         return Some(format!("robot {id} has no command in force"));
     }
-    let mode = c.mode.map_or("no mode", ControlMode::as_str);
+    let mode = c.mode.map_or("no mode", ControlMode::name);
     if c.stop {
         return Some(format!("robot {id} is held by a stop (issued in {mode})"));
     }
