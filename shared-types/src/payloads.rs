@@ -685,13 +685,26 @@ pub enum FaultTarget {
 pub const MAX_FAULT_LATENCY_MS: u32 = 10_000;
 
 impl FaultKind {
+    /// How many kinds there are: an exhaustive match, so a new kind does not compile until
+    /// it is counted here, and then not until it is listed in [`FaultKind::ALL`].
+    pub const COUNT: usize = match FaultKind::Clear {
+        FaultKind::Clear
+        | FaultKind::LinkDrop
+        | FaultKind::LinkFlap
+        | FaultKind::LinkCorrupt
+        | FaultKind::LinkLatency
+        | FaultKind::CameraDrop
+        | FaultKind::PowerCycle => 7,
+    };
+
     /// Every kind, in wire order (each at its wire value). A kind is added here and in each
     /// exhaustive `match` the compiler then names: [`FaultKind::name`] and its rules below,
     /// field-sim's `Faults::apply` (a new effect on a link is a field of its `LinkFaults`,
     /// which the firmware destructures) and the fault grader's `detection` and
     /// `firmware_detects`. Scenario files, their parser and the runner need nothing more.
-    /// A kind left out of this list is refused by name and by wire value.
-    pub const ALL: [FaultKind; 7] = [
+    /// The list's length is [`FaultKind::COUNT`], an exhaustive match, so a kind left out of
+    /// it does not compile either.
+    pub const ALL: [FaultKind; FaultKind::COUNT] = [
         FaultKind::Clear,
         FaultKind::LinkDrop,
         FaultKind::LinkFlap,
