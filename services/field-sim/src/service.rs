@@ -8,7 +8,7 @@
 
 use std::time::Duration;
 
-use crossbeam::channel;
+use crossbeam_channel as channel;
 use runtime::config::{LinkKind, StackConfig};
 use runtime::ipc::{Ipc, Publisher, Qos, Server, Subscriber};
 use runtime::latency::{LatencyLog, Recorder};
