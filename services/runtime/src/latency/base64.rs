@@ -1,68 +1,25 @@
 //! A strict decoder of standard base64 (RFC 4648 §4 alphabet, `=` padding optional), enough
-//! for the histogram payloads of an interval log. Reading only; the writer uses hdrhistogram's.
+//! for the histogram payloads of an interval log: the `base64` crate (the version hdrhistogram
+//! already links), with the rules below. Reading only; the writer uses hdrhistogram's.
 
-/// The value of one base64 digit, or `None` for any other byte.
-fn digit(b: u8) -> Option<u32> {
-    match b {
-        b'A'..=b'Z' => Some(u32::from(b - b'A')),
-        b'a'..=b'z' => Some(u32::from(b - b'a') + 26),
-        b'0'..=b'9' => Some(u32::from(b - b'0') + 52),
-        b'+' => Some(62),
-        b'/' => Some(63),
-        _ => None,
-    }
-}
+use ::base64::engine::general_purpose::{STANDARD, STANDARD_NO_PAD};
+use ::base64::Engine as _;
 
 /// Decodes `text` into `out` (cleared first). Returns `false` (and leaves `out` unspecified)
 /// if `text` is not valid base64: a byte outside the alphabet, padding anywhere but at the
-/// end, or a length that no encoding produces.
+/// end, or a length that no encoding produces. Padding is optional, but present padding must
+/// be canonical (the text a multiple of four long), and the unused low bits of the last digit
+/// must be zero.
 pub(crate) fn decode_into(text: &[u8], out: &mut Vec<u8>) -> bool {
     out.clear();
-    let data = match text.iter().position(|&b| b == b'=') {
-        Some(pad) => {
-            let padding = &text[pad..];
-            if padding.len() > 2
-                || padding.iter().any(|&b| b != b'=')
-                || !text.len().is_multiple_of(4)
-            {
-                return false;
-            }
-            &text[..pad]
-        }
-        None => text,
+    // `STANDARD` requires canonical padding and `STANDARD_NO_PAD` forbids it; both reject
+    // non-zero trailing bits. Which one applies depends on whether the text is padded.
+    let engine = if text.contains(&b'=') {
+        &STANDARD
+    } else {
+        &STANDARD_NO_PAD
     };
-    if data.len() % 4 == 1 {
-        return false;
-    }
-    out.reserve(data.len() / 4 * 3 + 2);
-    for chunk in data.chunks(4) {
-        let mut acc: u32 = 0;
-        for &b in chunk {
-            match digit(b) {
-                Some(d) => acc = (acc << 6) | d,
-                None => return false,
-            }
-        }
-        match chunk.len() {
-            4 => out.extend_from_slice(&[(acc >> 16) as u8, (acc >> 8) as u8, acc as u8]),
-            3 => {
-                // 18 bits: two bytes and two zero bits.
-                if acc & 0b11 != 0 {
-                    return false;
-                }
-                out.extend_from_slice(&[(acc >> 10) as u8, (acc >> 2) as u8]);
-            }
-            2 => {
-                // 12 bits: one byte and four zero bits.
-                if acc & 0b1111 != 0 {
-                    return false;
-                }
-                out.push((acc >> 4) as u8);
-            }
-            _ => return false,
-        }
-    }
-    true
+    engine.decode_vec(text, out).is_ok()
 }
 
 #[cfg(test)]
