@@ -7,13 +7,13 @@
 //! Nothing here allocates after `open`.
 //!
 //! A serial link is opened exclusively, so that two transmitters never drive one robot: after
-//! `open` the transmitter takes `flock(LOCK_EX | LOCK_NB)` on the tty (a tty another
-//! transmitter holds fails with [`LinkError::Busy`], before the line settings are touched)
-//! and sets `TIOCEXCL`, which makes the kernel refuse any further `open` of the tty (with
-//! `EBUSY`, also [`LinkError::Busy`]) except by root. Both end when the descriptor closes. A
+//! `open` the transmitter takes `flock(LOCK_EX | LOCK_NB)` on the tty (`File::try_lock`; a tty
+//! another transmitter holds fails with [`LinkError::Busy`], before the line settings are
+//! touched) and sets `TIOCEXCL`, which makes the kernel refuse any further `open` of the tty
+//! (with `EBUSY`, also [`LinkError::Busy`]) except by root. Both end when the descriptor closes. A
 //! Unix socket needs neither: the simulated robot accepts one connection at a time.
 
-use std::fs::OpenOptions;
+use std::fs::{OpenOptions, TryLockError};
 use std::io;
 use std::os::fd::{AsFd, AsRawFd, BorrowedFd, FromRawFd, OwnedFd, RawFd};
 use std::os::unix::ffi::OsStrExt;
@@ -333,24 +333,25 @@ fn open_serial(path: &Path, baud: u32) -> Result<OwnedFd, LinkError> {
                 source: e,
             },
         })?;
+    // One transmitter per robot: the lock first, so that a transmitter that is refused
+    // changes nothing on the line (neither its settings nor what is queued on it).
+    // `File::try_lock` is `flock(LOCK_EX | LOCK_NB)` on Unix; the lock belongs to the open
+    // file description, so it stays with the descriptor below and ends when that closes.
+    match file.try_lock() {
+        Ok(()) => {}
+        Err(TryLockError::WouldBlock) => return Err(LinkError::Busy),
+        Err(TryLockError::Error(e)) => {
+            return Err(LinkError::Io {
+                op: "flock tty",
+                source: e,
+            })
+        }
+    }
     let fd = OwnedFd::from(file);
     let os_err = |op: &'static str| LinkError::Io {
         op,
         source: io::Error::last_os_error(),
     };
-    // One transmitter per robot: the lock first, so that a transmitter that is refused
-    // changes nothing on the line (neither its settings nor what is queued on it).
-    // SAFETY: valid descriptor; flock has no memory arguments.
-    if unsafe { libc::flock(fd.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } != 0 {
-        let e = io::Error::last_os_error();
-        return Err(match e.raw_os_error() {
-            Some(libc::EWOULDBLOCK) => LinkError::Busy,
-            _ => LinkError::Io {
-                op: "flock tty",
-                source: e,
-            },
-        });
-    }
     // No further open of the tty, except by root (who is refused by the lock above).
     // SAFETY: valid descriptor; TIOCEXCL takes no argument.
     if unsafe { libc::ioctl(fd.as_raw_fd(), libc::TIOCEXCL) } != 0 {
