@@ -12,6 +12,35 @@
 //! Every other building block (shared memory, connections, events, monitoring, storage)
 //! is iceoryx2's recommended IPC choice, so the files in /dev/shm and /tmp/iceoryx2 have
 //! the same layout as `ipc::Service` and a plain iceoryx2 program can talk to the stack.
+//!
+//! # Tied to iceoryx2 0.10.0
+//!
+//! This module implements iceoryx2 traits that are internal rather than a stable API:
+//! `iceoryx2::service::Service` and `iceoryx2::service::internal::ServiceInternal`
+//! (iceoryx2-0.10.0/src/service/mod.rs:940 and :659), `iceoryx2_cal::arc_sync_policy::
+//! ArcSyncPolicy` and `LockGuard` (iceoryx2-cal-0.10.0/src/arc_sync_policy/mod.rs:120 and
+//! :117), and `iceoryx2_bb_elementary_traits::testing::abandonable::Abandonable`
+//! (iceoryx2-bb-elementary-traits-0.10.0/src/testing/abandonable.rs:24). The root Cargo.toml
+//! therefore pins every iceoryx2 crate to `=0.10.0`, and any iceoryx2 update must be reviewed
+//! against this module. What [`PooledRc`] works around, in iceoryx2 0.10.0 (paths in the
+//! crates' sources, e.g. under `~/.cargo/registry/src/*/`):
+//!
+//! * iceoryx2-0.10.0/src/service/ipc.rs:61-62: `ipc::Service`'s `ArcThreadSafetyPolicy` is
+//!   `arc_sync_policy::single_threaded::SingleThreaded`;
+//! * iceoryx2-cal-0.10.0/src/arc_sync_policy/single_threaded.rs:67-71: its `new` is
+//!   `Rc::new`, one heap allocation (and one free when the last clone drops);
+//! * iceoryx2-0.10.0/src/port/details/chunk_mut_shared_state.rs:98-116: every loaned chunk's
+//!   `ChunkMutSharedState::new` calls `ArcThreadSafetyPolicy::new` (line 102), reached from
+//!   `Publisher::loan_uninit` (src/port/publisher.rs:754-761) through `SampleMutUninit::new`
+//!   (src/sample_mut_uninit.rs:322-329), and likewise for requests
+//!   (src/request_mut_uninit.rs:155, :270) and responses (src/response_mut_uninit.rs:150,
+//!   :256);
+//! * iceoryx2-cal-0.10.0/src/arc_sync_policy/single_threaded.rs:48-58: the stock policy's
+//!   `abandon_in_place`, whose behaviour [`PooledRc`]'s `Abandonable` impl reproduces.
+//!
+//! No upstream issue about the per-loan allocation was found; the closest is
+//! eclipse-iceoryx/iceoryx2#101 ("Introduce `Rc` with custom allocator"), which asks for the
+//! heap use of iceoryx2's `Rc` to go through a custom allocator.
 
 use core::alloc::Layout;
 use core::cell::Cell;
