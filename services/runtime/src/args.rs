@@ -16,3 +16,20 @@ pub struct ServiceArgs {
     #[arg(long)]
     pub robot: Option<u8>,
 }
+
+/// Parses the command line into `T`. On `--help` or `--version` prints it and exits 0; on a
+/// bad argument prints clap's message and usage and exits 2, as every binary of the stack
+/// does (`runtime::config::EXIT_BAD_CONFIG`).
+pub fn parse_or_exit<T: clap::Parser>() -> T {
+    match T::try_parse() {
+        Ok(t) => t,
+        Err(e) => {
+            let _ = e.print();
+            std::process::exit(if e.use_stderr() {
+                crate::config::EXIT_BAD_CONFIG
+            } else {
+                0
+            });
+        }
+    }
+}

@@ -6,8 +6,6 @@
 
 use std::path::PathBuf;
 
-use clap::Parser;
-
 use crate::args::ServiceArgs;
 use crate::config::{StackConfig, EXIT_BAD_CONFIG};
 
@@ -40,13 +38,7 @@ pub fn main<R: serde::Serialize>(
 ) -> ! {
     // Before anything is created: every file of the stack is owner-only.
     crate::security::set_private_umask();
-    let args = match ServiceArgs::try_parse() {
-        Ok(a) => a,
-        Err(e) => {
-            let _ = e.print();
-            std::process::exit(if e.use_stderr() { EXIT_BAD_CONFIG } else { 0 });
-        }
-    };
+    let args: ServiceArgs = crate::args::parse_or_exit();
     let config = match StackConfig::load(&args.config) {
         Ok(c) => c,
         Err(e) => {

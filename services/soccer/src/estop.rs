@@ -154,16 +154,10 @@ fn confirmed_on_terminal(prefix: &str) -> bool {
 /// Runs `soccer estop`; returns the exit code (0: control confirmed, 1: nothing confirmed
 /// within 2 s or no stack runs, 2: bad config).
 pub fn estop_command(args: EStopArgs) -> i32 {
-    let mut cfg = match StackConfig::load(&args.config) {
+    let cfg = match crate::load_config(&args.config, args.prefix.as_deref()) {
         Ok(c) => c,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return EXIT_BAD_CONFIG;
-        }
+        Err(code) => return code,
     };
-    if let Some(p) = args.prefix {
-        cfg.stack.prefix = p;
-    }
     let prefix = cfg.stack.prefix.clone();
     if let Err(e) = runtime::prefix::prepare_home(&prefix) {
         eprintln!("error: {e}");

@@ -33,12 +33,9 @@ pub struct RunArgs {
 
 /// Runs `soccer run`; returns the exit code.
 pub fn run_command(args: RunArgs) -> i32 {
-    let mut config = match StackConfig::load(&args.config) {
+    let mut config = match crate::load_config(&args.config, args.prefix.as_deref()) {
         Ok(c) => c,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return EXIT_BAD_CONFIG;
-        }
+        Err(code) => return code,
     };
     if let Some(o) = &args.opponent {
         match parse_opponent(o) {
@@ -48,9 +45,6 @@ pub fn run_command(args: RunArgs) -> i32 {
                 return EXIT_BAD_CONFIG;
             }
         }
-    }
-    if let Some(p) = &args.prefix {
-        config.stack.prefix = p.clone();
     }
     if let Err(e) = config.validate(&args.config) {
         eprintln!("error: {e}");

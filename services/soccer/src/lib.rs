@@ -19,3 +19,19 @@ pub mod launch;
 pub mod summary;
 pub mod supervisor;
 pub mod top;
+
+/// Loads a subcommand's `--config`, with its `--prefix` applied. A config that does not load
+/// is one line on stderr, and `Err` holds the exit code to return (2).
+pub fn load_config(
+    file: &std::path::Path,
+    prefix: Option<&str>,
+) -> Result<runtime::config::StackConfig, i32> {
+    let mut config = runtime::config::StackConfig::load(file).map_err(|e| {
+        eprintln!("error: {e}");
+        runtime::config::EXIT_BAD_CONFIG
+    })?;
+    if let Some(p) = prefix {
+        config.stack.prefix = p.to_string();
+    }
+    Ok(config)
+}

@@ -125,7 +125,7 @@ fn check_run_dirs(config_file: &std::path::Path, prefix: Option<&String>) -> Res
         return Ok(());
     };
     if let Some(p) = prefix {
-        config.stack.prefix = p.clone();
+        config.stack.prefix.clone_from(p);
     }
     runtime::security::check_stack_dirs(&config).map_err(|e| {
         eprintln!("error: {e}");
@@ -142,13 +142,7 @@ fn main() {
     if let Some((sub, args)) = soccer::external::trainer_command(&argv) {
         std::process::exit(soccer::external::run_trainer(sub, &args));
     }
-    let cli = match Cli::try_parse() {
-        Ok(c) => c,
-        Err(e) => {
-            let _ = e.print();
-            std::process::exit(if e.use_stderr() { 2 } else { 0 });
-        }
-    };
+    let cli: Cli = runtime::args::parse_or_exit();
     let code = match cli.command {
         Command::Run {
             config,

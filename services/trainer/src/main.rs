@@ -72,13 +72,7 @@ enum Command {
 fn main() {
     // As in `soccer`, which runs this binary: every file written is owner-only.
     runtime::security::set_private_umask();
-    let cli = match Cli::try_parse() {
-        Ok(c) => c,
-        Err(e) => {
-            let _ = e.print();
-            std::process::exit(if e.use_stderr() { 2 } else { 0 });
-        }
-    };
+    let cli: Cli = runtime::args::parse_or_exit();
     let code = match cli.command {
         Command::Train {
             algo,

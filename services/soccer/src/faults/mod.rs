@@ -76,16 +76,10 @@ const GRADE_EVERY_NS: u64 = 50_000_000;
 /// Runs `soccer faults`; returns the exit code (0 all passed, 1 a scenario failed or the
 /// run broke, 2 bad config or scenario file).
 pub fn faults_command(args: FaultsArgs) -> i32 {
-    let mut config = match StackConfig::load(&args.config) {
+    let mut config = match crate::load_config(&args.config, args.prefix.as_deref()) {
         Ok(c) => c,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return EXIT_BAD_CONFIG;
-        }
+        Err(code) => return code,
     };
-    if let Some(p) = &args.prefix {
-        config.stack.prefix = p.clone();
-    }
     let opponent = args.opponent.as_deref().unwrap_or("basic");
     match crate::launch::parse_opponent(opponent) {
         Ok(k) => config.game.opponent = k,

@@ -22,7 +22,7 @@ use std::io::{self, Write as _};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use runtime::config::{StackConfig, EXIT_BAD_CONFIG};
+use runtime::config::StackConfig;
 use runtime::ipc::{Ipc, Qos, Subscriber};
 use runtime::latency::LOG_DIR;
 use shared_types::hops::{self, LOOP_PREFIX, PIPELINE};
@@ -70,16 +70,10 @@ const SAME_INTERVAL_NS: u64 = 1_500_000_000;
 /// Runs `soccer top`; returns the exit code (0 after `q`/Ctrl-C or when the stack stops,
 /// 1 when no stack is running or attaching fails, 2 for a bad config).
 pub fn top_command(args: TopArgs) -> i32 {
-    let mut config = match StackConfig::load(&args.config) {
+    let config = match crate::load_config(&args.config, args.prefix.as_deref()) {
         Ok(c) => c,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return EXIT_BAD_CONFIG;
-        }
+        Err(code) => return code,
     };
-    if let Some(p) = &args.prefix {
-        config.stack.prefix = p.clone();
-    }
     let stack = match locate(&config, args.dir.as_deref()) {
         Ok(s) => s,
         Err(msg) => {
