@@ -818,11 +818,21 @@ fn collect(dir: &std::path::Path, prefix: &str, recurse: bool, out: &mut Vec<std
     }
 }
 
-/// Removes every iceoryx2 file of the stack `stack_prefix`. Only call it when no process of
-/// that stack is alive (the launcher holds the stack's lock). Returns how many were removed.
+/// Removes every iceoryx2 file of the stack `stack_prefix`, and the folders of its nodes
+/// (`/tmp/iceoryx2/nodes/<node id>`) that this leaves empty: a node that was killed never
+/// removes its own. Only call it when no process of that stack is alive (the launcher holds
+/// the stack's lock). Returns how many files were removed.
 pub fn remove_stack_resources(stack_prefix: &str) -> usize {
-    stack_resources(stack_prefix)
-        .into_iter()
-        .filter(|p| std::fs::remove_file(p).is_ok())
-        .count()
+    let nodes = std::path::Path::new(ICEORYX2_ROOT).join("nodes");
+    let mut removed = 0;
+    for p in stack_resources(stack_prefix) {
+        if std::fs::remove_file(&p).is_ok() {
+            removed += 1;
+            if let Some(dir) = p.parent().filter(|d| d.parent() == Some(nodes.as_path())) {
+                // Fails, as it should, while the folder holds anything else.
+                let _ = std::fs::remove_dir(dir);
+            }
+        }
+    }
+    removed
 }
