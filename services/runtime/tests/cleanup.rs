@@ -22,7 +22,10 @@ fn a_killed_nodes_files_and_folder_are_removed() {
     std::mem::forget((publisher, ipc));
 
     assert!(runtime::ipc::remove_stack_resources(&prefix) > 0);
-    assert_eq!(runtime::ipc::stack_resources(&prefix), Vec::<std::path::PathBuf>::new());
+    assert_eq!(
+        runtime::ipc::stack_resources(&prefix),
+        Vec::<std::path::PathBuf>::new()
+    );
     let left: Vec<_> = folders.iter().filter(|d| d.exists()).collect();
     assert!(left.is_empty(), "node folders left: {left:?}");
 }
