@@ -136,18 +136,11 @@ pub struct HopReport {
 pub struct LoopReport {
     /// The loop, without [`LOOP_PREFIX`] (`physics` for the tag `loop.physics`).
     pub name: String,
-    /// Median lateness.
-    pub p50: f64,
-    /// 99th percentile of lateness.
-    pub p99: f64,
-    /// Largest lateness.
-    pub max: f64,
-    /// Iterations measured.
-    pub count: u64,
-    /// The loop's period in µs, if known ([`LatencyReport::set_loop_timing`]).
-    pub period: Option<f64>,
-    /// Overruns (iterations that missed their deadline), if known.
-    pub overruns: Option<u64>,
+    /// Lateness percentiles and count, and the period in µs and overruns (iterations that
+    /// missed their deadline) if known ([`LatencyReport::set_loop_timing`]): its entry in
+    /// `summary.json`'s `loops`.
+    #[serde(flatten)]
+    pub stats: LoopSummary,
     /// Whether the lateness is corrected for coordinated omission.
     pub co_corrected: bool,
     /// All its lateness values, ns (empty for a loop known only from
@@ -207,12 +200,7 @@ impl LatencyReport {
             None => {
                 self.loops.push(LoopReport {
                     name: name.to_owned(),
-                    p50: 0.0,
-                    p99: 0.0,
-                    max: 0.0,
-                    count: 0,
-                    period: None,
-                    overruns: None,
+                    stats: LoopSummary::default(),
                     co_corrected: self.co_corrected_by_caller,
                     histogram: latency::new_histogram(),
                 });
@@ -221,8 +209,8 @@ impl LatencyReport {
             }
         };
         let l = &mut self.loops[i];
-        l.period = Some(period_us);
-        l.overruns = Some(overruns);
+        l.stats.period = Some(period_us);
+        l.stats.overruns = Some(overruns);
         l
     }
 
@@ -293,16 +281,16 @@ impl LatencyReport {
                 } else {
                     ""
                 };
-                let period = l.period.map_or("-".to_owned(), |p| format!("{p:.1}"));
-                let overruns = l.overruns.map_or("-".to_owned(), |o| o.to_string());
+                let period = l.stats.period.map_or("-".to_owned(), |p| format!("{p:.1}"));
+                let overruns = l.stats.overruns.map_or("-".to_owned(), |o| o.to_string());
                 let _ = writeln!(
                     s,
                     "{:<22} {:>10.1} {:>10.1} {:>10.1} {:>10} {:>10} {:>10}",
                     format!("{}{mark}", l.name),
-                    l.p50,
-                    l.p99,
-                    l.max,
-                    l.count,
+                    l.stats.p50,
+                    l.stats.p99,
+                    l.stats.max,
+                    l.stats.count,
                     period,
                     overruns
                 );
@@ -338,17 +326,7 @@ impl LatencyReport {
         let loops = self
             .loops
             .iter()
-            .map(|l| {
-                let s = LoopSummary {
-                    p50: l.p50,
-                    p99: l.p99,
-                    max: l.max,
-                    count: l.count,
-                    period: l.period,
-                    overruns: l.overruns,
-                };
-                (l.name.clone(), s)
-            })
+            .map(|l| (l.name.clone(), l.stats))
             .collect();
         let latency = LatencySummary {
             unit: "us".into(),
@@ -463,12 +441,14 @@ fn build(
             let p = Percentiles::of(h);
             loops.push(LoopReport {
                 name: loop_name.to_owned(),
-                p50: p.p50,
-                p99: p.p99,
-                max: p.max,
-                count: p.count,
-                period: None,
-                overruns: None,
+                stats: LoopSummary {
+                    p50: p.p50,
+                    p99: p.p99,
+                    max: p.max,
+                    count: p.count,
+                    period: None,
+                    overruns: None,
+                },
                 co_corrected: corrected(name),
                 histogram: h.clone(),
             });
