@@ -66,6 +66,12 @@ fn the_fast_fault_subset_passes_and_reports_every_figure() {
     );
     assert_eq!(report["passed"], true, "{report:#}");
     assert_eq!(report["data_lost"], false);
+    // Progress names each scenario as `scenario i/N` when it starts and with its verdict.
+    for (i, name) in scenarios.iter().enumerate() {
+        let at = format!("faults: scenario {}/{}: {name}", i + 1, scenarios.len());
+        assert!(stderr.contains(&format!("{at}\n")), "{at}: {stderr}");
+        assert!(stderr.contains(&format!("{at}: passed")), "{at}: {stderr}");
+    }
     let list = report["scenarios"].as_array().unwrap();
     assert_eq!(list.len(), scenarios.len());
     for (sc, name) in list.iter().zip(scenarios) {

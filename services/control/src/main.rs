@@ -4,5 +4,9 @@
 static ALLOC: runtime::alloc::CountingAlloc = runtime::alloc::CountingAlloc;
 
 fn main() {
-    runtime::service::main("control", control::service::run)
+    runtime::service::main(
+        "control",
+        env!("CARGO_PKG_DESCRIPTION"),
+        control::service::run,
+    )
 }

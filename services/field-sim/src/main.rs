@@ -4,5 +4,9 @@
 static ALLOC: runtime::alloc::CountingAlloc = runtime::alloc::CountingAlloc;
 
 fn main() {
-    runtime::service::main("field-sim", field_sim::service::run)
+    runtime::service::main(
+        "field-sim",
+        env!("CARGO_PKG_DESCRIPTION"),
+        field_sim::service::run,
+    )
 }

@@ -30,15 +30,21 @@ pub struct Context {
 #[error("{0}")]
 pub struct BadConfig(pub String);
 
-/// Runs a service: `body` returns the service's own report fields (a struct of
+/// Runs a service named `base_name` (its `--help` line is `about`, the crate's description):
+/// `body` returns the service's own report fields (a struct of
 /// `shared_types::reports`) or an error. Never returns.
 pub fn main<R: serde::Serialize>(
-    base_name: &str,
+    base_name: &'static str,
+    about: &'static str,
     body: impl FnOnce(&Context) -> Result<R, Box<dyn std::error::Error>>,
 ) -> ! {
     // Before anything is created: every file of the stack is owner-only.
     crate::security::set_private_umask();
-    let args: ServiceArgs = crate::args::parse_or_exit();
+    let command = <ServiceArgs as clap::CommandFactory>::command()
+        .name(base_name)
+        .bin_name(base_name)
+        .about(about);
+    let args: ServiceArgs = crate::args::parse_or_exit_as(command);
     let config = match StackConfig::load(&args.config) {
         Ok(c) => c,
         Err(e) => {

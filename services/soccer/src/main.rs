@@ -21,7 +21,7 @@ enum Command {
     /// Start every service as its own process, supervise them, and write DIR/summary.json.
     Run {
         /// The stack config.
-        #[arg(long, default_value = "config/stack.toml")]
+        #[arg(long, env = runtime::args::CONFIG_ENV, default_value = runtime::args::DEFAULT_CONFIG)]
         config: PathBuf,
         /// Stop after this many seconds (default: run until Ctrl-C).
         #[arg(long)]
@@ -40,7 +40,7 @@ enum Command {
     /// score, refreshed each second (q or Ctrl-C quits).
     Top {
         /// The stack config (for run_dir and prefix).
-        #[arg(long, default_value = "config/stack.toml")]
+        #[arg(long, env = runtime::args::CONFIG_ENV, default_value = runtime::args::DEFAULT_CONFIG)]
         config: PathBuf,
         /// The stack prefix (overrides stack.prefix).
         #[arg(long)]
@@ -56,7 +56,7 @@ enum Command {
     /// across any restart, until `soccer estop --release`. Exits 0 once control confirms.
     Estop {
         /// The stack config (for the prefix).
-        #[arg(long, default_value = "config/stack.toml")]
+        #[arg(long, env = runtime::args::CONFIG_ENV, default_value = runtime::args::DEFAULT_CONFIG)]
         config: PathBuf,
         /// The stack prefix (overrides stack.prefix).
         #[arg(long)]
@@ -72,7 +72,7 @@ enum Command {
     /// DIR/faults.md and a table; exits 0 only if every scenario passed.
     Faults {
         /// The stack config.
-        #[arg(long, default_value = "config/stack.toml")]
+        #[arg(long, env = runtime::args::CONFIG_ENV, default_value = runtime::args::DEFAULT_CONFIG)]
         config: PathBuf,
         /// `all`, or scenario names separated by commas.
         #[arg(long, default_value = "all")]

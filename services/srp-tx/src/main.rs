@@ -4,5 +4,9 @@
 static ALLOC: runtime::alloc::CountingAlloc = runtime::alloc::CountingAlloc;
 
 fn main() {
-    runtime::service::main("srp-tx", srp_tx::service::run)
+    runtime::service::main(
+        "srp-tx",
+        env!("CARGO_PKG_DESCRIPTION"),
+        srp_tx::service::run,
+    )
 }

@@ -4,5 +4,9 @@
 static ALLOC: runtime::alloc::CountingAlloc = runtime::alloc::CountingAlloc;
 
 fn main() {
-    runtime::service::main("strategy", strategy::service::run)
+    runtime::service::main(
+        "strategy",
+        env!("CARGO_PKG_DESCRIPTION"),
+        strategy::service::run,
+    )
 }

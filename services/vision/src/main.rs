@@ -4,5 +4,9 @@
 static ALLOC: runtime::alloc::CountingAlloc = runtime::alloc::CountingAlloc;
 
 fn main() {
-    runtime::service::main("vision", vision::service::run)
+    runtime::service::main(
+        "vision",
+        env!("CARGO_PKG_DESCRIPTION"),
+        vision::service::run,
+    )
 }

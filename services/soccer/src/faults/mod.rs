@@ -637,14 +637,17 @@ fn run(config: &StackConfig, args: &FaultsArgs, scenarios: &[Scenario]) -> anyho
     let mut scratch = Record::default();
     h.idle_until(monotonic_ns() + SETTLE_NS, &mut scratch);
     let mut verdicts = Vec::new();
-    for sc in scenarios {
+    let n = scenarios.len();
+    for (i, sc) in scenarios.iter().enumerate() {
         if h.broken() {
             break;
         }
+        eprintln!("faults: scenario {}/{n}: {}", i + 1, sc.name);
         let rec = h.run_scenario(sc);
         let v = grade::grade(sc, &rec, &ids, &h.limits);
         eprintln!(
-            "faults: {}: {}",
+            "faults: scenario {}/{n}: {}: {}",
+            i + 1,
             sc.name,
             if v.passed {
                 "passed".to_string()

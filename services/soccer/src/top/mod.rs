@@ -40,7 +40,7 @@ mod terminal;
 mod view;
 
 use logs::{interval_rate, loop_overruns, Logs};
-use terminal::{wait, Action, RawTerminal};
+use terminal::{stdout_is_terminal, wait, Action, AltScreen, RawTerminal};
 pub use view::{render, ControlView, GameView, HopRow, ProcessRow, RobotRow, View};
 
 /// Arguments of `soccer top`.
@@ -123,6 +123,7 @@ fn run(stack: &Stack, once: bool) -> Result<i32, runtime::ipc::IpcError> {
         let _ = io::stdout().flush();
         return Ok(0);
     }
+    let screen = stdout_is_terminal().then(|| AltScreen::enter(io::stdout()));
     let terminal = RawTerminal::enter();
     let keys = terminal.is_some();
     let mut out = io::stdout();
@@ -138,6 +139,7 @@ fn run(stack: &Stack, once: bool) -> Result<i32, runtime::ipc::IpcError> {
         let _ = out.flush();
         if runtime::prefix::launcher_pid(&stack.prefix).is_none() {
             drop(terminal);
+            drop(screen);
             println!("\nstack {:?} stopped", stack.prefix);
             return Ok(0);
         }
@@ -149,6 +151,7 @@ fn run(stack: &Stack, once: bool) -> Result<i32, runtime::ipc::IpcError> {
         }
     }
     drop(terminal);
+    drop(screen);
     println!();
     Ok(0)
 }

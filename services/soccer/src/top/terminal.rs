@@ -1,5 +1,7 @@
-//! The keys: the terminal in non-canonical mode, and a wait that notices a key or Ctrl-C.
+//! The terminal: its alternate screen, non-canonical mode for the keys, and a wait that
+//! notices a key or Ctrl-C.
 
+use std::io::Write;
 use std::time::Duration;
 
 use shared_types::time::monotonic_ns;
@@ -95,4 +97,37 @@ impl Drop for RawTerminal {
             libc::tcsetattr(libc::STDIN_FILENO, libc::TCSANOW, &self.saved);
         }
     }
+}
+
+/// Switches a terminal to its alternate screen.
+pub(super) const ENTER_ALT_SCREEN: &[u8] = b"\x1b[?1049h";
+/// Switches back to the normal screen, as it was before.
+pub(super) const LEAVE_ALT_SCREEN: &[u8] = b"\x1b[?1049l";
+
+/// The terminal's alternate screen while this lives: top's frames do not fill the
+/// scrollback, and the screen the user had comes back when top ends, however it ends.
+pub(super) struct AltScreen<W: Write> {
+    out: W,
+}
+
+impl<W: Write> AltScreen<W> {
+    /// Switches `out` to the alternate screen.
+    pub(super) fn enter(mut out: W) -> AltScreen<W> {
+        let _ = out.write_all(ENTER_ALT_SCREEN);
+        let _ = out.flush();
+        AltScreen { out }
+    }
+}
+
+impl<W: Write> Drop for AltScreen<W> {
+    fn drop(&mut self) {
+        let _ = self.out.write_all(LEAVE_ALT_SCREEN);
+        let _ = self.out.flush();
+    }
+}
+
+/// Whether standard output is a terminal.
+pub(super) fn stdout_is_terminal() -> bool {
+    // SAFETY: isatty on a descriptor number; no memory is passed.
+    unsafe { libc::isatty(libc::STDOUT_FILENO) == 1 }
 }

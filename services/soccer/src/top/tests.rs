@@ -196,3 +196,21 @@ fn overruns_count_lateness_of_a_whole_period_or_more() {
     h.record(3_500_000).unwrap();
     assert_eq!(count_at_least(&h, 1_000_000), 3);
 }
+
+#[test]
+fn the_alternate_screen_is_entered_and_always_left() {
+    use super::terminal::{AltScreen, ENTER_ALT_SCREEN, LEAVE_ALT_SCREEN};
+    let mut out = Vec::new();
+    {
+        let _screen = AltScreen::enter(&mut out);
+    }
+    assert_eq!(out, [ENTER_ALT_SCREEN, LEAVE_ALT_SCREEN].concat());
+    // Left on an early return or a panic too: the guard's drop does it.
+    let mut out = Vec::new();
+    let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        let _screen = AltScreen::enter(&mut out);
+        panic!("top failed");
+    }));
+    assert!(r.is_err());
+    assert!(out.ends_with(LEAVE_ALT_SCREEN), "{out:?}");
+}
