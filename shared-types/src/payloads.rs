@@ -595,8 +595,11 @@ impl TruthCommand {
     }
 }
 
-/// Counters of one robot's firmware (sr_listening), as its telemetry.
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+/// Counters of one robot's firmware (sr_listening), as its telemetry (and, by these field
+/// names, in field-sim's exit report).
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend, serde::Serialize, serde::Deserialize,
+)]
 #[type_name("soccer::FirmwareCounters")]
 #[repr(C)]
 pub struct FirmwareCounters {

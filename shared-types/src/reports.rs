@@ -269,24 +269,9 @@ pub struct SrpTxReport {
 pub struct RobotReport {
     /// Robot id.
     pub id: u8,
-    /// Frames accepted.
-    pub accepted: u64,
-    /// Frames rejected: bad CRC or malformed.
-    pub rejected_corrupt: u64,
-    /// Frames rejected: another robot's.
-    pub rejected_foreign: u64,
-    /// Frames rejected: not newer, of an old session, or stale in transit.
-    pub rejected_stale: u64,
-    /// Bytes skipped while resynchronising.
-    pub garbage_bytes: u64,
-    /// Watchdog stops.
-    pub watchdog_stops: u64,
-    /// Time-to-live stops.
-    pub ttl_stops: u64,
-    /// Link sessions.
-    pub sessions: u32,
-    /// Camera frame of the last accepted command.
-    pub last_frame_no: u32,
+    /// Its firmware's counters at the end, as its telemetry carried them.
+    #[serde(flatten)]
+    pub firmware: crate::FirmwareCounters,
     /// Bytes a corruption fault flipped.
     pub fault_bytes_corrupted: u64,
     /// Connections a link fault closed.

@@ -289,15 +289,7 @@ impl Stage for Physics {
                 let f = fw.fault_effects();
                 self.robots.push(RobotReport {
                     id: id as u8,
-                    accepted: c.accepted,
-                    rejected_corrupt: c.rejected_corrupt,
-                    rejected_foreign: c.rejected_foreign,
-                    rejected_stale: c.rejected_stale,
-                    garbage_bytes: c.garbage_bytes,
-                    watchdog_stops: c.watchdog_stops,
-                    ttl_stops: c.ttl_stops,
-                    sessions: c.sessions,
-                    last_frame_no: c.last_frame_no,
+                    firmware: c,
                     fault_bytes_corrupted: f.bytes_corrupted,
                     fault_connections_dropped: f.connections_dropped,
                     fault_link_downs: f.link_downs,

@@ -287,16 +287,19 @@ pub fn build(i: Inputs<'_>) -> Summary {
     let robots = sim
         .iter()
         .flat_map(|s| &s.robots)
-        .map(|r| RobotSummary {
-            id: r.id,
-            accepted: r.accepted,
-            rejected: r.rejected_corrupt + r.rejected_foreign + r.rejected_stale,
-            watchdog_stops: r.watchdog_stops,
-            ttl_stops: r.ttl_stops,
-            rejected_corrupt: r.rejected_corrupt,
-            rejected_foreign: r.rejected_foreign,
-            rejected_stale: r.rejected_stale,
-            sessions: r.sessions,
+        .map(|r| {
+            let f = &r.firmware;
+            RobotSummary {
+                id: r.id,
+                accepted: f.accepted,
+                rejected: f.rejected_corrupt + f.rejected_foreign + f.rejected_stale,
+                watchdog_stops: f.watchdog_stops,
+                ttl_stops: f.ttl_stops,
+                rejected_corrupt: f.rejected_corrupt,
+                rejected_foreign: f.rejected_foreign,
+                rejected_stale: f.rejected_stale,
+                sessions: f.sessions,
+            }
         })
         .collect();
     Summary {
