@@ -472,3 +472,61 @@ fn a_killed_control_is_detected_by_the_gap_in_its_status() {
         Some(1020 * MS)
     );
 }
+
+/// The referee's phase from `from_ms` on, as field-sim publishes it (every 10 ms).
+fn referee(rec: &mut Record, from_ms: u64, phase: shared_types::GamePhase) {
+    for t in (from_ms..3000).step_by(10) {
+        rec.obs.push(Stamped {
+            t_ns: t * MS,
+            obs: Obs::Game { phase: phase as u8 },
+        });
+    }
+    rec.obs.sort_by_key(|s| s.t_ns);
+}
+
+#[test]
+fn a_robot_obeying_the_referees_stop_on_a_fresh_command_has_recovered() {
+    // A goal during the recovery: the referee stops play, control stops every robot in
+    // Stopped mode on fresh frames. The stack is doing what it must; the referee's pause is
+    // not the fault's (seen in CI: link-drop "recovered" only when play resumed, 1192 ms).
+    let held = |t: u64, _| {
+        if t >= 1050 {
+            Cmd::Stop(ControlMode::Stopped)
+        } else {
+            Cmd::Plays
+        }
+    };
+    let mut rec = stream(mode(true), held);
+    referee(&mut rec, 1040, shared_types::GamePhase::Stop);
+    let v = verdict(&rec);
+    assert!(v.passed, "{:?}", v.why_failed);
+    assert_eq!(v.recovered, 1);
+    // The first frame at or after 1.05 s: its stop is computed from the frame before.
+    assert_eq!(v.recover_ms.max, Some(56.0));
+
+    // The same stops while the referee says play, or with no word from the referee, are
+    // not play.
+    for phase in [Some(shared_types::GamePhase::Play), None] {
+        let mut rec = stream(mode(true), held);
+        if let Some(p) = phase {
+            referee(&mut rec, 1040, p);
+        }
+        let v = verdict(&rec);
+        assert!(!v.passed, "{phase:?}");
+        assert!(
+            v.why_failed.iter().any(|w| w.contains("held by a stop")),
+            "{phase:?}: {:?}",
+            v.why_failed
+        );
+    }
+    // Nor does the referee excuse a stop issued in another mode.
+    let mut rec = stream(mode(true), |t, _| {
+        if t >= 1050 {
+            Cmd::Stop(ControlMode::Safe)
+        } else {
+            Cmd::Plays
+        }
+    });
+    referee(&mut rec, 1040, shared_types::GamePhase::Stop);
+    assert!(!verdict(&rec).passed);
+}
