@@ -13,9 +13,7 @@
 //!   that is not a stop, that control issued in Strategy mode, and that was computed from a
 //!   camera frame captured after the fault ended ([`shared_types::TruthCommand::plays`]; its
 //!   wheel speeds may be 0). A robot held stopped, or driving on an older command, has not
-//!   recovered, except that while the referee holds play (field-sim's game phase is not
-//!   `Play`, after a goal say) a stop control issued in `Stopped` mode, as fresh, is what the
-//!   robot must do and counts as playing: the referee's pause is not the fault's. When control took over (Safe) after the fault and never handed back to
+//!   recovered. When control took over (Safe) after the fault and never handed back to
 //!   Strategy, the reason says "no hand-back";
 //! * **replaced** (a stall longer than the hang timeout): the stalled process is gone and a
 //!   new one reported progress, within the hang timeout, the back-off and a start-up

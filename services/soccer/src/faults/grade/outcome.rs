@@ -3,8 +3,8 @@
 //! every robot.
 
 use shared_types::{
-    ControlMode, ControlStatus, FaultKind, FaultTarget, FirmwareCounters, GamePhase, GroundTruth,
-    LinkState, SimTelemetry, TruthCommand, MAX_TEAM_SIZE,
+    ControlMode, ControlStatus, FaultKind, FaultTarget, FirmwareCounters, GroundTruth, LinkState,
+    SimTelemetry, TruthCommand, MAX_TEAM_SIZE,
 };
 
 use super::record::{Injection, Limits, Obs, Record};
@@ -59,27 +59,17 @@ impl Captures {
 }
 
 /// Why robot `id` does not play on a command from after `since_ns` in `t` (`None`: it does).
-/// While the referee holds play (`referee_holds`: the game is not in `Play`), a robot held by
-/// a stop that control issued in `Stopped` mode does what it must: it counts as playing if
-/// that stop is as fresh as a playing command must be.
-fn not_playing(
-    t: &GroundTruth,
-    id: u8,
-    since_ns: u64,
-    captures: &Captures,
-    referee_holds: bool,
-) -> Option<String> {
+fn not_playing(t: &GroundTruth, id: u8, since_ns: u64, captures: &Captures) -> Option<String> {
     let i = usize::from(id) % MAX_TEAM_SIZE;
     let c = TruthCommand::from_u8(t.command[i]);
     if !c.in_force {
         return Some(format!("robot {id} has no command in force"));
     }
     let mode = c.mode.map_or("no mode", ControlMode::name);
-    let obeys_referee = c.stop && referee_holds && c.mode == Some(ControlMode::Stopped);
-    if c.stop && !obeys_referee {
+    if c.stop {
         return Some(format!("robot {id} is held by a stop (issued in {mode})"));
     }
-    if !c.plays() && !obeys_referee {
+    if !c.plays() {
         return Some(format!("robot {id} drives on a command issued in {mode}"));
     }
     match captures.of(t.ours[i].command_frame_no) {
@@ -259,8 +249,6 @@ pub fn outcome(rec: &Record, k: usize, ids: &[u8], limits: &Limits) -> Outcome {
     let mut captures = Captures::default();
     let mut prev_control: Option<ControlStatus> = None;
     let mut prev_telemetry: Option<SimTelemetry> = None;
-    // The referee's phase as field-sim last published it (unknown: play).
-    let mut referee_holds = false;
     let mut safe_after: Option<u64> = None;
     let mut strategy_after_safe = false;
     let mut last_why: Option<String> = None;
@@ -292,7 +280,7 @@ pub fn outcome(rec: &Record, k: usize, ids: &[u8], limits: &Limits) -> Outcome {
                     let why = ids
                         .iter()
                         .filter(|&&id| !link_fault_in_force(&rec.injections, id, t.capture_ns))
-                        .filter_map(|&id| not_playing(t, id, inj.end_ns, &captures, referee_holds))
+                        .filter_map(|&id| not_playing(t, id, inj.end_ns, &captures))
                         .collect::<Vec<_>>();
                     if why.is_empty() {
                         out.recovered_ns = Some(t.capture_ns);
@@ -333,9 +321,6 @@ pub fn outcome(rec: &Record, k: usize, ids: &[u8], limits: &Limits) -> Outcome {
             }
             // Gaps in vision's frame numbers: below.
             Obs::Detection { .. } => {}
-            Obs::Game { phase } => {
-                referee_holds = GamePhase::from_u8(*phase) != GamePhase::Play;
-            }
             Obs::Gone { pid, .. } => {
                 if inj.pids.contains(pid) {
                     out.gone = true;
