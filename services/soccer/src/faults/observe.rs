@@ -1,5 +1,5 @@
 //! What the fault runner watches: everything the stack publishes that a verdict may rest on
-//! (control's status, each transmitter's link status, field-sim's telemetry, vision's
+//! (control's status, each transmitter's link status, field-sim's telemetry and game phase, vision's
 //! detections, every service's progress reports) and ground truth, recorded as a stream of
 //! time-stamped observations ([`super::grade::Stamped`]) for the pure grader, plus the newest
 //! state of each for the runner's own pacing (is the stack in steady play?).
@@ -8,8 +8,8 @@ use runtime::ipc::{Ipc, IpcError, Qos, Subscriber};
 use shared_types::services as names;
 use shared_types::time::monotonic_ns;
 use shared_types::{
-    ControlMode, ControlStatus, Detections, GroundTruth, LinkState, LinkStatus, Progress,
-    SimTelemetry, TruthCommand, MAX_TEAM_SIZE,
+    ControlMode, ControlStatus, Detections, GameState, GroundTruth, LinkState, LinkStatus,
+    Progress, SimTelemetry, TruthCommand, MAX_TEAM_SIZE,
 };
 
 use super::grade::{Obs, Stamped};
@@ -20,6 +20,7 @@ pub struct Observer {
     control_sub: Subscriber<ControlStatus>,
     link_subs: Vec<(u8, Subscriber<LinkStatus>)>,
     telemetry_sub: Subscriber<SimTelemetry>,
+    game_sub: Subscriber<GameState>,
     detections_sub: Subscriber<Detections>,
     progress_subs: Vec<(String, Subscriber<Progress>)>,
     /// Observations since the last [`Observer::take`].
@@ -50,6 +51,7 @@ impl Observer {
             control_sub: ipc.subscriber(names::CONTROL_STATUS, Qos::STATE)?,
             link_subs,
             telemetry_sub: ipc.subscriber(names::SIM_TELEMETRY, Qos::STATE)?,
+            game_sub: ipc.subscriber(names::GAME_STATE, Qos::STATE)?,
             detections_sub: ipc.subscriber(names::DETECTIONS, Qos::STREAM)?,
             pids: vec![None; services.len()],
             progress_subs,
@@ -98,6 +100,9 @@ impl Observer {
         }
         while let Ok(Some(t)) = self.telemetry_sub.next() {
             self.push(t.t_ns, Obs::Telemetry(t));
+        }
+        while let Ok(Some(g)) = self.game_sub.next() {
+            self.push(g.t_ns, Obs::Game { phase: g.phase });
         }
         while let Ok(Some(d)) = self.detections_sub.next() {
             self.push(

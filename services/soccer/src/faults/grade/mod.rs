@@ -14,7 +14,9 @@
 //!   camera frame captured after the fault ended ([`shared_types::TruthCommand::plays`]; its
 //!   wheel speeds may be 0). A robot held stopped, or driving on an older command, has not
 //!   recovered. When control took over (Safe) after the fault and never handed back to
-//!   Strategy, the reason says "no hand-back";
+//!   Strategy, the reason says "no hand-back". The recovery time leaves out the time the
+//!   referee held play meanwhile (field-sim's game phase not `Play`, after a goal say), when
+//!   no robot can play whatever the stack does;
 //! * **replaced** (a stall longer than the hang timeout): the stalled process is gone and a
 //!   new one reported progress, within the hang timeout, the back-off and a start-up
 //!   allowance;
@@ -281,8 +283,8 @@ pub fn grade(sc: &Scenario, rec: &Record, ids: &[u8], limits: &Limits) -> Verdic
         if let Some(d) = o.detected_ns {
             detect.push(ms(d.saturating_sub(inj.injected_ns)));
         }
-        if let Some(r) = o.recovered_ns.filter(|_| inj.fault.kind != Kind::Estop) {
-            recover.push(ms(r.saturating_sub(inj.end_ns)));
+        if let Some(r) = o.recovery_ns(inj).filter(|_| inj.fault.kind != Kind::Estop) {
+            recover.push(ms(r));
         }
         if needs_replacement(inj, limits) && inj.error.is_none() {
             match o.replaced_ns {
@@ -397,7 +399,7 @@ pub fn grade(sc: &Scenario, rec: &Record, ids: &[u8], limits: &Limits) -> Verdic
             .iter()
             .zip(&outcomes)
             .filter(|(i, _)| i.fault.kind != Kind::Estop)
-            .filter_map(|(i, o)| o.recovered_ns.map(|r| (r.saturating_sub(i.end_ns), o)))
+            .filter_map(|(i, o)| o.recovery_ns(i).map(|r| (r, o)))
             .max_by_key(|(d, _)| *d)
             .and_then(|(_, o)| o.waited_on.clone()),
         data_lost: false,

@@ -3,8 +3,8 @@
 //! every robot.
 
 use shared_types::{
-    ControlMode, ControlStatus, FaultKind, FaultTarget, FirmwareCounters, GroundTruth, LinkState,
-    SimTelemetry, TruthCommand, MAX_TEAM_SIZE,
+    ControlMode, ControlStatus, FaultKind, FaultTarget, FirmwareCounters, GamePhase, GroundTruth,
+    LinkState, SimTelemetry, TruthCommand, MAX_TEAM_SIZE,
 };
 
 use super::record::{Injection, Limits, Obs, Record};
@@ -92,6 +92,9 @@ pub struct Outcome {
     pub detected_ns: Option<u64>,
     /// When every robot played again.
     pub recovered_ns: Option<u64>,
+    /// Of the time from the fault's end to the recovery, how long the referee held play
+    /// (a goal, say): no robot can play then, whatever the stack does.
+    pub referee_held_ns: u64,
     /// Stall: when the replacement's first report came.
     pub replaced_ns: Option<u64>,
     /// Stall: the stalled process was seen gone.
@@ -107,6 +110,15 @@ pub struct Outcome {
 }
 
 impl Outcome {
+    /// How long the stack took to recover from `inj`: from the fault's end to every robot
+    /// playing again, less the time the referee held play meanwhile.
+    pub fn recovery_ns(&self, inj: &Injection) -> Option<u64> {
+        self.recovered_ns.map(|r| {
+            r.saturating_sub(inj.end_ns)
+                .saturating_sub(self.referee_held_ns)
+        })
+    }
+
     /// Nothing more to wait for. An emergency stop is settled once every robot stopped: its
     /// recovery is the release's.
     pub fn settled(&self, inj: &Injection, limits: &Limits) -> bool {
@@ -249,6 +261,8 @@ pub fn outcome(rec: &Record, k: usize, ids: &[u8], limits: &Limits) -> Outcome {
     let mut captures = Captures::default();
     let mut prev_control: Option<ControlStatus> = None;
     let mut prev_telemetry: Option<SimTelemetry> = None;
+    // Since when the referee holds play, as field-sim last published its phase.
+    let mut held_since: Option<u64> = None;
     let mut safe_after: Option<u64> = None;
     let mut strategy_after_safe = false;
     let mut last_why: Option<String> = None;
@@ -284,6 +298,9 @@ pub fn outcome(rec: &Record, k: usize, ids: &[u8], limits: &Limits) -> Outcome {
                         .collect::<Vec<_>>();
                     if why.is_empty() {
                         out.recovered_ns = Some(t.capture_ns);
+                        if let Some(h) = held_since.take() {
+                            out.referee_held_ns += t.capture_ns.saturating_sub(h.max(inj.end_ns));
+                        }
                     } else {
                         let playing = ids.len() - why.len();
                         last_why = Some(format!(
@@ -321,6 +338,20 @@ pub fn outcome(rec: &Record, k: usize, ids: &[u8], limits: &Limits) -> Outcome {
             }
             // Gaps in vision's frame numbers: below.
             Obs::Detection { .. } => {}
+            Obs::Game { phase } => {
+                let holds = GamePhase::from_u8(*phase) != GamePhase::Play;
+                match (holds, held_since) {
+                    (true, None) => held_since = Some(s.t_ns),
+                    (false, Some(h)) => {
+                        held_since = None;
+                        if out.recovered_ns.is_none() {
+                            let from = h.max(inj.end_ns);
+                            out.referee_held_ns += s.t_ns.saturating_sub(from);
+                        }
+                    }
+                    _ => {}
+                }
+            }
             Obs::Gone { pid, .. } => {
                 if inj.pids.contains(pid) {
                     out.gone = true;

@@ -17,6 +17,11 @@ pub enum Obs {
     Link(LinkStatus),
     /// field-sim's telemetry.
     Telemetry(SimTelemetry),
+    /// The referee's game phase (`GamePhase` wire value), from field-sim's game state.
+    Game {
+        /// The phase.
+        phase: u8,
+    },
     /// Vision's detections of camera frame `frame_no`.
     Detection {
         /// The camera frame.

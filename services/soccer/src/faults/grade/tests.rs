@@ -472,3 +472,55 @@ fn a_killed_control_is_detected_by_the_gap_in_its_status() {
         Some(1020 * MS)
     );
 }
+
+/// The referee's phase over `[from_ms, to_ms)`, and play after it, as field-sim publishes it
+/// (every 10 ms).
+fn referee(rec: &mut Record, from_ms: u64, to_ms: u64) {
+    for t in (0..3000).step_by(10) {
+        let phase = if (from_ms..to_ms).contains(&t) {
+            shared_types::GamePhase::Stop
+        } else {
+            shared_types::GamePhase::Play
+        };
+        rec.obs.push(Stamped {
+            t_ns: t * MS,
+            obs: Obs::Game { phase: phase as u8 },
+        });
+    }
+    rec.obs.sort_by_key(|s| s.t_ns);
+}
+
+#[test]
+fn the_time_the_referee_holds_play_is_not_the_recoverys() {
+    // A goal during the recovery: the referee stops play until 1.9 s and control stops every
+    // robot meanwhile. Seen in CI: link-drop "recovered" in 1192 ms, over its 1000 ms limit,
+    // with every robot held by the referee's stop.
+    let held_until = |until: u64| {
+        move |t: u64, _| {
+            if (1050..until).contains(&t) {
+                Cmd::Stop(ControlMode::Stopped)
+            } else {
+                Cmd::Plays
+            }
+        }
+    };
+    let rec = stream(mode(true), held_until(1900));
+    let without = verdict(&rec).recover_ms.max.unwrap();
+    assert!(without > 900.0, "{without}");
+    let mut rec = stream(mode(true), held_until(1900));
+    referee(&mut rec, 1040, 1900);
+    let v = verdict(&rec);
+    assert!(v.passed, "{:?}", v.why_failed);
+    // The referee held play from 1.04 s to 1.9 s: 860 ms less.
+    assert_eq!(v.recover_ms.max, Some(without - 860.0));
+    // A stack that never plays again has not recovered, however long the referee held play.
+    let mut rec = stream(mode(true), held_until(3000));
+    referee(&mut rec, 1040, 1900);
+    let v = verdict(&rec);
+    assert!(!v.passed);
+    assert!(
+        v.why_failed.iter().any(|w| w.contains("held by a stop")),
+        "{:?}",
+        v.why_failed
+    );
+}
