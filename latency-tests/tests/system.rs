@@ -234,6 +234,13 @@ fn ctrl_c_stops_everything_and_still_writes_the_summary() {
     for p in s["processes"].as_array().unwrap() {
         assert_eq!(p["exit_code"], 0, "every service stopped cleanly: {p}");
     }
+    // The ordered stop as the robots saw it: each one's last frame closed its link.
+    let world = read_json(&out.path().join("proc/field-sim.json"));
+    let robots = world["robots"].as_array().unwrap();
+    assert_eq!(robots.len(), 5);
+    for r in robots {
+        assert_eq!(r["last_frame_closing"], true, "{r}");
+    }
     assert!(runtime::ipc::stack_resources(&prefix).is_empty());
 }
 

@@ -278,6 +278,10 @@ pub struct RobotReport {
     pub fault_connections_dropped: u64,
     /// Times a link fault took the link down.
     pub fault_link_downs: u64,
+    /// The last frame the robot accepted carried the closing flag: its transmitter closed
+    /// the link in order. Missing in reports written before it existed (false).
+    #[serde(default)]
+    pub last_frame_closing: bool,
 }
 
 /// Fault requests field-sim served.

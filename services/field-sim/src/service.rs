@@ -293,6 +293,7 @@ impl Stage for Physics {
                     fault_bytes_corrupted: f.bytes_corrupted,
                     fault_connections_dropped: f.connections_dropped,
                     fault_link_downs: f.link_downs,
+                    last_frame_closing: fw.last_frame_closing(),
                 });
                 let _ = fw.shutdown();
             }

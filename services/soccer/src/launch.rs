@@ -9,12 +9,13 @@ use runtime::ipc::{Ipc, Qos};
 use runtime::prefix::PrefixLock;
 use shared_types::services as names;
 use shared_types::time::monotonic_ns;
-use shared_types::{Detections, GameState, GroundTruth};
+use shared_types::{ControlMode, ControlStatus, Detections, GamePhase, GameState, GroundTruth};
 
 use crate::evaluate::Evaluator;
 use crate::summary;
 pub use crate::supervisor::Service;
 use crate::supervisor::Stack;
+use crate::systemd::{self, Notifier};
 
 /// Arguments of `soccer run`.
 #[derive(Debug)]
@@ -89,12 +90,15 @@ fn bin_dir() -> anyhow::Result<PathBuf> {
         .unwrap_or_else(|| PathBuf::from(".")))
 }
 
+/// `out/run-<unix seconds>`, or under systemd `$STATE_DIRECTORY/run-<unix seconds>`.
 fn default_out() -> PathBuf {
     let secs = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map(|d| d.as_secs())
         .unwrap_or(0);
-    PathBuf::from(format!("out/run-{secs}"))
+    systemd::state_directory()
+        .unwrap_or_else(|| PathBuf::from("out"))
+        .join(format!("run-{secs}"))
 }
 
 /// A stack ready to start: its prefix's lock held, stale resources of its prefix removed,
@@ -210,6 +214,10 @@ fn run(config: &StackConfig, args: &RunArgs) -> anyhow::Result<i32> {
     let stop = stack.stop_all(since);
     let wall_s = (monotonic_ns() - started) as f64 * 1e-9;
     let (removed, leftover) = remove_resources(&prepared.prefix);
+    if let (None, Some(state)) = (&args.out, systemd::state_directory()) {
+        // This run is the newest, so it is kept.
+        systemd::prune_runs(&state, systemd::KEEP_RUNS);
+    }
 
     let (mut outcome, evaluation, last_game) = result?;
     outcome.stop_ms = Some(stop.as_secs_f64() * 1e3);
@@ -255,6 +263,10 @@ fn supervise(
     let truth_sub = ipc.subscriber::<GroundTruth>(names::GROUND_TRUTH, Qos::STREAM)?;
     let det_sub = ipc.subscriber::<Detections>(names::DETECTIONS, Qos::STREAM)?;
     let game_sub = ipc.subscriber::<GameState>(names::GAME_STATE, Qos::STATE)?;
+    // For systemd's status line.
+    let control_sub = ipc.subscriber::<ControlStatus>(names::CONTROL_STATUS, Qos::STATE)?;
+    let mut notifier = Notifier::from_env();
+    let mut last_mode = None;
     let mut evaluator = Evaluator::new();
     let mut last_game = None;
 
@@ -295,8 +307,23 @@ fn supervise(
             outcome.failed = Some(why);
             break;
         }
+        if notifier.enabled() {
+            if let Ok(Some((c, _))) = control_sub.latest() {
+                last_mode = Some(ControlMode::from_u8(c.mode));
+            }
+            let now = monotonic_ns();
+            let status = systemd::Status {
+                phase: last_game.map(|g: GameState| GamePhase::from_u8(g.phase).name()),
+                score: last_game.map_or((0, 0), |g| (g.score_us, g.score_them)),
+                mode: last_mode.map(ControlMode::name),
+                alive: stack.all_alive(now),
+            };
+            notifier.tick(now, stack.assembled, &status);
+        }
         std::thread::sleep(Duration::from_millis(5));
     }
+    // From here on the stack is stopping: systemd hears it first, and no ping follows.
+    notifier.stopping();
     // The steady state of every service ends before anyone leaves (while this process
     // still holds its ports, too).
     stack.signal_all(runtime::signals::STACK_STOPPING);

@@ -18,6 +18,7 @@ pub mod latency_report;
 pub mod launch;
 pub mod summary;
 pub mod supervisor;
+pub mod systemd;
 pub mod top;
 
 /// Loads a subcommand's `--config`, with its `--prefix` applied. A config that does not load

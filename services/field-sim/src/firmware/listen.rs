@@ -375,6 +375,7 @@ impl Listen {
         match self.acceptor.accept(&frame) {
             Verdict::Accepted => {
                 let accepted_ns = monotonic_ns();
+                st.last_closing = frame.is_closing();
                 // The drive rule takes what the frame spent in transit beyond the fastest
                 // since power-up off its time-to-live, and refuses it if nothing is left.
                 if first_of_connection {

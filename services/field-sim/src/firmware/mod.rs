@@ -193,6 +193,9 @@ struct State {
     /// When the command in force was accepted, ns (its latency trace).
     accepted_ns: u64,
     counters: FirmwareCounters,
+    /// The last frame that passed the acceptance rules carried the closing flag: the
+    /// transmitter said goodbye (the ordered stop's evidence, robot-side).
+    last_closing: bool,
 }
 
 impl State {
@@ -202,6 +205,7 @@ impl State {
             drive: Drive::new(watchdog_ms),
             accepted_ns: 0,
             counters: FirmwareCounters::default(),
+            last_closing: false,
         }
     }
 
@@ -377,6 +381,11 @@ impl FirmwareHandle {
         let mut st = self.shared.lock();
         st.evaluate(monotonic_ns());
         st.counters
+    }
+
+    /// Whether the last frame that passed the acceptance rules carried the closing flag.
+    pub fn last_frame_closing(&self) -> bool {
+        self.shared.lock().last_closing
     }
 
     /// Restarts the firmware: the command in force and the transit baseline are gone at once

@@ -95,16 +95,6 @@ pub struct RobotRow {
     pub watchdog_stops: Option<u64>,
 }
 
-fn phase_name(p: GamePhase) -> &'static str {
-    match p {
-        GamePhase::PreGame => "pre-game",
-        GamePhase::Kickoff => "kickoff",
-        GamePhase::Play => "play",
-        GamePhase::Stop => "stop",
-        GamePhase::Halt => "halt",
-    }
-}
-
 fn link_name(s: LinkState) -> &'static str {
     match s {
         LinkState::Disconnected => "disconnected",
@@ -146,7 +136,7 @@ pub fn render(v: &View) -> String {
                 tenths / 600,
                 tenths / 10 % 60,
                 tenths % 10,
-                phase_name(g.phase),
+                GamePhase::name(g.phase),
                 g.us,
                 g.them
             );
