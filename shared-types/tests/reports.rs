@@ -42,6 +42,19 @@ fn every_exit_report_reads_back_and_writes_out_unchanged() {
     assert_eq!(tx.exempt_threads, ["latency-writer"]);
 }
 
+/// A field-sim report from before the robots' `last_frame_closing` existed reads as false,
+/// and is written out with it.
+#[test]
+fn a_report_without_last_frame_closing_reads_as_not_closed() {
+    let mut before = fixture("field-sim.json");
+    for r in before["robots"].as_array_mut().unwrap() {
+        assert!(r.as_object_mut().unwrap().remove("last_frame_closing").is_some());
+    }
+    let report: ExitReport<FieldSimReport> = serde_json::from_value(before).unwrap();
+    let robots = report.body.unwrap().robots;
+    assert!(robots.iter().all(|r| !r.last_frame_closing), "{robots:?}");
+}
+
 #[test]
 fn a_failed_service_reports_its_error_and_no_body() {
     let r = round_trip::<SrpTxReport>("srp-tx-error.json");
