@@ -48,7 +48,11 @@ fn every_exit_report_reads_back_and_writes_out_unchanged() {
 fn a_report_without_last_frame_closing_reads_as_not_closed() {
     let mut before = fixture("field-sim.json");
     for r in before["robots"].as_array_mut().unwrap() {
-        assert!(r.as_object_mut().unwrap().remove("last_frame_closing").is_some());
+        assert!(r
+            .as_object_mut()
+            .unwrap()
+            .remove("last_frame_closing")
+            .is_some());
     }
     let report: ExitReport<FieldSimReport> = serde_json::from_value(before).unwrap();
     let robots = report.body.unwrap().robots;

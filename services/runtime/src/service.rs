@@ -67,6 +67,16 @@ pub fn main<R: serde::Serialize>(
         robot: args.robot,
         name,
     };
+    // Room for the exit report, should the disk fill during the run.
+    let reserve_path = crate::report::process_reserve_path(&ctx.out, &ctx.name);
+    let mut reserve = reserve_path
+        .parent()
+        .map_or(Ok(()), crate::report::create_private_dir)
+        .and_then(|()| {
+            crate::report::Reserve::new(reserve_path.clone(), crate::report::PROCESS_REPORT_RESERVE)
+        })
+        .map_err(|e| eprintln!("warning: {}: no room held for its report: {e}", ctx.name))
+        .ok();
     let result = body(&ctx);
     crate::alloc::end_steady();
     let (code, body, error) = match result {
@@ -94,9 +104,12 @@ pub fn main<R: serde::Serialize>(
             .map(String::from)
             .collect(),
     };
-    if let Err(e) = crate::report::write_process_report(&ctx.out, &ctx.name, &report) {
+    if let Err(e) =
+        crate::report::write_process_report(&ctx.out, &ctx.name, &report, reserve.as_mut())
+    {
         eprintln!("error: {}: cannot write its report: {e}", ctx.name);
     }
+    drop(reserve);
     std::process::exit(code)
 }
 

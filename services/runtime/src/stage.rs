@@ -535,7 +535,7 @@ impl<'a> Runner<'a> {
         rec.finish(monotonic_ns());
         // Before the log closes: the stage's other threads hold recorders of it.
         let stopped = stage.on_stop(monotonic_ns());
-        let latency = latency.close()?;
+        let latency = latency.close_counted()?;
         stopped?;
         Ok(stage.report(&driver.counts(latency)))
     }

@@ -112,8 +112,13 @@ pub struct Prepared {
     pub config_file: PathBuf,
     /// What the emergency-stop latch said when the stack was prepared (`None`: not latched).
     pub latched: Option<String>,
+    /// Room held for `summary.json`, should the disk fill during the run.
+    pub reserve: Option<runtime::report::Reserve>,
     _lock: PrefixLock,
 }
+
+/// Room held for `summary.json` (a summary is about 10 KB).
+const SUMMARY_RESERVE: u64 = 256 * 1024;
 
 /// Takes the prefix's lock (one stack per prefix on the machine, whatever its `run_dir`;
 /// refused before anything is created or removed), removes what a killed earlier stack of
@@ -151,11 +156,20 @@ pub fn prepare(config: &StackConfig, out: &Path) -> anyhow::Result<Prepared> {
     }
     let config_file = out.join("stack.toml");
     runtime::report::write_atomic(&config_file, toml::to_string(config)?.as_bytes())?;
+    let reserve = runtime::report::Reserve::new(out.join(".summary.reserve"), SUMMARY_RESERVE)
+        .map_err(|e| {
+            eprintln!(
+                "warning: no room held for summary.json in {}: {e}",
+                out.display()
+            )
+        })
+        .ok();
     Ok(Prepared {
         prefix,
         out: out.to_path_buf(),
         config_file,
         latched,
+        reserve,
         _lock: lock,
     })
 }
@@ -176,8 +190,13 @@ pub fn remove_resources(prefix: &str) -> (usize, usize) {
     (removed, runtime::ipc::stack_resources(prefix).len())
 }
 
-/// Writes summary.json with the latency sections and prints the summary and the table.
-pub fn write_summary(inputs: summary::Inputs<'_>) -> anyhow::Result<summary::Summary> {
+/// Writes summary.json with the latency sections and prints the summary and the table. What
+/// could not be written (a full disk) is listed in both (`summary.unwritten`), summary.json
+/// itself given `reserve`'s room if it needs it; the caller exits non-zero if anything is.
+pub fn write_summary(
+    inputs: summary::Inputs<'_>,
+    reserve: Option<&mut runtime::report::Reserve>,
+) -> anyhow::Result<summary::Summary> {
     let out = inputs.out.to_path_buf();
     let mut s = summary::build(inputs);
     let latency = match crate::latency_report::run_report(&out) {
@@ -191,8 +210,14 @@ pub fn write_summary(inputs: summary::Inputs<'_>) -> anyhow::Result<summary::Sum
         let (latency_us, loops) = r.summary();
         s.latency_us = Some(latency_us);
         s.loops = Some(loops);
+        s.unwritten.extend(r.unwritten.iter().cloned());
     }
-    runtime::report::write_json_atomic(&out.join("summary.json"), &s)?;
+    let mut json = serde_json::to_vec_pretty(&s)?;
+    json.push(b'\n');
+    let path = out.join("summary.json");
+    if let Err(e) = runtime::report::write_atomic_reserved(&path, &json, reserve) {
+        s.unwritten.push(format!("summary.json: {e}"));
+    }
     summary::print(&s, &out);
     if let Some(r) = &latency {
         print!("{}", r.table());
@@ -222,18 +247,27 @@ fn run(config: &StackConfig, args: &RunArgs) -> anyhow::Result<i32> {
     let (mut outcome, evaluation, last_game) = result?;
     outcome.stop_ms = Some(stop.as_secs_f64() * 1e3);
     outcome.estop_latched_at_start = prepared.latched.is_some();
-    write_summary(summary::Inputs {
-        config,
-        out: &out,
-        wall_s,
-        services: &stack.services,
-        vision_error: evaluation,
-        last_game,
-        outcome: &outcome,
-        iceoryx2_files_removed: removed,
-        iceoryx2_files_left: leftover,
-    })?;
-    Ok(if outcome.failed.is_some() { 1 } else { 0 })
+    let mut prepared = prepared;
+    let s = write_summary(
+        summary::Inputs {
+            config,
+            out: &out,
+            wall_s,
+            services: &stack.services,
+            vision_error: evaluation,
+            last_game,
+            outcome: &outcome,
+            iceoryx2_files_removed: removed,
+            iceoryx2_files_left: leftover,
+            events_log_error: stack.events_log_error.clone(),
+        },
+        prepared.reserve.as_mut(),
+    )?;
+    Ok(if outcome.failed.is_some() || !s.unwritten.is_empty() {
+        1
+    } else {
+        0
+    })
 }
 
 /// How supervision ended.

@@ -39,6 +39,8 @@ pub struct Inputs<'a> {
     pub iceoryx2_files_removed: usize,
     /// Files of this stack still there after cleanup.
     pub iceoryx2_files_left: usize,
+    /// Why the supervisor's event log stopped, if it did.
+    pub events_log_error: Option<String>,
 }
 
 /// `summary.json`.
@@ -89,6 +91,10 @@ pub struct Summary {
     /// Each periodic loop's lateness (absent with `latency_us`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub loops: Option<BTreeMap<String, LoopSummary>>,
+    /// What the run could not write (a full disk): one line per file or log, naming it and
+    /// saying why. Absent when everything was written; any entry makes `soccer run` exit 1.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub unwritten: Vec<String>,
 }
 
 /// One service process.
@@ -274,6 +280,31 @@ pub fn build(i: Inputs<'_>) -> Summary {
             }
         })
         .collect();
+    let unwritten = i
+        .services
+        .iter()
+        .filter_map(|s| {
+            let Some(r) = read_report::<serde_json::Value>(i.out, &s.name) else {
+                return Some(format!(
+                    "proc/{}.json: not written (see logs/{}.log)",
+                    s.name, s.name
+                ));
+            };
+            let lost = r.body.as_ref()?["latency"]["write_errors"].as_u64()?;
+            (lost > 0).then(|| {
+                format!(
+                    "latency/{}.hlog: {lost} intervals not written (the rest is whole)",
+                    s.name
+                )
+            })
+        })
+        .chain(i.events_log_error.map(|e| {
+            format!(
+                "{}: {e}; later events are missing",
+                crate::supervisor::EVENTS_FILE
+            )
+        }))
+        .collect();
     let score = match &sim {
         Some(s) => s.score,
         None => {
@@ -346,6 +377,7 @@ pub fn build(i: Inputs<'_>) -> Summary {
         }),
         latency_us: None,
         loops: None,
+        unwritten,
     }
 }
 
@@ -404,6 +436,12 @@ pub fn print(s: &Summary, out: &Path) {
     }
     if let Some(f) = &s.failure {
         println!("FAILED: {f}");
+    }
+    if !s.unwritten.is_empty() {
+        println!("NOT WRITTEN ({}):", out.display());
+        for u in &s.unwritten {
+            println!("  {u}");
+        }
     }
     println!("summary: {}", out.join("summary.json").display());
 }

@@ -484,6 +484,8 @@ pub struct Stack {
     policy: RestartPolicy,
     intensity: Intensity,
     events_log: Option<fs::File>,
+    /// Why appending to the events log failed (it is not appended to after that).
+    pub events_log_error: Option<String>,
     /// Every event so far.
     pub events: Vec<Event>,
     /// `proc/stack.ready` was written: every service has its ports.
@@ -531,6 +533,7 @@ impl Stack {
             policy: RestartPolicy::from_config(&config.supervision),
             intensity: Intensity::default(),
             events_log: Some(events_log),
+            events_log_error: None,
             events: Vec::new(),
             assembled: false,
             prefix: config.stack.prefix.clone(),
@@ -545,13 +548,19 @@ impl Stack {
             kind,
         };
         if let Some(f) = self.events_log.as_mut() {
-            // One write per line: a crash leaves whole lines.
+            // One write per line: a crash leaves whole lines, and a full disk a line cut
+            // short, which is cut off.
             let line = format!("{}\n", e.json());
+            let whole = f.metadata().map(|m| m.len());
             if let Err(err) = f.write_all(line.as_bytes()) {
+                if let Ok(len) = whole {
+                    let _ = f.set_len(len);
+                }
                 eprintln!(
                     "warning: cannot append to {EVENTS_FILE}: {err}; events no longer logged"
                 );
                 self.events_log = None;
+                self.events_log_error = Some(err.to_string());
             }
         }
         self.events.push(e);

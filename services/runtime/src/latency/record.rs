@@ -3,7 +3,7 @@
 
 use std::collections::HashSet;
 use std::fs::{File, OpenOptions};
-use std::io::{self, LineWriter, Read, Seek, SeekFrom, Write};
+use std::io::{self, Read, Seek, SeekFrom, Write};
 use std::os::unix::fs::OpenOptionsExt;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -349,6 +349,21 @@ impl LatencyLog {
         })
     }
 
+    /// [`close`](Self::close) for a service at its end: intervals that could not be written
+    /// (a full disk) do not fail the service. They are warned about once and stay counted in
+    /// `write_errors`, which the exit report carries and `soccer run` lists; only a writer
+    /// that panicked is an error.
+    pub fn close_counted(self) -> Result<LatencyStats, LatencyError> {
+        let stats = Arc::clone(&self.stats);
+        match self.close() {
+            Err(e @ LatencyError::Write { .. }) => {
+                eprintln!("warning: {e}");
+                Ok(stats.snapshot())
+            }
+            other => other,
+        }
+    }
+
     /// Waits until every recorder is finished or dropped, then for the writer to write the
     /// last intervals and the stats line, and returns the counters.
     pub fn close(self) -> Result<LatencyStats, LatencyError> {
@@ -412,6 +427,56 @@ fn normal_scheduling() {
     let _ = unsafe { libc::sched_setscheduler(0, libc::SCHED_OTHER, &param) };
 }
 
+/// The log file written a whole line at a time (appended). A line that does not fit (a full
+/// disk) is cut off the file again and dropped, so the file only ever holds whole lines; the
+/// error goes to the caller, which counts the interval as not written.
+struct WholeLines {
+    file: File,
+    /// The line being assembled (the interval log writer writes a line in pieces).
+    line: Vec<u8>,
+    /// Bytes of whole lines in the file.
+    len: u64,
+}
+
+impl WholeLines {
+    fn new(file: File) -> WholeLines {
+        let len = file.metadata().map(|m| m.len()).unwrap_or(0);
+        WholeLines {
+            file,
+            line: Vec::with_capacity(LINE_BUFFER_BYTES),
+            len,
+        }
+    }
+}
+
+impl Write for WholeLines {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        self.line.extend_from_slice(buf);
+        let Some(end) = self.line.iter().rposition(|&b| b == b'\n') else {
+            return Ok(buf.len());
+        };
+        let written = self.file.write_all(&self.line[..=end]);
+        match written {
+            Ok(()) => {
+                self.len += end as u64 + 1;
+                self.line.drain(..=end);
+                Ok(buf.len())
+            }
+            Err(e) => {
+                // Whatever part of it reached the file goes again (append mode: the next
+                // line starts at the new end).
+                let _ = self.file.set_len(self.len);
+                self.line.clear();
+                Err(e)
+            }
+        }
+    }
+
+    fn flush(&mut self) -> io::Result<()> {
+        Ok(())
+    }
+}
+
 /// The writer thread: one line per interval, each flushed when complete. Returns the first
 /// write error and how many intervals failed.
 fn run_writer(
@@ -423,7 +488,7 @@ fn run_writer(
     normal_scheduling();
     // Compressing and writing allocate; that is this thread's job, not a loop's.
     crate::alloc::exempt_current_thread(crate::alloc::LATENCY_WRITER);
-    let mut out = LineWriter::with_capacity(LINE_BUFFER_BYTES, file);
+    let mut out = WholeLines::new(file);
     let mut serializer = V2DeflateSerializer::new();
     let mut first_error: Option<io::Error> = None;
     let mut failures: u64 = 0;

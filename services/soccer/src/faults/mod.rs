@@ -576,7 +576,7 @@ fn data_problems(out: &Path, stack: &Stack) -> Vec<String> {
 
 fn run(config: &StackConfig, args: &FaultsArgs, scenarios: &[Scenario]) -> anyhow::Result<bool> {
     let out = args.out.clone();
-    let prepared = launch::prepare(config, &out)?;
+    let mut prepared = launch::prepare(config, &out)?;
     let stack = launch::new_stack(config, &prepared)?;
     let ipc = Ipc::new(&config.stack.prefix, "soccer-faults")?;
     let ids: Vec<u8> = config.robots.iter().map(|r| r.id).collect();
@@ -689,17 +689,21 @@ fn run(config: &StackConfig, args: &FaultsArgs, scenarios: &[Scenario]) -> anyho
         interrupted,
         ..Outcome::default()
     };
-    launch::write_summary(crate::summary::Inputs {
-        config,
-        out: &out,
-        wall_s,
-        services: &stack.services,
-        vision_error: crate::evaluate::VisionError::default(),
-        last_game: None,
-        outcome: &outcome,
-        iceoryx2_files_removed: removed,
-        iceoryx2_files_left: left,
-    })?;
+    launch::write_summary(
+        crate::summary::Inputs {
+            config,
+            out: &out,
+            wall_s,
+            services: &stack.services,
+            vision_error: crate::evaluate::VisionError::default(),
+            last_game: None,
+            outcome: &outcome,
+            iceoryx2_files_removed: removed,
+            iceoryx2_files_left: left,
+            events_log_error: stack.events_log_error.clone(),
+        },
+        prepared.reserve.as_mut(),
+    )?;
     let problems = data_problems(&out, &stack);
     let data_lost = !problems.is_empty();
     for v in &mut verdicts {

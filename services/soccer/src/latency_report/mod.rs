@@ -62,14 +62,6 @@ pub enum ReportError {
     /// A log could not be read.
     #[error(transparent)]
     Read(#[from] latency::ReadLogError),
-    /// A report file could not be written.
-    #[error("writing {path}: {source}")]
-    Write {
-        /// The file.
-        path: PathBuf,
-        /// The cause.
-        source: std::io::Error,
-    },
 }
 
 /// What the caller knows that the logs cannot say.
@@ -168,6 +160,8 @@ pub struct LatencyReport {
     pub recording: LatencyStats,
     /// The files written.
     pub written: Vec<PathBuf>,
+    /// The files that could not be written, each with why.
+    pub unwritten: Vec<String>,
 }
 
 impl LatencyReport {
@@ -478,6 +472,7 @@ fn build(
         skipped_lines: logs.iter().map(|l| l.skipped.len()).sum(),
         recording,
         written: Vec::new(),
+        unwritten: Vec::new(),
     }
 }
 
@@ -488,14 +483,17 @@ pub fn report(dir: &Path, options: &ReportOptions) -> Result<LatencyReport, Repo
     if r.logs.is_empty() {
         return Ok(r);
     }
-    let write = |path: PathBuf, text: &str| -> Result<PathBuf, ReportError> {
-        runtime::report::write_atomic(&path, text.as_bytes()).map_err(|source| {
-            ReportError::Write {
-                path: path.clone(),
-                source,
+    // A file that cannot be written (a full disk) is left out, whole or absent, and named in
+    // `unwritten`; the others are still written.
+    let mut unwritten = Vec::new();
+    let mut write = |path: PathBuf, text: &str| -> Option<PathBuf> {
+        match runtime::report::write_atomic(&path, text.as_bytes()) {
+            Ok(()) => Some(path),
+            Err(e) => {
+                unwritten.push(format!("{}: {e}", path.display()));
+                None
             }
-        })?;
-        Ok(path)
+        }
     };
     let mut files: BTreeMap<String, &Histogram<u64>> = BTreeMap::new();
     for h in &r.hops {
@@ -507,7 +505,7 @@ pub fn report(dir: &Path, options: &ReportOptions) -> Result<LatencyReport, Repo
     let mut written = Vec::new();
     for (tag, h) in &files {
         let path = r.dir.join(format!("{}.hgrm", file_stem(tag)));
-        written.push(write(path, &percentile_distribution(h, US_SCALING))?);
+        written.extend(write(path, &percentile_distribution(h, US_SCALING)));
     }
     let plotted: Vec<(&str, &Histogram<u64>)> = r
         .hops
@@ -525,8 +523,9 @@ pub fn report(dir: &Path, options: &ReportOptions) -> Result<LatencyReport, Repo
     };
     let subtitle = format!("{} logs; {}", r.logs.len(), short_co_statement(&r));
     let svg = svg_plot(&plotted, &title, &subtitle);
-    written.push(write(r.dir.join(SVG_NAME), &svg)?);
+    written.extend(write(r.dir.join(SVG_NAME), &svg));
     r.written = written;
+    r.unwritten = unwritten;
     Ok(r)
 }
 
@@ -665,7 +664,10 @@ pub fn report_command(dir: &Path) -> i32 {
             for path in &r.written {
                 println!("wrote {}", path.display());
             }
-            0
+            for what in &r.unwritten {
+                eprintln!("error: not written: {what}");
+            }
+            i32::from(!r.unwritten.is_empty())
         }
         Err(e) => {
             eprintln!("error: {e}");
