@@ -35,3 +35,34 @@ pub fn link_status(id: u8) -> String {
 pub fn progress(name: &str) -> String {
     format!("soccer/proc/{name}/progress")
 }
+
+/// The root of the observers' relay: `soccer run` republishes the state services an
+/// observer reads (`soccer top`, the Python examples) under it, so that observers never
+/// connect to a service process's ports. See [`observe`].
+pub const OBSERVE_ROOT: &str = "soccer/observe/";
+
+/// The relay's copy of the service `name`, carrying the same payload:
+/// `soccer/referee/game_state` → `soccer/observe/referee/game_state`,
+/// `soccer/robot/2/link` → `soccer/observe/robot/2/link` (the name without its leading
+/// `soccer/`, under [`OBSERVE_ROOT`]).
+pub fn observe(name: &str) -> String {
+    let rest = name.strip_prefix("soccer/").unwrap_or(name);
+    format!("{OBSERVE_ROOT}{rest}")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_relay_names_are_the_original_ones_under_soccer_observe() {
+        assert_eq!(
+            observe(GAME_STATE),
+            "soccer/observe/referee/game_state".to_string()
+        );
+        assert_eq!(observe(DETECTIONS), "soccer/observe/vision/detections");
+        assert_eq!(observe(CONTROL_STATUS), "soccer/observe/control/status");
+        assert_eq!(observe(SIM_TELEMETRY), "soccer/observe/sim/telemetry");
+        assert_eq!(observe(&link_status(3)), "soccer/observe/robot/3/link");
+    }
+}

@@ -26,6 +26,9 @@ use shared_types::FrameHeader;
 
 use crate::stack_service::Service as StackService;
 
+/// The bound of every payload type (iceoryx2's), for code generic over the ports' payload.
+pub use iceoryx2::prelude::ZeroCopySend;
+
 /// The iceoryx2 resource prefix of a stack named `stack_prefix`: every file the stack
 /// creates in /dev/shm and /tmp/iceoryx2 starts with it. Stack prefixes cannot contain
 /// `_`, so the prefix of stack `a` never matches the files of stack `a_b`.

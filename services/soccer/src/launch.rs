@@ -200,6 +200,8 @@ fn run(config: &StackConfig, args: &RunArgs) -> anyhow::Result<i32> {
     let out = args.out.clone().unwrap_or_else(default_out);
     let prepared = prepare(config, &out)?;
     let mut stack = new_stack(config, &prepared)?;
+    // Subscribed before any service starts, and closed after they stop (crate::relay).
+    let relay = crate::relay::Relay::start(config)?;
     let started = monotonic_ns();
     let result = supervise(config, args, &out, &mut stack);
     // The stop began when Ctrl-C (or SIGTERM) arrived, or now at the end of the duration.
@@ -208,6 +210,7 @@ fn run(config: &StackConfig, args: &RunArgs) -> anyhow::Result<i32> {
         t => t,
     };
     let stop = stack.stop_all(since);
+    drop(relay);
     let wall_s = (monotonic_ns() - started) as f64 * 1e-9;
     let (removed, leftover) = remove_resources(&prepared.prefix);
 

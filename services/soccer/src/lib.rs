@@ -16,6 +16,7 @@ pub mod external;
 pub mod faults;
 pub mod latency_report;
 pub mod launch;
+pub mod relay;
 pub mod summary;
 pub mod supervisor;
 pub mod top;

@@ -582,6 +582,8 @@ fn run(config: &StackConfig, args: &FaultsArgs, scenarios: &[Scenario]) -> anyho
     let ids: Vec<u8> = config.robots.iter().map(|r| r.id).collect();
     let services: Vec<String> = stack.services.iter().map(|s| s.name.clone()).collect();
     let observer = Observer::new(&ipc, &ids, &services)?;
+    // For `soccer top` during a campaign: subscribed before any service starts (crate::relay).
+    let relay = crate::relay::Relay::start(config)?;
     let estop = EStopSender::new(&ipc, config)?;
     let client = ipc
         .client::<shared_types::FaultRequest, shared_types::FaultResponse>(
@@ -681,7 +683,7 @@ fn run(config: &StackConfig, args: &FaultsArgs, scenarios: &[Scenario]) -> anyho
         _ipc,
         ..
     } = h;
-    drop((observer, estop, world, _ipc));
+    drop((observer, estop, world, _ipc, relay));
     let wall_s = (monotonic_ns() - started) as f64 * 1e-9;
     let (removed, left) = launch::remove_resources(&prepared.prefix);
     let outcome = Outcome {

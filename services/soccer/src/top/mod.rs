@@ -8,10 +8,12 @@
 //!   hop and second), read incrementally from where the last refresh stopped: the newest
 //!   interval of each hop gives p50/p99 and the count, the newest interval of each loop
 //!   (`loop.*`) the overruns;
-//! * the stack's state services over iceoryx2, as a node `top-<pid>` with subscribers only:
-//!   game state (score, phase, match clock), simulator telemetry (physics steps, frames,
-//!   the firmware's counters), control's status and each robot's link status. Rates are the
-//!   change of a counter between two samples divided by the change of their timestamps.
+//! * the stack's state over iceoryx2, as a node `top-<pid>` with subscribers only, on the
+//!   launcher's relay ([`crate::relay`], `soccer/observe/...`), never on a service process's
+//!   own ports (joining those mid-run made the services allocate): game state (score, phase,
+//!   match clock), simulator telemetry (physics steps, frames, the firmware's counters),
+//!   control's status and each robot's link status. Rates are the change of a counter
+//!   between two samples divided by the change of their timestamps.
 //!
 //! [`render`] turns a [`View`] into the screen's text; it is pure, so a test can check the
 //! rows. `--once` prints one frame (after sampling for about a second, to have rates) and
@@ -26,7 +28,7 @@ use runtime::config::StackConfig;
 use runtime::ipc::{Ipc, Qos, Subscriber};
 use runtime::latency::LOG_DIR;
 use shared_types::hops::{self, LOOP_PREFIX, PIPELINE};
-use shared_types::services;
+use shared_types::services::{self, observe};
 use shared_types::time::monotonic_ns;
 use shared_types::{
     ControlMode, ControlStatus, GamePhase, GameState, LinkState, LinkStatus, SimTelemetry,
@@ -156,7 +158,7 @@ fn run(stack: &Stack, once: bool) -> Result<i32, runtime::ipc::IpcError> {
     Ok(0)
 }
 
-/// The stack's state services, subscribed to read-only.
+/// The stack's state, read-only from the launcher's relay.
 struct Live {
     game_sub: Subscriber<GameState>,
     telemetry_sub: Subscriber<SimTelemetry>,
@@ -180,13 +182,13 @@ impl Live {
         for r in &stack.config.robots {
             link_subs.push((
                 r.id,
-                ipc.subscriber::<LinkStatus>(&services::link_status(r.id), Qos::STATE)?,
+                ipc.subscriber::<LinkStatus>(&observe(&services::link_status(r.id)), Qos::STATE)?,
             ));
         }
         Ok(Live {
-            game_sub: ipc.subscriber(services::GAME_STATE, Qos::STATE)?,
-            telemetry_sub: ipc.subscriber(services::SIM_TELEMETRY, Qos::STATE)?,
-            control_sub: ipc.subscriber(services::CONTROL_STATUS, Qos::STATE)?,
+            game_sub: ipc.subscriber(&observe(services::GAME_STATE), Qos::STATE)?,
+            telemetry_sub: ipc.subscriber(&observe(services::SIM_TELEMETRY), Qos::STATE)?,
+            control_sub: ipc.subscriber(&observe(services::CONTROL_STATUS), Qos::STATE)?,
             link_subs,
             game: None,
             telemetry: None,
