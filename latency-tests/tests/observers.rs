@@ -164,10 +164,18 @@ fn soccer_top_and_a_relay_subscriber_cost_every_service_no_steady_state_allocati
         .expect("soccer top starts");
     cleanup.children.push(top);
 
-    // A Python-like observer: every relay service, for 4 s, then it leaves.
+    // A Python-like observer: every relay service, read for 4 s; it leaves after two more
+    // observers joined and left.
     let mut relayed = Relayed::open(&prefix);
     collect_all(&mut relayed, Duration::from_secs(4));
-    // Two more observers join and leave.
+    let Relayed {
+        game,
+        detections,
+        control,
+        telemetry,
+        links,
+        _ipc,
+    } = relayed;
     for _ in 0..2 {
         let once = soccer(&["top", "--once", "--prefix", &prefix])
             .stdin(Stdio::null())
@@ -180,16 +188,8 @@ fn soccer_top_and_a_relay_subscriber_cost_every_service_no_steady_state_allocati
         );
         assert!(String::from_utf8_lossy(&once.stdout).contains("score: us "));
     }
-    relayed.poll();
-    let Relayed {
-        game,
-        detections,
-        control,
-        telemetry,
-        links,
-        _ipc,
-    } = relayed;
-    drop(_ipc);
+    let links: Vec<Vec<LinkStatus>> = links.into_iter().map(|(_, v)| v).collect();
+    drop((game.0, detections.0, control.0, telemetry.0, _ipc));
 
     // The relay carries the services' own payloads at 10 Hz or more.
     let game_t: Vec<u64> = game.1.iter().map(|g| g.t_ns).collect();
@@ -202,7 +202,7 @@ fn soccer_top_and_a_relay_subscriber_cost_every_service_no_steady_state_allocati
         ("control status", &control_t),
         ("telemetry", &tele_t),
     ] {
-        assert!(ts.len() >= 20, "{name}: {} samples in ~5 s", ts.len());
+        assert!(ts.len() >= 20, "{name}: {} samples in 4 s", ts.len());
         assert!(
             ts.windows(2).all(|w| w[0] < w[1]),
             "{name}: each sample new"
@@ -227,7 +227,7 @@ fn soccer_top_and_a_relay_subscriber_cost_every_service_no_steady_state_allocati
         ticks.windows(2).all(|w| w[0] < w[1]),
         "control's ticks count"
     );
-    for (id, (_, v)) in links.iter().enumerate() {
+    for (id, v) in links.iter().enumerate() {
         let ts: Vec<u64> = v.iter().map(|l| l.t_ns).collect();
         assert!(
             v.iter().all(|l| usize::from(l.robot_id) == id),

@@ -200,7 +200,13 @@ fn the_relay_republishes_the_newest_sample_once_and_its_tick_allocates_nothing()
         0,
         "the sources, with an observer joined: {ops:?}"
     );
-    assert_eq!(pipes.pump(), n);
+    // The relay (the launcher) pays for the connection instead.
+    let (relayed, ops) = heap_ops(|| pipes.pump());
+    assert_eq!(relayed, n);
+    assert!(
+        ops.allocs > 0,
+        "the relay connects the late observer: {ops:?}"
+    );
     let seen = late.stamps();
     assert!(seen.iter().all(|s| s.last() == Some(&219)), "{seen:?}");
     // The observer leaving costs the sources nothing either.
