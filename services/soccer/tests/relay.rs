@@ -217,6 +217,20 @@ fn the_relay_republishes_the_newest_sample_once_and_its_tick_allocates_nothing()
         0,
         "the sources, after an observer left: {ops:?}"
     );
+    // The relay's first tick after it tidies up; then its tick allocates nothing again.
+    pipes.pump();
+    let mut ops = test_support::HeapOps::default();
+    for t in 221..321 {
+        sources.publish(t);
+        let (_, o) = heap_ops(|| pipes.pump());
+        ops.allocs += o.allocs;
+        ops.frees += o.frees;
+    }
+    assert_eq!(
+        ops.total(),
+        0,
+        "the relay's tick after an observer left: {ops:?}"
+    );
 
     drop((observer, sources, pipes, relay_ipc));
     runtime::ipc::remove_stack_resources(&prefix);
