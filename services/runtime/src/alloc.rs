@@ -12,6 +12,7 @@
 //! allocations print a backtrace to stderr, so the allocating call site can be found.
 
 use std::alloc::{GlobalAlloc, Layout, System};
+use std::io::Write as _;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
 static ALLOCS: AtomicU64 = AtomicU64::new(0);
@@ -76,10 +77,10 @@ fn trace() {
             .fetch_update(Ordering::Relaxed, Ordering::Relaxed, |n| n.checked_sub(1))
             .is_ok()
         {
-            eprintln!(
-                "steady-state allocation:\n{}",
-                std::backtrace::Backtrace::force_capture()
-            );
+            // A backtrace is many lines: announced by a log line, written as it is after it.
+            log::warn!("steady-state allocation (SOCCER_ALLOC_TRACE); its backtrace follows");
+            let bt = std::backtrace::Backtrace::force_capture();
+            let _ = writeln!(std::io::stderr(), "{bt}");
         }
         busy.set(false);
     });

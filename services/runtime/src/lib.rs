@@ -2,7 +2,8 @@
 //! ([`ipc`]), the loop drivers ([`looping`]), real-time setup ([`rt`]), the strict config
 //! ([`config`]), the one way to write a stage ([`stage`]), the counting allocator ([`alloc`]), shutdown signals ([`signals`]), the
 //! common command line of a service ([`args`]), the per-process exit report ([`report`]) and
-//! owner-only files and the check of the stack's own folders ([`security`]), what belongs to
+//! owner-only files and the check of the stack's own folders ([`security`]), the one logger
+//! ([`logger`]), what belongs to
 //! a stack prefix machine-wide: its lock and emergency-stop latch ([`prefix`]), and each
 //! loop's liveness reports ([`progress`]).
 //!
@@ -13,6 +14,7 @@ pub mod args;
 pub mod config;
 pub mod ipc;
 pub mod latency;
+pub mod logger;
 pub mod looping;
 pub mod prefix;
 pub mod progress;

@@ -77,7 +77,7 @@ pub fn apply(process: &str, req: RtRequest) -> Vec<String> {
         }
     }
     for w in &warnings {
-        eprintln!("warning: {w}");
+        log::warn!("{w}");
     }
     warnings
 }

@@ -1,5 +1,6 @@
 //! The frame of every service binary: owner-only file creation (`umask 077`), parse the
-//! common arguments, load the config strictly (exit 2 with one line naming file and key),
+//! common arguments, install the logger (`SOCCER_LOG`, `IOX2_LOG_LEVEL`: a bad level exits 2,
+//! [`crate::logger`]), load the config strictly (exit 2 with one line naming file and key),
 //! refuse insecure stack folders (exit 2, [`crate::security::check_stack_dirs`]), install
 //! the shutdown signals, run the service body, write `DIR/proc/<name>.json` and exit 0, or
 //! 1 with the error.
@@ -45,21 +46,35 @@ pub fn main<R: serde::Serialize>(
         .bin_name(base_name)
         .about(about);
     let args: ServiceArgs = crate::args::parse_or_exit_as(command);
-    let config = match StackConfig::load(&args.config) {
-        Ok(c) => c,
-        Err(e) => {
-            eprintln!("error: {e}");
-            std::process::exit(EXIT_BAD_CONFIG);
-        }
-    };
-    if let Err(e) = crate::security::check_stack_dirs(&config) {
-        eprintln!("error: {e}");
-        std::process::exit(EXIT_BAD_CONFIG);
-    }
     let name = match args.robot {
         Some(id) => format!("{base_name}-{id}"),
         None => base_name.to_string(),
     };
+    // Before anything logs or touches iceoryx2; a bad level exits 2.
+    crate::logger::init_or_exit(&name);
+    let config = match StackConfig::load(&args.config) {
+        Ok(c) => c,
+        Err(e) => {
+            log::error!("{e}");
+            std::process::exit(EXIT_BAD_CONFIG);
+        }
+    };
+    if let Err(e) = crate::security::check_stack_dirs(&config) {
+        log::error!("{e}");
+        std::process::exit(EXIT_BAD_CONFIG);
+    }
+    let levels = crate::logger::levels();
+    log::debug!(
+        "pid {}, config {}, out {}, prefix {:?}, {}={}, {}={}",
+        std::process::id(),
+        args.config.display(),
+        args.out.display(),
+        config.stack.prefix,
+        crate::logger::LEVEL_ENV,
+        crate::logger::level_name(levels.soccer),
+        crate::logger::IOX2_LEVEL_ENV,
+        crate::logger::iox2_level_name(levels.iceoryx2),
+    );
     crate::signals::install();
     let ctx = Context {
         config,
@@ -72,11 +87,11 @@ pub fn main<R: serde::Serialize>(
     let (code, body, error) = match result {
         Ok(v) => (0, Some(v), None),
         Err(e) if e.is::<BadConfig>() => {
-            eprintln!("error: {}: {e}", ctx.name);
+            log::error!("{e}");
             std::process::exit(EXIT_BAD_CONFIG);
         }
         Err(e) => {
-            eprintln!("error: {}: {e}", ctx.name);
+            log::error!("{e}");
             (1, None, Some(e.to_string()))
         }
     };
@@ -95,8 +110,16 @@ pub fn main<R: serde::Serialize>(
             .collect(),
     };
     if let Err(e) = crate::report::write_process_report(&ctx.out, &ctx.name, &report) {
-        eprintln!("error: {}: cannot write its report: {e}", ctx.name);
+        log::error!("cannot write its report: {e}");
     }
+    if crate::logger::dropped() > 0 {
+        // Written if stderr works again; the count is what a reader of a full log misses.
+        log::warn!(
+            "{} log lines could not be written",
+            crate::logger::dropped()
+        );
+    }
+    log::debug!("exits with code {code}");
     std::process::exit(code)
 }
 
@@ -147,7 +170,7 @@ impl WarmUp {
         }
         if let Some(own) = self.own_file.take() {
             if let Err(e) = crate::report::write_atomic(&own, b"") {
-                eprintln!("warning: cannot write {}: {e}", own.display());
+                log::warn!("cannot write {}: {e}", own.display());
             }
         }
         if self.stack_ready_ns.is_none() && now_ns >= self.next_check_ns {
