@@ -154,7 +154,7 @@ impl Stage for ControlStage {
         }
         while let Ok(Some(e)) = self.ports.estop.next(now) {
             if self.estops == 0 {
-                eprintln!("control: emergency stop requested by pid {}", e.pid);
+                log::warn!("emergency stop requested by pid {}", e.pid);
             }
             self.estops += 1;
             self.control.estop();
@@ -166,8 +166,8 @@ impl Stage for ControlStage {
         if cx.latched() {
             self.latch_on_disk = true;
             if !self.control.latched() {
-                eprintln!(
-                    "control: the emergency stop is latched; every robot stays stopped until `soccer estop --release`"
+                log::warn!(
+                    "the emergency stop is latched; every robot stays stopped until `soccer estop --release`"
                 );
                 self.control.estop();
                 cx.tick_now();
@@ -176,7 +176,7 @@ impl Stage for ControlStage {
             self.control.release();
             self.latch_on_disk = false;
             self.releases += 1;
-            eprintln!("control: the emergency stop was released");
+            log::warn!("the emergency stop was released");
         }
     }
 

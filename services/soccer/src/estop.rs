@@ -69,8 +69,8 @@ impl EStopSender {
         let reached = self.publisher.publish(e).unwrap_or(0);
         if !self.latch.is_set() {
             if let Err(errno) = self.latch.set() {
-                eprintln!(
-                    "warning: cannot write the latch {}: {}",
+                log::warn!(
+                    "cannot write the latch {}: {}",
                     self.latch.path().display(),
                     std::io::Error::from_raw_os_error(errno)
                 );
@@ -160,7 +160,7 @@ pub fn estop_command(args: EStopArgs) -> i32 {
     };
     let prefix = cfg.stack.prefix.clone();
     if let Err(e) = runtime::prefix::prepare_home(&prefix) {
-        eprintln!("error: {e}");
+        log::error!("{e}");
         return EXIT_BAD_CONFIG;
     }
     let latch = Latch::new(&prefix, "soccer estop");
@@ -168,7 +168,7 @@ pub fn estop_command(args: EStopArgs) -> i32 {
         // SAFETY: isatty only inspects the descriptor.
         let terminal = unsafe { libc::isatty(libc::STDIN_FILENO) } == 1;
         if terminal && !confirmed_on_terminal(&prefix) {
-            eprintln!("not released: the emergency stop of stack {prefix:?} stays latched");
+            log::info!("not released: the emergency stop of stack {prefix:?} stays latched");
             return 1;
         }
     }
@@ -179,17 +179,17 @@ pub fn estop_command(args: EStopArgs) -> i32 {
         Err(why) => {
             if args.release {
                 match latch.clear() {
-                    Ok(true) => eprintln!("released the latch of prefix {prefix:?}; {why}"),
-                    Ok(false) => eprintln!("the latch of prefix {prefix:?} was not set; {why}"),
-                    Err(e) => eprintln!("error: {}: {e}", latch.path().display()),
+                    Ok(true) => log::info!("released the latch of prefix {prefix:?}; {why}"),
+                    Ok(false) => log::info!("the latch of prefix {prefix:?} was not set; {why}"),
+                    Err(e) => log::error!("{}: {e}", latch.path().display()),
                 }
             } else {
                 match latch.set() {
-                    Ok(()) => eprintln!(
+                    Ok(()) => log::info!(
                         "latched the emergency stop of prefix {prefix:?}: the next `soccer run` starts with every robot stopped; {why}"
                     ),
-                    Err(errno) => eprintln!(
-                        "error: {}: {}",
+                    Err(errno) => log::error!(
+                        "{}: {}",
                         latch.path().display(),
                         std::io::Error::from_raw_os_error(errno)
                     ),
@@ -204,13 +204,13 @@ pub fn estop_command(args: EStopArgs) -> i32 {
     let (_ipc, sender) = match result {
         Ok(x) => x,
         Err(e) => {
-            eprintln!("error: {e}");
+            log::error!("{e}");
             return 1;
         }
     };
     if args.release {
         if let Err(e) = latch.clear() {
-            eprintln!("error: {}: {e}", latch.path().display());
+            log::error!("{}: {e}", latch.path().display());
             return 1;
         }
         return match sender.confirm_release(CONFIRM_TIMEOUT) {
@@ -223,8 +223,8 @@ pub fn estop_command(args: EStopArgs) -> i32 {
                 0
             }
             None => {
-                eprintln!(
-                    "error: the latch is released, but no control of stack {prefix:?} confirmed within {CONFIRM_TIMEOUT:?}"
+                log::error!(
+                    "the latch is released, but no control of stack {prefix:?} confirmed within {CONFIRM_TIMEOUT:?}"
                 );
                 1
             }
@@ -239,8 +239,8 @@ pub fn estop_command(args: EStopArgs) -> i32 {
             0
         }
         None => {
-            eprintln!(
-                "error: the stop is latched, but no control of stack {prefix:?} confirmed it within {CONFIRM_TIMEOUT:?}"
+            log::error!(
+                "the stop is latched, but no control of stack {prefix:?} confirmed it within {CONFIRM_TIMEOUT:?}"
             );
             1
         }

@@ -54,12 +54,12 @@ pub fn run_trainer(sub: &str, args: &[OsString]) -> i32 {
     let path = trainer_path();
     let e = std::process::Command::new(&path).arg(sub).args(args).exec();
     if e.kind() == std::io::ErrorKind::NotFound {
-        eprintln!(
-            "error: {} is missing: build the whole workspace (cargo build --release --workspace --bins)",
+        log::error!(
+            "{} is missing: build the whole workspace (cargo build --release --workspace --bins)",
             path.display()
         );
     } else {
-        eprintln!("error: cannot run {}: {e}", path.display());
+        log::error!("cannot run {}: {e}", path.display());
     }
     EXIT_NO_TRAINER
 }

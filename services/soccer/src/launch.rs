@@ -41,22 +41,22 @@ pub fn run_command(args: RunArgs) -> i32 {
         match parse_opponent(o) {
             Ok(k) => config.game.opponent = k,
             Err(e) => {
-                eprintln!("error: {e}");
+                log::error!("{e}");
                 return EXIT_BAD_CONFIG;
             }
         }
     }
     if let Err(e) = config.validate(&args.config) {
-        eprintln!("error: {e}");
+        log::error!("{e}");
         return EXIT_BAD_CONFIG;
     }
     if let Err(e) = strategy::deploy::check(&config) {
-        eprintln!("error: {}: {e}", args.config.display());
+        log::error!("{}: {e}", args.config.display());
         return EXIT_BAD_CONFIG;
     }
     if let Some(d) = args.duration_s {
         if !(d.is_finite() && d > 0.0) {
-            eprintln!("error: --duration {d}: must be a positive number of seconds");
+            log::error!("--duration {d}: must be a positive number of seconds");
             return EXIT_BAD_CONFIG;
         }
     }
@@ -64,7 +64,7 @@ pub fn run_command(args: RunArgs) -> i32 {
     match run(&config, &args) {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            log::error!("{e:#}");
             1
         }
     }
@@ -126,7 +126,7 @@ pub fn prepare(config: &StackConfig, out: &Path) -> anyhow::Result<Prepared> {
     // killed with kill -9).
     let stale = runtime::ipc::remove_stack_resources(&prefix);
     if stale > 0 {
-        eprintln!("removed {stale} stale iceoryx2 files of stack {prefix:?}");
+        log::info!("removed {stale} stale iceoryx2 files of stack {prefix:?}");
     }
     // Where this stack reports, for `soccer top` and other tools that attach by prefix.
     runtime::report::write_atomic(
@@ -141,7 +141,7 @@ pub fn prepare(config: &StackConfig, out: &Path) -> anyhow::Result<Prepared> {
         .is_set()
         .then(|| latch.describe().unwrap_or_else(|| "latched".into()));
     if let Some(why) = &latched {
-        eprintln!(
+        log::warn!(
             "EMERGENCY STOP LATCHED for prefix {prefix:?} ({why}): the stack starts, but every robot stays stopped until `soccer estop --release --prefix {prefix}`"
         );
     }
@@ -179,7 +179,7 @@ pub fn write_summary(inputs: summary::Inputs<'_>) -> anyhow::Result<summary::Sum
     let latency = match crate::latency_report::run_report(&out) {
         Ok(r) => Some(r),
         Err(e) => {
-            eprintln!("warning: latency report: {e}");
+            log::warn!("latency report: {e}");
             None
         }
     };
@@ -265,7 +265,7 @@ fn supervise(
         .map(|d| start.saturating_add((d * 1e9) as u64))
         .unwrap_or(u64::MAX);
     let mut outcome = Outcome::default();
-    eprintln!(
+    log::info!(
         "stack {:?} running: {} processes, opponent {}, report in {}{}",
         config.stack.prefix,
         stack.services.len(),
@@ -291,7 +291,7 @@ fn supervise(
             last_game = Some(g);
         }
         if let Err(why) = stack.poll() {
-            eprintln!("error: {why}");
+            log::error!("{why}");
             outcome.failed = Some(why);
             break;
         }

@@ -27,7 +27,7 @@ pub fn load_config(
     prefix: Option<&str>,
 ) -> Result<runtime::config::StackConfig, i32> {
     let mut config = runtime::config::StackConfig::load(file).map_err(|e| {
-        eprintln!("error: {e}");
+        log::error!("{e}");
         runtime::config::EXIT_BAD_CONFIG
     })?;
     if let Some(p) = prefix {

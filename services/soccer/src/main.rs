@@ -35,6 +35,10 @@ enum Command {
         /// The stack prefix (overrides stack.prefix); two stacks need two prefixes.
         #[arg(long)]
         prefix: Option<String>,
+        /// The log level of the launcher and every service: error | warn | info | debug |
+        /// trace (overrides SOCCER_LOG).
+        #[arg(long, value_name = "LEVEL", value_parser = runtime::logger::parse_level_arg)]
+        log: Option<log::LevelFilter>,
     },
     /// Attach to a running stack and show rates, hop latency, loop overruns, links and the
     /// score, refreshed each second (q or Ctrl-C quits).
@@ -128,7 +132,7 @@ fn check_run_dirs(config_file: &std::path::Path, prefix: Option<&String>) -> Res
         config.stack.prefix.clone_from(p);
     }
     runtime::security::check_stack_dirs(&config).map_err(|e| {
-        eprintln!("error: {e}");
+        log::error!("{e}");
         runtime::config::EXIT_BAD_CONFIG
     })
 }
@@ -137,6 +141,8 @@ fn main() {
     // Before anything is created: every file of the stack (iceoryx2's in /dev/shm and
     // /tmp/iceoryx2, the lock, reports, logs) is owner-only; the services inherit the mask.
     runtime::security::set_private_umask();
+    // Before anything logs or touches iceoryx2: a bad SOCCER_LOG or IOX2_LOG_LEVEL exits 2.
+    runtime::logger::init_or_exit("soccer");
     // `soccer train …` and `soccer experiment …` are the trainer's: it gets every argument.
     let argv: Vec<OsString> = std::env::args_os().skip(1).collect();
     if let Some((sub, args)) = soccer::external::trainer_command(&argv) {
@@ -150,16 +156,26 @@ fn main() {
             opponent,
             out,
             prefix,
-        } => match check_run_dirs(&config, prefix.as_ref()) {
-            Err(code) => code,
-            Ok(()) => soccer::launch::run_command(soccer::launch::RunArgs {
-                config,
-                duration_s: duration,
-                opponent,
-                out,
-                prefix,
-            }),
-        },
+            log,
+        } => {
+            // Every service gets the launcher's level (the supervisor sets it in each one's
+            // environment).
+            if let Some(level) = log {
+                runtime::logger::set_level(level);
+            }
+            let [(soccer_var, soccer_level), (iox2_var, iox2_level)] = runtime::logger::child_env();
+            log::debug!("every service gets {soccer_var}={soccer_level} {iox2_var}={iox2_level}");
+            match check_run_dirs(&config, prefix.as_ref()) {
+                Err(code) => code,
+                Ok(()) => soccer::launch::run_command(soccer::launch::RunArgs {
+                    config,
+                    duration_s: duration,
+                    opponent,
+                    out,
+                    prefix,
+                }),
+            }
+        }
         Command::Top {
             config,
             prefix,

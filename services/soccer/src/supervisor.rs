@@ -295,7 +295,8 @@ impl Service {
         // by kill -9), the kernel sends the child SIGCONT, which resumes it, and its handler
         // sees its parent gone and stops as on Ctrl-C (runtime::signals).
         let parent = std::process::id() as libc::pid_t;
-        cmd.env(runtime::signals::LAUNCHER_PID_ENV, parent.to_string());
+        cmd.env(runtime::signals::LAUNCHER_PID_ENV, parent.to_string())
+            .envs(runtime::logger::child_env());
         // SAFETY: prctl, getppid and _exit are async-signal-safe; nothing is allocated.
         unsafe {
             cmd.pre_exec(move || {
@@ -381,7 +382,7 @@ pub fn stop_group(services: &mut [Service], group: &[&str], deadline: u64) {
         if monotonic_ns() >= deadline {
             for s in services.iter_mut().filter(|s| selected(s)) {
                 if s.child.is_some() {
-                    eprintln!("warning: {} did not stop in time; killing it", s.name);
+                    log::warn!("{} did not stop in time; killing it", s.name);
                     s.signal(libc::SIGKILL);
                     if let Some(c) = s.child.as_mut() {
                         let _ = c.wait();
@@ -545,9 +546,7 @@ impl Stack {
             // One write per line: a crash leaves whole lines.
             let line = format!("{}\n", e.json());
             if let Err(err) = f.write_all(line.as_bytes()) {
-                eprintln!(
-                    "warning: cannot append to {EVENTS_FILE}: {err}; events no longer logged"
-                );
+                log::warn!("cannot append to {EVENTS_FILE}: {err}; events no longer logged");
                 self.events_log = None;
             }
         }
@@ -647,7 +646,7 @@ impl Stack {
             }
         }
         for (name, pid, why) in hung {
-            eprintln!("warning: {name} (pid {pid}) is hung ({why:?}); killing it");
+            log::warn!("{name} (pid {pid}) is hung ({why:?}); killing it");
             self.record(&name, EventKind::Hung { pid, why });
         }
     }
@@ -693,8 +692,8 @@ impl Stack {
             let wait = self.policy.backoff_ns(s.recent.len());
             s.recent.push_back(now);
             s.restart_at = Some(now + wait);
-            eprintln!(
-                "warning: {name} (pid {pid}) exited with code {code}; restarting it in {} ms",
+            log::warn!(
+                "{name} (pid {pid}) exited with code {code}; restarting it in {} ms",
                 wait / 1_000_000
             );
             self.record(

@@ -34,7 +34,7 @@ fn soccer_run_refuses_a_stack_folder_others_can_write() {
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(err.lines().count(), 1, "{err}");
-    assert!(err.starts_with("error: "), "{err}");
+    assert!(err.contains(" ERROR soccer: "), "{err}");
     assert!(err.contains(&stack_dir.display().to_string()), "{err}");
     assert!(err.contains("mode 0757"), "{err}");
     assert!(!out_dir.exists(), "nothing started");

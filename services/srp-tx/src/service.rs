@@ -124,7 +124,6 @@ fn fail_event(e: &LinkError) -> Event {
 
 /// One robot's transmitter.
 struct TxStage {
-    name: String,
     robot: u8,
     spec: LinkSpec,
     tx: Tx,
@@ -228,9 +227,8 @@ impl Stage for TxStage {
 
     fn on_wake(&mut self, cx: &mut Cx) {
         if cx.latched() && !self.held.latched {
-            eprintln!(
-                "{}: the emergency stop is latched; sending only stop frames until it is released",
-                self.name
+            log::warn!(
+                "the emergency stop is latched; sending only stop frames until it is released"
             );
         }
         self.held.latched = cx.latched();
@@ -327,7 +325,6 @@ pub fn run(ctx: &Context) -> Result<SrpTxReport, Box<dyn std::error::Error>> {
     let mut machine = Machine::new(random_u32() as u64 | 1);
     let action = machine.handle(Event::Start);
     let stage = TxStage {
-        name: ctx.name.clone(),
         robot: id,
         spec: link_spec,
         tx: Tx {

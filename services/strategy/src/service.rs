@@ -140,7 +140,7 @@ impl Stage for StrategyStage {
         if !self.save_to.as_os_str().is_empty() {
             // A failed save is reported (`save_error`), not a failed run.
             self.saved = crate::deploy::save(&self.policy, &self.save_to).map_err(|e| {
-                eprintln!("error: strategy.save_policy: {e}");
+                log::error!("strategy.save_policy: {e}");
                 e.to_string()
             });
         }

@@ -72,6 +72,7 @@ enum Command {
 fn main() {
     // As in `soccer`, which runs this binary: every file written is owner-only.
     runtime::security::set_private_umask();
+    runtime::logger::init_or_exit("soccer-trainer");
     let cli: Cli = runtime::args::parse_or_exit();
     let code = match cli.command {
         Command::Train {

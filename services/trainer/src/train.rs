@@ -237,7 +237,7 @@ impl ProgressBar {
     pub fn finish(&mut self, sim_ns: u64, status: &str) {
         if self.tty {
             self.draw(sim_ns, status);
-            eprintln!();
+            let _ = writeln!(std::io::stderr());
         }
     }
 }
@@ -463,7 +463,7 @@ pub fn train_command(args: TrainArgs) -> i32 {
             0
         }
         Err(e) => {
-            eprintln!("error: {e:#}");
+            log::error!("{e:#}");
             1
         }
     }

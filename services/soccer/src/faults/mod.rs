@@ -84,14 +84,14 @@ pub fn faults_command(args: FaultsArgs) -> i32 {
     match crate::launch::parse_opponent(opponent) {
         Ok(k) => config.game.opponent = k,
         Err(e) => {
-            eprintln!("error: {e}");
+            log::error!("{e}");
             return EXIT_BAD_CONFIG;
         }
     }
     // A long match: the referee must not end it in the middle of the campaign.
     config.game.half_minutes = config.game.half_minutes.max(60.0);
     if let Err(e) = config.validate(&args.config) {
-        eprintln!("error: {e}");
+        log::error!("{e}");
         return EXIT_BAD_CONFIG;
     }
     let dir = args.faults_dir.clone().unwrap_or_else(|| {
@@ -105,12 +105,12 @@ pub fn faults_command(args: FaultsArgs) -> i32 {
         Ok(all) => match scenario::select(all, &args.scenario) {
             Ok(s) => s,
             Err(e) => {
-                eprintln!("error: {e}");
+                log::error!("{e}");
                 return EXIT_BAD_CONFIG;
             }
         },
         Err(e) => {
-            eprintln!("error: {e}");
+            log::error!("{e}");
             return EXIT_BAD_CONFIG;
         }
     };
@@ -129,7 +129,7 @@ pub fn faults_command(args: FaultsArgs) -> i32 {
         Ok(true) => 0,
         Ok(false) => 1,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            log::error!("{e:#}");
             1
         }
     }
@@ -213,7 +213,7 @@ impl Harness {
         }
         if let Err(why) = self.stack.poll() {
             if self.failed.is_none() {
-                eprintln!("error: {why}");
+                log::error!("{why}");
             }
             self.failed.get_or_insert(why);
         }
@@ -261,7 +261,7 @@ impl Harness {
     /// the prefix's latch).
     fn fresh_stack(&mut self) -> Option<String> {
         self.fresh_stacks += 1;
-        eprintln!("faults: starting a fresh stack");
+        log::info!("faults: starting a fresh stack");
         self.stack.stop_all(monotonic_ns());
         if let Err(e) = self.stack.start_all() {
             return Some(format!("cannot start a fresh stack: {e:#}"));
@@ -448,7 +448,7 @@ impl Harness {
             if self.broken() {
                 break;
             }
-            eprintln!(
+            log::info!(
                 "faults: {}: {} {}",
                 sc.name,
                 f.kind.as_str(),
@@ -621,7 +621,7 @@ fn run(config: &StackConfig, args: &FaultsArgs, scenarios: &[Scenario]) -> anyho
         );
     }
     h.stack.start_all()?;
-    eprintln!(
+    log::info!(
         "stack {:?} started for {} fault scenario(s); report in {}",
         config.stack.prefix,
         scenarios.len(),
@@ -642,10 +642,10 @@ fn run(config: &StackConfig, args: &FaultsArgs, scenarios: &[Scenario]) -> anyho
         if h.broken() {
             break;
         }
-        eprintln!("faults: scenario {}/{n}: {}", i + 1, sc.name);
+        log::info!("faults: scenario {}/{n}: {}", i + 1, sc.name);
         let rec = h.run_scenario(sc);
         let v = grade::grade(sc, &rec, &ids, &h.limits);
-        eprintln!(
+        log::info!(
             "faults: scenario {}/{n}: {}: {}",
             i + 1,
             sc.name,
@@ -662,7 +662,7 @@ fn run(config: &StackConfig, args: &FaultsArgs, scenarios: &[Scenario]) -> anyho
         // replaced, so one failure does not fail the scenarios after it.
         if !h.broken() && h.wait_steady(STEADY_TIMEOUT_NS).is_some() {
             if let Some(why) = h.fresh_stack() {
-                eprintln!("warning: the fresh stack is not in steady play: {why}");
+                log::warn!("the fresh stack is not in steady play: {why}");
             }
         }
     }

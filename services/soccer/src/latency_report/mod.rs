@@ -652,8 +652,8 @@ pub fn run_report(dir: &Path) -> Result<LatencyReport, ReportError> {
 /// reason (a missing folder, an unreadable log).
 pub fn report_command(dir: &Path) -> i32 {
     if !dir.join(latency::LOG_DIR).is_dir() {
-        eprintln!(
-            "error: {} has no {}/ folder: not the report folder of a run",
+        log::error!(
+            "{} has no {}/ folder: not the report folder of a run",
             dir.display(),
             latency::LOG_DIR
         );
@@ -668,7 +668,7 @@ pub fn report_command(dir: &Path) -> i32 {
             0
         }
         Err(e) => {
-            eprintln!("error: {e}");
+            log::error!("{e}");
             1
         }
     }

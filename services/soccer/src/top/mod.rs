@@ -77,7 +77,7 @@ pub fn top_command(args: TopArgs) -> i32 {
     let stack = match locate(&config, args.dir.as_deref()) {
         Ok(s) => s,
         Err(msg) => {
-            eprintln!("{msg}");
+            log::error!("{msg}");
             return 1;
         }
     };
@@ -85,7 +85,7 @@ pub fn top_command(args: TopArgs) -> i32 {
     match run(&stack, args.once) {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("error: {e}");
+            log::error!("{e}");
             1
         }
     }

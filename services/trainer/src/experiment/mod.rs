@@ -263,7 +263,7 @@ pub fn experiment_command(args: ExperimentArgs) -> i32 {
             0
         }
         Err(e) => {
-            eprintln!("error: {e:#}");
+            log::error!("{e:#}");
             1
         }
     }
