@@ -119,7 +119,7 @@ pub fn main<R: serde::Serialize>(
             crate::logger::dropped()
         );
     }
-    log::debug!("exits with code {code}");
+    log::info!("exits with code {code}");
     std::process::exit(code)
 }
 
@@ -172,6 +172,7 @@ impl WarmUp {
             if let Err(e) = crate::report::write_atomic(&own, b"") {
                 log::warn!("cannot write {}: {e}", own.display());
             }
+            log::info!("ready");
         }
         if self.stack_ready_ns.is_none() && now_ns >= self.next_check_ns {
             if self.stack_file.exists() {
@@ -186,6 +187,9 @@ impl WarmUp {
         };
         if since_start >= WARM_UP_NS && assembled {
             crate::alloc::mark_steady();
+            // Counted: a log line in the steady state allocates nothing (the exit report's
+            // `steady_allocs` includes this line).
+            log::info!("steady state: allocations are counted from now");
         }
     }
 }
