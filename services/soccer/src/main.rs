@@ -219,5 +219,11 @@ fn main() {
         Command::Train { args } => soccer::external::run_trainer("train", &args),
         Command::Experiment { args } => soccer::external::run_trainer("experiment", &args),
     };
+    if runtime::logger::dropped() > 0 {
+        log::warn!(
+            "{} log lines could not be written",
+            runtime::logger::dropped()
+        );
+    }
     std::process::exit(code)
 }
