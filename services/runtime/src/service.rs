@@ -1,5 +1,6 @@
 //! The frame of every service binary: owner-only file creation (`umask 077`), parse the
-//! common arguments, load the config strictly (exit 2 with one line naming file and key),
+//! common arguments, install the logger (`SOCCER_LOG`, `IOX2_LOG_LEVEL`: a bad level exits 2,
+//! [`crate::logger`]), load the config strictly (exit 2 with one line naming file and key),
 //! refuse insecure stack folders (exit 2, [`crate::security::check_stack_dirs`]), install
 //! the shutdown signals, run the service body, write `DIR/proc/<name>.json` and exit 0, or
 //! 1 with the error.
@@ -45,21 +46,35 @@ pub fn main<R: serde::Serialize>(
         .bin_name(base_name)
         .about(about);
     let args: ServiceArgs = crate::args::parse_or_exit_as(command);
-    let config = match StackConfig::load(&args.config) {
-        Ok(c) => c,
-        Err(e) => {
-            eprintln!("error: {e}");
-            std::process::exit(EXIT_BAD_CONFIG);
-        }
-    };
-    if let Err(e) = crate::security::check_stack_dirs(&config) {
-        eprintln!("error: {e}");
-        std::process::exit(EXIT_BAD_CONFIG);
-    }
     let name = match args.robot {
         Some(id) => format!("{base_name}-{id}"),
         None => base_name.to_string(),
     };
+    // Before anything logs or touches iceoryx2; a bad level exits 2.
+    crate::logger::init_or_exit(&name);
+    let config = match StackConfig::load(&args.config) {
+        Ok(c) => c,
+        Err(e) => {
+            log::error!("{e}");
+            std::process::exit(EXIT_BAD_CONFIG);
+        }
+    };
+    if let Err(e) = crate::security::check_stack_dirs(&config) {
+        log::error!("{e}");
+        std::process::exit(EXIT_BAD_CONFIG);
+    }
+    let levels = crate::logger::levels();
+    log::debug!(
+        "pid {}, config {}, out {}, prefix {:?}, {}={}, {}={}",
+        std::process::id(),
+        args.config.display(),
+        args.out.display(),
+        config.stack.prefix,
+        crate::logger::LEVEL_ENV,
+        crate::logger::level_name(levels.soccer),
+        crate::logger::IOX2_LEVEL_ENV,
+        crate::logger::iox2_level_name(levels.iceoryx2),
+    );
     crate::signals::install();
     let ctx = Context {
         config,
@@ -75,18 +90,18 @@ pub fn main<R: serde::Serialize>(
         .and_then(|()| {
             crate::report::Reserve::new(reserve_path.clone(), crate::report::PROCESS_REPORT_RESERVE)
         })
-        .map_err(|e| eprintln!("warning: {}: no room held for its report: {e}", ctx.name))
+        .map_err(|e| log::warn!("no room held for its report: {e}"))
         .ok();
     let result = body(&ctx);
     crate::alloc::end_steady();
     let (code, body, error) = match result {
         Ok(v) => (0, Some(v), None),
         Err(e) if e.is::<BadConfig>() => {
-            eprintln!("error: {}: {e}", ctx.name);
+            log::error!("{e}");
             std::process::exit(EXIT_BAD_CONFIG);
         }
         Err(e) => {
-            eprintln!("error: {}: {e}", ctx.name);
+            log::error!("{e}");
             (1, None, Some(e.to_string()))
         }
     };
@@ -107,9 +122,17 @@ pub fn main<R: serde::Serialize>(
     if let Err(e) =
         crate::report::write_process_report(&ctx.out, &ctx.name, &report, reserve.as_mut())
     {
-        eprintln!("error: {}: cannot write its report: {e}", ctx.name);
+        log::error!("cannot write its report: {e}");
     }
     drop(reserve);
+    if crate::logger::dropped() > 0 {
+        // Written if stderr works again; the count is what a reader of a full log misses.
+        log::warn!(
+            "{} log lines could not be written",
+            crate::logger::dropped()
+        );
+    }
+    log::info!("exits with code {code}");
     std::process::exit(code)
 }
 
@@ -160,8 +183,9 @@ impl WarmUp {
         }
         if let Some(own) = self.own_file.take() {
             if let Err(e) = crate::report::write_atomic(&own, b"") {
-                eprintln!("warning: cannot write {}: {e}", own.display());
+                log::warn!("cannot write {}: {e}", own.display());
             }
+            log::info!("ready");
         }
         if self.stack_ready_ns.is_none() && now_ns >= self.next_check_ns {
             if self.stack_file.exists() {
@@ -176,6 +200,9 @@ impl WarmUp {
         };
         if since_start >= WARM_UP_NS && assembled {
             crate::alloc::mark_steady();
+            // Counted: a log line in the steady state allocates nothing (the exit report's
+            // `steady_allocs` includes this line).
+            log::info!("steady state: allocations are counted from now");
         }
     }
 }

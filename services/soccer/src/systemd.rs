@@ -148,7 +148,7 @@ impl Notifier {
         let text: Vec<String> = states.iter().map(|s| s.to_string()).collect();
         if let Err(e) = sd_notify::notify(states) {
             // systemd gone: the stack runs on; its watchdog, if any, will act.
-            eprintln!("warning: cannot notify systemd ({}): {e}", text.join(" "));
+            log::warn!("cannot notify systemd ({}): {e}", text.join(" "));
         }
         sent.extend(text);
     }

@@ -357,7 +357,7 @@ impl LatencyLog {
         let stats = Arc::clone(&self.stats);
         match self.close() {
             Err(e @ LatencyError::Write { .. }) => {
-                eprintln!("warning: {e}");
+                log::warn!("{e}");
                 Ok(stats.snapshot())
             }
             other => other,

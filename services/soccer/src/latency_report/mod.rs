@@ -651,8 +651,8 @@ pub fn run_report(dir: &Path) -> Result<LatencyReport, ReportError> {
 /// reason (a missing folder, an unreadable log).
 pub fn report_command(dir: &Path) -> i32 {
     if !dir.join(latency::LOG_DIR).is_dir() {
-        eprintln!(
-            "error: {} has no {}/ folder: not the report folder of a run",
+        log::error!(
+            "{} has no {}/ folder: not the report folder of a run",
             dir.display(),
             latency::LOG_DIR
         );
@@ -665,12 +665,12 @@ pub fn report_command(dir: &Path) -> i32 {
                 println!("wrote {}", path.display());
             }
             for what in &r.unwritten {
-                eprintln!("error: not written: {what}");
+                log::error!("not written: {what}");
             }
             i32::from(!r.unwritten.is_empty())
         }
         Err(e) => {
-            eprintln!("error: {e}");
+            log::error!("{e}");
             1
         }
     }
