@@ -43,9 +43,7 @@ fn err(what: &str, e: impl std::fmt::Debug) -> anyhow::Error {
 /// A node of the bench's stack (its resources carry the stack prefix, so
 /// `runtime::ipc::remove_stack_resources` removes them).
 fn node(prefix: &str, name: &str) -> Result<Node<ipc::Service>> {
-    let mut config = Config::default();
-    config.global.prefix = FileName::new(runtime::ipc::resource_prefix(prefix).as_bytes())
-        .map_err(|e| err("prefix", e))?;
+    let config = runtime::ipc::stack_config(prefix).map_err(|e| err("config", e))?;
     NodeBuilder::new()
         .name(&NodeName::new(name).map_err(|e| err("node name", e))?)
         .config(&config)

@@ -33,6 +33,45 @@ pub fn resource_prefix(stack_prefix: &str) -> String {
     format!("iox2_{stack_prefix}_")
 }
 
+/// The iceoryx2 config every process of the stack `stack_prefix` creates its node with:
+/// iceoryx2's defaults with the global prefix set to [`resource_prefix`]. The only place that
+/// config is made; `soccer iox2-config` writes it out ([`stack_config_toml`]) for iceoryx2's
+/// own tools, which read it from `config/iceoryx2.toml`.
+pub fn stack_config(stack_prefix: &str) -> Result<Config, IpcError> {
+    let prefix_err = || IpcError::Prefix {
+        prefix: stack_prefix.to_string(),
+    };
+    if stack_prefix.is_empty()
+        || !stack_prefix
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '-')
+    {
+        return Err(prefix_err());
+    }
+    let mut config = Config::default();
+    config.global.prefix =
+        FileName::new(resource_prefix(stack_prefix).as_bytes()).map_err(|_| prefix_err())?;
+    Ok(config)
+}
+
+/// [`stack_config`] as an iceoryx2 config file: the whole config, serialised as iceoryx2
+/// serialises its own (`iox2 config generate`: TOML, every key), after a comment that names
+/// the prefix and the command that wrote it. `Config::from_file` of it gives back
+/// [`stack_config`] exactly (`services/soccer/tests/iox2_config.rs`).
+pub fn stack_config_toml(stack_prefix: &str) -> Result<String, IpcError> {
+    let config = stack_config(stack_prefix)?;
+    let body = toml::to_string_pretty(&config).map_err(|e| IpcError::Config {
+        reason: e.to_string(),
+    })?;
+    Ok(format!(
+        "# iceoryx2's config for the soccer stack with prefix {stack_prefix:?} (resource prefix\n\
+         # {:?}): what every process of that stack creates its node with. Written by\n\
+         # `soccer iox2-config --prefix {stack_prefix}`; do not edit: change\n\
+         # runtime::ipc::stack_config and write it again.\n\n{body}",
+        resource_prefix(stack_prefix)
+    ))
+}
+
 /// Errors while setting up IPC. Each names the service or node concerned and carries
 /// iceoryx2's reason.
 #[derive(Debug, thiserror::Error)]
@@ -42,6 +81,12 @@ pub enum IpcError {
     Prefix {
         /// The prefix given.
         prefix: String,
+    },
+    /// The iceoryx2 config could not be serialised.
+    #[error("cannot write the iceoryx2 config: {reason}")]
+    Config {
+        /// The serialiser's reason.
+        reason: String,
     },
     /// The node could not be created.
     #[error("cannot create iceoryx2 node {name:?}: {reason}")]
@@ -201,19 +246,7 @@ impl Ipc {
     /// Creates the node `process_name` in the stack `stack_prefix`, and removes the
     /// resources of dead nodes of this stack (a crashed predecessor).
     pub fn new(stack_prefix: &str, process_name: &str) -> Result<Ipc, IpcError> {
-        let prefix_err = || IpcError::Prefix {
-            prefix: stack_prefix.to_string(),
-        };
-        if stack_prefix.is_empty()
-            || !stack_prefix
-                .chars()
-                .all(|c| c.is_ascii_alphanumeric() || c == '-')
-        {
-            return Err(prefix_err());
-        }
-        let mut config = Config::default();
-        config.global.prefix =
-            FileName::new(resource_prefix(stack_prefix).as_bytes()).map_err(|_| prefix_err())?;
+        let config = stack_config(stack_prefix)?;
         let node_err = |reason: String| IpcError::Node {
             name: process_name.to_string(),
             reason,

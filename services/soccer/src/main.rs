@@ -90,6 +90,17 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Print iceoryx2's config file for a stack (the shipped config/iceoryx2.toml is the
+    /// default prefix's), so that iceoryx2's tools (`iox2 service list`) see that stack.
+    #[command(name = "iox2-config")]
+    Iox2Config {
+        /// The stack config (for the prefix, when --prefix is not given).
+        #[arg(long, env = runtime::args::CONFIG_ENV, default_value = runtime::args::DEFAULT_CONFIG)]
+        config: PathBuf,
+        /// The stack prefix (overrides stack.prefix).
+        #[arg(long)]
+        prefix: Option<String>,
+    },
     /// Rebuild a run's latency report from its interval logs alone: DIR/latency/<hop>.hgrm,
     /// DIR/latency/latency.svg and the table (works on a run that was killed).
     Report {
@@ -197,6 +208,12 @@ fn main() {
             prefix,
             opponent,
         }),
+        Command::Iox2Config { config, prefix } => {
+            soccer::iox2_config::iox2_config_command(soccer::iox2_config::Iox2ConfigArgs {
+                config,
+                prefix,
+            })
+        }
         Command::Report { dir } => soccer::latency_report::report_command(&dir),
         // Not reached: `main` hands these to the trainer before parsing (above), so that
         // every argument reaches it untouched.

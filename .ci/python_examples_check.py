@@ -1,0 +1,127 @@
+"""Checks what the Python examples printed against the stack's own record of the run.
+
+    python3 .ci/python_examples_check.py --summary DIR/summary.json --control DIR/proc/control.json \
+        --live live.jsonl --estop estop.json
+
+* the game state: the last score `live.py` saw is the summary's score, its phase the
+  summary's final phase, its match clock at most the summary's and close to it;
+* the detections: vision calibrated, frame numbers rising, the ball and every robot inside
+  the field (with its goals), our robots' ids those of the team, each seen, and no more
+  robots than the team per side;
+* the emergency stop: `estop.py` saw control confirm, control counted the requests, the
+  summary says the prefix was latched at the end, and our robots stood still from a second
+  after the confirmation on.
+
+Exit code 0 if all hold; otherwise every failure, one line each, and 1.
+"""
+
+import argparse
+import json
+import sys
+
+GAME_PHASES = ["pre-game", "kickoff", "play", "stop", "halt"]
+# shared_types::geometry::FieldGeometry: length, width, goal depth (mm).
+FIELDS = {5: (2200.0, 1800.0, 150.0), 3: (1500.0, 1300.0, 150.0)}
+# How far the clock the observer last saw may lag the final one: the observer's poll and
+# print period and the stop of the stack.
+CLOCK_LAG_MS = 1500
+# Our robots after the emergency stop: standing (vision's noise is well under this).
+STILL_MM = 30.0
+
+
+def main():
+    p = argparse.ArgumentParser()
+    p.add_argument("--summary", required=True)
+    p.add_argument("--control", required=True)
+    p.add_argument("--live", required=True)
+    p.add_argument("--estop", required=True)
+    p.add_argument("--min-rows", type=int, default=10)
+    a = p.parse_args()
+
+    summary = json.load(open(a.summary))
+    control = json.load(open(a.control))
+    estop = json.load(open(a.estop))
+    rows = [json.loads(line) for line in open(a.live) if line.strip()]
+    failures = []
+
+    def check(ok, what):
+        if not ok:
+            failures.append(what)
+
+    team = summary["team_size"]
+    length, width, goal_depth = FIELDS[team]
+    max_x, max_y = length / 2 + goal_depth + 50, width / 2 + 50
+
+    check(len(rows) >= a.min_rows, f"live.py printed {len(rows)} rows, fewer than {a.min_rows}")
+    games = [r["game"] for r in rows if r["game"]]
+    dets = [r["detections"] for r in rows if r["detections"]]
+    check(games and dets, "live.py saw no game state or no detections")
+    if not (games and dets):
+        return report(failures)
+
+    # The game state against field-sim's final report (summary.json).
+    last = games[-1]
+    score = summary["score"]
+    check((last["score_us"], last["score_them"]) == (score["us"], score["them"]),
+          f"last score seen us {last['score_us']} - {last['score_them']} them, "
+          f"summary us {score['us']} - {score['them']} them")
+    final = summary["match"]
+    check(last["phase"] == GAME_PHASES[final["phase"]],
+          f"last phase seen {last['phase']}, summary {GAME_PHASES[final['phase']]}")
+    lag = final["match_clock_ms"] - last["match_clock_ms"]
+    check(0 <= lag <= CLOCK_LAG_MS,
+          f"last match clock seen {last['match_clock_ms']} ms, summary {final['match_clock_ms']} ms")
+    check(all(g["free_balls"] <= final["free_balls"] for g in games), "more free balls seen than the summary's")
+
+    # The detections: plausible.
+    check(dets[-1]["calibrated"], "vision never said it was calibrated")
+    frames = [d["frame_no"] for d in dets]
+    check(frames == sorted(frames) and len(set(frames)) > len(frames) // 2, f"frame numbers not rising: {frames[:10]}")
+    check(frames[-1] <= summary["frames"]["processed"] + 1,
+          f"frame {frames[-1]} seen, vision processed {summary['frames']['processed']}")
+    balls = [d["ball"] for d in dets if d["ball"]["valid"]]
+    check(len(balls) >= len(dets) // 2, f"the ball seen in {len(balls)} of {len(dets)} rows")
+    for b in balls:
+        if abs(b["x_mm"]) > max_x or abs(b["y_mm"]) > max_y:
+            check(False, f"ball outside the field: ({b['x_mm']}, {b['y_mm']})")
+            break
+    seen_ids = set()
+    for d in dets:
+        check(len(d["ours"]) <= team and len(d["theirs"]) <= team,
+              f"more robots than {team} a side: {len(d['ours'])}, {len(d['theirs'])}")
+        for r in d["ours"] + d["theirs"]:
+            if abs(r["x_mm"]) > max_x or abs(r["y_mm"]) > max_y or not 0 <= r["id"] < team:
+                check(False, f"robot implausible: {r}")
+        seen_ids.update(r["id"] for r in d["ours"])
+    check(seen_ids == set(range(team)), f"our robots seen: {sorted(seen_ids)}, team {list(range(team))}")
+
+    # The emergency stop.
+    check(estop.get("confirmed") is True, f"estop.py: {estop}")
+    check(control.get("estop_requests", 0) >= 1, f"control counted {control.get('estop_requests')} estop requests")
+    check(summary["estop"]["latched_at_end"] is True, "the summary says the stop was not latched at the end")
+    if estop.get("confirmed"):
+        settled = estop["confirmed_ns"] + 1_000_000_000
+        after = [d for d in dets if d["capture_ns"] > settled]
+        check(len(after) >= 2, f"{len(after)} detections rows after the stop settled")
+        if len(after) >= 2:
+            first = {r["id"]: r for r in after[0]["ours"]}
+            for r in after[-1]["ours"]:
+                f = first.get(r["id"])
+                if f and max(abs(r["x_mm"] - f["x_mm"]), abs(r["y_mm"] - f["y_mm"])) > STILL_MM:
+                    check(False, f"robot {r['id']} moved after the stop: {f} -> {r}")
+    return report(failures, rows, last, summary)
+
+
+def report(failures, rows=None, last=None, summary=None):
+    for f in failures:
+        print(f"error: {f}", file=sys.stderr)
+    if failures:
+        return 1
+    print(f"python examples: {len(rows)} rows; last seen us {last['score_us']} - {last['score_them']} them, "
+          f"{last['phase']}, clock {last['match_clock_ms']} ms (summary {summary['match']['match_clock_ms']} ms); "
+          f"estop confirmed and latched")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
