@@ -94,14 +94,16 @@ def main():
                    help="soccer/observe (the relay, default) or soccer (the services themselves)")
     p.add_argument("--seconds", type=float, help="stop after this long (default: until Ctrl-C)")
     p.add_argument("--until-gone", type=float, metavar="S",
-                   help="stop once nothing arrived for S seconds after something did (the stack stopped)")
+                   help="stop once the game state's publisher is gone (the stack stopped), or nothing "
+                   "arrived for S seconds after something did")
     p.add_argument("--rate", type=float, default=2.0, help="rows per second (default 2)")
     p.add_argument("--json", action="store_true", help="one JSON object per line")
     args = p.parse_args()
 
     node = soccer_ipc.node(args, "py-live")
     root = args.service_root.rstrip("/")
-    game_sub = soccer_ipc.open_pubsub(node, f"{root}/referee/game_state", GameState).subscriber_builder().create()
+    game_service = soccer_ipc.open_pubsub(node, f"{root}/referee/game_state", GameState)
+    game_sub = game_service.subscriber_builder().create()
     det_sub = soccer_ipc.open_pubsub(node, f"{root}/vision/detections", Detections).subscriber_builder().create()
 
     start = time.monotonic()
@@ -130,8 +132,18 @@ def main():
                 rows += 1
                 fresh = False
                 next_row = now + 1.0 / args.rate
-            if args.until_gone is not None and last_arrival is not None and now - last_arrival > args.until_gone:
-                break
+            if args.until_gone is not None and last_arrival is not None:
+                # Gone before the launcher removes the stack's files, which this node would
+                # then find missing when it closes (iceoryx2 warns about it).
+                publishers = game_service.dynamic_config.number_of_publishers
+                if publishers == 0 or now - last_arrival > args.until_gone:
+                    g = newest(game_sub, game_dict)
+                    d = newest(det_sub, detections_dict)
+                    if g is not None or d is not None:
+                        game = g if g is not None else game
+                        det = d if d is not None else det
+                        fresh = True
+                    break
     except (iox2.NodeWaitFailure, KeyboardInterrupt):
         pass
     # The newest state, even when it came after the last row.

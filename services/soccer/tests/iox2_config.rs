@@ -89,10 +89,20 @@ fn nodes_under(config: &Config) -> Vec<String> {
     found
 }
 
+/// Removes a test prefix's iceoryx2 files when dropped, a failed assertion included.
+struct Cleanup(String);
+
+impl Drop for Cleanup {
+    fn drop(&mut self) {
+        runtime::ipc::remove_stack_resources(&self.0);
+    }
+}
+
 #[test]
 fn iceoryx2s_own_loader_and_listing_see_a_stack_through_its_prefixs_file() {
     let prefix = format!("iox2cfg{}", std::process::id());
     runtime::ipc::remove_stack_resources(&prefix);
+    let _cleanup = Cleanup(prefix.clone());
     let dir = tempfile::tempdir().unwrap();
     let file = dir.path().join("iceoryx2.toml");
     std::fs::write(&file, soccer_iox2_config(&prefix)).unwrap();
@@ -138,5 +148,4 @@ fn iceoryx2s_own_loader_and_listing_see_a_stack_through_its_prefixs_file() {
             "node {node_name} listed under iceoryx2's default prefix: {nodes:?}"
         );
     }
-    runtime::ipc::remove_stack_resources(&prefix);
 }
