@@ -6,8 +6,8 @@
 * the game state: the last score `live.py` saw is the summary's score, its phase the
   summary's final phase, its match clock at most the summary's and close to it;
 * the detections: vision calibrated, frame numbers rising, the ball and every robot inside
-  the field (with its goals), our robots' ids those of the team, each seen, and no more
-  robots than the team per side;
+  the field (with its goals), the ball no faster than 6 m/s, headings within ±π, our
+  robots' ids those of the team, each seen, and no more robots than the team per side;
 * the emergency stop: `estop.py` saw control confirm, control counted the requests, the
   summary says the prefix was latched at the end, and our robots stood still from a second
   after the confirmation on.
@@ -17,6 +17,7 @@ Exit code 0 if all hold; otherwise every failure, one line each, and 1.
 
 import argparse
 import json
+import math
 import sys
 
 GAME_PHASES = ["pre-game", "kickoff", "play", "stop", "halt"]
@@ -27,6 +28,8 @@ FIELDS = {5: (2200.0, 1800.0, 150.0), 3: (1500.0, 1300.0, 150.0)}
 CLOCK_LAG_MS = 1500
 # Our robots after the emergency stop: standing (vision's noise is well under this).
 STILL_MM = 30.0
+# Faster than anything on the field (the ball after a kick is below 3 m/s).
+MAX_BALL_MM_S = 6000.0
 
 
 def main():
@@ -85,14 +88,19 @@ def main():
         if abs(b["x_mm"]) > max_x or abs(b["y_mm"]) > max_y:
             check(False, f"ball outside the field: ({b['x_mm']}, {b['y_mm']})")
             break
+        if math.hypot(b["vx_mm_s"], b["vy_mm_s"]) > MAX_BALL_MM_S:
+            check(False, f"ball too fast: {b}")
+            break
     seen_ids = set()
+    implausible = []
     for d in dets:
         check(len(d["ours"]) <= team and len(d["theirs"]) <= team,
               f"more robots than {team} a side: {len(d['ours'])}, {len(d['theirs'])}")
-        for r in d["ours"] + d["theirs"]:
-            if abs(r["x_mm"]) > max_x or abs(r["y_mm"]) > max_y or not 0 <= r["id"] < team:
-                check(False, f"robot implausible: {r}")
+        implausible += [r for r in d["ours"] + d["theirs"]
+                        if abs(r["x_mm"]) > max_x or abs(r["y_mm"]) > max_y or not 0 <= r["id"] < team
+                        or abs(r["heading_rad"]) > math.pi + 1e-3]
         seen_ids.update(r["id"] for r in d["ours"])
+    check(not implausible, f"{len(implausible)} implausible robot detections, the first {implausible[:1]}")
     check(seen_ids == set(range(team)), f"our robots seen: {sorted(seen_ids)}, team {list(range(team))}")
 
     # The emergency stop.

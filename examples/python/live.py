@@ -123,7 +123,8 @@ def main():
                 fresh = True
                 game = g if g is not None else game
                 det = d if d is not None else det
-            if fresh and now >= next_row:
+            # The first row waits a moment for the game state (published every 100 ms).
+            if fresh and now >= next_row and (game is not None or now - start > 1.0):
                 elapsed = now - start
                 if args.json:
                     print(json.dumps({"t_s": round(elapsed, 3), "game": game, "detections": det}), flush=True)
