@@ -111,7 +111,14 @@ def main():
     next_row = start
     game = det = None
     fresh = False
-    rows = 0
+
+    def emit():
+        elapsed = time.monotonic() - start
+        if args.json:
+            print(json.dumps({"t_s": round(elapsed, 3), "game": game, "detections": det}), flush=True)
+        else:
+            print(row(elapsed, game, det), flush=True)
+
     try:
         while args.seconds is None or time.monotonic() - start < args.seconds:
             node.wait(iox2.Duration.from_millis(10))
@@ -125,12 +132,7 @@ def main():
                 det = d if d is not None else det
             # The first row waits a moment for the game state (published every 100 ms).
             if fresh and now >= next_row and (game is not None or now - start > 1.0):
-                elapsed = now - start
-                if args.json:
-                    print(json.dumps({"t_s": round(elapsed, 3), "game": game, "detections": det}), flush=True)
-                else:
-                    print(row(elapsed, game, det), flush=True)
-                rows += 1
+                emit()
                 fresh = False
                 next_row = now + 1.0 / args.rate
             if args.until_gone is not None and last_arrival is not None:
@@ -149,10 +151,7 @@ def main():
         pass
     # The newest state, even when it came after the last row.
     if fresh:
-        elapsed = time.monotonic() - start
-        print(json.dumps({"t_s": round(elapsed, 3), "game": game, "detections": det}) if args.json
-              else row(elapsed, game, det), flush=True)
-        rows += 1
+        emit()
     if game is None or det is None:
         missing = " and ".join(n for n, v in (("game state", game), ("detections", det)) if v is None)
         print(f"error: no {missing} received from prefix {args.prefix!r} under {root}/", file=sys.stderr)

@@ -80,11 +80,16 @@ fn the_launchers_help_lists_the_trainers_commands() {
     let o = soccer(&["--help"]);
     assert!(o.status.success());
     let help = String::from_utf8_lossy(&o.stdout);
+    // Clap pads the names to the longest subcommand's (`iox2-config`), so compare words.
+    let rows: Vec<String> = help
+        .lines()
+        .map(|l| l.split_whitespace().collect::<Vec<_>>().join(" "))
+        .collect();
     for line in [
-        "  train       Train the formation learners headless",
-        "  experiment  The paper's experiments",
+        "train Train the formation learners headless",
+        "experiment The paper's experiments",
     ] {
-        assert!(help.contains(line), "{help}");
+        assert!(rows.iter().any(|r| r.starts_with(line)), "{help}");
     }
 }
 
