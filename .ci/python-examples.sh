@@ -12,9 +12,11 @@ prefix=${PYEX_PREFIX:-pyex}
 # Where live.py reads and estop.py reads control's status: the launcher's relay, which
 # costs the services nothing (soccer: the services themselves).
 root=${PYEX_SERVICE_ROOT:-soccer/observe}
-# live.py is attached for the whole run, more than 30 s of it before the stop.
-duration=${PYEX_DURATION:-38}
-estop_after=${PYEX_ESTOP_AFTER:-32}
+# live.py joins once the services' steady state has begun (1 s after the stack is ready), as
+# a user attaching to a running stack does, and stays to the end: 30 s of it before the stop.
+join_after=${PYEX_JOIN_AFTER:-3}
+duration=${PYEX_DURATION:-42}
+estop_after=${PYEX_ESTOP_AFTER:-30}
 work=target/python-examples
 venv=$work/venv
 out=$work/run
@@ -63,6 +65,7 @@ for _ in $(seq 300); do
 done
 [ -e "$out/proc/stack.ready" ] || { echo "error: the stack was not ready within 30 s" >&2; exit 1; }
 
+sleep "$join_after"
 # live.py reads until the stack has stopped (nothing new for 2 s).
 "$py" examples/python/live.py --prefix "$prefix" --service-root "$root" --json --rate 5 --until-gone 2 \
     >"$work/live.jsonl" 2>"$work/live.err" &

@@ -80,8 +80,9 @@ def main():
     check(dets[-1]["calibrated"], "vision never said it was calibrated")
     frames = [d["frame_no"] for d in dets]
     check(frames == sorted(frames) and len(set(frames)) > len(frames) // 2, f"frame numbers not rising: {frames[:10]}")
-    check(frames[-1] <= summary["frames"]["processed"] + 1,
-          f"frame {frames[-1]} seen, vision processed {summary['frames']['processed']}")
+    # Frame numbers count the camera's frames; vision may miss a few at its start and stop.
+    check(frames[-1] <= summary["frames"]["rendered"],
+          f"frame {frames[-1]} seen, field-sim rendered {summary['frames']['rendered']}")
     balls = [d["ball"] for d in dets if d["ball"]["valid"]]
     check(len(balls) >= len(dets) // 2, f"the ball seen in {len(balls)} of {len(dets)} rows")
     for b in balls:
