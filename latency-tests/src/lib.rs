@@ -55,6 +55,38 @@ pub fn remove_prefix(prefix: &str) {
     let _ = std::fs::remove_dir_all(runtime::prefix::home(prefix));
 }
 
+/// Removes what a test's stack left under its prefix ([`remove_prefix`]) when dropped,
+/// whatever failed.
+pub struct Cleanup(pub String);
+
+impl Drop for Cleanup {
+    fn drop(&mut self) {
+        remove_prefix(&self.0);
+    }
+}
+
+/// One stack at a time within a test binary (each binary has its own lock): two stacks at
+/// once on two cores would make each other's timings meaningless.
+pub fn serial() -> std::sync::MutexGuard<'static, ()> {
+    static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// Writes `dir/stack.toml`: the shipped config with stack prefix `prefix` and its runtime
+/// folder in `dir`, for a service started alone; returns its path.
+pub fn isolated_config(prefix: &str, dir: &std::path::Path) -> PathBuf {
+    let config = std::fs::read_to_string(workspace_root().join("config/stack.toml"))
+        .expect("config/stack.toml")
+        .replace("prefix = \"soccer\"", &format!("prefix = \"{prefix}\""))
+        .replace(
+            "run_dir = \"/tmp/soccer-stack\"",
+            &format!("run_dir = \"{}\"", dir.display()),
+        );
+    let path = dir.join("stack.toml");
+    std::fs::write(&path, config).expect("write the test's config");
+    path
+}
+
 /// Pids of live processes (zombies excluded) whose command line mentions `needle`.
 pub fn processes_mentioning(needle: &str) -> Vec<i32> {
     let mut pids = Vec::new();

@@ -4,24 +4,9 @@
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
-use std::sync::Mutex;
 
-use latency_tests::{soccer_bin, unique_prefix, workspace_root};
+use latency_tests::{serial, soccer_bin, unique_prefix, workspace_root, Cleanup};
 use serde_json::Value;
-
-static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
-
-fn serial() -> std::sync::MutexGuard<'static, ()> {
-    ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner())
-}
-
-/// Removes whatever a failed run may have left of its stack.
-struct Cleanup(String);
-impl Drop for Cleanup {
-    fn drop(&mut self) {
-        latency_tests::remove_prefix(&self.0);
-    }
-}
 
 /// `soccer train` for one short round; returns the output folder.
 fn trained(dir: &Path) -> PathBuf {

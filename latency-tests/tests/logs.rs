@@ -9,24 +9,12 @@
 
 use std::path::Path;
 use std::process::{Command, Stdio};
-use std::sync::Mutex;
 use std::time::Duration;
 
-use latency_tests::{bin_dir, soccer_bin, unique_prefix, workspace_root};
+use latency_tests::{
+    bin_dir, isolated_config, serial, soccer_bin, unique_prefix, workspace_root, Cleanup,
+};
 use shared_types::time::monotonic_ns;
-
-static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
-
-fn serial() -> std::sync::MutexGuard<'static, ()> {
-    ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner())
-}
-
-struct Cleanup(String);
-impl Drop for Cleanup {
-    fn drop(&mut self) {
-        latency_tests::remove_prefix(&self.0);
-    }
-}
 
 /// Every process of a stack: field-sim, five transmitters, control, strategy, vision.
 const SERVICES: [&str; 9] = [
@@ -243,15 +231,7 @@ fn a_service_whose_stderr_fails_runs_and_exits_0() {
     let dir = tempfile::tempdir().unwrap();
     let prefix = unique_prefix("logfull");
     let _cleanup = Cleanup(prefix.clone());
-    let config = std::fs::read_to_string(workspace_root().join("config/stack.toml"))
-        .unwrap()
-        .replace("prefix = \"soccer\"", &format!("prefix = \"{prefix}\""))
-        .replace(
-            "run_dir = \"/tmp/soccer-stack\"",
-            &format!("run_dir = \"{}\"", dir.path().display()),
-        );
-    let config_file = dir.path().join("stack.toml");
-    std::fs::write(&config_file, config).unwrap();
+    let config_file = isolated_config(&prefix, dir.path());
     let full = std::fs::OpenOptions::new()
         .write(true)
         .open("/dev/full")

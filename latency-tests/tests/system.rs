@@ -4,17 +4,13 @@
 
 use std::path::Path;
 use std::process::{Command, Stdio};
-use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
-use latency_tests::{processes_mentioning, soccer_bin, unique_prefix, workspace_root};
+use latency_tests::{
+    isolated_config, processes_mentioning, serial, soccer_bin, unique_prefix, workspace_root,
+    Cleanup,
+};
 use serde_json::Value;
-
-static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
-
-fn serial() -> std::sync::MutexGuard<'static, ()> {
-    ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner())
-}
 
 fn read_json(path: &Path) -> Value {
     let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
@@ -23,14 +19,6 @@ fn read_json(path: &Path) -> Value {
 
 fn read_summary(dir: &Path) -> Value {
     read_json(&dir.join("summary.json"))
-}
-
-/// Removes whatever a failed run may have left of its stack.
-struct Cleanup(String);
-impl Drop for Cleanup {
-    fn drop(&mut self) {
-        latency_tests::remove_prefix(&self.0);
-    }
 }
 
 /// A minute against `still`, the README's first command: every process runs and reports,
@@ -318,15 +306,7 @@ fn a_transmitter_reconnects_with_a_new_session_when_its_link_breaks() {
     let dir = tempfile::tempdir().unwrap();
     let prefix = unique_prefix("tx");
     let _cleanup = Cleanup(prefix.clone());
-    let config = std::fs::read_to_string(workspace_root().join("config/stack.toml"))
-        .unwrap()
-        .replace("prefix = \"soccer\"", &format!("prefix = \"{prefix}\""))
-        .replace(
-            "run_dir = \"/tmp/soccer-stack\"",
-            &format!("run_dir = \"{}\"", dir.path().display()),
-        );
-    let config_file = dir.path().join("stack.toml");
-    std::fs::write(&config_file, config).unwrap();
+    let config_file = isolated_config(&prefix, dir.path());
     let stack_dir = dir.path().join(&prefix);
     std::fs::create_dir_all(&stack_dir).unwrap();
     // The test plays robot 0's end of the link.

@@ -9,20 +9,11 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-use latency_tests::{remove_prefix, service_pid, soccer_bin, unique_prefix, workspace_root};
+use latency_tests::{serial, service_pid, soccer_bin, unique_prefix, workspace_root, Cleanup};
 use shared_types::time::monotonic_ns;
-
-static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
 
 /// The watchdog timeout the test announces: the launcher pings every quarter of it.
 const WATCHDOG_US: u64 = 1_000_000;
-
-struct Cleanup(String);
-impl Drop for Cleanup {
-    fn drop(&mut self) {
-        remove_prefix(&self.0);
-    }
-}
 
 /// The test's end of the notify socket: every line of every datagram, with when it came.
 struct Manager {
@@ -106,7 +97,7 @@ fn environ(pid: i32) -> Vec<String> {
 
 #[test]
 fn the_launcher_says_ready_pings_while_alive_and_says_stopping_last() {
-    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = serial();
     let dir = tempfile::tempdir().unwrap();
     let prefix = unique_prefix("sdn");
     let _cleanup = Cleanup(prefix.clone());
@@ -169,7 +160,7 @@ fn the_launcher_says_ready_pings_while_alive_and_says_stopping_last() {
 
 #[test]
 fn a_stalled_service_stops_the_pings_until_it_is_replaced() {
-    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = serial();
     let dir = tempfile::tempdir().unwrap();
     let prefix = unique_prefix("sdh");
     let _cleanup = Cleanup(prefix.clone());
