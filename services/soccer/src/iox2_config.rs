@@ -41,13 +41,13 @@ pub fn iox2_config_command(args: Iox2ConfigArgs) -> i32 {
             match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
                 Ok(()) => 0,
                 Err(e) => {
-                    eprintln!("error: writing the config: {e}");
+                    log::error!("writing the config: {e}");
                     1
                 }
             }
         }
         Err(e) => {
-            eprintln!("error: {e}");
+            log::error!("{e}");
             EXIT_BAD_PREFIX
         }
     }
