@@ -114,11 +114,14 @@ ct systemd-analyze verify /etc/systemd/system/soccer@.service ||
 ct systemctl daemon-reload
 
 prop() { ct systemctl show -p "$1" --value "$unit"; }
-journal() { ct journalctl -u "$unit" --no-pager -o cat; }
-# The journal lags a little behind what it records: ask for up to 5 s.
+# This boot's journal of the unit (the rootfs keeps the journals of earlier runs).
+journal() { ct journalctl -b -u "$unit" --no-pager -o cat; }
+# The journal lags a little behind what it records: ask for up to 5 s. Not `journal | grep
+# -q`: grep quits at the first match, journalctl then dies of SIGPIPE, and under pipefail
+# a match reads as a failure.
 journal_has() {
     for _ in $(seq 1 25); do
-        journal | grep -q -- "$1" && return 0
+        grep -q -- "$1" <<<"$(journal)" && return 0
         sleep 0.2
     done
     return 1
@@ -159,13 +162,20 @@ done
 [ "$(prop NRestarts)" = 1 ] && [ "$(prop ActiveState)" = active ] ||
     { on_fail; fail "not restarted after the launcher hung (NRestarts=$(prop NRestarts))"; }
 [ "$(prop MainPID)" != "$first_pid" ] || fail "the same launcher"
-journal_has "Watchdog timeout" || { on_fail; fail "no watchdog timeout in the journal"; }
+# systemd's own word for it: "Watchdog timeout (limit 4s)!", then "Failed with result
+# 'watchdog'" (the first is sometimes missing from the journal: either will do).
+journal_has "Watchdog timeout\|Failed with result 'watchdog'" ||
+    { on_fail; fail "no watchdog timeout in the journal"; }
 journal_has "EMERGENCY STOP LATCHED" ||
     { on_fail; fail "the restarted stack did not start latched"; }
 ct test -e /tmp/soccer-stack-prefixes/ci/estop || fail "the latch file is gone"
 say "3. launcher SIGSTOPped: watchdog timeout, restarted in $(($(date +%s) - t0)) s, latch held"
-sleep 3
-case "$(prop StatusText)" in *"control estop"*) ;; *) on_fail; fail "restarted stack not in estop: $(prop StatusText)" ;; esac
+# A robot can only be sent a closing frame over a link that is up: wait for all five.
+for _ in $(seq 1 50); do
+    case "$(prop StatusText)" in *"links 5/5"*) break ;; esac
+    sleep 0.2
+done
+case "$(prop StatusText)" in *"control estop, links 5/5"*) ;; *) on_fail; fail "restarted stack not in estop with every link up: $(prop StatusText)" ;; esac
 say "   status: $(prop StatusText)"
 
 # 4. The ordered stop.
@@ -173,18 +183,20 @@ t0=$(date +%s.%N)
 ct systemctl stop "$unit"
 stop_s=$(awk -v a="$t0" -v b="$(date +%s.%N)" 'BEGIN { printf "%.2f", b - a }')
 [ "$(prop ActiveState)" != active ] || fail "still active after systemctl stop"
-journal | grep -q "State 'stop-sigterm' timed out" && fail "the stop timed out: killed"
+if grep -q "State 'stop-sigterm' timed out" <<<"$(journal)"; then fail "the stop timed out: killed"; fi
 run=$(ct sh -c 'ls -d /var/lib/soccer-stack/ci/run-* | sort -t- -k2 -n | tail -1')
 fieldsim=$(ct cat "$run/proc/field-sim.json")
 robots=$(grep -o '"last_frame_closing": *\(true\|false\)' <<<"$fieldsim" || true)
 [ "$(grep -c true <<<"$robots")" = 5 ] && ! grep -q false <<<"$robots" ||
-    fail "not every robot's last frame closed its link: $robots"
-tr -d ' \n' <"$rootfs$run/summary.json" | grep -q '"estop":{"latched_at_start":true' ||
+    { ct ls /var/lib/soccer-stack/ci/ >&2; grep -A12 '"robots"' <<<"$fieldsim" >&2;
+      ct cat "$run/supervisor.jsonl" >&2;
+      fail "not every robot's last frame closed its link ($run): $robots"; }
+grep -q '"estop":{"latched_at_start":true' <<<"$(tr -d ' \n' <"$rootfs$run/summary.json")" ||
     fail "the restarted run's summary does not say it started latched"
 say "4. systemctl stop took ${stop_s} s (TimeoutStopSec $(prop TimeoutStopUSec)); every robot's last frame: closing"
 
 # 5. Levels in the journal (the launcher's lines carry the journal's priority prefix).
-prios=$(ct journalctl -u "$unit" --no-pager -o json --output-fields=PRIORITY,SYSLOG_IDENTIFIER |
+prios=$(ct journalctl -b -u "$unit" --no-pager -o json --output-fields=PRIORITY,SYSLOG_IDENTIFIER |
     grep '"SYSLOG_IDENTIFIER":"soccer"' | grep -o '"PRIORITY":"[0-9]"' | sort | uniq -c)
 grep -q '"PRIORITY":"6"' <<<"$prios" || fail "no info line from soccer in the journal: $prios"
 grep -q '"PRIORITY":"4"' <<<"$prios" || fail "no warning line from soccer in the journal: $prios"

@@ -298,7 +298,7 @@ fn supervise(
     // For systemd's status line.
     let control_sub = ipc.subscriber::<ControlStatus>(names::CONTROL_STATUS, Qos::STATE)?;
     let mut notifier = Notifier::from_env();
-    let mut last_mode = None;
+    let mut last_control: Option<ControlStatus> = None;
     let mut evaluator = Evaluator::new();
     let mut last_game = None;
 
@@ -341,13 +341,17 @@ fn supervise(
         }
         if notifier.enabled() {
             if let Ok(Some((c, _))) = control_sub.latest() {
-                last_mode = Some(ControlMode::from_u8(c.mode));
+                last_control = Some(c);
             }
             let now = monotonic_ns();
             let status = systemd::Status {
                 phase: last_game.map(|g: GameState| GamePhase::from_u8(g.phase).name()),
                 score: last_game.map_or((0, 0), |g| (g.score_us, g.score_them)),
-                mode: last_mode.map(ControlMode::name),
+                mode: last_control.map(|c| ControlMode::from_u8(c.mode).name()),
+                links: (
+                    last_control.map_or(0, |c| c.link_up_mask.count_ones()),
+                    config.robots.len(),
+                ),
                 alive: stack.all_alive(now),
             };
             notifier.tick(now, stack.assembled, &status);

@@ -36,6 +36,8 @@ pub struct Status {
     pub score: (u32, u32),
     /// Control's mode name, if it was heard.
     pub mode: Option<&'static str>,
+    /// Robots whose link is up (control's `link_up_mask`), and robots.
+    pub links: (u32, usize),
     /// Every service is alive by the liveness check.
     pub alive: bool,
 }
@@ -44,11 +46,13 @@ impl Status {
     /// The `STATUS=` text.
     pub fn line(&self) -> String {
         format!(
-            "phase {}, score {}:{}, control {}, {}",
+            "phase {}, score {}:{}, control {}, links {}/{}, {}",
             self.phase.unwrap_or("unknown"),
             self.score.0,
             self.score.1,
             self.mode.unwrap_or("unknown"),
+            self.links.0,
+            self.links.1,
             if self.alive {
                 "every service alive"
             } else {
@@ -206,6 +210,7 @@ mod tests {
             phase: Some("play"),
             score: (1, 0),
             mode: Some("strategy"),
+            links: (5, 5),
             alive,
         }
     }
@@ -218,7 +223,8 @@ mod tests {
             n.tick(S, true, &status(true)),
             vec![
                 "READY=1".to_string(),
-                "STATUS=phase play, score 1:0, control strategy, every service alive".into(),
+                "STATUS=phase play, score 1:0, control strategy, links 5/5, every service alive"
+                    .into(),
                 "WATCHDOG=1".into()
             ]
         );
@@ -227,7 +233,7 @@ mod tests {
         let down = n.tick(2 * S, true, &status(false));
         assert_eq!(
             down,
-            vec!["STATUS=phase play, score 1:0, control strategy, a service is down"]
+            vec!["STATUS=phase play, score 1:0, control strategy, links 5/5, a service is down"]
         );
         assert!(
             n.tick(3 * S, true, &status(false)).is_empty(),
