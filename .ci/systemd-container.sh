@@ -109,8 +109,9 @@ done
 say "container systemd is $state (PID 1 is host pid $leader)"
 case "$state" in running | degraded) ;; *) fail "container did not boot: $state" ;; esac
 
-ct systemd-analyze verify /etc/systemd/system/soccer@.service ||
-    fail "systemd-analyze verify in the container"
+# A value verify cannot parse is only a warning to it: any word from it fails.
+said=$(ct systemd-analyze verify /etc/systemd/system/soccer@.service 2>&1) && [ -z "$said" ] ||
+    fail "systemd-analyze verify in the container: $said"
 ct systemctl daemon-reload
 
 prop() { ct systemctl show -p "$1" --value "$unit"; }

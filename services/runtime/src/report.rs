@@ -103,9 +103,18 @@ pub fn is_full(e: &std::io::Error) -> bool {
 
 /// Serialises `value` as pretty JSON and writes it atomically.
 pub fn write_json_atomic<T: serde::Serialize>(path: &Path, value: &T) -> std::io::Result<()> {
+    write_json_atomic_reserved(path, value, None)
+}
+
+/// [`write_json_atomic`], with `reserve` given back if the disk is full.
+pub fn write_json_atomic_reserved<T: serde::Serialize>(
+    path: &Path,
+    value: &T,
+    reserve: Option<&mut Reserve>,
+) -> std::io::Result<()> {
     let mut bytes = serde_json::to_vec_pretty(value).map_err(std::io::Error::other)?;
     bytes.push(b'\n');
-    write_atomic(path, &bytes)
+    write_atomic_reserved(path, &bytes, reserve)
 }
 
 /// Creates `dir` (and parents) owner-only (0700).
@@ -134,9 +143,7 @@ pub fn write_process_report<T: serde::Serialize>(
     if let Some(dir) = path.parent() {
         create_private_dir(dir)?;
     }
-    let mut bytes = serde_json::to_vec_pretty(value).map_err(std::io::Error::other)?;
-    bytes.push(b'\n');
-    write_atomic_reserved(&path, &bytes, reserve)
+    write_json_atomic_reserved(&path, value, reserve)
 }
 
 /// Where a process holds the room for its exit report ([`Reserve`]).

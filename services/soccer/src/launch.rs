@@ -207,10 +207,8 @@ pub fn write_summary(
         s.loops = Some(loops);
         s.unwritten.extend(r.unwritten.iter().cloned());
     }
-    let mut json = serde_json::to_vec_pretty(&s)?;
-    json.push(b'\n');
     let path = out.join("summary.json");
-    if let Err(e) = runtime::report::write_atomic_reserved(&path, &json, reserve) {
+    if let Err(e) = runtime::report::write_json_atomic_reserved(&path, &s, reserve) {
         s.unwritten.push(format!("summary.json: {e}"));
     }
     summary::print(&s, &out);

@@ -72,7 +72,8 @@ pub struct Notifier {
     last_ping_ns: Option<u64>,
     ready: bool,
     stopping: bool,
-    status: Option<String>,
+    /// The status last sent (its line is formatted only when it changes).
+    status: Option<Status>,
 }
 
 impl Notifier {
@@ -109,16 +110,15 @@ impl Notifier {
         if !self.enabled || self.stopping || !assembled {
             return sent;
         }
-        let line = status.line();
-        let changed = self.status.as_deref() != Some(line.as_str());
-        if !self.ready {
-            self.ready = true;
-            self.send(&[NotifyState::Ready, NotifyState::Status(&line)], &mut sent);
-        } else if changed {
-            self.send(&[NotifyState::Status(&line)], &mut sent);
-        }
-        if changed {
-            self.status = Some(line);
+        if self.status.as_ref() != Some(status) {
+            self.status = Some(*status);
+            let line = status.line();
+            if self.ready {
+                self.send(&[NotifyState::Status(&line)], &mut sent);
+            } else {
+                self.ready = true;
+                self.send(&[NotifyState::Ready, NotifyState::Status(&line)], &mut sent);
+            }
         }
         if let Some(period) = self.ping_ns {
             let due = self
