@@ -6,7 +6,9 @@ use iceoryx2::prelude::ZeroCopySend;
 use crate::geometry::MAX_TEAM_SIZE;
 
 mod faults;
+mod stamps;
 pub use faults::*;
+pub use stamps::*;
 
 /// Pixel format of [`FrameHeader::format`]: 8-bit R, G, B, row-major, no row padding.
 pub const PIXEL_FORMAT_RGB8: u32 = 1;

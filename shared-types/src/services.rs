@@ -30,6 +30,12 @@ pub fn link_status(id: u8) -> String {
     format!("soccer/robot/{id}/link")
 }
 
+/// Name of the stage `name`'s input stamps (`soccer/control/inputs`): a
+/// [`crate::StageInputs`] after each wake-up that handled an input or a tick.
+pub fn stage_inputs(name: &str) -> String {
+    format!("soccer/{name}/inputs")
+}
+
 /// Name of the liveness service of the process `name` (`srp-tx-2`): its [`crate::Progress`]
 /// reports, to the supervisor.
 pub fn progress(name: &str) -> String {
