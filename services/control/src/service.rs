@@ -21,6 +21,13 @@ const H_STRATEGY_TO_CONTROL: usize = 0;
 const H_CONTROL: usize = 1;
 const H_LOOP: usize = 2;
 
+/// Control's side inputs, in its stamps ([`shared_types::StageInputs::side`]): game state,
+pub const INPUT_GAME: usize = 0;
+/// the emergency stops,
+pub const INPUT_ESTOP: usize = 1;
+/// and robot `id`'s link status at `INPUT_LINK0 + id`.
+pub const INPUT_LINK0: usize = 2;
+
 fn ms_ns(ms: f64) -> u64 {
     (ms * 1e6) as u64
 }
@@ -39,6 +46,8 @@ pub fn spec(cfg: &runtime::config::StackConfig) -> Spec {
             }),
         },
         latched_by_estop: true,
+        // Replayed from a recording: `soccer replay`.
+        stamps: true,
     }
 }
 
@@ -59,6 +68,7 @@ pub struct Ports {
 /// The control stage.
 pub struct ControlStage {
     control: Control,
+    control_cfg: ControlConfig,
     ports: Ports,
     inputs: Inputs,
     /// This wake-up's step, if one was taken.
@@ -76,22 +86,22 @@ pub struct ControlStage {
 }
 
 impl ControlStage {
-    /// Control with `cfg`'s limits, starting at `now_ns`, on `ports`.
-    pub fn new(cfg: &runtime::config::StackConfig, now_ns: u64, ports: Ports) -> ControlStage {
+    /// Control with `cfg`'s limits on `ports`, starting when its driver starts
+    /// ([`Stage::on_start`]).
+    pub fn new(cfg: &runtime::config::StackConfig, ports: Ports) -> ControlStage {
         let c = &cfg.control;
+        let control_cfg = ControlConfig {
+            team_size: cfg.game.team_size,
+            max_command_age_ns: ms_ns(c.max_command_age_ms),
+            stale_after_ns: ms_ns(c.stale_after_ms),
+            handback_commands: c.handback_commands,
+            link_wait_timeout_ns: ms_ns(c.link_wait_timeout_ms),
+            max_speed_mm_s: c.max_speed_mm_s,
+            max_accel_mm_s2: c.max_accel_mm_s2,
+        };
         ControlStage {
-            control: Control::new(
-                ControlConfig {
-                    team_size: cfg.game.team_size,
-                    max_command_age_ns: ms_ns(c.max_command_age_ms),
-                    stale_after_ns: ms_ns(c.stale_after_ms),
-                    handback_commands: c.handback_commands,
-                    link_wait_timeout_ns: ms_ns(c.link_wait_timeout_ms),
-                    max_speed_mm_s: c.max_speed_mm_s,
-                    max_accel_mm_s2: c.max_accel_mm_s2,
-                },
-                now_ns,
-            ),
+            control: Control::new(control_cfg, 0),
+            control_cfg,
             ports,
             inputs: Inputs::default(),
             stepped: None,
@@ -115,7 +125,7 @@ impl ControlStage {
         for (cmd, sink) in out.commands.iter().zip(self.ports.commands.iter_mut()) {
             if let Some(mut cmd) = *cmd {
                 cmd.stamp.publish_ns = publish_ns;
-                if cx.count(sink.send(cmd)).is_some() {
+                if cx.send(&mut **sink, cmd).is_some() {
                     self.commands_out += 1;
                 }
             }
@@ -135,24 +145,28 @@ impl Stage for ControlStage {
     type In = TeamCommand;
     type Report = ControlReport;
 
+    fn on_start(&mut self, now_ns: u64) {
+        self.control = Control::new(self.control_cfg, now_ns);
+    }
+
     fn on_wake(&mut self, cx: &mut Cx) {
-        let now = cx.now_ns();
         self.stepped = None;
         self.inputs.team = None;
-        if let Some(g) = cx.count(self.ports.game.latest(now)).flatten() {
+        if let Some(g) = cx.latest(INPUT_GAME, &mut *self.ports.game) {
             self.inputs.game = Some(g);
         }
-        for (slot, src) in self
+        for (id, (slot, src)) in self
             .inputs
             .links
             .iter_mut()
             .zip(self.ports.links.iter_mut())
+            .enumerate()
         {
-            if let Ok(Some(l)) = src.latest(now) {
+            if let Some(l) = cx.latest(INPUT_LINK0 + id, &mut **src) {
                 *slot = Some(l);
             }
         }
-        while let Ok(Some(e)) = self.ports.estop.next(now) {
+        while let Some(e) = cx.next(INPUT_ESTOP, &mut *self.ports.estop) {
             if self.estops == 0 {
                 log::warn!("emergency stop requested by pid {}", e.pid);
             }
@@ -198,7 +212,7 @@ impl Stage for ControlStage {
         if cx.tick().is_some() {
             if let Some(out) = self.stepped {
                 self.modes[ControlMode::from_u8(out.status.mode) as usize] += 1;
-                let _ = cx.count(self.ports.status.send(out.status));
+                let _ = cx.send(&mut *self.ports.status, out.status);
             }
         }
     }
@@ -241,6 +255,6 @@ pub fn run(ctx: &Context) -> Result<ControlReport, Box<dyn std::error::Error>> {
         commands,
         status: Box::new(ipc.publisher::<ControlStatus>(names::CONTROL_STATUS, Qos::STATE)?),
     };
-    let stage = ControlStage::new(cfg, shared_types::time::monotonic_ns(), ports);
+    let stage = ControlStage::new(cfg, ports);
     stage::run(ctx, &ipc, spec(cfg), team, stage)
 }

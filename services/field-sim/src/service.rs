@@ -430,6 +430,7 @@ pub fn run(ctx: &Context) -> Result<FieldSimReport, Box<dyn std::error::Error>> 
             tick: None,
         },
         latched_by_estop: false,
+        stamps: false,
     };
     runner.run(spec, NoInput, physics)
 }

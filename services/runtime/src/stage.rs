@@ -22,6 +22,7 @@ use core::time::Duration;
 
 use shared_types::reports::{LatencyStats, LoopStats, StageCounts};
 use shared_types::time::monotonic_ns;
+use shared_types::{Identified, StageInputs};
 
 use crate::ipc::{FrameSample, FrameSubscriber, Ipc, PortError, Publisher, Subscriber};
 use crate::latency::{LatencyLog, Recorder};
@@ -29,6 +30,10 @@ use crate::looping::{sleep_until, Periodic};
 use crate::prefix::Latch;
 use crate::progress::Reporter;
 use crate::service::{Context, WarmUp};
+
+mod used;
+pub use used::{replay_wake, Feed};
+use used::Used;
 
 /// How a stage waits for its input.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -95,6 +100,10 @@ pub struct Spec {
     pub trigger: Trigger,
     /// It can command a robot: the driver keeps the emergency-stop latch's state for it.
     pub latched_by_estop: bool,
+    /// The driver publishes what each wake-up used ([`StageInputs`], on
+    /// `soccer/<name>/inputs`), for a recording to be replayed: the stage reads its side
+    /// inputs through [`Cx::latest`]/[`Cx::next`] and sends through [`Cx::send`].
+    pub stamps: bool,
 }
 
 /// A stage's main input: a port it can sleep on.
@@ -105,12 +114,17 @@ pub trait Input {
     fn wait(&mut self, timeout: Duration) -> bool;
     /// The newest item, dropping older ones, and how many were dropped.
     fn take(&mut self) -> Result<Option<(Self::Item, u32)>, PortError>;
+    /// An item's id among its service's messages ([`Identified`]), for the stamps.
+    fn id(item: &Self::Item) -> u64;
 }
 
-impl<T: core::fmt::Debug + Copy + iceoryx2::prelude::ZeroCopySend + 'static> Input
+impl<T: core::fmt::Debug + Copy + iceoryx2::prelude::ZeroCopySend + Identified + 'static> Input
     for Subscriber<T>
 {
     type Item = T;
+    fn id(item: &T) -> u64 {
+        item.id()
+    }
     fn wait(&mut self, timeout: Duration) -> bool {
         Subscriber::wait(self, timeout)
     }
@@ -121,6 +135,9 @@ impl<T: core::fmt::Debug + Copy + iceoryx2::prelude::ZeroCopySend + 'static> Inp
 
 impl Input for FrameSubscriber {
     type Item = FrameSample;
+    fn id(item: &FrameSample) -> u64 {
+        item.user_header().frame_no
+    }
     fn wait(&mut self, timeout: Duration) -> bool {
         FrameSubscriber::wait(self, timeout)
     }
@@ -135,6 +152,9 @@ pub struct NoInput;
 
 impl Input for NoInput {
     type Item = ();
+    fn id(_: &()) -> u64 {
+        0
+    }
     fn wait(&mut self, timeout: Duration) -> bool {
         sleep_until(monotonic_ns() + timeout.as_nanos() as u64);
         false
@@ -230,18 +250,34 @@ impl<T> Sink<T> for Captured<T> {
     }
 }
 
+/// Where [`Cx::clock_ns`] reads.
+#[derive(Debug, Clone, Copy)]
+enum Clock<'a> {
+    /// `CLOCK_MONOTONIC`: a process.
+    Live,
+    /// The wake-up's time: [`replay`] of an input sequence.
+    Mock,
+    /// The readings the process took: [`replay_wake`] of a recording.
+    Recorded(&'a StageInputs),
+}
+
 /// What the driver gives a stage at each wake-up.
 pub struct Cx<'a> {
     now_ns: u64,
     loop_stats: LoopStats,
-    /// The clock: `CLOCK_MONOTONIC` in a process, the wake-up's time in a replay.
-    mock: bool,
+    clock: Clock<'a>,
     tick: Option<(u64, u64)>,
     tick_now: bool,
     rec: Option<&'a mut Recorder>,
     port_errors: &'a mut u64,
     latched: bool,
     latch: Option<&'a Latch>,
+    /// What this wake-up used, when the stage's stamps are kept.
+    used: Option<&'a mut Used>,
+    /// Outputs sent through [`Cx::send`] in this wake-up.
+    sent: u32,
+    /// Clock readings taken in this wake-up.
+    readings: u8,
 }
 
 impl Cx<'_> {
@@ -251,13 +287,52 @@ impl Cx<'_> {
     }
 
     /// The time now, for a stamp taken after work (a publish time): `CLOCK_MONOTONIC` in a
-    /// process; in a replay the wake-up's time, so a replay is deterministic.
-    pub fn clock_ns(&self) -> u64 {
-        if self.mock {
-            self.now_ns
-        } else {
-            monotonic_ns()
+    /// process (and kept in the wake-up's stamps); in a replay of an input sequence the
+    /// wake-up's time, in a replay of a recording the reading the process took, so a replay
+    /// is deterministic.
+    pub fn clock_ns(&mut self) -> u64 {
+        let t = match self.clock {
+            Clock::Live => monotonic_ns(),
+            Clock::Mock => self.now_ns,
+            Clock::Recorded(rec) => used::recorded_clock(rec, self.readings),
+        };
+        self.readings = self.readings.saturating_add(1);
+        if let Some(u) = self.used.as_deref_mut() {
+            u.clock(t);
         }
+        t
+    }
+
+    /// The newest message of side input `slot` (the stage's numbering) published by now, if
+    /// one came since the last call; kept in the wake-up's stamps. A port error is counted.
+    pub fn latest<T: Identified>(&mut self, slot: usize, src: &mut dyn Source<T>) -> Option<T> {
+        let v = self.count(src.latest(self.now_ns)).flatten();
+        self.note(slot, v.as_ref());
+        v
+    }
+
+    /// The oldest message of side input `slot` not yet taken (a queue: each one matters);
+    /// kept in the wake-up's stamps. A port error is counted.
+    pub fn next<T: Identified>(&mut self, slot: usize, src: &mut dyn Source<T>) -> Option<T> {
+        let v = self.count(src.next(self.now_ns)).flatten();
+        self.note(slot, v.as_ref());
+        v
+    }
+
+    fn note<T: Identified>(&mut self, slot: usize, v: Option<&T>) {
+        if let (Some(u), Some(v)) = (self.used.as_deref_mut(), v) {
+            u.side(slot, v.id());
+        }
+    }
+
+    /// Sends `value` to `sink`, counted in the wake-up's stamps; the receivers reached, or
+    /// `None` (counted) if the port failed.
+    pub fn send<T>(&mut self, sink: &mut dyn Sink<T>, value: T) -> Option<usize> {
+        let r = self.count(sink.send(value));
+        if r.is_some() {
+            self.sent += 1;
+        }
+        r
     }
 
     /// The loop's counters so far (overruns of the tick, or of the poll).
@@ -299,10 +374,20 @@ impl Cx<'_> {
     }
 
     /// Sets the latch (allocation-free); `Err` with the errno, or when the stage has none.
+    /// In a replay of a recording, what it gave in the process.
     pub fn set_latch(&mut self) -> Result<(), i32> {
-        let r = self.latch.map_or(Err(libc::EINVAL), Latch::set);
+        let r = match (self.clock, self.latch) {
+            (Clock::Recorded(rec), _) => used::recorded_latch_set(rec),
+            (_, latch) => latch.map_or(Err(libc::EINVAL), Latch::set),
+        };
         if r.is_ok() {
             self.latched = true;
+        }
+        if let Some(u) = self.used.as_deref_mut() {
+            u.rec.flags |= match r {
+                Ok(()) => StageInputs::LATCH_SET,
+                Err(_) => StageInputs::LATCH_SET_FAILED,
+            };
         }
         r
     }
@@ -315,6 +400,9 @@ pub trait Stage {
     type In;
     /// Its exit report's own fields.
     type Report: serde::Serialize;
+    /// Once, before the first wake-up, at the driver's start (the [`StageInputs::started_ns`]
+    /// of its stamps).
+    fn on_start(&mut self, _now_ns: u64) {}
     /// Every wake-up, before the input: read side inputs.
     fn on_wake(&mut self, _cx: &mut Cx) {}
     /// A new input arrived (the newest; [`Driver`] counts the ones it dropped in `skipped`).
@@ -438,15 +526,17 @@ impl Driver {
 /// their loops in the same progress report (field-sim's camera and firmware threads).
 pub struct Runner<'a> {
     ctx: &'a Context,
+    ipc: &'a Ipc,
     latency: LatencyLog,
     progress: Reporter,
 }
 
 impl<'a> Runner<'a> {
     /// The driver of the service `ctx`, reporting its progress on `ipc`.
-    pub fn new(ctx: &'a Context, ipc: &Ipc) -> Result<Runner<'a>, Box<dyn std::error::Error>> {
+    pub fn new(ctx: &'a Context, ipc: &'a Ipc) -> Result<Runner<'a>, Box<dyn std::error::Error>> {
         Ok(Runner {
             ctx,
+            ipc,
             latency: LatencyLog::create(&ctx.out, &ctx.name)?,
             progress: Reporter::new(ipc, &ctx.name)?,
         })
@@ -471,10 +561,18 @@ impl<'a> Runner<'a> {
     ) -> Result<S::Report, Box<dyn std::error::Error>> {
         let Runner {
             ctx,
+            ipc,
             latency,
             mut progress,
         } = self;
         let mut rec = latency.recorder(spec.hops)?;
+        let stamps = match spec.stamps {
+            true => Some(ipc.publisher::<StageInputs>(
+                &shared_types::services::stage_inputs(&ctx.name),
+                crate::ipc::Qos::STREAM,
+            )?),
+            false => None,
+        };
         let latch = spec
             .latched_by_estop
             .then(|| Latch::new(&ctx.config.stack.prefix, &ctx.name));
@@ -482,6 +580,8 @@ impl<'a> Runner<'a> {
         let started = monotonic_ns();
         let mut warm_up = WarmUp::new(ctx, started);
         let mut driver = Driver::new(spec.trigger, started);
+        let mut used = Used::new(started);
+        stage.on_start(started);
         while !crate::signals::requested() {
             let now = monotonic_ns();
             let until = driver.next_deadline(now);
@@ -517,19 +617,35 @@ impl<'a> Runner<'a> {
                 latched = l.is_set();
             }
             let loop_stats = driver.loop_stats();
+            used.begin(now, tick, latched);
+            let taken = input.take();
+            if let Ok(Some((item, skipped))) = &taken {
+                used.main(I::id(item), *skipped);
+            }
             let mut cx = Cx {
                 now_ns: now,
                 loop_stats,
-                mock: false,
+                clock: Clock::Live,
                 tick,
                 tick_now: false,
                 rec: Some(&mut rec),
                 port_errors: &mut driver.port_errors,
                 latched,
                 latch: latch.as_ref(),
+                used: stamps.is_some().then_some(&mut used),
+                sent: 0,
+                readings: 0,
             };
-            wake(&mut stage, &mut cx, input.take());
+            let handled = wake(&mut stage, &mut cx, taken);
+            let (tick_now, sent) = (cx.tick_now, cx.sent);
             latched = cx.latched;
+            if let (Some(p), true) = (&stamps, handled) {
+                let mut r = used.finish(tick_now);
+                r.sent = sent;
+                if p.publish(r).is_err() {
+                    driver.port_errors += 1;
+                }
+            }
         }
         crate::alloc::end_steady();
         rec.finish(monotonic_ns());
@@ -553,17 +669,28 @@ pub fn run<S: Stage, I: Input<Item = S::In>>(
     Runner::new(ctx, ipc)?.run(spec, input, stage)
 }
 
-/// One wake-up of `stage`: side inputs, the input if there is one, the tick if due.
-fn wake<S: Stage>(stage: &mut S, cx: &mut Cx, input: Result<Option<(S::In, u32)>, PortError>) {
+/// One wake-up of `stage`: side inputs, the input if there is one, the tick if due. True if
+/// it handled an input or a tick (a wake-up whose stamps are published).
+fn wake<S: Stage>(
+    stage: &mut S,
+    cx: &mut Cx,
+    input: Result<Option<(S::In, u32)>, PortError>,
+) -> bool {
     stage.on_wake(cx);
+    let mut handled = false;
     match input {
-        Ok(Some((item, skipped))) => stage.on_input(cx, item, skipped),
+        Ok(Some((item, skipped))) => {
+            handled = true;
+            stage.on_input(cx, item, skipped)
+        }
         Ok(None) => {}
         Err(_) => cx.port_error(),
     }
     if cx.tick.is_some() || cx.tick_now {
+        handled = true;
         stage.on_tick(cx);
     }
+    handled
 }
 
 /// Drives `stage` from a recorded input sequence with a mock clock, as [`run`] would have on
@@ -578,6 +705,7 @@ pub fn replay<S: Stage>(
     end_ns: u64,
 ) -> S::Report {
     let mut driver = Driver::new(spec.trigger, start_ns);
+    stage.on_start(start_ns);
     let mut inputs = inputs.into_iter().peekable();
     let mut now = start_ns;
     loop {
@@ -609,13 +737,16 @@ pub fn replay<S: Stage>(
         let mut cx = Cx {
             now_ns: now,
             loop_stats,
-            mock: true,
+            clock: Clock::Mock,
             tick,
             tick_now: false,
             rec: None,
             port_errors: &mut driver.port_errors,
             latched: false,
             latch: None,
+            used: None,
+            sent: 0,
+            readings: 0,
         };
         wake(stage, &mut cx, Ok(taken.map(|v| (v, skipped))));
     }
@@ -667,6 +798,7 @@ mod tests {
                 }),
             },
             latched_by_estop: false,
+            stamps: false,
         }
     }
 

@@ -368,6 +368,7 @@ pub fn run(ctx: &Context) -> Result<SrpTxReport, Box<dyn std::error::Error>> {
         // Checked before the first frame and in every slot: while the stop is latched this
         // transmitter sends only stops, whatever control says.
         latched_by_estop: true,
+        stamps: false,
     };
     stage::run(ctx, &ipc, spec, commands, stage)
 }

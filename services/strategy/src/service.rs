@@ -26,6 +26,11 @@ const H_IN: usize = 0;
 const H_PROCESS: usize = 1;
 const H_POLL: usize = 2;
 
+/// Strategy's side inputs, in its stamps ([`shared_types::StageInputs::side`]).
+pub const INPUT_GAME: usize = 0;
+/// Control's status (the in-play mask).
+pub const INPUT_CONTROL: usize = 1;
+
 /// How strategy's loop wakes, from `[strategy]`.
 pub fn spec(cfg: &runtime::config::StackConfig) -> Spec {
     let s = &cfg.strategy;
@@ -37,6 +42,8 @@ pub fn spec(cfg: &runtime::config::StackConfig) -> Spec {
             tick: None,
         },
         latched_by_estop: false,
+        // Replayed from a recording: `soccer replay`.
+        stamps: true,
     }
 }
 
@@ -103,11 +110,10 @@ impl Stage for StrategyStage {
     type Report = StrategyReport;
 
     fn on_wake(&mut self, cx: &mut Cx) {
-        let now = cx.now_ns();
-        if let Some(g) = cx.count(self.game_in.latest(now)).flatten() {
+        if let Some(g) = cx.latest(INPUT_GAME, &mut *self.game_in) {
             self.game = g;
         }
-        if let Some(c) = cx.count(self.control_in.latest(now)).flatten() {
+        if let Some(c) = cx.latest(INPUT_CONTROL, &mut *self.control_in) {
             self.in_play_mask = c.in_play_mask;
         }
     }
@@ -131,7 +137,7 @@ impl Stage for StrategyStage {
         cmd.stamp.recv_ns = recv_ns;
         cmd.stamp.publish_ns = cx.clock_ns();
         cx.record(H_PROCESS, cmd.stamp.publish_ns - recv_ns);
-        if cx.count(self.out.send(cmd)).is_some() {
+        if cx.send(&mut *self.out, cmd).is_some() {
             self.decided += 1;
         }
     }

@@ -94,6 +94,7 @@ pub fn run(ctx: &Context) -> Result<VisionReport, Box<dyn std::error::Error>> {
             tick: None,
         },
         latched_by_estop: false,
+        stamps: false,
     };
     stage::run(ctx, &ipc, spec, frames, stage)
 }

@@ -82,7 +82,7 @@ pub struct StageInputs {
     pub tick_late_ns: u64,
     /// The main input taken in this wake-up (`taken` 0: none).
     pub main: InputUse,
-    /// Outputs the stage sent so far, this wake-up's included.
+    /// Outputs the stage sent in this wake-up.
     pub sent: u32,
     /// [`StageInputs::TICK`] | [`StageInputs::TICK_NOW`] | [`StageInputs::LATCHED`] |
     /// [`StageInputs::LATCH_SET`] | [`StageInputs::LATCH_SET_FAILED`].
