@@ -8,7 +8,9 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+mod choice;
 mod opponent;
+pub use choice::{DefenderName, FormationName};
 pub use opponent::{OpponentKind, UnknownOpponent};
 
 /// Exit code of every process for a bad config or bad command line.
@@ -189,6 +191,12 @@ pub struct StrategySection {
     /// empty: not saved. Needs `learn_online`.
     #[serde(default)]
     pub save_policy: PathBuf,
+    /// Without `policy`: the helpers' formation to play.
+    #[serde(default)]
+    pub formation: FormationName,
+    /// Without `policy`: the defender's position to play.
+    #[serde(default)]
+    pub defender_position: DefenderName,
 }
 
 /// `[control]`
@@ -476,6 +484,13 @@ impl StackConfig {
             return Err(bad(
                 "strategy.learn_online",
                 "needs strategy.policy, the policy to go on learning from".into(),
+            ));
+        }
+        let built_in = (FormationName::default(), DefenderName::default());
+        if !st.policy.as_os_str().is_empty() && (st.formation, st.defender_position) != built_in {
+            return Err(bad(
+                "strategy.formation",
+                "and strategy.defender_position choose when there is no policy; with strategy.policy the policy chooses".into(),
             ));
         }
         if !st.save_policy.as_os_str().is_empty() && !st.learn_online {
@@ -786,7 +801,13 @@ mod tests {
         let t = default_text()
             .lines()
             .filter(|l| {
-                !["policy", "learn_online", "save_policy"]
+                ![
+                    "policy",
+                    "learn_online",
+                    "save_policy",
+                    "formation",
+                    "defender_position",
+                ]
                     .iter()
                     .any(|k| l.starts_with(k))
             })
@@ -802,6 +823,13 @@ mod tests {
         assert!(err(&t).contains("strategy.learn_online"), "{}", err(&t));
         let t = default_text().replace("save_policy = \"\"", "save_policy = \"out/p\"");
         assert!(err(&t).contains("strategy.save_policy"), "{}", err(&t));
+        // The built-in choice is the policy's to make when there is one; a bad name is named.
+        let t = default_text()
+            .replace("policy = \"\"", "policy = \"p\"")
+            .replace("formation = \"normal\"", "formation = \"attack\"");
+        assert!(err(&t).contains("strategy.formation"), "{}", err(&t));
+        let t = default_text().replace("formation = \"normal\"", "formation = \"wedge\"");
+        assert!(err(&t).contains("wedge"), "{}", err(&t));
         let t = default_text().replace("learn_online = false", "lern_online = false");
         let e = err(&t);
         assert!(

@@ -2,8 +2,9 @@
 //! `save_policy` of the config turned into a [`FormationPolicy`], checked before anything
 //! starts, and what was learnt written back at the end.
 //!
-//! * `policy` empty: the built-in choice, [`Choice::DEFAULT`] (normal formation, middle
-//!   defender), as a fixed policy that still counts its decision points.
+//! * `policy` empty: the built-in choice of `formation` and `defender_position` ([`built_in`];
+//!   by default [`Choice::DEFAULT`], normal formation, middle defender), as a fixed policy
+//!   that still counts its decision points.
 //! * `policy` set: the two files of [`policy_paths`], loaded by
 //!   [`FormationPolicy::from_saved`]; a missing, unreadable or corrupt file, one of another
 //!   format version, of another algorithm than its partner, of another encoding or of the
@@ -60,11 +61,29 @@ pub fn options(cfg: &StackConfig) -> PolicyOptions {
     }
 }
 
+/// `[strategy] formation` and `defender_position`: the choice without a policy.
+pub fn built_in(cfg: &StackConfig) -> Choice {
+    use runtime::config::{DefenderName, FormationName};
+    use shared_types::{DefenderPosition, Formation};
+    Choice {
+        formation: match cfg.strategy.formation {
+            FormationName::Attack => Formation::Attack,
+            FormationName::Normal => Formation::Normal,
+            FormationName::Defense => Formation::Defense,
+        },
+        defender: match cfg.strategy.defender_position {
+            DefenderName::Left => DefenderPosition::Left,
+            DefenderName::Middle => DefenderPosition::Middle,
+            DefenderName::Right => DefenderPosition::Right,
+        },
+    }
+}
+
 /// The policy the config names (see the module docs).
 pub fn load(cfg: &StackConfig) -> Result<FormationPolicy, DeployError> {
     let s = &cfg.strategy;
     if s.policy.as_os_str().is_empty() {
-        return Ok(FormationPolicy::fixed(cfg.geometry(), Choice::DEFAULT));
+        return Ok(FormationPolicy::fixed(cfg.geometry(), built_in(cfg)));
     }
     Ok(FormationPolicy::from_saved(
         cfg.geometry(),
