@@ -37,6 +37,8 @@ fn tables() -> Vec<String> {
         table!(FaultResponse, id: "u64", applied_ns: "u64", status: "u8", _reserved: "[u8; 7]"),
         table!(EStop, t_ns: "u64", pid: "u32", _reserved: "[u8; 4]"),
         table!(Progress, t_ns: "u64", pid: "u32", loops: "u8", _reserved: "[u8; 3]", wakeups: "[u64; 8]"),
+        table!(InputUse, id: "u64", taken: "u32", skipped: "u32"),
+        table!(StageInputs, seq: "u64", started_ns: "u64", wake_ns: "u64", clock_ns: "[u64; 2]", tick_ns: "u64", tick_late_ns: "u64", main: "InputUse", sent: "u32", flags: "u8 (1 tick, 2 tick asked for, 4 latched, 8 latch set, 16 latch set failed)", inputs: "u8", clock_readings: "u8", _reserved: "u8", side: "[InputUse; 8]"),
     ]
 }
 

@@ -18,6 +18,7 @@ pub mod iox2_config;
 pub mod latency_report;
 pub mod launch;
 pub mod relay;
+pub mod replay;
 pub mod summary;
 pub mod supervisor;
 pub mod systemd;

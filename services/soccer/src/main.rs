@@ -105,6 +105,21 @@ enum Command {
         #[arg(long)]
         prefix: Option<String>,
     },
+    /// Replay a recording (`soccer run --record`): strategy and control on exactly the inputs
+    /// each of their wake-ups used, with the recorded clock and no IPC, every team command,
+    /// robot command and control status compared bit for bit. Exits 0 if identical, 1 at a
+    /// difference (named: message, field, values), 3 if the file was cut off.
+    Replay {
+        /// The recording.
+        file: PathBuf,
+        /// Replay under this config instead of the recorded one: the differences are then a
+        /// summary of what the change would have done, not a failure.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Also write the report as JSON to this file.
+        #[arg(long)]
+        report: Option<PathBuf>,
+    },
     /// Rebuild a run's latency report from its interval logs alone: DIR/latency/<hop>.hgrm,
     /// DIR/latency/latency.svg and the table (works on a run that was killed).
     Report {
@@ -231,6 +246,15 @@ fn main() {
             })
         }
         Command::Report { dir } => soccer::latency_report::report_command(&dir),
+        Command::Replay {
+            file,
+            config,
+            report,
+        } => soccer::replay::replay_command(soccer::replay::ReplayArgs {
+            file,
+            config,
+            report,
+        }),
         // Not reached: `main` hands these to the trainer before parsing (above), so that
         // every argument reaches it untouched.
         Command::Train { args } => soccer::external::run_trainer("train", &args),
