@@ -808,8 +808,8 @@ mod tests {
                     "formation",
                     "defender_position",
                 ]
-                    .iter()
-                    .any(|k| l.starts_with(k))
+                .iter()
+                .any(|k| l.starts_with(k))
             })
             .collect::<Vec<_>>()
             .join("\n");

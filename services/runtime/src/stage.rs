@@ -32,8 +32,8 @@ use crate::progress::Reporter;
 use crate::service::{Context, WarmUp};
 
 mod used;
-pub use used::{replay_wake, Feed};
 use used::Used;
+pub use used::{replay_wake, Feed};
 
 /// How a stage waits for its input.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -704,7 +704,35 @@ pub fn replay<S: Stage>(
     start_ns: u64,
     end_ns: u64,
 ) -> S::Report {
+    replay_inner(spec, stage, inputs, (start_ns, end_ns), None).0
+}
+
+/// [`replay`], with the stamps of every wake-up that handled an input or a tick, as the
+/// process would have published them (its clock readings are the wake-up's time).
+pub fn replay_stamped<S: Stage>(
+    spec: Spec,
+    stage: &mut S,
+    inputs: Vec<(u64, S::In)>,
+    start_ns: u64,
+    end_ns: u64,
+) -> (S::Report, Vec<StageInputs>)
+where
+    S::In: Identified,
+{
+    replay_inner(spec, stage, inputs, (start_ns, end_ns), Some(|v| v.id()))
+}
+
+/// [`replay`], stamped if the input's ids are given.
+fn replay_inner<S: Stage>(
+    spec: Spec,
+    stage: &mut S,
+    inputs: Vec<(u64, S::In)>,
+    (start_ns, end_ns): (u64, u64),
+    id: Option<fn(&S::In) -> u64>,
+) -> (S::Report, Vec<StageInputs>) {
     let mut driver = Driver::new(spec.trigger, start_ns);
+    let mut used = Used::new(start_ns);
+    let mut stamps = Vec::new();
     stage.on_start(start_ns);
     let mut inputs = inputs.into_iter().peekable();
     let mut now = start_ns;
@@ -734,6 +762,10 @@ pub fn replay<S: Stage>(
             taken = inputs.next().map(|(_, v)| v);
         }
         let loop_stats = driver.loop_stats();
+        used.begin(now, tick, false);
+        if let (Some(v), Some(id)) = (&taken, id) {
+            used.main(id(v), skipped);
+        }
         let mut cx = Cx {
             now_ns: now,
             loop_stats,
@@ -744,15 +776,24 @@ pub fn replay<S: Stage>(
             port_errors: &mut driver.port_errors,
             latched: false,
             latch: None,
-            used: None,
+            used: id.is_some().then_some(&mut used),
             sent: 0,
             readings: 0,
         };
-        wake(stage, &mut cx, Ok(taken.map(|v| (v, skipped))));
+        let handled = wake(stage, &mut cx, Ok(taken.map(|v| (v, skipped))));
+        let (tick_now, sent) = (cx.tick_now, cx.sent);
+        if handled && id.is_some() {
+            let mut r = used.finish(tick_now);
+            r.sent = sent;
+            stamps.push(r);
+        }
     }
     // A replay has nothing to fail at its end that a test would not see otherwise.
     let _ = stage.on_stop(end_ns);
-    stage.report(&driver.counts(LatencyStats::default()))
+    (
+        stage.report(&driver.counts(LatencyStats::default())),
+        stamps,
+    )
 }
 
 #[cfg(test)]

@@ -96,3 +96,109 @@ fn a_recorded_sequence_gives_one_command_per_frame_on_the_mock_clock_every_time(
     }
     assert_eq!(run_once(), commands, "a replay is deterministic");
 }
+
+/// The scene's side inputs: the game in play, and control's in-play mask (robot 4 out until
+/// 1 s), each stamped with its publication time (its id).
+fn side_inputs() -> (Vec<(u64, GameState)>, Vec<(u64, ControlStatus)>) {
+    let game = GameState {
+        t_ns: 50 * MS,
+        phase: GamePhase::Play as u8,
+        ..GameState::default()
+    };
+    let status = |t_ns, mask| ControlStatus {
+        t_ns,
+        in_play_mask: mask,
+        ..ControlStatus::default()
+    };
+    (
+        vec![(50 * MS, game)],
+        vec![
+            (50 * MS, status(50 * MS, 0b0_1111)),
+            (1000 * MS, status(1000 * MS, 0b1_1111)),
+        ],
+    )
+}
+
+fn stage_on(
+    game: Box<dyn runtime::stage::Source<GameState>>,
+    control: Box<dyn runtime::stage::Source<ControlStatus>>,
+    out: &Captured<TeamCommand>,
+) -> StrategyStage {
+    let cfg = config();
+    let policy = FormationPolicy::fixed(cfg.geometry(), Choice::DEFAULT);
+    StrategyStage::new(&cfg, policy, game, control, Box::new(out.clone())).unwrap()
+}
+
+#[test]
+fn each_wake_up_replayed_on_the_inputs_its_stamps_name_sends_the_same_commands() {
+    use runtime::stage::{replay_stamped, replay_wake, Feed};
+    use shared_types::Identified;
+    let (games, statuses) = side_inputs();
+    let first = Captured::default();
+    let mut stage = stage_on(
+        Box::new(Recorded::new(games.clone())),
+        Box::new(Recorded::new(statuses.clone())),
+        &first,
+    );
+    let inputs: Vec<(u64, Detections)> = (0..120).map(detections).collect();
+    let (_, stamps) = replay_stamped(spec(&config()), &mut stage, inputs.clone(), 0, 2200 * MS);
+    assert_eq!(stamps.len(), 120, "one stamp per decision");
+    assert!(stamps.iter().all(|s| s.sent == 1 && s.main.taken == 1));
+    assert_eq!(stamps[0].side[0].id, 50 * MS, "the game state in force");
+    assert_eq!(
+        stamps[119].side[1].id,
+        1000 * MS,
+        "the newest control status"
+    );
+
+    // The same stage, fed only what each stamp names, in a fresh instance.
+    let second = Captured::default();
+    let (game_feed, control_feed) = (Feed::default(), Feed::default());
+    let mut replayed = stage_on(
+        Box::new(game_feed.clone()),
+        Box::new(control_feed.clone()),
+        &second,
+    );
+    let by_id = |id: u64| {
+        inputs
+            .iter()
+            .map(|(_, d)| *d)
+            .find(|d| d.id() == id)
+            .unwrap()
+    };
+    let (mut game_in_force, mut status_in_force) = (0, 0);
+    for s in &stamps {
+        if s.side[0].id != game_in_force {
+            game_in_force = s.side[0].id;
+            game_feed.push(games.iter().find(|g| g.1.t_ns == game_in_force).unwrap().1);
+        }
+        if s.side[1].id != status_in_force {
+            status_in_force = s.side[1].id;
+            control_feed.push(
+                statuses
+                    .iter()
+                    .find(|c| c.1.t_ns == status_in_force)
+                    .unwrap()
+                    .1,
+            );
+        }
+        let used = replay_wake(&mut replayed, s, Some((by_id(s.main.id), s.main.skipped)));
+        assert_eq!(used, *s, "the replay used what the stamp names");
+    }
+    assert_eq!(second.items(), first.items());
+
+    // A stage fed another game state (stopped, not in play) diverges: other commands.
+    let third = Captured::default();
+    let stopped = Feed::default();
+    stopped.push(GameState {
+        t_ns: 50 * MS,
+        phase: GamePhase::Stop as u8,
+        ..GameState::default()
+    });
+    let mut other = stage_on(Box::new(stopped), Box::new(control_feed.clone()), &third);
+    for s in &stamps {
+        replay_wake(&mut other, s, Some((by_id(s.main.id), s.main.skipped)));
+    }
+    assert_eq!(third.items().len(), 120);
+    assert_ne!(third.items(), first.items());
+}

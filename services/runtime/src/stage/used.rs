@@ -130,8 +130,9 @@ where
     let mut used = Used { rec: *rec };
     let tick = (rec.flags & StageInputs::TICK != 0).then_some((rec.tick_ns, rec.tick_late_ns));
     let latched = rec.flags & StageInputs::LATCHED != 0;
+    // What is in force (side ids, inputs in use) carries over as recorded; this wake-up's
+    // counts start afresh.
     used.begin(rec.wake_ns, tick, latched);
-    used.rec.inputs = 0;
     used.rec.seq = rec.seq.saturating_sub(1);
     if let Some((item, skipped)) = &input {
         used.main(item.id(), *skipped);
