@@ -348,3 +348,47 @@ pub struct FieldSimReport {
     /// Our robots simulated here.
     pub robots: Vec<RobotReport>,
 }
+
+/// One channel of the recorder's exit report.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RecordedChannel {
+    /// The topic: the iceoryx2 service recorded (`soccer/robot/2/link`).
+    pub topic: String,
+    /// Messages written to the file.
+    pub messages: u64,
+    /// Bytes of message data written (CDR, header included).
+    pub bytes: u64,
+    /// Messages received but not written: the recorder's queue (or its pool of frame
+    /// buffers) was full.
+    pub dropped: u64,
+}
+
+/// The recorder's exit report (`soccer run --record FILE.mcap`).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct RecorderReport {
+    /// The MCAP file.
+    pub file: String,
+    /// Every channel, in the file's channel order.
+    pub channels: Vec<RecordedChannel>,
+    /// Messages written, all channels.
+    pub messages: u64,
+    /// Messages dropped, all channels.
+    pub dropped: u64,
+    /// The file's size at the end.
+    pub file_bytes: u64,
+    /// The file was finished: summary section, footer and end magic written.
+    pub finished: bool,
+    /// Why writing stopped early, if it did (the file then ends at its last whole record).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub write_error: Option<String>,
+    /// Camera frames seen (recorded or not; every N-th is recorded).
+    pub frames_seen: u64,
+    /// Gaps in the stage input stamps' `seq` (a message lost before the recorder received
+    /// it: its subscriber's buffer overflowed).
+    pub stage_input_gaps: u64,
+    /// The receive loop.
+    #[serde(rename = "loop")]
+    pub loop_stats: LoopStats,
+    /// Failed receives.
+    pub port_errors: u64,
+}

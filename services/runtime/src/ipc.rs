@@ -7,6 +7,8 @@
 //!   ([`Subscriber::wait`]) instead of polling.
 //! * [`FramePublisher`] / [`FrameSubscriber`]: camera frames as a loaned `[u8]` slice with a
 //!   [`FrameHeader`] user header, zero-copy.
+//! * [`QuietSubscriber`] / [`QuietFrameSubscriber`]: the same without a listener, for a poller
+//!   that must cost the publishers nothing (the recorder).
 //! * [`Server`] / [`Client`]: request-response of fixed-size payloads. The server polls
 //!   ([`Server::next_request`], never blocks) from inside a loop and answers each
 //!   [`ActiveRequest`]; the client sends one request and waits for its answer
@@ -25,6 +27,9 @@ use iceoryx2::sample::Sample;
 use shared_types::FrameHeader;
 
 use crate::stack_service::Service as StackService;
+
+mod quiet;
+pub use quiet::{QuietFrameSubscriber, QuietSubscriber};
 
 /// The bound of every payload type (iceoryx2's), for code generic over the ports' payload.
 pub use iceoryx2::prelude::ZeroCopySend;
@@ -462,7 +467,7 @@ impl Ipc {
             .user_header::<FrameHeader>()
             .max_publishers(2)
             .max_subscribers(4)
-            .subscriber_max_buffer_size(2)
+            .subscriber_max_buffer_size(quiet::FRAME_BUFFER)
             .subscriber_max_borrowed_samples(2)
             .history_size(0)
             .enable_safe_overflow(true)
@@ -500,7 +505,7 @@ impl Ipc {
         let port = self
             .frame_service(name)?
             .subscriber_builder()
-            .buffer_size(2)
+            .buffer_size(quiet::FRAME_BUFFER)
             .create()
             .map_err(|e| port_error(name, e))?;
         let listener = self.listener(name, Qos::STREAM)?;

@@ -17,6 +17,8 @@ pub const WARM_UP_NS: u64 = 3_000_000_000;
 pub struct Context {
     /// The validated config.
     pub config: StackConfig,
+    /// The file it was read from (`--config`).
+    pub config_file: PathBuf,
     /// The run's output folder.
     pub out: PathBuf,
     /// `--robot`, for per-robot services.
@@ -39,13 +41,51 @@ pub fn main<R: serde::Serialize>(
     about: &'static str,
     body: impl FnOnce(&Context) -> Result<R, Box<dyn std::error::Error>>,
 ) -> ! {
+    main_with_args(base_name, about, |ctx: &Context, NoArgs {}| body(ctx))
+}
+
+/// No arguments beyond [`ServiceArgs`].
+#[derive(Debug, clap::Args)]
+pub struct NoArgs {}
+
+/// [`ServiceArgs`] and a service's own arguments `A`, parsed from one command line.
+struct WithArgs<A> {
+    common: ServiceArgs,
+    extra: A,
+}
+
+impl<A: clap::FromArgMatches> clap::FromArgMatches for WithArgs<A> {
+    fn from_arg_matches(m: &clap::ArgMatches) -> Result<Self, clap::Error> {
+        Ok(WithArgs {
+            common: ServiceArgs::from_arg_matches(m)?,
+            extra: A::from_arg_matches(m)?,
+        })
+    }
+    fn update_from_arg_matches(&mut self, m: &clap::ArgMatches) -> Result<(), clap::Error> {
+        self.common.update_from_arg_matches(m)?;
+        self.extra.update_from_arg_matches(m)
+    }
+}
+
+/// [`main`] for a service with arguments of its own (`A`, beside [`ServiceArgs`]): `body`
+/// gets them too.
+pub fn main_with_args<A: clap::Args, R: serde::Serialize>(
+    base_name: &'static str,
+    about: &'static str,
+    body: impl FnOnce(&Context, A) -> Result<R, Box<dyn std::error::Error>>,
+) -> ! {
     // Before anything is created: every file of the stack is owner-only.
     crate::security::set_private_umask();
-    let command = <ServiceArgs as clap::CommandFactory>::command()
-        .name(base_name)
-        .bin_name(base_name)
-        .about(about);
-    let args: ServiceArgs = crate::args::parse_or_exit_as(command);
+    let command = A::augment_args(
+        <ServiceArgs as clap::CommandFactory>::command()
+            .name(base_name)
+            .bin_name(base_name)
+            .about(about),
+    );
+    let WithArgs {
+        common: args,
+        extra,
+    } = crate::args::parse_or_exit_as(command);
     let name = match args.robot {
         Some(id) => format!("{base_name}-{id}"),
         None => base_name.to_string(),
@@ -78,6 +118,7 @@ pub fn main<R: serde::Serialize>(
     crate::signals::install();
     let ctx = Context {
         config,
+        config_file: args.config.clone(),
         out: args.out,
         robot: args.robot,
         name,
@@ -92,7 +133,7 @@ pub fn main<R: serde::Serialize>(
         })
         .map_err(|e| log::warn!("no room held for its report: {e}"))
         .ok();
-    let result = body(&ctx);
+    let result = body(&ctx, extra);
     crate::alloc::end_steady();
     let (code, body, error) = match result {
         Ok(v) => (0, Some(v), None),
@@ -173,6 +214,16 @@ impl WarmUp {
             next_check_ns: 0,
             own_file: Some(ready_file(&ctx.out, &ctx.name)),
             stack_file: ctx.out.join("proc").join(STACK_READY),
+        }
+    }
+
+    /// The warm-up of a process that is not one of the stack's services (the recorder):
+    /// the same steady-state rule, but it writes no readiness file, which the launcher
+    /// neither waits for nor removes.
+    pub fn without_ready_file(ctx: &Context, started_ns: u64) -> WarmUp {
+        WarmUp {
+            own_file: None,
+            ..WarmUp::new(ctx, started_ns)
         }
     }
 

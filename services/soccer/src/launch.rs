@@ -30,6 +30,8 @@ pub struct RunArgs {
     pub out: Option<PathBuf>,
     /// Prefix override.
     pub prefix: Option<String>,
+    /// `--record FILE.mcap` (checked by [`crate::record::check_args`]).
+    pub record: Option<crate::record::RecordArgs>,
 }
 
 /// Runs `soccer run`; returns the exit code.
@@ -224,14 +226,29 @@ fn run(config: &StackConfig, args: &RunArgs) -> anyhow::Result<i32> {
     let mut stack = new_stack(config, &prepared)?;
     // Subscribed before any service starts, and closed after they stop (crate::relay).
     let relay = crate::relay::Relay::start(config)?;
+    // The recorder too: spawned and ready before any service, stopped after all of them.
+    let mut recorder = match &args.record {
+        None => None,
+        Some(r) => {
+            match crate::record::Recorder::start(&bin_dir()?, &prepared.config_file, &out, r) {
+                Ok(rec) => Some(rec),
+                Err(e) => {
+                    drop(relay);
+                    remove_resources(&prepared.prefix);
+                    return Err(e);
+                }
+            }
+        }
+    };
     let started = monotonic_ns();
-    let result = supervise(config, args, &out, &mut stack);
+    let result = supervise(config, args, &out, &mut stack, recorder.as_mut());
     // The stop began when Ctrl-C (or SIGTERM) arrived, or now at the end of the duration.
     let since = match runtime::signals::requested_at_ns() {
         0 => monotonic_ns(),
         t => t,
     };
     let stop = stack.stop_all(since);
+    let recording = recorder.as_mut().map(|r| r.stop(&out));
     drop(relay);
     let wall_s = (monotonic_ns() - started) as f64 * 1e-9;
     let (removed, leftover) = remove_resources(&prepared.prefix);
@@ -256,6 +273,7 @@ fn run(config: &StackConfig, args: &RunArgs) -> anyhow::Result<i32> {
             iceoryx2_files_removed: removed,
             iceoryx2_files_left: leftover,
             events_log_error: stack.events_log_error.clone(),
+            recording,
         },
         prepared.reserve.as_mut(),
     )?;
@@ -287,6 +305,7 @@ fn supervise(
     args: &RunArgs,
     out: &Path,
     stack: &mut Stack,
+    mut recorder: Option<&mut crate::record::Recorder>,
 ) -> anyhow::Result<SuperviseResult> {
     let ipc = Ipc::new(&config.stack.prefix, "soccer")?;
     // The evaluator's inputs: created before the services so no frame is missed.
@@ -337,6 +356,9 @@ fn supervise(
             outcome.failed = Some(why);
             break;
         }
+        if let Some(r) = recorder.as_deref_mut() {
+            r.check();
+        }
         if notifier.enabled() {
             if let Ok(Some((c, _))) = control_sub.latest() {
                 last_control = Some(c);
@@ -361,6 +383,9 @@ fn supervise(
     // The steady state of every service ends before anyone leaves (while this process
     // still holds its ports, too).
     stack.signal_all(runtime::signals::STACK_STOPPING);
+    if let Some(r) = recorder {
+        r.signal(runtime::signals::STACK_STOPPING);
+    }
     // Drain what is left in the buffers.
     while let Ok(Some(t)) = truth_sub.next() {
         evaluator.add_truth(t);

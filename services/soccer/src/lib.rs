@@ -17,6 +17,7 @@ pub mod faults;
 pub mod iox2_config;
 pub mod latency_report;
 pub mod launch;
+pub mod record;
 pub mod relay;
 pub mod summary;
 pub mod supervisor;

@@ -39,6 +39,12 @@ enum Command {
         /// trace (overrides SOCCER_LOG).
         #[arg(long, value_name = "LEVEL", value_parser = runtime::logger::parse_level_arg)]
         log: Option<log::LevelFilter>,
+        /// Record every service's messages to this MCAP file (open it in Foxglove).
+        #[arg(long, value_name = "FILE.mcap")]
+        record: Option<PathBuf>,
+        /// With --record: also record every N-th camera frame (as sensor_msgs/Image).
+        #[arg(long, value_name = "N")]
+        record_frames: Option<u32>,
     },
     /// Attach to a running stack and show rates, hop latency, loop overruns, links and the
     /// score, refreshed each second (q or Ctrl-C quits).
@@ -168,6 +174,8 @@ fn main() {
             out,
             prefix,
             log,
+            record,
+            record_frames,
         } => {
             // Every service gets the launcher's level (the supervisor sets it in each one's
             // environment).
@@ -176,14 +184,22 @@ fn main() {
             }
             let [(soccer_var, soccer_level), (iox2_var, iox2_level)] = runtime::logger::child_env();
             log::debug!("every service gets {soccer_var}={soccer_level} {iox2_var}={iox2_level}");
-            match check_run_dirs(&config, prefix.as_ref()) {
-                Err(code) => code,
-                Ok(()) => soccer::launch::run_command(soccer::launch::RunArgs {
+            match (
+                soccer::record::check_args(record.as_deref(), record_frames),
+                check_run_dirs(&config, prefix.as_ref()),
+            ) {
+                (Err(e), _) => {
+                    log::error!("{e}");
+                    runtime::config::EXIT_BAD_CONFIG
+                }
+                (_, Err(code)) => code,
+                (Ok(record), Ok(())) => soccer::launch::run_command(soccer::launch::RunArgs {
                     config,
                     duration_s: duration,
                     opponent,
                     out,
                     prefix,
+                    record,
                 }),
             }
         }

@@ -41,6 +41,8 @@ pub struct Inputs<'a> {
     pub iceoryx2_files_left: usize,
     /// Why the supervisor's event log stopped, if it did.
     pub events_log_error: Option<String>,
+    /// The recording (`soccer run --record`), if there was one.
+    pub recording: Option<RecordSummary>,
 }
 
 /// `summary.json`.
@@ -91,6 +93,9 @@ pub struct Summary {
     /// Each periodic loop's lateness (absent with `latency_us`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub loops: Option<BTreeMap<String, LoopSummary>>,
+    /// The MCAP recording (absent without `--record`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub recording: Option<RecordSummary>,
     /// What the run could not write (a full disk): one line per file or log, naming it and
     /// saying why. Absent when everything was written; any entry makes `soccer run` exit 1.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
@@ -197,6 +202,28 @@ pub struct CoordinatedOmission {
     pub tags: Vec<String>,
     /// The caller declared every value corrected.
     pub declared_by_caller: bool,
+}
+
+/// The MCAP recording of a run (`soccer run --record FILE.mcap`).
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RecordSummary {
+    /// The file.
+    pub file: String,
+    /// Messages written, by topic (every channel, 0 included).
+    pub channels: BTreeMap<String, u64>,
+    /// Messages written, all channels.
+    pub messages: u64,
+    /// Messages the recorder received but could not queue (its queue was full).
+    pub dropped: u64,
+    /// The file was finished (summary and footer written).
+    pub finished: bool,
+    /// The file's size.
+    pub file_bytes: u64,
+    /// The recorder's exit code (`null`: never reaped).
+    pub exit_code: Option<i32>,
+    /// Why the recording ended early or is not whole, if it did or is not.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ended: Option<String>,
 }
 
 /// What the logs held.
@@ -377,6 +404,7 @@ pub fn build(i: Inputs<'_>) -> Summary {
         }),
         latency_us: None,
         loops: None,
+        recording: i.recording,
         unwritten,
     }
 }
@@ -426,6 +454,21 @@ pub fn print(s: &Summary, out: &Path) {
         );
     }
     println!("safety violations: {}", s.safety_violations);
+    if let Some(r) = &s.recording {
+        println!(
+            "recording: {} messages on {} channels, {} dropped, {:.1} MB, {} ({})",
+            r.messages,
+            r.channels.len(),
+            r.dropped,
+            r.file_bytes as f64 / 1e6,
+            if r.finished {
+                "finished"
+            } else {
+                "NOT FINISHED"
+            },
+            r.file
+        );
+    }
     if let Some(ms) = s.stop_ms {
         println!("stopped in {ms:.0} ms");
     }

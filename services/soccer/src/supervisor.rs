@@ -246,6 +246,62 @@ pub fn service_list(config: &StackConfig) -> Vec<Service> {
     list
 }
 
+/// The command that starts the binary `exe` as a child of the launcher named `name`: with
+/// `--config` and `--out`, no stdin, stdout and stderr appended to `DIR/logs/<name>.log`, in
+/// its own process group, told the launcher's pid and log levels, and with SIGCONT as its
+/// parent-death signal.
+pub fn child_command(
+    exe: &Path,
+    config_file: &Path,
+    out: &Path,
+    name: &str,
+) -> anyhow::Result<Command> {
+    if !exe.exists() {
+        bail!(
+            "{} is missing: build the whole workspace first (cargo build --release --workspace)",
+            exe.display()
+        );
+    }
+    let log_dir = out.join("logs");
+    runtime::report::create_private_dir(&log_dir)?;
+    let log = fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(log_dir.join(format!("{name}.log")))?;
+    let mut cmd = Command::new(exe);
+    cmd.arg("--config")
+        .arg(config_file)
+        .arg("--out")
+        .arg(out)
+        .stdin(Stdio::null())
+        .stdout(log.try_clone()?)
+        .stderr(log)
+        .process_group(0);
+    // A child must not outlive the launcher, even a SIGSTOPped one: if soccer dies (even
+    // by kill -9), the kernel sends the child SIGCONT, which resumes it, and its handler
+    // sees its parent gone and stops as on Ctrl-C (runtime::signals).
+    let parent = std::process::id() as libc::pid_t;
+    cmd.env(runtime::signals::LAUNCHER_PID_ENV, parent.to_string())
+        .envs(runtime::logger::child_env());
+    for var in crate::systemd::NOTIFY_ENV {
+        cmd.env_remove(var);
+    }
+    // SAFETY: prctl, getppid and _exit are async-signal-safe; nothing is allocated.
+    unsafe {
+        cmd.pre_exec(move || {
+            libc::prctl(
+                libc::PR_SET_PDEATHSIG,
+                runtime::signals::LAUNCHER_DIED as libc::c_ulong,
+            );
+            if libc::getppid() != parent {
+                libc::_exit(1);
+            }
+            Ok(())
+        });
+    }
+    Ok(cmd)
+}
+
 impl Service {
     fn new(name: &str, binary: &'static str, robot: Option<u8>) -> Service {
         Service {
@@ -267,51 +323,9 @@ impl Service {
 
     fn spawn(&mut self, bin_dir: &Path, config_file: &Path, out: &Path) -> anyhow::Result<()> {
         let exe = bin_dir.join(self.binary);
-        if !exe.exists() {
-            bail!(
-                "{} is missing: build the whole workspace first (cargo build --release --workspace)",
-                exe.display()
-            );
-        }
-        let log_dir = out.join("logs");
-        runtime::report::create_private_dir(&log_dir)?;
-        let log = fs::OpenOptions::new()
-            .create(true)
-            .append(true)
-            .open(log_dir.join(format!("{}.log", self.name)))?;
-        let mut cmd = Command::new(&exe);
-        cmd.arg("--config")
-            .arg(config_file)
-            .arg("--out")
-            .arg(out)
-            .stdin(Stdio::null())
-            .stdout(log.try_clone()?)
-            .stderr(log)
-            .process_group(0);
+        let mut cmd = child_command(&exe, config_file, out, &self.name)?;
         if let Some(id) = self.robot {
             cmd.arg("--robot").arg(id.to_string());
-        }
-        // A child must not outlive the launcher, even a SIGSTOPped one: if soccer dies (even
-        // by kill -9), the kernel sends the child SIGCONT, which resumes it, and its handler
-        // sees its parent gone and stops as on Ctrl-C (runtime::signals).
-        let parent = std::process::id() as libc::pid_t;
-        cmd.env(runtime::signals::LAUNCHER_PID_ENV, parent.to_string())
-            .envs(runtime::logger::child_env());
-        for var in crate::systemd::NOTIFY_ENV {
-            cmd.env_remove(var);
-        }
-        // SAFETY: prctl, getppid and _exit are async-signal-safe; nothing is allocated.
-        unsafe {
-            cmd.pre_exec(move || {
-                libc::prctl(
-                    libc::PR_SET_PDEATHSIG,
-                    runtime::signals::LAUNCHER_DIED as libc::c_ulong,
-                );
-                if libc::getppid() != parent {
-                    libc::_exit(1);
-                }
-                Ok(())
-            });
         }
         let child = cmd
             .spawn()
