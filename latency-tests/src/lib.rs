@@ -25,6 +25,7 @@ pub fn soccer_bin() -> PathBuf {
         "strategy",
         "control",
         "srp-tx",
+        "recorder",
     ] {
         assert!(
             dir.join(name).exists(),

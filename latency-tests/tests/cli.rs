@@ -8,7 +8,7 @@ use std::process::{Command, Output};
 use latency_tests::{bin_dir, soccer_bin, workspace_root};
 
 /// Each service binary and its crate's description, its `--help` line.
-const SERVICES: [(&str, &str); 5] = [
+const SERVICES: [(&str, &str); 6] = [
     (
         "field-sim",
         "The world: physics, referee, opponents, camera, robot firmware.",
@@ -28,6 +28,10 @@ const SERVICES: [(&str, &str); 5] = [
     (
         "srp-tx",
         "One SRP transmitter per robot: links, connection state, slots.",
+    ),
+    (
+        "recorder",
+        "Records the stack's messages to an MCAP file (CDR, ros2msg schemas) and reads recordings back.",
     ),
 ];
 

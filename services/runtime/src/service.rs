@@ -76,12 +76,11 @@ pub fn main_with_args<A: clap::Args, R: serde::Serialize>(
 ) -> ! {
     // Before anything is created: every file of the stack is owner-only.
     crate::security::set_private_umask();
-    let command = A::augment_args(
-        <ServiceArgs as clap::CommandFactory>::command()
-            .name(base_name)
-            .bin_name(base_name)
-            .about(about),
-    );
+    // The name and `--help` line last: `A`'s own doc comment would replace them.
+    let command = A::augment_args(<ServiceArgs as clap::CommandFactory>::command())
+        .name(base_name)
+        .bin_name(base_name)
+        .about(about);
     let WithArgs {
         common: args,
         extra,

@@ -296,3 +296,40 @@ pub fn summarize(
     }
     s
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn record_frames_needs_record_and_at_least_one() {
+        assert!(check_args(None, None).unwrap().is_none());
+        assert_eq!(
+            check_args(None, Some(3)).unwrap_err(),
+            "--record-frames needs --record FILE.mcap"
+        );
+        let e = check_args(Some(Path::new("f.mcap")), Some(0)).unwrap_err();
+        assert!(
+            e.starts_with("--record-frames 0: must be at least 1"),
+            "{e}"
+        );
+        let e = check_args(Some(Path::new("/no/such/folder/f.mcap")), None).unwrap_err();
+        assert_eq!(
+            e,
+            "--record /no/such/folder/f.mcap: folder /no/such/folder does not exist"
+        );
+        let dir = tempfile::tempdir().unwrap();
+        assert!(check_args(Some(dir.path()), None)
+            .unwrap_err()
+            .ends_with("is a folder"));
+        let r = check_args(Some(&dir.path().join("f.mcap")), Some(6))
+            .unwrap()
+            .unwrap();
+        assert_eq!(r.frames_every, 6);
+        assert!(r.file.is_absolute());
+        let r = check_args(Some(Path::new("f.mcap")), None)
+            .unwrap()
+            .unwrap();
+        assert_eq!((r.frames_every, r.file.is_absolute()), (0, true));
+    }
+}

@@ -331,6 +331,13 @@ pub fn build(i: Inputs<'_>) -> Summary {
                 crate::supervisor::EVENTS_FILE
             )
         }))
+        .chain(i.recording.as_ref().filter(|r| !r.finished).map(|r| {
+            format!(
+                "{}: not finished ({}); it holds every whole record written",
+                r.file,
+                r.ended.as_deref().unwrap_or("no reason known")
+            )
+        }))
         .collect();
     let score = match &sim {
         Some(s) => s.score,
