@@ -82,7 +82,7 @@ fn a_recorded_match_replays_bit_for_bit_and_a_changed_strategy_parameter_is_a_di
         assert_eq!(s["diverged"], 0, "{s:#}");
         assert!(s["stopped"].is_null(), "{s:#}");
     }
-    // 20 s at 60 frames/s: a team command per frame; a robot command and a status per 5 ms.
+    // 20 s at 60 frames/s: a team command per frame, and a robot command for each.
     let team = topic(&r, "soccer/strategy/team_command");
     assert!(team["compared"].as_u64().unwrap() > 900, "{team:#}");
     for t in r["topics"].as_array().unwrap() {
@@ -91,7 +91,10 @@ fn a_recorded_match_replays_bit_for_bit_and_a_changed_strategy_parameter_is_a_di
         assert!(t["compared"].as_u64().unwrap() > 0, "{t:#}");
     }
     let robot = topic(&r, "soccer/robot/0/command");
-    assert!(robot["compared"].as_u64().unwrap() > 2000, "{robot:#}");
+    assert!(
+        robot["compared"].as_u64().unwrap() >= team["compared"].as_u64().unwrap(),
+        "{robot:#}"
+    );
     assert!(r["first_difference"].is_null(), "{r:#}");
     assert!(printed.contains("identical"), "{printed}");
 
@@ -118,7 +121,7 @@ fn a_recorded_match_replays_bit_for_bit_and_a_changed_strategy_parameter_is_a_di
     assert_eq!(first["topic"], "soccer/strategy/team_command", "{r:#}");
     assert_ne!(first["recorded"], first["replayed"], "{first:#}");
     assert!(!first["field"].as_str().unwrap().is_empty(), "{first:#}");
-    assert!(printed.contains("first difference"), "{printed}");
+    assert!(printed.contains("differ; the first:"), "{printed}");
     // Control replays on the recorded team commands: its own commands do not change.
     let robot = topic(&r, "soccer/robot/0/command");
     assert_eq!(robot["different"], 0, "{robot:#}");

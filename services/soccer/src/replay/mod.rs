@@ -47,7 +47,8 @@ pub struct Report {
     pub finished: bool,
     /// Where and why the recording ended, if it was cut off.
     pub ended: Option<String>,
-    /// Messages read.
+    /// Messages read of the topics the replay uses (camera frames, ground truth and
+    /// telemetry are not read).
     pub messages: u64,
     /// Per stage: wake-ups replayed, instances, divergences, why it stopped early.
     pub stages: Vec<StageResult>,
@@ -180,12 +181,10 @@ pub fn replay(args: &ReplayArgs, recording: &recorder::Recording, cfg: &StackCon
             .map_or("recorded".into(), |p| p.display().to_string()),
         finished,
         ended: (!finished).then(|| {
-            format!(
-                "after {} whole messages, at byte {}: {}",
-                end.messages,
-                end.offset,
-                end.reason.as_deref().unwrap_or("no summary")
-            )
+            let why = end.reason.clone().unwrap_or_else(|| {
+                format!("no summary after byte {}: the recorder did not finish", end.offset)
+            });
+            format!("after {} whole messages: {why}", end.messages)
         }),
         messages: recording.messages.len() as u64,
         stages: replayed
@@ -263,7 +262,7 @@ fn tempfile_dir() -> std::io::Result<PathBuf> {
 /// Prints the report: per stage and topic one line, then the verdict.
 pub fn print(r: &Report) {
     println!(
-        "replay of {} ({} messages, {}) under the {} config",
+        "replay of {} ({} messages of strategy's and control's topics, {}) under the {} config",
         r.file.display(),
         r.messages,
         if r.finished { "finished" } else { "cut off" },
@@ -294,9 +293,16 @@ pub fn print(r: &Report) {
             t.topic, t.recorded, t.replayed, t.compared, t.identical, t.different
         );
     }
+    let changed = r.config != "recorded";
     match &r.first_difference {
-        None if r.identical() => println!("identical: every message compared is the recorded one, bit for bit"),
+        None if r.identical() => {
+            println!("identical: every message compared is the recorded one, bit for bit")
+        }
         None => println!("different: a stage used other inputs than in the match"),
+        Some(d) if changed => {
+            let n: usize = r.topics.iter().map(|t| t.different).sum();
+            println!("under the changed config {n} messages differ; the first: {d}")
+        }
         Some(d) => println!("first difference: {d}"),
     }
 }
