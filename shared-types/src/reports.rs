@@ -391,4 +391,6 @@ pub struct RecorderReport {
     pub loop_stats: LoopStats,
     /// Failed receives.
     pub port_errors: u64,
+    /// CPU time the whole process used (both threads), user and system, ms.
+    pub cpu_ms: f64,
 }

@@ -408,5 +408,16 @@ pub fn run(ctx: &Context, args: Args) -> Result<RecorderReport, Box<dyn std::err
         stage_input_gaps: gaps,
         loop_stats: tick.stats(),
         port_errors,
+        cpu_ms: cpu_ms(),
     })
+}
+
+/// CPU time of this process so far (every thread), user and system, ms.
+fn cpu_ms() -> f64 {
+    // SAFETY: getrusage fills the zeroed struct it is given.
+    let mut u: libc::rusage = unsafe { std::mem::zeroed() };
+    // SAFETY: as above; RUSAGE_SELF always exists.
+    unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut u) };
+    let ms = |t: libc::timeval| t.tv_sec as f64 * 1e3 + t.tv_usec as f64 * 1e-3;
+    ms(u.ru_utime) + ms(u.ru_stime)
 }
