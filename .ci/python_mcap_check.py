@@ -134,14 +134,16 @@ def main():
         check(soccer.get("team_size") == str(summary["team_size"]), f"metadata team size {soccer.get('team_size')}")
         names = [att.name for att in reader.iter_attachments()]
         check("stack.toml" in names, f"attachments {names}: no stack.toml")
-        print(f"mcap check: {sum(counts.values())} messages on {len(by_id)} channels decoded; "
-              f"{dict(sorted(counts.items()))}")
+        print(f"mcap check: {sum(counts.values())} messages on {len(by_id)} channels read, "
+              f"{sum(counts.values()) - decode_errors} decoded; {dict(sorted(counts.items()))}")
     return report(failures)
 
 
-def report(failures):
-    for f in failures:
+def report(failures, shown=20):
+    for f in failures[:shown]:
         print(f"FAIL: {f}", file=sys.stderr)
+    if len(failures) > shown:
+        print(f"FAIL: ... and {len(failures) - shown} more", file=sys.stderr)
     return 1 if failures else 0
 
 
