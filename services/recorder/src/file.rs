@@ -56,7 +56,7 @@ pub fn realtime_offset_ns() -> (i64, u64) {
         };
         // SAFETY: a valid, writable timespec; both clocks exist on Linux.
         unsafe { libc::clock_gettime(clock, &mut ts) };
-        ts.tv_sec as i64 * 1_000_000_000 + ts.tv_nsec as i64
+        ts.tv_sec * 1_000_000_000 + ts.tv_nsec
     };
     let mut best = (i64::MAX, 0i64, 0i64);
     for _ in 0..5 {

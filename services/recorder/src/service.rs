@@ -74,6 +74,9 @@ struct FrameSlot {
     len: usize,
 }
 
+// A message is a fixed slot in place, on purpose: the queue's memory is allocated once at
+// start, and boxing the slot would allocate per message.
+#[allow(clippy::large_enum_variant)]
 enum Item {
     Msg(Slot),
     Frame(FrameSlot),

@@ -35,22 +35,28 @@ fn write(path: &Path, finish: bool) -> (Vec<channels::Spec>, Vec<(String, Vec<u8
     for i in 0..40u32 {
         let (topic, data) = match i % 3 {
             0 => {
-                let mut c = RobotCommand::default();
-                c.robot_id = 2;
-                c.left_mm_s = i as f32 * 1.5;
+                let mut c = RobotCommand {
+                    robot_id: 2,
+                    left_mm_s: i as f32 * 1.5,
+                    ..Default::default()
+                };
                 c.stamp.publish_ns = 1_000 + u64::from(i);
                 ("soccer/robot/2/command", encode(&c))
             }
             1 => {
-                let mut g = GameState::default();
-                g.t_ns = 1_000 + u64::from(i);
-                g.score_us = i;
+                let g = GameState {
+                    t_ns: 1_000 + u64::from(i),
+                    score_us: i,
+                    ..Default::default()
+                };
                 ("soccer/referee/game_state", encode(&g))
             }
             _ => {
-                let mut l = LinkStatus::default();
-                l.t_ns = 1_000 + u64::from(i);
-                l.robot_id = 4;
+                let l = LinkStatus {
+                    t_ns: 1_000 + u64::from(i),
+                    robot_id: 4,
+                    ..Default::default()
+                };
                 ("soccer/robot/4/link", encode(&l))
             }
         };
