@@ -34,4 +34,5 @@ if ! "$soccer" run --prefix "$prefix" --duration "$duration" --opponent still --
     exit 1
 fi
 grep '^recording:' "$work/run.log"
-"$py" .ci/python_mcap_check.py --mcap "$work/run.mcap" --summary "$work/run/summary.json"
+"$py" .ci/python_mcap_check.py --mcap "$work/run.mcap" --summary "$work/run/summary.json" \
+    --control "$work/run/proc/control.json"

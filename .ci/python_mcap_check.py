@@ -12,6 +12,8 @@ independent reader of the file, its schemas and its CDR:
   log time is the publish time it carries (`stamp.publish_ns`, `t_ns`, `capture_ns`), the
   ground truth's team size is the summary's, camera frames are rgb8 with `height * step`
   bytes, the game's last score is the summary's;
+* with `--control DIR/proc/control.json`: a control status for every tick control counted
+  (nothing lost on the way, even before the recorder's queue);
 * the `soccer` metadata names the run's prefix and team size, and the config is attached.
 
 Exit code 0 if all hold; otherwise every failure, one line each, and 1.
@@ -48,6 +50,7 @@ def main():
     p = argparse.ArgumentParser()
     p.add_argument("--mcap", required=True)
     p.add_argument("--summary", required=True)
+    p.add_argument("--control", help="control's exit report: a status recorded per tick")
     a = p.parse_args()
     summary = json.load(open(a.summary))
     rec = summary["recording"]
@@ -122,6 +125,10 @@ def main():
         for topic, n in rec["channels"].items():
             check(counts[topic] == n, f"{topic}: {counts[topic]} messages read, the summary {n}")
         check(sum(counts.values()) == rec["messages"], f"{sum(counts.values())} messages read, the summary {rec['messages']}")
+        if a.control:
+            ticks = sum(json.load(open(a.control))["ticks_by_mode"].values())
+            check(counts["soccer/control/status"] == ticks,
+                  f"{counts['soccer/control/status']} control statuses read, control published {ticks}")
         check(last_game is not None, "no game state")
         if last_game is not None:
             score = summary["score"]

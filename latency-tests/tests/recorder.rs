@@ -196,6 +196,19 @@ fn a_recorded_run_holds_every_message_of_every_channel_and_costs_the_services_no
         .map(|s| r.counts[&s.topic])
         .sum();
     assert_eq!(commands, control["commands_out"].as_u64().unwrap());
+    let statuses: u64 = control["ticks_by_mode"]
+        .as_object()
+        .unwrap()
+        .values()
+        .map(|v| v.as_u64().unwrap())
+        .sum();
+    assert_eq!(
+        r.counts["soccer/control/status"], statuses,
+        "a status per tick"
+    );
+    // The recorder made every service it records, with its longer buffers.
+    let log = std::fs::read_to_string(out.join("logs/recorder.log")).unwrap();
+    assert!(!log.contains("samples only"), "{log}");
     assert_eq!(
         r.attachments[recorder::file::CONFIG_ATTACHMENT],
         std::fs::read(out.join("stack.toml")).unwrap()

@@ -383,6 +383,9 @@ pub struct RecorderReport {
     pub write_error: Option<String>,
     /// Camera frames seen (recorded or not; every N-th is recorded).
     pub frames_seen: u64,
+    /// Camera frames whose numbers were skipped between two seen (a camera-drop fault, or
+    /// frames lost before the recorder received them: the frame service buffers two).
+    pub frames_unseen: u64,
     /// Gaps in the stage input stamps' `seq` (a message lost before the recorder received
     /// it: its subscriber's buffer overflowed).
     pub stage_input_gaps: u64,

@@ -37,6 +37,10 @@ pub const FLUSH_NS: u64 = 100_000_000;
 pub const QUEUE_SLOTS: usize = 8192;
 /// Camera frame buffers.
 pub const FRAME_BUFFERS: usize = 4;
+/// Samples each subscriber buffers: at the stack's fastest service (control's status,
+/// 200 Hz) that is 320 ms of the receive loop not running; a service allows that buffer
+/// because the recorder creates it (it subscribes before anyone else).
+pub const RECEIVE_BUFFER: usize = 64;
 /// Bytes of one queue slot: the largest recorded message (header and struct).
 pub const SLOT_BYTES: usize = 384;
 /// The writer thread's name (exempt from the allocation count).
@@ -93,6 +97,7 @@ struct Queue {
     port_errors: u64,
     gaps: u64,
     frames_seen: u64,
+    frames_unseen: u64,
 }
 
 impl Queue {
@@ -188,6 +193,7 @@ struct Frames {
     channel: u16,
     every: u64,
     sequence: u32,
+    last_frame_no: u64,
 }
 
 impl Source for Frames {
@@ -203,6 +209,10 @@ impl Source for Frames {
             };
             q.frames_seen += 1;
             let header = *sample.user_header();
+            if self.last_frame_no > 0 && header.frame_no > self.last_frame_no + 1 {
+                q.frames_unseen += header.frame_no - self.last_frame_no - 1;
+            }
+            self.last_frame_no = header.frame_no;
             if header.frame_no % self.every != 0 {
                 continue;
             }
@@ -237,8 +247,16 @@ fn typed<T: Debug + Copy + ZeroCopySend + Message + Stamped>(
     channel: u16,
     ctx: &Context,
 ) -> Result<Box<dyn Source>, runtime::ipc::IpcError> {
+    let (sub, buffer) =
+        ipc.quiet_subscriber(&spec.topic, spec.kind.qos(&ctx.config), RECEIVE_BUFFER)?;
+    if buffer < RECEIVE_BUFFER {
+        log::warn!(
+            "{}: a buffer of {buffer} samples only (the service existed before the recorder)",
+            spec.topic
+        );
+    }
     Ok(Box::new(Typed::<T> {
-        sub: ipc.quiet_subscriber(&spec.topic, spec.kind.qos(&ctx.config))?,
+        sub,
         channel,
         sequence: 0,
         last_run: None,
@@ -268,6 +286,7 @@ fn open(
             channel,
             every: u64::from(frames_every.max(1)),
             sequence: 0,
+            last_frame_no: 0,
         })),
     }
 }
@@ -343,6 +362,7 @@ pub fn run(ctx: &Context, args: Args) -> Result<RecorderReport, Box<dyn std::err
         port_errors: 0,
         gaps: 0,
         frames_seen: 0,
+        frames_unseen: 0,
     };
     let mut stdout = std::io::stdout().lock();
     if let Err(e) = writeln!(stdout, "{READY_LINE}").and_then(|()| stdout.flush()) {
@@ -381,6 +401,7 @@ pub fn run(ctx: &Context, args: Args) -> Result<RecorderReport, Box<dyn std::err
         port_errors,
         gaps,
         frames_seen,
+        frames_unseen,
         ..
     } = q;
     drop(tx);
@@ -408,6 +429,7 @@ pub fn run(ctx: &Context, args: Args) -> Result<RecorderReport, Box<dyn std::err
         finished: outcome.finished,
         write_error: outcome.write_error,
         frames_seen,
+        frames_unseen,
         stage_input_gaps: gaps,
         loop_stats: tick.stats(),
         port_errors,

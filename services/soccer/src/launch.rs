@@ -224,22 +224,22 @@ fn run(config: &StackConfig, args: &RunArgs) -> anyhow::Result<i32> {
     let out = args.out.clone().unwrap_or_else(default_out);
     let prepared = prepare(config, &out)?;
     let mut stack = new_stack(config, &prepared)?;
-    // Subscribed before any service starts, and closed after they stop (crate::relay).
-    let relay = crate::relay::Relay::start(config)?;
-    // The recorder too: spawned and ready before any service, stopped after all of them.
+    // The recorder first: spawned and ready before anyone opens the services it records
+    // (it creates them, with its longer buffers), and stopped after every service.
     let mut recorder = match &args.record {
         None => None,
         Some(r) => {
             match crate::record::Recorder::start(&bin_dir()?, &prepared.config_file, &out, r) {
                 Ok(rec) => Some(rec),
                 Err(e) => {
-                    drop(relay);
                     remove_resources(&prepared.prefix);
                     return Err(e);
                 }
             }
         }
     };
+    // Subscribed before any service starts, and closed after they stop (crate::relay).
+    let relay = crate::relay::Relay::start(config)?;
     let started = monotonic_ns();
     let result = supervise(config, args, &out, &mut stack, recorder.as_mut());
     // The stop began when Ctrl-C (or SIGTERM) arrived, or now at the end of the duration.

@@ -5,6 +5,8 @@
 
 use core::fmt::Debug;
 
+use iceoryx2::prelude::PortFactory as _;
+
 use super::{port_error, FrameSample, Ipc, IpcError, PortError, Qos, StackService, ZeroCopySend};
 
 /// Receives `T` by polling; opens no listener, so publishers never notify it.
@@ -37,21 +39,35 @@ impl QuietFrameSubscriber {
 }
 
 impl Ipc {
-    /// A subscriber of `T` on `name` without a listener, with the whole buffer `qos`
-    /// allows: for a poller ([`QuietSubscriber`]). `qos` must be the one the service's
-    /// publishers use: whoever opens a service first creates it with its QoS.
+    /// A subscriber of `T` on `name` without a listener, for a poller
+    /// ([`QuietSubscriber`]), with a buffer of `buffer` samples if it can have one: `qos` is
+    /// the one the service's publishers use (whoever opens a service first creates it), and a
+    /// poller that may be descheduled for a while asks for a longer buffer than theirs. If
+    /// it creates the service, the service then allows that buffer (every other port still
+    /// asks for its own, which is compatible: iceoryx2 only refuses to open a service that
+    /// allows less than a port asks for); if the service exists and allows less, it gets
+    /// the whole buffer the service allows. Returns the subscriber and its buffer.
     pub fn quiet_subscriber<T: Debug + Copy + ZeroCopySend + 'static>(
         &self,
         name: &str,
         qos: Qos,
-    ) -> Result<QuietSubscriber<T>, IpcError> {
-        let port = self
-            .pubsub::<T>(name, qos)?
+        buffer: usize,
+    ) -> Result<(QuietSubscriber<T>, usize), IpcError> {
+        let longer = Qos {
+            buffer: buffer.max(qos.buffer),
+            ..qos
+        };
+        let factory = match self.pubsub::<T>(name, longer) {
+            Ok(f) => f,
+            Err(_) => self.pubsub::<T>(name, qos)?,
+        };
+        let size = factory.static_config().subscriber_max_buffer_size();
+        let port = factory
             .subscriber_builder()
-            .buffer_size(qos.buffer)
+            .buffer_size(size)
             .create()
             .map_err(|e| port_error(name, e))?;
-        Ok(QuietSubscriber { port })
+        Ok((QuietSubscriber { port }, size))
     }
 
     /// A camera-frame subscriber on `name` without a listener ([`QuietFrameSubscriber`]).
