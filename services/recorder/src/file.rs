@@ -14,7 +14,7 @@ use runtime::config::StackConfig;
 use shared_types::reports::RecordedChannel;
 use shared_types::FrameHeader;
 
-use crate::channels::{Kind, Spec};
+use crate::channels::Spec;
 
 /// The MCAP profile of a recording (ROS 2's: CDR messages, ros2msg schemas).
 pub const PROFILE: &str = "ros2";
@@ -347,10 +347,5 @@ impl Recording {
             write_error: self.error,
             file_bytes,
         }
-    }
-
-    /// The kinds of channel this crate writes an Image for.
-    pub fn is_frame(kind: Kind) -> bool {
-        kind == Kind::Frame
     }
 }

@@ -25,8 +25,9 @@ pub const NAME: &str = "recorder";
 /// How long the recorder may take to say it is ready.
 pub const READY_TIMEOUT: Duration = Duration::from_secs(20);
 
-/// How long it may take to finish its file after SIGTERM before it is killed.
-pub const STOP_TIMEOUT: Duration = Duration::from_secs(30);
+/// How long it may take to finish its file after SIGTERM before it is killed (within the
+/// systemd unit's stop timeout, 20 s, with the services' 1.8 s).
+pub const STOP_TIMEOUT: Duration = Duration::from_secs(10);
 
 /// What to record.
 #[derive(Debug, Clone)]
