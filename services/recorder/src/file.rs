@@ -14,7 +14,7 @@ use runtime::config::StackConfig;
 use shared_types::reports::RecordedChannel;
 use shared_types::FrameHeader;
 
-use crate::channels::{Kind, Spec};
+use crate::channels::Spec;
 
 /// The MCAP profile of a recording (ROS 2's: CDR messages, ros2msg schemas).
 pub const PROFILE: &str = "ros2";
@@ -56,7 +56,7 @@ pub fn realtime_offset_ns() -> (i64, u64) {
         };
         // SAFETY: a valid, writable timespec; both clocks exist on Linux.
         unsafe { libc::clock_gettime(clock, &mut ts) };
-        ts.tv_sec as i64 * 1_000_000_000 + ts.tv_nsec as i64
+        ts.tv_sec * 1_000_000_000 + ts.tv_nsec
     };
     let mut best = (i64::MAX, 0i64, 0i64);
     for _ in 0..5 {
@@ -347,10 +347,5 @@ impl Recording {
             write_error: self.error,
             file_bytes,
         }
-    }
-
-    /// The kinds of channel this crate writes an Image for.
-    pub fn is_frame(kind: Kind) -> bool {
-        kind == Kind::Frame
     }
 }
