@@ -48,9 +48,9 @@ fn topic_robot(topic: &str) -> Option<u8> {
 }
 
 /// Channels the stack does not publish on in every run: the emergency stop (nobody pressed
-/// it) and the stage input stamps (until the stage driver publishes them).
+/// it).
 fn may_be_silent(kind: Kind) -> bool {
-    matches!(kind, Kind::EStop | Kind::StageInputs)
+    matches!(kind, Kind::EStop)
 }
 
 #[test]

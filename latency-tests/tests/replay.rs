@@ -183,6 +183,12 @@ fn a_recording_whose_recorder_was_killed_replays_to_its_last_whole_message_and_f
     assert!(ended.contains("byte"), "{r:#}");
     assert!(printed.contains("ends early"), "{printed}");
     assert!(r["first_difference"].is_null(), "{r:#}");
-    assert!(stage(&r, "strategy")["wakeups"].as_u64().unwrap() > 50, "{r:#}");
-    assert!(stage(&r, "control")["wakeups"].as_u64().unwrap() > 100, "{r:#}");
+    assert!(
+        stage(&r, "strategy")["wakeups"].as_u64().unwrap() > 50,
+        "{r:#}"
+    );
+    assert!(
+        stage(&r, "control")["wakeups"].as_u64().unwrap() > 100,
+        "{r:#}"
+    );
 }

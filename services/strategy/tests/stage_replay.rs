@@ -97,9 +97,12 @@ fn a_recorded_sequence_gives_one_command_per_frame_on_the_mock_clock_every_time(
     assert_eq!(run_once(), commands, "a replay is deterministic");
 }
 
+/// Values and their publication times.
+type Timed<T> = Vec<(u64, T)>;
+
 /// The scene's side inputs: the game in play, and control's in-play mask (robot 4 out until
 /// 1 s), each stamped with its publication time (its id).
-fn side_inputs() -> (Vec<(u64, GameState)>, Vec<(u64, ControlStatus)>) {
+fn side_inputs() -> (Timed<GameState>, Timed<ControlStatus>) {
     let game = GameState {
         t_ns: 50 * MS,
         phase: GamePhase::Play as u8,

@@ -82,10 +82,14 @@ pub fn topic(
         }
         r.different += 1;
         if r.first.is_none() {
-            let d = layout.and_then(|l| recorder::first_difference(l, &rec.data, rep));
+            let d = layout.and_then(|l| recorder::first_difference(l, rec.data, rep));
             let (field, recorded, replayed) = match d {
                 Some(d) => (d.path, d.left, d.right),
-                None => ("bytes".into(), format!("{:02x?}", rec.data), format!("{rep:02x?}")),
+                None => (
+                    "bytes".into(),
+                    format!("{:02x?}", rec.data),
+                    format!("{rep:02x?}"),
+                ),
             };
             r.first = Some(Difference {
                 topic: topic.to_string(),

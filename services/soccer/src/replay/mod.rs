@@ -182,7 +182,10 @@ pub fn replay(args: &ReplayArgs, recording: &recorder::Recording, cfg: &StackCon
         finished,
         ended: (!finished).then(|| {
             let why = end.reason.clone().unwrap_or_else(|| {
-                format!("no summary after byte {}: the recorder did not finish", end.offset)
+                format!(
+                    "no summary after byte {}: the recorder did not finish",
+                    end.offset
+                )
             });
             format!("after {} whole messages: {why}", end.messages)
         }),

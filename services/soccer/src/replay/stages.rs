@@ -68,7 +68,10 @@ impl<T: recorder::Message + Identified> Feeding for Side<T> {
 }
 
 /// A side input of a new stage instance: its feeding (nothing in force) and its feed.
-fn side<T: recorder::Message + Identified + 'static>(log: &Log<'_>, topic: &str) -> (Box<dyn Feeding>, Feed<T>) {
+fn side<T: recorder::Message + Identified + 'static>(
+    log: &Log<'_>,
+    topic: &str,
+) -> (Box<dyn Feeding>, Feed<T>) {
     let feed = Feed::default();
     (
         Box::new(Side {
@@ -149,12 +152,10 @@ where
         let input = match (fed, rec.main.taken) {
             (Err(e), _) => Err(e),
             (Ok(()), 0) => Ok(None),
-            (Ok(()), _) => main
-                .by_id(rec.main.id)
-                .map(|v| Some((v, rec.main.skipped))),
+            (Ok(()), _) => main.by_id(rec.main.id).map(|v| Some((v, rec.main.skipped))),
         };
-        let input =
-            input.map_err(|e| format!("{name}'s wake-up {} (at {} ns): {e}", rec.seq, rec.wake_ns))?;
+        let input = input
+            .map_err(|e| format!("{name}'s wake-up {} (at {} ns): {e}", rec.seq, rec.wake_ns))?;
         let used = replay_wake(stage, rec, input);
         r.wakeups += 1;
         if used != *rec {
@@ -204,7 +205,8 @@ pub fn strategy(cfg: &StackConfig, log: &Log) -> Replayed {
 /// Control, on the recorded team commands, game states, emergency stops and link statuses.
 pub fn control(cfg: &StackConfig, log: &Log) -> Replayed {
     let team_size = cfg.game.team_size.min(MAX_TEAM_SIZE);
-    let commands: Vec<Captured<RobotCommand>> = (0..team_size).map(|_| Captured::default()).collect();
+    let commands: Vec<Captured<RobotCommand>> =
+        (0..team_size).map(|_| Captured::default()).collect();
     let status = Captured::<ControlStatus>::default();
     let main = log.topic::<TeamCommand>(names::TEAM_COMMAND);
     let make = || {
