@@ -1,5 +1,5 @@
 //! The recorder process: subscribes to every recorded service before any of them starts
-//! (the launcher waits for its ready line), polls them every millisecond without a
+//! (the launcher waits for its ready line), polls them every 5 ms without a
 //! listener, and copies each sample into a preallocated bounded queue of fixed-size slots
 //! (camera frames into a small pool of preallocated buffers); a writer thread, the only one
 //! that allocates (exempt from the count, like the latency writer), writes the MCAP file.
@@ -29,8 +29,14 @@ use crate::channels::{self, Kind, Stamped};
 use crate::file::{self, Recording};
 use crate::msgs::{encode_into, encoded_len, Message};
 
-/// The receive loop's period.
-pub const POLL_NS: u64 = 1_000_000;
+/// The receive loop's period: each subscriber buffers [`RECEIVE_BUFFER`] samples, 64 times
+/// this at the fastest service, and a camera frame comes every 16.7 ms (the frame service
+/// buffers 2). Every wake-up costs the two cores the control path runs on: at 1 ms the
+/// recorder took 4.6 % of a core.
+pub const POLL_NS: u64 = 5_000_000;
+/// The recorder's nice value: it yields the CPU to the stack it records (its buffers absorb
+/// the wait), and what does not fit is dropped and counted.
+pub const NICE: i32 = 10;
 /// The writer hands its buffer to the file at least this often.
 pub const FLUSH_NS: u64 = 100_000_000;
 /// Messages the queue holds (about 5 s of a 5-robot stack without frames).
@@ -339,6 +345,11 @@ pub fn run(ctx: &Context, args: Args) -> Result<RecorderReport, Box<dyn std::err
     let mut sources = Vec::with_capacity(specs.len());
     for (i, spec) in specs.iter().enumerate() {
         sources.push(open(&ipc, spec, i as u16, ctx, args.frames_every)?);
+    }
+    // Before the writer thread exists, so it inherits it (Linux's nice is per thread).
+    // SAFETY: setpriority on this thread, no pointers.
+    if unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, NICE) } != 0 {
+        log::warn!("cannot lower the recorder's priority to nice {NICE}");
     }
     let (tx, rx) = crossbeam_channel::bounded::<Item>(QUEUE_SLOTS);
     let (free_tx, free_rx) = crossbeam_channel::bounded::<Box<[u8]>>(FRAME_BUFFERS);
