@@ -69,15 +69,21 @@ result = {
 result["p99_ratio"] = result["median"]["recorded"]["p99_us"] / result["median"]["plain"]["p99_us"]
 result["p50_ratio"] = result["median"]["recorded"]["p50_us"] / result["median"]["plain"]["p50_us"]
 json.dump(result, open(os.path.join(out, "record-bench.json"), "w"), indent=2)
-lines = ["| run | end_to_end p50 µs | end_to_end p99 µs | messages | dropped | file MB |", "|---|---:|---:|---:|---:|---:|"]
+# Steady-state allocations of the services (the recorder's own apart); None: never steady.
+def others(r):
+    v = [n for k, n in r["steady_allocs"].items() if k != "recorder"]
+    return "never steady" if None in v else str(sum(v))
+result["services_steady_allocs"] = {f"{r['kind']}-{r['rep']}": others(r) for r in runs}
+lines = ["| run | end_to_end p50 µs | end_to_end p99 µs | services' steady allocs | messages | dropped | file MB |", "|---|---:|---:|---:|---:|---:|---:|"]
 for r in runs:
     extra = (f"{r['messages']} | {r['dropped']} | {r['file_bytes'] / 1e6:.1f}" if r["kind"] == "recorded" else "– | – | –")
-    lines.append(f"| {r['kind']} {r['rep']} | {r['p50_us']:.0f} | {r['p99_us']:.0f} | {extra} |")
+    lines.append(f"| {r['kind']} {r['rep']} | {r['p50_us']:.0f} | {r['p99_us']:.0f} | {others(r)} | {extra} |")
 for k in ("plain", "recorded"):
     m = result["median"][k]
-    lines.append(f"| median {k} | {m['p50_us']:.0f} | {m['p99_us']:.0f} | | | |")
+    lines.append(f"| median {k} | {m['p50_us']:.0f} | {m['p99_us']:.0f} | | | | |")
 lines.append("")
-lines.append(f"recorded / plain: p50 {result['p50_ratio']:.3f}, p99 {result['p99_ratio']:.3f} ({reps} + {reps} runs of {seconds:.0f} s, alternating)")
+within = abs(result["p99_ratio"] - 1) < 0.10
+lines.append(f"recorded / plain: p50 {result['p50_ratio']:.3f}, p99 {result['p99_ratio']:.3f} ({reps} + {reps} runs of {seconds:.0f} s, alternating): p99 {'within' if within else 'NOT within'} 10 %")
 open(os.path.join(out, "record-bench.md"), "w").write("\n".join(lines) + "\n")
 print("\n".join(lines))
 PY
