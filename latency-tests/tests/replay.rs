@@ -23,6 +23,26 @@ fn soccer(args: &[&str]) -> Command {
     c
 }
 
+/// `soccer run` of `seconds` against `basic` under `config`, reporting in `out`, recorded to
+/// `file`.
+fn recorded_run(config: &Path, out: &Path, file: &Path, seconds: &str) -> Command {
+    let mut c = soccer(&[
+        "run",
+        "--duration",
+        seconds,
+        "--opponent",
+        "basic",
+        "--config",
+    ]);
+    c.arg(config)
+        .arg("--out")
+        .arg(out)
+        .arg("--record")
+        .arg(file)
+        .stdout(Stdio::null());
+    c
+}
+
 /// `soccer replay FILE [extra]`: its exit code, its report and its printed lines.
 fn replay(file: &Path, report: &Path, extra: &[&str]) -> (i32, Value, String) {
     let out = soccer(&["replay", &file.display().to_string(), "--report"])
@@ -62,13 +82,7 @@ fn a_recorded_match_replays_bit_for_bit_and_a_changed_strategy_parameter_is_a_di
     let config = isolated_config(&prefix, dir.path());
     let out = dir.path().join("run");
     let file = dir.path().join("match.mcap");
-    let status = soccer(&["run", "--duration", "20", "--opponent", "basic", "--config"])
-        .arg(&config)
-        .arg("--out")
-        .arg(&out)
-        .arg("--record")
-        .arg(&file)
-        .stdout(Stdio::null())
+    let status = recorded_run(&config, &out, &file, "20")
         .status()
         .expect("soccer run");
     assert!(status.success(), "soccer run: {status}");
@@ -148,13 +162,7 @@ fn a_recording_whose_recorder_was_killed_replays_to_its_last_whole_message_and_f
     let config = isolated_config(&prefix, dir.path());
     let out = dir.path().join("run");
     let file = dir.path().join("killed.mcap");
-    let mut run = soccer(&["run", "--duration", "10", "--opponent", "basic", "--config"])
-        .arg(&config)
-        .arg("--out")
-        .arg(&out)
-        .arg("--record")
-        .arg(&file)
-        .stdout(Stdio::null())
+    let mut run = recorded_run(&config, &out, &file, "10")
         .spawn()
         .expect("soccer run");
     // Once the match is under way (the file has grown past its first messages), kill -9.

@@ -6,7 +6,7 @@ use runtime::config::StackConfig;
 use runtime::ipc::Qos;
 use shared_types::services as names;
 use shared_types::{
-    ControlStatus, Detections, EStop, GameState, GroundTruth, LinkStatus, RobotCommand,
+    ControlStatus, Detections, EStop, GameState, GroundTruth, Identified, LinkStatus, RobotCommand,
     SimTelemetry, StageInputs, TeamCommand,
 };
 
@@ -27,28 +27,29 @@ pub trait Stamped {
     }
 }
 
+// The publish time a payload carries is its id within its service (`Identified`, one
+// mapping for the recorder and the replay).
 macro_rules! stamped {
-    ($($t:ty => |$v:ident| $e:expr;)*) => {$(
+    ($($t:ty),* $(,)?) => {$(
         impl Stamped for $t {
             fn publish_ns(&self) -> u64 {
-                let $v = self;
-                $e
+                Identified::id(self)
             }
         }
     )*};
 }
 
-stamped! {
-    Detections => |d| d.stamp.publish_ns;
-    TeamCommand => |c| c.stamp.publish_ns;
-    RobotCommand => |c| c.stamp.publish_ns;
-    LinkStatus => |l| l.t_ns;
-    ControlStatus => |c| c.t_ns;
-    EStop => |e| e.t_ns;
-    GameState => |g| g.t_ns;
-    SimTelemetry => |t| t.t_ns;
-    GroundTruth => |t| t.capture_ns;
-}
+stamped!(
+    Detections,
+    TeamCommand,
+    RobotCommand,
+    LinkStatus,
+    ControlStatus,
+    EStop,
+    GameState,
+    SimTelemetry,
+    GroundTruth,
+);
 
 impl Stamped for StageInputs {
     /// The stage publishes its stamps after its work: its last clock reading (or the

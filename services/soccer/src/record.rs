@@ -180,22 +180,11 @@ impl Recorder {
     }
 
     fn reap(&mut self) -> bool {
-        let Some(c) = self.child.as_mut() else {
-            return false;
-        };
-        match c.try_wait() {
-            Ok(Some(status)) => {
-                use std::os::unix::process::ExitStatusExt;
-                self.exit_code = Some(
-                    status
-                        .code()
-                        .unwrap_or_else(|| 128 + status.signal().unwrap_or(0)),
-                );
-                self.child = None;
-                true
-            }
-            _ => false,
+        let code = crate::supervisor::try_reap(&mut self.child);
+        if code.is_some() {
+            self.exit_code = code;
         }
+        code.is_some()
     }
 
     /// During the run: notices (once) that the recorder died; it is not restarted.

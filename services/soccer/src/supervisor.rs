@@ -343,22 +343,11 @@ impl Service {
 
     /// Reaps the child if it exited; true if it did just now.
     pub fn reap(&mut self) -> bool {
-        let Some(child) = self.child.as_mut() else {
-            return false;
-        };
-        match child.try_wait() {
-            Ok(Some(status)) => {
-                use std::os::unix::process::ExitStatusExt;
-                self.exit_code = Some(
-                    status
-                        .code()
-                        .unwrap_or_else(|| 128 + status.signal().unwrap_or(0)),
-                );
-                self.child = None;
-                true
-            }
-            _ => false,
+        let code = try_reap(&mut self.child);
+        if code.is_some() {
+            self.exit_code = code;
         }
+        code.is_some()
     }
 
     /// Sends `sig` to the service's process group (nothing if it is not running).
@@ -823,6 +812,19 @@ impl Stack {
             }
         }
     }
+}
+
+/// Reaps `child` if it exited (it is `None` after): its exit code, `128 + signal` if a
+/// signal ended it.
+pub fn try_reap(child: &mut Option<Child>) -> Option<i32> {
+    use std::os::unix::process::ExitStatusExt;
+    let status = child.as_mut()?.try_wait().ok()??;
+    *child = None;
+    Some(
+        status
+            .code()
+            .unwrap_or_else(|| 128 + status.signal().unwrap_or(0)),
+    )
 }
 
 #[cfg(test)]

@@ -159,7 +159,7 @@ pub fn replay(args: &ReplayArgs, recording: &recorder::Recording, cfg: &StackCon
     for r in &replayed {
         for o in &r.outputs {
             // Outputs past a stop, or past the end of a cut-off file, are not compared.
-            let whole = finished && r.stopped.is_none();
+            let whole = finished && r.result.stopped.is_none();
             topics.push(compare::topic(
                 &o.topic,
                 layout(&o.topic).as_ref(),
@@ -190,17 +190,7 @@ pub fn replay(args: &ReplayArgs, recording: &recorder::Recording, cfg: &StackCon
             format!("after {} whole messages: {why}", end.messages)
         }),
         messages: recording.messages.len() as u64,
-        stages: replayed
-            .into_iter()
-            .map(|r| StageResult {
-                stage: r.stage,
-                wakeups: r.wakeups,
-                instances: r.instances,
-                diverged: r.diverged,
-                first_divergence: r.first_divergence,
-                stopped: r.stopped,
-            })
-            .collect(),
+        stages: replayed.into_iter().map(|r| r.result).collect(),
         topics,
         first_difference,
     }

@@ -11,6 +11,7 @@ use shared_types::{
 };
 
 use super::log::{Log, Topic};
+use super::StageResult;
 
 /// One output topic of a replayed stage: what the replay sent, in order, as raw payloads.
 pub struct Output {
@@ -22,19 +23,8 @@ pub struct Output {
 
 /// A stage's replay.
 pub struct Replayed {
-    /// The stage.
-    pub stage: &'static str,
-    /// Wake-ups replayed.
-    pub wakeups: usize,
-    /// Stage instances (a restarted process starts a new one).
-    pub instances: usize,
-    /// Wake-ups whose inputs, clock readings or tick differed from the process's, and the
-    /// first of them.
-    pub diverged: usize,
-    /// The first divergence: the wake-up's number and what differed.
-    pub first_divergence: Option<String>,
-    /// Why the replay stopped before the last recorded wake-up.
-    pub stopped: Option<String>,
+    /// What the report says of it.
+    pub result: StageResult,
     /// What it sent, per output topic.
     pub outputs: Vec<Output>,
 }
@@ -92,21 +82,23 @@ where
     S::In: recorder::Message + Identified,
     M: FnMut() -> Result<(S, Vec<Box<dyn Feeding>>), String>,
 {
-    let mut r = Replayed {
+    let mut r = StageResult {
         stage: name,
         wakeups: 0,
         instances: 0,
         diverged: 0,
         first_divergence: None,
         stopped: None,
-        outputs: Vec::new(),
     };
     r.stopped = replay_records(&mut r, log, main, &mut make).err();
-    r
+    Replayed {
+        result: r,
+        outputs: Vec::new(),
+    }
 }
 
 fn replay_records<S, M>(
-    r: &mut Replayed,
+    r: &mut StageResult,
     log: &Log,
     main: &Topic<S::In>,
     make: &mut M,
