@@ -31,7 +31,7 @@ pub fn link_status(id: u8) -> String {
 }
 
 /// Name of the stage `name`'s input stamps (`soccer/control/inputs`): a
-/// [`crate::StageInputs`] after each wake-up that handled an input or a tick.
+/// [`crate::StageInputs`] after each wake-up that handled an input or a tick or took a side input.
 pub fn stage_inputs(name: &str) -> String {
     format!("soccer/{name}/inputs")
 }

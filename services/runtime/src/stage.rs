@@ -641,7 +641,7 @@ impl<'a> Runner<'a> {
             let handled = wake(&mut stage, &mut cx, taken);
             let (tick_now, sent) = (cx.tick_now, cx.sent);
             latched = cx.latched;
-            if let (Some(p), true) = (&stamps, handled) {
+            if let (Some(p), true) = (&stamps, handled || used.took_side_input()) {
                 let mut r = used.finish(tick_now);
                 r.sent = sent;
                 if p.publish(r).is_err() {

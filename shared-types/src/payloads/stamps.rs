@@ -60,7 +60,7 @@ pub struct InputUse {
 }
 
 /// What one wake-up of a stage used (`soccer/<stage>/inputs`): published by the stage driver
-/// after every wake-up that handled an input or a tick, so that the stage can be replayed on
+/// after every wake-up that handled an input or a tick or took a side input, so that the stage can be replayed on
 /// exactly these inputs and this clock ([`crate::services::stage_inputs`]).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
 #[type_name("soccer::StageInputs")]

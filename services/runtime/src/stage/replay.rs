@@ -21,7 +21,7 @@ pub fn replay<S: Stage>(
     replay_inner(spec, stage, inputs, (start_ns, end_ns), None).0
 }
 
-/// [`replay`], with the stamps of every wake-up that handled an input or a tick, as the
+/// [`replay`], with the stamps of every wake-up that handled an input or a tick or took a side input, as the
 /// process would have published them (its clock readings are the wake-up's time).
 pub fn replay_stamped<S: Stage>(
     spec: Spec,
@@ -96,7 +96,7 @@ fn replay_inner<S: Stage>(
         };
         let handled = wake(stage, &mut cx, Ok(taken.map(|v| (v, skipped))));
         let (tick_now, sent) = (cx.tick_now, cx.sent);
-        if handled && id.is_some() {
+        if (handled || used.took_side_input()) && id.is_some() {
             let mut r = used.finish(tick_now);
             r.sent = sent;
             stamps.push(r);

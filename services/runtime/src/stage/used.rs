@@ -68,7 +68,14 @@ impl Used {
         r.clock_readings = r.clock_readings.saturating_add(1);
     }
 
-    /// The record of a wake-up that handled an input or a tick, numbered.
+    /// This wake-up took a side input: its stamps are published even if it handled neither
+    /// an input nor a tick, so that a replay feeds that input when the process took it.
+    pub(super) fn took_side_input(&self) -> bool {
+        self.rec.side.iter().any(|s| s.taken > 0)
+    }
+
+    /// The record of a wake-up that handled an input or a tick or took a side input,
+    /// numbered.
     pub(super) fn finish(&mut self, tick_now: bool) -> StageInputs {
         self.rec.seq += 1;
         if tick_now {
