@@ -30,6 +30,26 @@ fn soccer() -> Command {
     c
 }
 
+/// `soccer run` of 8 s against `still` on `prefix`, reporting in `out`, recorded to `file`.
+fn recorded_run(prefix: &str, out: &Path, file: &Path) -> Command {
+    let mut c = soccer();
+    c.args([
+        "run",
+        "--duration",
+        "8",
+        "--opponent",
+        "still",
+        "--prefix",
+        prefix,
+    ])
+    .arg("--out")
+    .arg(out)
+    .arg("--record")
+    .arg(file)
+    .stdout(Stdio::null());
+    c
+}
+
 /// Decodes `data` as `T` and returns its publish time.
 fn check<T: Message + Stamped>(data: &[u8]) -> u64 {
     decode::<T>(data)
@@ -61,21 +81,7 @@ fn a_recorded_run_holds_every_message_of_every_channel_and_costs_the_services_no
     let file = dir.path().join("match.mcap");
     let prefix = unique_prefix("rec");
     let _clean = Cleanup(prefix.clone());
-    let status = soccer()
-        .args([
-            "run",
-            "--duration",
-            "8",
-            "--opponent",
-            "still",
-            "--prefix",
-            &prefix,
-        ])
-        .arg("--out")
-        .arg(&out)
-        .arg("--record")
-        .arg(&file)
-        .stdout(Stdio::null())
+    let status = recorded_run(&prefix, &out, &file)
         .status()
         .expect("soccer run");
     assert!(status.success(), "soccer run: {status}");
@@ -226,21 +232,7 @@ fn a_recorder_killed_mid_run_leaves_a_file_that_reads_to_its_last_whole_record()
     let file = dir.path().join("cut.mcap");
     let prefix = unique_prefix("reckill");
     let _clean = Cleanup(prefix.clone());
-    let mut run = soccer()
-        .args([
-            "run",
-            "--duration",
-            "8",
-            "--opponent",
-            "still",
-            "--prefix",
-            &prefix,
-        ])
-        .arg("--out")
-        .arg(&out)
-        .arg("--record")
-        .arg(&file)
-        .stdout(Stdio::null())
+    let mut run = recorded_run(&prefix, &out, &file)
         .spawn()
         .expect("soccer run");
     let ready = out.join("proc").join("stack.ready");
