@@ -234,7 +234,7 @@ impl Stage for ControlStage {
 pub fn run(ctx: &Context) -> Result<ControlReport, Box<dyn std::error::Error>> {
     let cfg = &ctx.config;
     let c = &cfg.control;
-    runtime::rt::apply(&ctx.name, runtime::rt::RtRequest::from_config(cfg, c.cpu));
+    runtime::rt::apply(&ctx.name, runtime::rt::RtRequest::rt_loop(cfg, c.cpu));
     let team_size = cfg.game.team_size.min(MAX_TEAM_SIZE);
     let ipc = Ipc::new(&cfg.stack.prefix, &ctx.name)?;
     let team = ipc.subscriber::<TeamCommand>(names::TEAM_COMMAND, Qos::STREAM)?;

@@ -334,7 +334,7 @@ pub fn run(ctx: &Context) -> Result<FieldSimReport, Box<dyn std::error::Error>> 
     let cfg = &ctx.config;
     runtime::rt::apply(
         &ctx.name,
-        runtime::rt::RtRequest::from_config(cfg, cfg.physics.cpu),
+        runtime::rt::RtRequest::rt_loop(cfg, cfg.physics.cpu),
     );
     runtime::report::create_private_dir(&cfg.stack_dir())?;
     let world = World::new(world_config(cfg))?;
@@ -476,6 +476,7 @@ fn camera_loop(
     mut rec: Recorder,
     progress: LoopCounter,
 ) -> Result<u64, Box<dyn std::error::Error + Send + Sync>> {
+    runtime::rt::helper_thread("camera");
     let ipc = Ipc::new(prefix, node_name).map_err(|e| e.to_string())?;
     let frames = ipc
         .frame_publisher(names::CAMERA_FRAME, shared_types::MAX_FRAME_BYTES)

@@ -301,6 +301,7 @@ fn open(
 /// and returns the recording once the queue is closed and empty.
 fn write_all(rx: Receiver<Item>, free: Sender<Box<[u8]>>, mut rec: Recording) -> Recording {
     runtime::alloc::exempt_current_thread(WRITER_THREAD);
+    runtime::rt::helper_thread(WRITER_THREAD);
     let mut next_flush = monotonic_ns() + FLUSH_NS;
     loop {
         let now = monotonic_ns();

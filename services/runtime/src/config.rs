@@ -71,10 +71,15 @@ pub struct StackSection {
     /// Timer slack for every service thread, ns.
     #[serde(default = "default_timer_slack")]
     pub timer_slack_ns: u64,
-    /// SCHED_FIFO priority of every service thread, 1..=[`MAX_RT_PRIORITY`]; 0 keeps the
-    /// normal scheduler. No loop of the stack busy-polls, so FIFO cannot starve the machine.
+    /// SCHED_FIFO priority of the real-time loops (the physics loop, control, each
+    /// transmitter), 1..=[`MAX_RT_PRIORITY`]; 0 keeps the normal scheduler. No other thread
+    /// gets it. No loop of the stack busy-polls, so FIFO cannot starve the machine.
     #[serde(default)]
     pub rt_priority: u8,
+    /// The cores of every helper thread (camera renderer, firmware, log writers); empty:
+    /// every core. A service's loop runs on its own `cpu`, or anywhere without one.
+    #[serde(default)]
+    pub helper_cpus: Vec<usize>,
     /// Lock every service's memory (mlockall) so no page fault stalls a loop.
     #[serde(default)]
     pub mlockall: bool,
@@ -130,7 +135,7 @@ pub struct MatchSection {
 pub struct PhysicsSection {
     /// Physics step rate (at least 500).
     pub rate_hz: u32,
-    /// CPU to pin field-sim to.
+    /// CPU to pin the physics loop to (not field-sim's other threads).
     pub cpu: Option<usize>,
 }
 
@@ -162,7 +167,7 @@ pub struct ServiceSection {
     pub poll_period_ms: f64,
     /// When triggered: wake up at the latest after this long without input.
     pub deadline_ms: f64,
-    /// CPU to pin to.
+    /// CPU to pin the service's loop to (not its helper threads).
     pub cpu: Option<usize>,
 }
 
@@ -176,7 +181,7 @@ pub struct StrategySection {
     pub poll_period_ms: f64,
     /// When triggered: wake up at the latest after this long without input.
     pub deadline_ms: f64,
-    /// CPU to pin to.
+    /// CPU to pin the service's loop to (not its helper threads).
     pub cpu: Option<usize>,
     /// The learnt formation policy to play by, as `soccer train` saved it: the base name
     /// of `<policy>.helpers.json` and `<policy>.defender.json`, or their folder. Empty: the
@@ -225,7 +230,7 @@ pub struct ControlSection {
     /// `soccer top`); one more is refused with an error naming this limit.
     #[serde(default = "default_estop_senders")]
     pub estop_senders: usize,
-    /// CPU to pin to.
+    /// CPU to pin the service's loop to (not its helper threads).
     pub cpu: Option<usize>,
 }
 
@@ -274,7 +279,7 @@ pub struct RobotSection {
     /// Unix: socket file name inside the stack's runtime folder (or an absolute path).
     /// Serial: the tty path.
     pub endpoint: PathBuf,
-    /// CPU to pin this robot's transmitter to.
+    /// CPU to pin this robot's transmitter loop to (not its helper threads).
     pub cpu: Option<usize>,
 }
 

@@ -1,35 +1,132 @@
-//! Real-time setup, done once at start: CPU pinning, timer slack, SCHED_FIFO and mlockall.
-//! Anything the kernel refuses gives one clear warning and the process goes on.
+//! Real-time setup, done once at start: CPU placement, timer slack, SCHED_FIFO and
+//! mlockall. Anything the kernel refuses gives one clear warning and the process goes on.
+//!
+//! Scheduling and affinity are per thread on Linux, and a new thread inherits both from the
+//! thread that creates it. So [`apply`] sets up the calling thread, the service's loop, and
+//! notes where helper threads belong; every helper thread (latency writer, camera renderer,
+//! firmware, recorder writer) calls [`helper_thread`] first, which puts it back on the
+//! normal scheduler and on the helper cores. Pinning a loop never pins its helpers with it.
 
-/// What a process asks for.
+use std::sync::atomic::{AtomicU64, Ordering};
+
+/// What a service's loop thread asks for.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct RtRequest {
-    /// Pin the process's threads created after this call to this core.
+    /// Pin the calling thread (the service's loop) to this core.
     pub cpu: Option<usize>,
     /// Timer slack of the calling thread, ns (the kernel default is 50 000).
     pub timer_slack_ns: Option<u64>,
-    /// SCHED_FIFO priority of the calling thread (threads it creates inherit it); 0 keeps
-    /// the normal scheduler. Capped at [`crate::config::MAX_RT_PRIORITY`].
+    /// SCHED_FIFO priority of the calling thread; 0 keeps the normal scheduler. Capped at
+    /// [`crate::config::MAX_RT_PRIORITY`].
     pub fifo_priority: u8,
     /// Lock the process's current and future memory.
     pub mlockall: bool,
+    /// The cores of the process's helper threads (bit n: core n); 0: every core.
+    pub helper_cpus: u64,
 }
 
 impl RtRequest {
-    /// What the config asks of every service, pinned to `cpu`.
-    pub fn from_config(config: &crate::config::StackConfig, cpu: Option<usize>) -> RtRequest {
+    /// A real-time loop (physics, control, a transmitter): SCHED_FIFO at
+    /// `stack.rt_priority`, pinned to `cpu`.
+    pub fn rt_loop(config: &crate::config::StackConfig, cpu: Option<usize>) -> RtRequest {
+        RtRequest {
+            fifo_priority: config.stack.rt_priority,
+            ..RtRequest::normal_loop(config, cpu)
+        }
+    }
+
+    /// A loop that does not need real-time scheduling (vision, strategy): the normal
+    /// scheduler, pinned to `cpu`.
+    pub fn normal_loop(config: &crate::config::StackConfig, cpu: Option<usize>) -> RtRequest {
         RtRequest {
             cpu,
             timer_slack_ns: Some(config.stack.timer_slack_ns),
-            fifo_priority: config.stack.rt_priority,
+            fifo_priority: 0,
             mlockall: config.stack.mlockall,
+            helper_cpus: cpu_mask(&config.stack.helper_cpus),
         }
     }
 }
 
-/// Applies `req` to the calling thread; returns the warnings (also printed to stderr).
+/// The cores as a bit mask (cores above 63 are ignored: [`apply`] warns about them).
+pub fn cpu_mask(cpus: &[usize]) -> u64 {
+    cpus.iter()
+        .filter(|&&c| c < 64)
+        .fold(0, |m, &c| m | 1u64 << c)
+}
+
+/// Where helper threads go ([`RtRequest::helper_cpus`]); 0: every core.
+static HELPER_CPUS: AtomicU64 = AtomicU64::new(0);
+
+/// Sets the calling thread's affinity to the cores of `mask` (0: every core the process
+/// may use). The error names the cores.
+fn set_affinity(mask: u64) -> Result<(), String> {
+    // SAFETY: cpu_set_t is plain data; zeroed is the empty set.
+    let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
+    let online = online_cpus();
+    for cpu in 0..online.min(64) {
+        if mask == 0 || mask & (1 << cpu) != 0 {
+            // SAFETY: cpu < CPU_SETSIZE; `set` is a valid cpu_set_t.
+            unsafe { libc::CPU_SET(cpu, &mut set) };
+        }
+    }
+    // SAFETY: pid 0 is the calling thread; `set` is a valid cpu_set_t of the given size.
+    let rc = unsafe { libc::sched_setaffinity(0, std::mem::size_of_val(&set), &set) };
+    if rc != 0 {
+        return Err(format!(
+            "cores {} ({})",
+            mask_list(mask),
+            std::io::Error::last_os_error()
+        ));
+    }
+    Ok(())
+}
+
+fn online_cpus() -> usize {
+    // SAFETY: sysconf has no memory effects.
+    let n = unsafe { libc::sysconf(libc::_SC_NPROCESSORS_ONLN) };
+    n.max(1) as usize
+}
+
+fn mask_list(mask: u64) -> String {
+    if mask == 0 {
+        return "all".into();
+    }
+    let cpus: Vec<String> = (0..64)
+        .filter(|c| mask & (1 << c) != 0)
+        .map(|c| c.to_string())
+        .collect();
+    cpus.join(",")
+}
+
+/// Run first in every helper thread: the normal scheduler, on the helper cores. A failure
+/// gives one warning; the thread goes on as it is.
+pub fn helper_thread(thread: &str) {
+    let param = libc::sched_param { sched_priority: 0 };
+    // SAFETY: pid 0 is the calling thread; `param` is a valid sched_param.
+    if unsafe { libc::sched_setscheduler(0, libc::SCHED_OTHER, &param) } != 0 {
+        log::warn!(
+            "{thread}: cannot return to the normal scheduler ({})",
+            std::io::Error::last_os_error()
+        );
+    }
+    if let Err(e) = set_affinity(HELPER_CPUS.load(Ordering::Relaxed)) {
+        log::warn!("{thread}: cannot place on {e}");
+    }
+}
+
+/// Applies `req` to the calling thread (the service's loop) and notes where its helper
+/// threads go; returns the warnings (also logged).
 pub fn apply(process: &str, req: RtRequest) -> Vec<String> {
     let mut warnings = Vec::new();
+    HELPER_CPUS.store(req.helper_cpus, Ordering::Relaxed);
+    let online = online_cpus();
+    if req.helper_cpus >> online.min(63) != 0 {
+        warnings.push(format!(
+            "{process}: helper cores {} include cores this machine does not have ({online})",
+            mask_list(req.helper_cpus)
+        ));
+    }
     if let Some(cpu) = req.cpu {
         let cores = core_affinity::get_core_ids().unwrap_or_default();
         match cores.into_iter().find(|c| c.id == cpu) {

@@ -274,6 +274,7 @@ fn run(config: &StackConfig, args: &RunArgs) -> anyhow::Result<i32> {
             iceoryx2_files_left: leftover,
             events_log_error: stack.events_log_error.clone(),
             recording,
+            recorder_cpu: recorder.as_ref().map(|r| r.cpu()),
         },
         prepared.reserve.as_mut(),
     )?;

@@ -17,6 +17,7 @@ pub mod faults;
 pub mod iox2_config;
 pub mod latency_report;
 pub mod launch;
+pub mod reap;
 pub mod record;
 pub mod relay;
 pub mod replay;

@@ -77,6 +77,8 @@ pub struct Recorder {
     pid: u32,
     file: PathBuf,
     exit_code: Option<i32>,
+    /// What it cost, once reaped.
+    cpu: crate::reap::CpuUse,
     /// It exited before it was asked to stop.
     died_early: bool,
 }
@@ -175,16 +177,28 @@ impl Recorder {
             pid,
             file: args.file.clone(),
             exit_code: None,
+            cpu: Default::default(),
             died_early: false,
         })
     }
 
     fn reap(&mut self) -> bool {
-        let code = crate::supervisor::try_reap(&mut self.child);
-        if code.is_some() {
-            self.exit_code = code;
-        }
-        code.is_some()
+        let reaped = crate::reap::try_reap(&mut self.child);
+        self.reaped(reaped)
+    }
+
+    fn reaped(&mut self, reaped: Option<(i32, crate::reap::CpuUse)>) -> bool {
+        let Some((code, cpu)) = reaped else {
+            return false;
+        };
+        self.exit_code = Some(code);
+        self.cpu = cpu;
+        true
+    }
+
+    /// Its CPU use (zero until it is reaped).
+    pub fn cpu(&self) -> crate::reap::CpuUse {
+        self.cpu
     }
 
     /// During the run: notices (once) that the recorder died; it is not restarted.
@@ -219,10 +233,8 @@ impl Recorder {
                 if Instant::now() >= deadline {
                     log::warn!("the recorder did not finish its file in time; killing it");
                     self.signal(libc::SIGKILL);
-                    if let Some(c) = self.child.as_mut() {
-                        let _ = c.wait();
-                    }
-                    self.reap();
+                    let reaped = crate::reap::reap_blocking(&mut self.child);
+                    self.reaped(reaped);
                     break;
                 }
                 std::thread::sleep(Duration::from_millis(5));

@@ -18,6 +18,7 @@ use shared_types::GameState;
 use crate::evaluate::VisionError;
 use crate::latency_report::Percentiles;
 use crate::launch::{Outcome, Service};
+use crate::reap::CpuUse;
 
 /// What the summary is made of.
 pub struct Inputs<'a> {
@@ -43,6 +44,8 @@ pub struct Inputs<'a> {
     pub events_log_error: Option<String>,
     /// The recording (`soccer run --record`), if there was one.
     pub recording: Option<RecordSummary>,
+    /// The recorder's CPU use, if there was one.
+    pub recorder_cpu: Option<CpuUse>,
 }
 
 /// `summary.json`.
@@ -62,6 +65,8 @@ pub struct Summary {
     pub processes: Vec<ProcessSummary>,
     /// Camera frames.
     pub frames: Frames,
+    /// What each process cost: CPU time and context switches.
+    pub cpu: CpuSummary,
     /// Our robots' firmware counters.
     pub robots: Vec<RobotSummary>,
     /// Vision against ground truth.
@@ -117,6 +122,71 @@ pub struct ProcessSummary {
     pub steady_allocs: Option<u64>,
     /// Its exit report exists.
     pub report: bool,
+}
+
+/// Each process's CPU use over the run (every incarnation of a restarted service, killed
+/// ones too: the kernel's accounting of the reaped child), and the launcher's own.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CpuSummary {
+    /// The per-frame denominator: camera frames rendered.
+    pub frames: u64,
+    /// The services, the recorder and the launcher (`soccer`, with its relay thread).
+    pub processes: Vec<ProcessCpu>,
+    /// All of them together.
+    pub total: ProcessCpu,
+}
+
+/// One process's CPU use over the run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ProcessCpu {
+    /// The process.
+    pub name: String,
+    /// User-mode CPU time, s.
+    pub user_s: f64,
+    /// Kernel-mode CPU time, s.
+    pub system_s: f64,
+    /// CPU time over the run's wall time: the share of one core (2.0 = two whole cores).
+    pub core_share: f64,
+    /// Voluntary context switches (waits).
+    pub voluntary_switches: u64,
+    /// Involuntary context switches (preemptions).
+    pub involuntary_switches: u64,
+    /// Both kinds per camera frame (`null` without frames).
+    pub switches_per_frame: Option<f64>,
+}
+
+impl CpuSummary {
+    fn new(mut processes: Vec<(String, CpuUse)>, wall_s: f64, frames: u64) -> CpuSummary {
+        let mut total = CpuUse::default();
+        for (_, c) in &processes {
+            total.add(*c);
+        }
+        processes.push(("total".into(), total));
+        let round = |x: f64, d: f64| (x * d).round() / d;
+        let mut rows: Vec<ProcessCpu> = processes
+            .into_iter()
+            .map(|(name, c)| ProcessCpu {
+                name,
+                user_s: round(c.user_s, 1e3),
+                system_s: round(c.system_s, 1e3),
+                core_share: if wall_s > 0.0 {
+                    round(c.cpu_s() / wall_s, 1e4)
+                } else {
+                    0.0
+                },
+                voluntary_switches: c.voluntary_switches,
+                involuntary_switches: c.involuntary_switches,
+                switches_per_frame: (frames > 0)
+                    .then(|| round(c.switches() as f64 / frames as f64, 1e2)),
+            })
+            .collect();
+        let total = rows.pop().expect("the total row");
+        CpuSummary {
+            frames,
+            processes: rows,
+            total,
+        }
+    }
 }
 
 /// Camera frames.
@@ -367,6 +437,13 @@ pub fn build(i: Inputs<'_>) -> Summary {
             }
         })
         .collect();
+    let rendered = sim.as_ref().map_or(0, |s| s.frames_rendered);
+    let mut cpu: Vec<(String, CpuUse)> =
+        i.services.iter().map(|s| (s.name.clone(), s.cpu)).collect();
+    if let Some(c) = i.recorder_cpu {
+        cpu.push((crate::record::NAME.to_string(), c));
+    }
+    cpu.push(("soccer".to_string(), CpuUse::of_self()));
     Summary {
         duration_s: (i.wall_s * 1000.0).round() / 1000.0,
         opponent: i.config.game.opponent.name().to_string(),
@@ -375,9 +452,10 @@ pub fn build(i: Inputs<'_>) -> Summary {
         score,
         processes,
         frames: Frames {
-            rendered: sim.as_ref().map_or(0, |s| s.frames_rendered),
+            rendered,
             processed: vision.as_ref().map_or(0, |v| v.frames_processed),
         },
+        cpu: CpuSummary::new(cpu, i.wall_s, rendered),
         robots,
         vision_error: i.vision_error,
         safety_violations: sim.as_ref().map_or(0, |s| s.safety_violations),
@@ -445,6 +523,21 @@ pub fn print(s: &Summary, out: &Path) {
         println!(
             "process {:<10} pid {:<7} exit {exit:<4} steady allocations {steady}",
             p.name, p.pid,
+        );
+    }
+    println!(
+        "cpu (share of one core; context switches per frame of {}):",
+        s.cpu.frames
+    );
+    for c in s.cpu.processes.iter().chain([&s.cpu.total]) {
+        println!(
+            "  {:<10} user {:>7.2} s  system {:>7.2} s  {:>5.1} %  switches/frame {}",
+            c.name,
+            c.user_s,
+            c.system_s,
+            c.core_share * 100.0,
+            c.switches_per_frame
+                .map_or("-".to_string(), |x| format!("{x:.1}")),
         );
     }
     if let Some(st) = &s.strategy {

@@ -30,6 +30,8 @@ use shared_types::services as names;
 use shared_types::time::monotonic_ns;
 use shared_types::{Progress, MAX_LOOPS};
 
+use crate::reap::{reap_blocking, try_reap, CpuUse};
+
 /// Events log of a run, in the report folder.
 pub const EVENTS_FILE: &str = "supervisor.jsonl";
 
@@ -50,6 +52,8 @@ pub struct Service {
     pub pid: u32,
     /// Exit code once reaped (signal deaths are 128 + signal).
     pub exit_code: Option<i32>,
+    /// CPU use of every incarnation reaped so far.
+    pub cpu: CpuUse,
     /// Whether it was asked to stop.
     pub stopping: bool,
     /// Restarts so far.
@@ -311,6 +315,7 @@ impl Service {
             child: None,
             pid: 0,
             exit_code: None,
+            cpu: CpuUse::default(),
             stopping: false,
             restarts: 0,
             restart_at: None,
@@ -343,11 +348,17 @@ impl Service {
 
     /// Reaps the child if it exited; true if it did just now.
     pub fn reap(&mut self) -> bool {
-        let code = try_reap(&mut self.child);
-        if code.is_some() {
-            self.exit_code = code;
-        }
-        code.is_some()
+        let reaped = try_reap(&mut self.child);
+        self.reaped(reaped)
+    }
+
+    fn reaped(&mut self, reaped: Option<(i32, CpuUse)>) -> bool {
+        let Some((code, cpu)) = reaped else {
+            return false;
+        };
+        self.exit_code = Some(code);
+        self.cpu.add(cpu);
+        true
     }
 
     /// Sends `sig` to the service's process group (nothing if it is not running).
@@ -390,14 +401,8 @@ pub fn stop_group(services: &mut [Service], group: &[&str], deadline: u64) {
                 if s.child.is_some() {
                     log::warn!("{} did not stop in time; killing it", s.name);
                     s.signal(libc::SIGKILL);
-                    if let Some(c) = s.child.as_mut() {
-                        let _ = c.wait();
-                    }
-                    s.reap();
-                    if s.exit_code.is_none() {
-                        s.exit_code = Some(128 + libc::SIGKILL);
-                    }
-                    s.child = None;
+                    let reaped = reap_blocking(&mut s.child);
+                    s.reaped(reaped);
                 }
             }
             return;
@@ -812,19 +817,6 @@ impl Stack {
             }
         }
     }
-}
-
-/// Reaps `child` if it exited (it is `None` after): its exit code, `128 + signal` if a
-/// signal ended it.
-pub fn try_reap(child: &mut Option<Child>) -> Option<i32> {
-    use std::os::unix::process::ExitStatusExt;
-    let status = child.as_mut()?.try_wait().ok()??;
-    *child = None;
-    Some(
-        status
-            .code()
-            .unwrap_or_else(|| 128 + status.signal().unwrap_or(0)),
-    )
 }
 
 #[cfg(test)]

@@ -305,10 +305,7 @@ pub fn run(ctx: &Context) -> Result<SrpTxReport, Box<dyn std::error::Error>> {
     let robot = cfg
         .robot(id)
         .ok_or_else(|| format!("robot {id} is not in the config"))?;
-    runtime::rt::apply(
-        &ctx.name,
-        runtime::rt::RtRequest::from_config(cfg, robot.cpu),
-    );
+    runtime::rt::apply(&ctx.name, runtime::rt::RtRequest::rt_loop(cfg, robot.cpu));
     let endpoint = cfg.endpoint_path(robot);
     let link_spec = match robot.link {
         LinkKind::Unix => LinkSpec::Unix(endpoint),

@@ -182,7 +182,7 @@ pub fn run(ctx: &Context) -> Result<StrategyReport, Box<dyn std::error::Error>> 
     let cfg = &ctx.config;
     runtime::rt::apply(
         &ctx.name,
-        runtime::rt::RtRequest::from_config(cfg, cfg.strategy.cpu),
+        runtime::rt::RtRequest::normal_loop(cfg, cfg.strategy.cpu),
     );
     // The policy is refused before any port exists, like a bad config.
     let policy = crate::deploy::load(cfg).map_err(|e| BadConfig(e.to_string()))?;

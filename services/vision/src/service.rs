@@ -70,7 +70,7 @@ impl Stage for VisionStage {
 pub fn run(ctx: &Context) -> Result<VisionReport, Box<dyn std::error::Error>> {
     let cfg = &ctx.config;
     let v = &cfg.vision;
-    runtime::rt::apply(&ctx.name, runtime::rt::RtRequest::from_config(cfg, v.cpu));
+    runtime::rt::apply(&ctx.name, runtime::rt::RtRequest::normal_loop(cfg, v.cpu));
     let vision = Vision::new(VisionConfig::new(
         cfg.camera.width,
         cfg.camera.height,

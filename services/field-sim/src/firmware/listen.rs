@@ -122,6 +122,7 @@ pub(super) struct Listen {
 
 impl Listen {
     pub(super) fn run(mut self) {
+        runtime::rt::helper_thread("firmware");
         let mut buf = [0u8; READ_CHUNK];
         while !self.shared.stop.load(Ordering::Acquire) {
             if let Some(c) = self.shared.progress.get() {

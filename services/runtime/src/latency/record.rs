@@ -418,15 +418,6 @@ fn next_boundary(ns: u64) -> u64 {
         .saturating_mul(INTERVAL_NS)
 }
 
-/// Puts the calling thread under the normal scheduler. The writer is spawned by whatever
-/// thread creates the log and would inherit its SCHED_FIFO priority; compressing histograms
-/// must never compete with the real-time loops. Leaving SCHED_FIFO is always permitted.
-fn normal_scheduling() {
-    let param = libc::sched_param { sched_priority: 0 };
-    // SAFETY: pid 0 is the calling thread; `param` is a valid sched_param.
-    let _ = unsafe { libc::sched_setscheduler(0, libc::SCHED_OTHER, &param) };
-}
-
 /// The log file written a whole line at a time (appended). A line that does not fit (a full
 /// disk) is cut off the file again and dropped, so the file only ever holds whole lines; the
 /// error goes to the caller, which counts the interval as not written.
@@ -485,7 +476,7 @@ fn run_writer(
     monotonic_base_ns: u64,
     stats: Arc<SharedStats>,
 ) -> Result<(), (io::Error, u64)> {
-    normal_scheduling();
+    crate::rt::helper_thread("latency writer");
     // Compressing and writing allocate; that is this thread's job, not a loop's.
     crate::alloc::exempt_current_thread(crate::alloc::LATENCY_WRITER);
     let mut out = WholeLines::new(file);

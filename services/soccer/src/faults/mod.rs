@@ -704,6 +704,7 @@ fn run(config: &StackConfig, args: &FaultsArgs, scenarios: &[Scenario]) -> anyho
             iceoryx2_files_left: left,
             events_log_error: stack.events_log_error.clone(),
             recording: None,
+            recorder_cpu: None,
         },
         prepared.reserve.as_mut(),
     )?;
