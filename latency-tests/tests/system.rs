@@ -162,6 +162,10 @@ fn check_latency_report(dir: &Path, s: &Value) {
     }
     let svg = std::fs::read_to_string(dir.join("latency/latency.svg")).unwrap();
     assert!(svg.contains("<svg") && svg.contains("end_to_end"));
+    let waterfall = std::fs::read_to_string(dir.join("latency/waterfall.svg")).unwrap();
+    assert!(
+        waterfall.contains("<title>end_to_end p99 ") && waterfall.contains("<title>vision p50 ")
+    );
     for p in s["processes"].as_array().unwrap() {
         let log = dir
             .join("latency")

@@ -7,6 +7,7 @@
 
 pub mod line;
 pub mod percentile;
+pub mod waterfall;
 
 /// `s` as XML character data or attribute value: `&`, `<`, `>`, `"` and `'` as entities,
 /// and the control characters XML 1.0 does not allow (below U+0020 except tab) as `?`.

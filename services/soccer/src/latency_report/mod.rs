@@ -9,7 +9,9 @@
 //!   **values in microseconds** (the logs hold nanoseconds; the output scaling ratio is
 //!   1000), so the files load into HdrHistogram's plotter as they are;
 //! * `DIR/latency/latency.svg`: latency by percentile, one line per hop, x on HdrHistogram's
-//!   percentile scale (`1/(1-p)`, log), y in µs (log).
+//!   percentile scale (`1/(1-p)`, log), y in µs (log);
+//! * `DIR/latency/waterfall.svg`: where the time goes from capture to the robot, each hop's
+//!   p50 and p99 stacked in pipeline order, and the whole-path hops as measured.
 //!
 //! It returns a [`LatencyReport`]: a table for the screen ([`LatencyReport::table`]) and the
 //! `latency` part of `summary.json` ([`LatencyReport::summary_json`]), all in µs.
@@ -47,6 +49,9 @@ pub const TICKS_PER_HALF_DISTANCE: u32 = 5;
 
 /// The file name of the plot.
 pub const SVG_NAME: &str = "latency.svg";
+
+/// The file name of the waterfall.
+pub const WATERFALL_NAME: &str = "waterfall.svg";
 
 /// Errors of [`report`].
 #[derive(Debug, thiserror::Error)]
@@ -524,6 +529,11 @@ pub fn report(dir: &Path, options: &ReportOptions) -> Result<LatencyReport, Repo
     let subtitle = format!("{} logs; {}", r.logs.len(), short_co_statement(&r));
     let svg = svg_plot(&plotted, &title, &subtitle);
     written.extend(write(r.dir.join(SVG_NAME), &svg));
+    let title = title.replace("Latency by percentile", "Where the time goes");
+    written.extend(write(
+        r.dir.join(WATERFALL_NAME),
+        &waterfall(&plotted, &title, &subtitle),
+    ));
     r.written = written;
     r.unwritten = unwritten;
     Ok(r)
@@ -590,6 +600,31 @@ pub fn svg_plot(hops: &[(&str, &Histogram<u64>)], title: &str, subtitle: &str) -
         })
         .collect();
     charts::percentile::render(&lines, title, subtitle)
+}
+
+/// The waterfall ([`charts::waterfall`]) of the hops from capture to the robot: every hop of
+/// [`PIPELINE`] but the whole-path ones stacked (a hop without values still gets its row),
+/// then those measured from capture.
+pub fn waterfall(hops: &[(&str, &Histogram<u64>)], title: &str, subtitle: &str) -> String {
+    let row = |name: &'static str| {
+        let p = hops
+            .iter()
+            .find(|(n, h)| *n == name && !h.is_empty())
+            .map(|(_, h)| Percentiles::of(h));
+        charts::waterfall::Row {
+            name,
+            p50_us: p.as_ref().map_or(f64::NAN, |p| p.p50),
+            p99_us: p.as_ref().map_or(f64::NAN, |p| p.p99),
+        }
+    };
+    let whole = [END_TO_END, shared_types::hops::CAPTURE_TO_ROBOT];
+    let stacked: Vec<_> = PIPELINE
+        .iter()
+        .filter(|n| !whole.contains(n))
+        .map(|n| row(n))
+        .collect();
+    let totals: Vec<_> = whole.iter().map(|n| row(n)).collect();
+    charts::waterfall::render(&stacked, &totals, title, subtitle)
 }
 
 /// The part of an exit report this reads: its loop's counters.

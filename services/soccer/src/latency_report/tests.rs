@@ -301,7 +301,14 @@ fn report_writes_hgrm_svg_and_summary() {
         assert!(text.starts_with("       Value     Percentile TotalCount 1/(1-Percentile)\n\n"));
         assert!(text.contains("#[Buckets = "));
     }
-    assert_eq!(r.written.len(), names.len() + 2 + 1);
+    assert_eq!(r.written.len(), names.len() + 2 + 2);
+    let waterfall = std::fs::read_to_string(dir.path().join("latency/waterfall.svg")).unwrap();
+    assert_well_formed(&waterfall);
+    // Every stacked hop has its row, with values or without.
+    for hop in PIPELINE {
+        assert!(waterfall.contains(&format!(">{hop}</text>")), "{hop}");
+    }
+    assert!(waterfall.contains("<title>vision p50 "));
     let svg = std::fs::read_to_string(dir.path().join("latency/latency.svg")).unwrap();
     assert_well_formed(&svg);
     assert_eq!(svg.matches("<polyline").count(), names.len());
