@@ -13,6 +13,11 @@
 //! producer waits for the acknowledgement and then a gap before the next message, so
 //! messages never queue and a consumer that sleeps is asleep when the message comes.
 //! The first `warmup` samples of each transport are discarded.
+//!
+//! A run repeats every measurement `reps` times, interleaved ([`reps`]): each repetition
+//! measures every transport once at each size, each time with its own processes and
+//! warm-up, and an entry reports the median of its repetitions' percentiles, so that two
+//! transports compared in one run saw the same machine.
 
 pub mod control;
 pub mod floor;
@@ -20,6 +25,7 @@ pub mod iox;
 pub mod message;
 pub mod own_hop;
 pub mod report;
+pub mod reps;
 pub mod sockets;
 pub mod zenoh_shm;
 
@@ -30,7 +36,8 @@ use anyhow::{bail, Context as _, Result};
 use hdrhistogram::Histogram;
 
 use control::{Ack, ConsumerProcess};
-use report::{Entry, Machine, Missing, Report, Settings};
+use report::{Entry, Machine, Missing, Report, Settings, Stats};
+use reps::{Rep, Step};
 
 /// The small message: one cache line.
 pub const SMALL_BYTES: usize = 64;
@@ -382,11 +389,11 @@ pub fn handle(reporter: &control::Reporter, msg: &[u8]) -> Result<bool> {
 /// What to run.
 #[derive(Debug, Clone)]
 pub struct RunOptions {
-    /// Samples of the 64-byte message per transport.
+    /// Samples of the 64-byte message per transport and repetition.
     pub small_samples: usize,
-    /// Samples of the frame per transport.
+    /// Samples of the frame per transport and repetition.
     pub frame_samples: usize,
-    /// Samples discarded first.
+    /// Samples discarded first, per transport and repetition.
     pub warmup: usize,
     /// Pause between an acknowledgement and the next message.
     pub gap: Duration,
@@ -394,6 +401,27 @@ pub struct RunOptions {
     pub transports: Vec<Transport>,
     /// SCHED_FIFO priority of producer and consumers, 0 for the normal scheduler.
     pub rt_priority: u8,
+    /// Repetitions of every transport at every size, interleaved (at least 1).
+    pub reps: usize,
+}
+
+/// What a run has of one transport at one size so far.
+struct Slot {
+    transport: Transport,
+    payload: usize,
+    reps: Vec<Rep>,
+    notes: Vec<String>,
+    /// Skipped or failed: not measured again.
+    missing: Option<Missing>,
+}
+
+impl Slot {
+    fn entry(self) -> Entry {
+        match self.missing {
+            Some(why) => Entry::missing(self.transport, self.payload, why),
+            None => Entry::measured(self.transport, self.payload, self.reps, self.notes),
+        }
+    }
 }
 
 /// Removes the run's iceoryx2 resources and socket files, whatever happened.
@@ -468,8 +496,9 @@ fn remove_stale_resources() {
     }
 }
 
-/// Measures every transport of `opts` at both payload sizes. A transport that fails is
-/// reported as failed and the run goes on; an interruption (SIGINT, SIGTERM) ends it.
+/// Measures every transport of `opts` at both payload sizes, `opts.reps` times, interleaved
+/// ([`reps::schedule`]). A transport that fails is reported as failed, is not measured again
+/// at that size, and the run goes on; an interruption (SIGINT, SIGTERM) ends it.
 pub fn run(opts: &RunOptions) -> Result<Report> {
     runtime::signals::install();
     let loadavg_at_start = report::Machine::loadavg();
@@ -505,8 +534,38 @@ pub fn run(opts: &RunOptions) -> Result<Report> {
         socket_dir,
         rt_priority: opts.rt_priority,
     };
-    let mut entries = Vec::new();
-    for payload in [SMALL_BYTES, FRAME_BYTES] {
+    let payloads = [SMALL_BYTES, FRAME_BYTES];
+    let mut transports: Vec<Transport> = Vec::new();
+    for &t in &opts.transports {
+        if !transports.contains(&t) {
+            transports.push(t);
+        }
+    }
+    let mut slots: Vec<Slot> = payloads
+        .iter()
+        .flat_map(|&payload| {
+            transports.iter().map(move |&transport| Slot {
+                transport,
+                payload,
+                reps: Vec::new(),
+                notes: Vec::new(),
+                missing: None,
+            })
+        })
+        .collect();
+    let reps = opts.reps.max(1);
+    let mut order: Vec<Step> = Vec::new();
+    for step in reps::schedule(reps, &payloads, &transports) {
+        let Some(slot) = slots
+            .iter_mut()
+            .find(|s| s.transport == step.transport && s.payload == step.payload)
+        else {
+            continue;
+        };
+        if slot.missing.is_some() {
+            continue;
+        }
+        let (transport, payload) = (step.transport, step.payload);
         let plan = Plan {
             samples: if payload == SMALL_BYTES {
                 opts.small_samples
@@ -517,22 +576,37 @@ pub fn run(opts: &RunOptions) -> Result<Report> {
             gap: opts.gap,
             ack_timeout: ACK_TIMEOUT,
         };
-        for &transport in &opts.transports {
-            eprintln!("latency-bench: {} at {payload} B", transport.id());
-            let entry = match measure(&ctx, transport, payload, &plan) {
-                Ok(outcome) => Entry::new(transport, payload, outcome),
-                Err(e) => {
-                    if runtime::signals::requested() {
-                        bail!("interrupted");
-                    }
-                    eprintln!(
-                        "latency-bench: {} at {payload} B failed: {e:#}",
-                        transport.id()
-                    );
-                    Entry::missing(transport, payload, Missing::Failed(format!("{e:#}")))
+        eprintln!(
+            "latency-bench: {} at {payload} B, repetition {} of {reps}",
+            transport.id(),
+            step.rep + 1
+        );
+        match measure(&ctx, transport, payload, &plan) {
+            Ok(Outcome::Measured(m, notes)) => {
+                slot.reps.push(Rep {
+                    rep: step.rep,
+                    position: order.len(),
+                    stats: Stats::of(&m),
+                    lost: m.lost,
+                });
+                slot.notes = notes;
+                order.push(step);
+            }
+            Ok(Outcome::Skipped(reason)) => slot.missing = Some(Missing::Skipped(reason)),
+            Err(e) => {
+                if runtime::signals::requested() {
+                    bail!("interrupted");
                 }
-            };
-            entries.push(entry);
+                eprintln!(
+                    "latency-bench: {} at {payload} B failed in repetition {}: {e:#}",
+                    transport.id(),
+                    step.rep + 1
+                );
+                slot.missing = Some(Missing::Failed(format!(
+                    "repetition {} of {reps}: {e:#}",
+                    step.rep + 1
+                )));
+            }
         }
     }
     Ok(Report {
@@ -548,7 +622,9 @@ pub fn run(opts: &RunOptions) -> Result<Report> {
             warmup: opts.warmup,
             gap_us: opts.gap.as_micros() as u64,
             rt_priority: opts.rt_priority,
+            reps,
         },
-        entries,
+        entries: slots.into_iter().map(Slot::entry).collect(),
+        order,
     })
 }

@@ -3,7 +3,8 @@
 use serde::ser::{SerializeMap, SerializeSeq};
 use serde_json::{json, Value};
 
-use super::{Measured, Outcome, Transport, FRAME_BYTES, SMALL_BYTES};
+use super::reps::{self, Rep, Step};
+use super::{Measured, Transport, FRAME_BYTES, SMALL_BYTES};
 
 /// How the numbers were taken, in the report.
 pub const METHOD: &str = "One-way latency. Producer and consumer are separate processes \
@@ -21,7 +22,13 @@ message over a pipe outside the timed region, and the producer sends the next on
 after the acknowledgement and a gap, so messages never queue and a sleeping consumer is \
 asleep when its message comes. With --rt-priority both run under SCHED_FIFO, as the \
 services can, so that other work on the machine does not preempt them. The first `warmup` samples of each transport are discarded; \
-samples go into an HdrHistogram (3 significant digits).";
+samples go into an HdrHistogram (3 significant digits). A run has `reps` repetitions, \
+interleaved: each repetition measures every transport once, at each size in turn, in the \
+order of `order` (A B A B ...), each with its own processes and its own warm-up; an entry's \
+p50_ns, p99_ns and p999_ns are the medians of its repetitions' own (listed in `reps`), \
+min_ns and max_ns are over every sample, mean_ns and count over every sample. A ratio is \
+that of two entries' medians; `ratio_reps` gives the same ratio within each repetition, \
+whose two measurements were taken seconds apart.";
 
 /// A JSON value whose objects keep their keys in the order given (serde_json's own map
 /// sorts them unless its `preserve_order` feature is on, which would reorder every other
@@ -176,7 +183,8 @@ pub struct Stats {
 }
 
 impl Stats {
-    fn of(m: &Measured) -> Stats {
+    /// The percentiles of one measurement.
+    pub fn of(m: &Measured) -> Stats {
         let h = &m.histogram;
         Stats {
             p50_ns: h.value_at_quantile(0.5),
@@ -199,35 +207,47 @@ pub enum Missing {
     Failed(String),
 }
 
-/// One line of the report.
+/// The repetitions of one transport at one size.
+#[derive(Debug, Clone)]
+pub struct Measurements {
+    /// Each repetition, in the order they were measured.
+    pub reps: Vec<Rep>,
+    /// What the entry reports of them ([`reps::summarise`]).
+    pub summary: Stats,
+    /// Messages lost (UDP) in all repetitions, not in the percentiles.
+    pub lost: u64,
+}
+
+/// One line of the report: one transport at one size, over its repetitions.
 #[derive(Debug, Clone)]
 pub struct Entry {
     /// The transport.
     pub transport: Transport,
     /// Message size.
     pub payload_bytes: usize,
-    /// The percentiles, or why there are none.
-    pub result: Result<Stats, Missing>,
-    /// Messages lost (UDP).
-    pub lost: u64,
+    /// The repetitions, or why there are none.
+    pub result: Result<Measurements, Missing>,
     /// What else the reader should know.
     pub notes: Vec<String>,
 }
 
 impl Entry {
-    /// The entry of `outcome`.
-    pub fn new(transport: Transport, payload_bytes: usize, outcome: Outcome) -> Entry {
-        match outcome {
-            Outcome::Measured(m, notes) => Entry {
-                transport,
-                payload_bytes,
-                result: Ok(Stats::of(&m)),
-                lost: m.lost,
-                notes,
-            },
-            Outcome::Skipped(reason) => {
-                Entry::missing(transport, payload_bytes, Missing::Skipped(reason))
-            }
+    /// The entry of the repetitions `reps` (at least one).
+    pub fn measured(
+        transport: Transport,
+        payload_bytes: usize,
+        reps: Vec<Rep>,
+        notes: Vec<String>,
+    ) -> Entry {
+        Entry {
+            transport,
+            payload_bytes,
+            result: Ok(Measurements {
+                summary: reps::summarise(&reps),
+                lost: reps.iter().map(|r| r.lost).sum(),
+                reps,
+            }),
+            notes,
         }
     }
 
@@ -237,27 +257,58 @@ impl Entry {
             transport,
             payload_bytes,
             result: Err(why),
-            lost: 0,
             notes: Vec::new(),
         }
     }
 
+    /// The smallest and the largest of the repetitions' p50.
+    fn p50_spread(m: &Measurements) -> (u64, u64) {
+        let p50s = m.reps.iter().map(|r| r.stats.p50_ns);
+        (p50s.clone().min().unwrap_or(0), p50s.max().unwrap_or(0))
+    }
+
     fn to_json(&self) -> Json {
+        let mean = |ns: f64| Json::from(json!((ns * 10.0).round() / 10.0));
         let mut o: Vec<(&str, Json)> = vec![
             ("transport", self.transport.id().into()),
             ("payload_bytes", self.payload_bytes.into()),
         ];
         match &self.result {
-            Ok(s) => o.extend([
-                ("p50_ns", s.p50_ns.into()),
-                ("p99_ns", s.p99_ns.into()),
-                ("p999_ns", s.p999_ns.into()),
-                ("max_ns", s.max_ns.into()),
-                ("min_ns", s.min_ns.into()),
-                ("mean_ns", json!((s.mean_ns * 10.0).round() / 10.0).into()),
-                ("count", s.count.into()),
-                ("lost", self.lost.into()),
-            ]),
+            Ok(m) => {
+                let s = &m.summary;
+                let (lo, hi) = Entry::p50_spread(m);
+                let reps = m
+                    .reps
+                    .iter()
+                    .map(|r| {
+                        Json::object([
+                            ("rep", r.rep.into()),
+                            ("position", r.position.into()),
+                            ("p50_ns", r.stats.p50_ns.into()),
+                            ("p99_ns", r.stats.p99_ns.into()),
+                            ("p999_ns", r.stats.p999_ns.into()),
+                            ("max_ns", r.stats.max_ns.into()),
+                            ("min_ns", r.stats.min_ns.into()),
+                            ("mean_ns", mean(r.stats.mean_ns)),
+                            ("count", r.stats.count.into()),
+                            ("lost", r.lost.into()),
+                        ])
+                    })
+                    .collect();
+                o.extend([
+                    ("p50_ns", s.p50_ns.into()),
+                    ("p99_ns", s.p99_ns.into()),
+                    ("p999_ns", s.p999_ns.into()),
+                    ("max_ns", s.max_ns.into()),
+                    ("min_ns", s.min_ns.into()),
+                    ("mean_ns", mean(s.mean_ns)),
+                    ("count", s.count.into()),
+                    ("lost", m.lost.into()),
+                    ("p50_ns_min_rep", lo.into()),
+                    ("p50_ns_max_rep", hi.into()),
+                    ("reps", Json::Array(reps)),
+                ]);
+            }
             Err(Missing::Skipped(reason)) => o.push(("skipped", reason.as_str().into())),
             Err(Missing::Failed(reason)) => o.push(("failed", reason.as_str().into())),
         }
@@ -272,16 +323,18 @@ impl Entry {
 /// The settings of a run, for the report.
 #[derive(Debug, Clone, Copy)]
 pub struct Settings {
-    /// Samples of the 64-byte message per transport.
+    /// Samples of the 64-byte message per transport and repetition.
     pub small_samples: usize,
-    /// Samples of the frame per transport.
+    /// Samples of the frame per transport and repetition.
     pub frame_samples: usize,
-    /// Samples discarded first.
+    /// Samples discarded first, per transport and repetition.
     pub warmup: usize,
     /// Gap between an acknowledgement and the next message, µs.
     pub gap_us: u64,
     /// SCHED_FIFO priority of producer and consumer, 0 for the normal scheduler.
     pub rt_priority: u8,
+    /// Repetitions of every transport at every size.
+    pub reps: usize,
 }
 
 /// A whole run.
@@ -291,8 +344,10 @@ pub struct Report {
     pub machine: Machine,
     /// How many.
     pub settings: Settings,
-    /// What was measured.
+    /// What was measured: one entry per transport and size.
     pub entries: Vec<Entry>,
+    /// Every measurement, in the order it was taken.
+    pub order: Vec<Step>,
 }
 
 /// A ratio of two entries' percentiles.
@@ -370,7 +425,7 @@ const RATIOS: [Ratio; 10] = [
 /// The issue's thresholds: (ratio key, "at most" or "at least", bound).
 const CHECKS: [(&str, &str, f64); 4] = [
     ("own_hop_vs_iceoryx2_event_p50", "at most", 1.25),
-    ("own_hop_vs_iceoryx2_event_frame_p50", "at most", 1.25),
+    ("own_hop_vs_iceoryx2_event_frame_p50", "at most", 1.05),
     ("uds_vs_iceoryx2_frame_p50", "at least", 3.0),
     ("uds_vs_iceoryx2_frame_p99", "at least", 3.0),
 ];
@@ -384,11 +439,39 @@ impl Report {
             .collect()
     }
 
-    fn stats(&self, transport: Transport, payload: usize) -> Option<&Stats> {
+    fn measurements(&self, transport: Transport, payload: usize) -> Option<&Measurements> {
         self.entries
             .iter()
             .find(|e| e.transport == transport && e.payload_bytes == payload)
             .and_then(|e| e.result.as_ref().ok())
+    }
+
+    fn stats(&self, transport: Transport, payload: usize) -> Option<&Stats> {
+        self.measurements(transport, payload).map(|m| &m.summary)
+    }
+
+    /// Every ratio within each repetition (numerator and denominator of the same
+    /// repetition, measured seconds apart), by key, in the order of the repetitions.
+    pub fn rep_ratios(&self) -> Vec<(&'static str, Vec<f64>)> {
+        RATIOS
+            .iter()
+            .map(|r| {
+                let n = self.measurements(r.numerator.0, r.numerator.1);
+                let d = self.measurements(r.denominator.0, r.denominator.1);
+                let mut v = Vec::new();
+                if let (Some(n), Some(d)) = (n, d) {
+                    for nr in &n.reps {
+                        let dr = d.reps.iter().find(|dr| dr.rep == nr.rep);
+                        if let Some(dr) = dr.filter(|dr| (r.percentile)(&dr.stats) > 0) {
+                            v.push(
+                                (r.percentile)(&nr.stats) as f64 / (r.percentile)(&dr.stats) as f64,
+                            );
+                        }
+                    }
+                }
+                (r.key, v)
+            })
+            .collect()
     }
 
     /// Every ratio that both of its entries allow, by key.
@@ -434,6 +517,34 @@ impl Report {
             let v = v.map_or(Value::Null, |v| json!((v * 1000.0).round() / 1000.0));
             (k, v.into())
         }));
+        let round = |v: f64| json!((v * 1000.0).round() / 1000.0);
+        let rep_ratios = Json::object(self.rep_ratios().into_iter().map(|(k, v)| {
+            let lo = v.iter().copied().reduce(f64::min);
+            let hi = v.iter().copied().reduce(f64::max);
+            let field = |x: Option<f64>| Json::from(x.map_or(Value::Null, round));
+            let spread = Json::object([
+                ("median", field(reps::median_f64(&v))),
+                ("min", field(lo)),
+                ("max", field(hi)),
+                (
+                    "reps",
+                    Json::Array(v.iter().map(|&x| round(x).into()).collect()),
+                ),
+            ]);
+            (k, spread)
+        }));
+        let order = Json::Array(
+            self.order
+                .iter()
+                .map(|s| {
+                    Json::object([
+                        ("rep", s.rep.into()),
+                        ("transport", s.transport.id().into()),
+                        ("payload_bytes", s.payload.into()),
+                    ])
+                })
+                .collect(),
+        );
         let checks = Json::Object(
             self.checks()
                 .into_iter()
@@ -463,13 +574,16 @@ impl Report {
                     ("warmup", self.settings.warmup.into()),
                     ("gap_us", self.settings.gap_us.into()),
                     ("rt_priority", self.settings.rt_priority.into()),
+                    ("reps", self.settings.reps.into()),
                 ]),
             ),
+            ("order", order),
             (
                 "entries",
                 Json::Array(self.entries.iter().map(Entry::to_json).collect()),
             ),
             ("ratios", ratios),
+            ("ratio_reps", rep_ratios),
             ("checks", checks),
         ])
     }
@@ -500,24 +614,42 @@ impl Report {
         );
         let _ = writeln!(
             t,
-            "{:<18} {:>9} {:>10} {:>10} {:>10} {:>10} {:>7} {:>5}",
-            "transport", "payload", "p50 µs", "p99 µs", "p99.9 µs", "max µs", "count", "lost"
+            "{} repetitions, interleaved (each measures every transport once); p50, p99 and \
+             p99.9 are medians over them, \"p50 of reps\" their lowest and highest p50, max and \
+             count over every sample",
+            self.settings.reps
+        );
+        let _ = writeln!(
+            t,
+            "{:<18} {:>9} {:>10} {:>17} {:>10} {:>10} {:>10} {:>7} {:>5}",
+            "transport",
+            "payload",
+            "p50 µs",
+            "p50 of reps µs",
+            "p99 µs",
+            "p99.9 µs",
+            "max µs",
+            "count",
+            "lost"
         );
         for e in &self.entries {
             let payload = format!("{} B", e.payload_bytes);
             match &e.result {
-                Ok(s) => {
+                Ok(m) => {
+                    let s = &m.summary;
+                    let (lo, hi) = Entry::p50_spread(m);
                     let _ = writeln!(
                         t,
-                        "{:<18} {:>9} {:>10} {:>10} {:>10} {:>10} {:>7} {:>5}",
+                        "{:<18} {:>9} {:>10} {:>17} {:>10} {:>10} {:>10} {:>7} {:>5}",
                         e.transport.id(),
                         payload,
                         us(s.p50_ns),
+                        format!("{}–{}", us(lo), us(hi)),
                         us(s.p99_ns),
                         us(s.p999_ns),
                         us(s.max_ns),
                         s.count,
-                        e.lost
+                        m.lost
                     );
                 }
                 Err(why) => {
@@ -535,9 +667,27 @@ impl Report {
             }
         }
         let _ = writeln!(t);
+        let _ = writeln!(
+            t,
+            "{:<45} {:>11} {:>11}",
+            "ratio of the medians, and within each repetition", "rep median", "rep min–max"
+        );
+        let within = self.rep_ratios();
         for (k, v) in self.ratios() {
             let v = v.map_or("n/a".to_string(), |v| format!("{v:.2}"));
-            let _ = writeln!(t, "{k:<38} {v:>6}");
+            let reps = within
+                .iter()
+                .find(|(key, _)| *key == k)
+                .map_or(&[][..], |(_, r)| r.as_slice());
+            let median = reps::median_f64(reps).map_or("n/a".to_string(), |m| format!("{m:.2}"));
+            let spread = match (
+                reps.iter().copied().reduce(f64::min),
+                reps.iter().copied().reduce(f64::max),
+            ) {
+                (Some(lo), Some(hi)) => format!("{lo:.2}–{hi:.2}"),
+                _ => "n/a".to_string(),
+            };
+            let _ = writeln!(t, "{k:<38} {v:>6} {median:>11} {spread:>11}");
         }
         for (k, pass) in self.checks() {
             let verdict = match pass {

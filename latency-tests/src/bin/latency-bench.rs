@@ -1,8 +1,10 @@
 //! `latency-bench --out DIR`: one-way latency of the cache-line floor, raw iceoryx2 (busy
 //! polling and event wake-ups), this project's own hop, Unix domain sockets, UDP on
 //! loopback and Zenoh's shared memory (with the `zenoh` feature), for a 64-byte message and
-//! a 640 × 480 × 3 camera frame. Writes `DIR/ipc-compare.json` and prints a table.
-//! The method is described in `latency_tests::bench`.
+//! a 640 × 480 × 3 camera frame, `--reps` times, interleaved (each repetition measures
+//! every transport once), reporting the median of the repetitions. Writes
+//! `DIR/ipc-compare.json` and prints a table. The method is described in
+//! `latency_tests::bench`.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -12,6 +14,13 @@ use anyhow::{bail, Context, Result};
 use clap::Parser;
 use latency_tests::bench::{self, ConsumerArgs, RunOptions, Transport};
 
+/// Repetitions of a default run.
+const DEFAULT_REPS: u64 = 5;
+/// Samples of the 64-byte message per transport and repetition in a default run.
+const DEFAULT_SMALL_SAMPLES: u64 = 1000;
+/// Samples of the frame per transport and repetition in a default run.
+const DEFAULT_FRAME_SAMPLES: u64 = 400;
+
 /// One-way IPC latency, side by side: writes DIR/ipc-compare.json and prints a table.
 #[derive(Debug, Parser)]
 #[command(name = "latency-bench", version)]
@@ -19,15 +28,21 @@ struct Args {
     /// Folder for ipc-compare.json (created if missing).
     #[arg(long, value_name = "DIR", required_unless_present = "role")]
     out: Option<PathBuf>,
-    /// Samples per transport for both payloads [default: 5000 for 64 B, 1000 for the frame].
+    /// Samples per transport and repetition for both payloads [default: 1000 for 64 B, 400
+    /// for the frame].
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=10_000_000))]
     samples: Option<u64>,
-    /// Samples per transport for the frame (overrides --samples for it).
+    /// Samples per transport and repetition for the frame (overrides --samples for it).
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=10_000_000))]
     frame_samples: Option<u64>,
-    /// Samples discarded first, per transport.
+    /// Samples discarded first, per transport and repetition.
     #[arg(long, value_name = "N", default_value_t = 100)]
     warmup: usize,
+    /// Repetitions, interleaved: each measures every transport once at each size, and the
+    /// report gives the median of the repetitions' percentiles.
+    #[arg(long, value_name = "N", default_value_t = DEFAULT_REPS,
+          value_parser = clap::value_parser!(u64).range(1..=1000))]
+    reps: u64,
     /// Pause between a message's acknowledgement and the next message, µs.
     #[arg(long, value_name = "US", default_value_t = 1000)]
     gap_us: u64,
@@ -90,8 +105,11 @@ fn run(args: Args) -> Result<ExitCode> {
     }
     let out = args.out.context("--out DIR is required")?;
     let opts = RunOptions {
-        small_samples: args.samples.unwrap_or(5000) as usize,
-        frame_samples: args.frame_samples.or(args.samples).unwrap_or(1000) as usize,
+        small_samples: args.samples.unwrap_or(DEFAULT_SMALL_SAMPLES) as usize,
+        frame_samples: args
+            .frame_samples
+            .or(args.samples)
+            .unwrap_or(DEFAULT_FRAME_SAMPLES) as usize,
         warmup: args.warmup,
         gap: Duration::from_micros(args.gap_us),
         transports: if args.transports.is_empty() {
@@ -100,6 +118,7 @@ fn run(args: Args) -> Result<ExitCode> {
             args.transports
         },
         rt_priority: args.rt_priority,
+        reps: args.reps as usize,
     };
     std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
     let report = bench::run(&opts)?;
