@@ -1,7 +1,8 @@
 //! `latency-bench` end to end with a handful of samples: every transport at both payload
-//! sizes is in the report, measured with exactly the samples asked for (or, for Zenoh
-//! without the feature, skipped with a reason), and no iceoryx2 resource is left behind.
-//! No timing is asserted.
+//! sizes is in the report once, measured in every repetition with exactly the samples asked
+//! for (or, for Zenoh without the feature, skipped with a reason); the repetitions were
+//! interleaved (the report's `order`) and each entry reports their medians; no iceoryx2
+//! resource is left behind. No timing is asserted.
 
 use std::process::{Command, Stdio};
 
@@ -20,10 +21,21 @@ const TRANSPORTS: [&str; 8] = [
     "zenoh-shm",
 ];
 
+/// The median as the report takes it (the middle one of an odd count).
+fn median(mut v: Vec<u64>) -> u64 {
+    v.sort_unstable();
+    v[v.len() / 2]
+}
+
+// Guards the aggregation end to end: with `summarise` taking the first repetition instead of
+// the median, the p50/p99 checks below fail (some entry's first repetition is not its
+// median); with `schedule` measuring all repetitions of a transport in a row (the rep loop
+// inside the transport loop), the order check fails.
 #[test]
 fn a_tiny_run_reports_every_transport_at_both_sizes() {
     let out = tempfile::tempdir().unwrap();
     let samples = 50u64;
+    let reps = 3u64;
     let child = Command::new(BENCH)
         .args([
             "--samples",
@@ -32,6 +44,8 @@ fn a_tiny_run_reports_every_transport_at_both_sizes() {
             "10",
             "--gap-us",
             "200",
+            "--reps",
+            &reps.to_string(),
         ])
         .arg("--out")
         .arg(out.path())
@@ -55,7 +69,10 @@ fn a_tiny_run_reports_every_transport_at_both_sizes() {
     assert!(report["method"].as_str().is_some_and(|m| !m.is_empty()));
     assert!(report["machine"]["cores"].as_u64().is_some());
     assert!(report["machine"]["kernel"].as_str().is_some());
+    assert_eq!(report["settings"]["reps"], reps);
     let entries = report["entries"].as_array().expect("entries");
+    let order = report["order"].as_array().expect("order");
+    let mut measured = Vec::new();
     for payload in [64u64, 640 * 480 * 3] {
         for transport in TRANSPORTS {
             let found: Vec<&Value> = entries
@@ -74,20 +91,73 @@ fn a_tiny_run_reports_every_transport_at_both_sizes() {
                     assert!(reason.as_str().is_some_and(|r| r.contains("zenoh")), "{e}");
                 }
                 None => {
-                    assert_eq!(e["count"], samples, "{transport} at {payload} B: {e}");
+                    measured.push((transport, payload));
+                    assert_eq!(
+                        e["count"],
+                        samples * reps,
+                        "{transport} at {payload} B: {e}"
+                    );
                     for key in ["p50_ns", "p99_ns", "p999_ns", "max_ns"] {
                         assert!(e[key].as_u64().is_some(), "{transport} {payload} B {key}");
                     }
+                    let each = e["reps"].as_array().expect("reps");
+                    assert_eq!(each.len() as u64, reps, "{transport} at {payload} B: {e}");
+                    for (i, r) in each.iter().enumerate() {
+                        assert_eq!(r["rep"], i as u64, "{e}");
+                        assert_eq!(r["count"], samples, "{e}");
+                        // Each repetition names its place in the run's order.
+                        let at = &order[r["position"].as_u64().expect("position") as usize];
+                        assert_eq!(at["transport"], transport, "{e}");
+                        assert_eq!(at["payload_bytes"], payload, "{e}");
+                        assert_eq!(at["rep"], i as u64, "{e}");
+                    }
+                    for key in ["p50_ns", "p99_ns", "p999_ns"] {
+                        let of_reps = each.iter().map(|r| r[key].as_u64().unwrap()).collect();
+                        assert_eq!(
+                            e[key],
+                            median(of_reps),
+                            "{key} of {transport} {payload} B: {e}"
+                        );
+                    }
+                    let p50s: Vec<u64> =
+                        each.iter().map(|r| r["p50_ns"].as_u64().unwrap()).collect();
+                    assert_eq!(e["p50_ns_min_rep"], *p50s.iter().min().unwrap(), "{e}");
+                    assert_eq!(e["p50_ns_max_rep"], *p50s.iter().max().unwrap(), "{e}");
                 }
             }
         }
     }
+    // Interleaved: every measurement of the run, in order, is repetition after repetition,
+    // and within one each size has every measured transport once, in the report's order.
+    assert_eq!(order.len(), measured.len() * reps as usize, "{order:?}");
+    let taken: Vec<(u64, &str, u64)> = order
+        .iter()
+        .map(|s| {
+            let rep = s["rep"].as_u64().unwrap();
+            let t = s["transport"].as_str().unwrap();
+            (rep, t, s["payload_bytes"].as_u64().unwrap())
+        })
+        .collect();
+    let expected: Vec<(u64, &str, u64)> = (0..reps)
+        .flat_map(|rep| measured.iter().map(move |&(t, p)| (rep, t, p)))
+        .collect();
+    assert_eq!(taken, expected);
     for key in [
         "own_hop_vs_iceoryx2_event_p50",
+        "own_hop_vs_iceoryx2_event_frame_p50",
         "uds_vs_iceoryx2_frame_p50",
         "uds_vs_iceoryx2_frame_p99",
     ] {
         assert!(report["ratios"][key].as_f64().is_some(), "ratio {key}");
+        let within = &report["ratio_reps"][key];
+        assert_eq!(
+            within["reps"].as_array().map(Vec::len),
+            Some(reps as usize),
+            "{key}: {within}"
+        );
+        for k in ["median", "min", "max"] {
+            assert!(within[k].as_f64().is_some(), "{key} {k}: {within}");
+        }
     }
 }
 
@@ -110,7 +180,16 @@ fn help_describes_the_flags() {
         .expect("latency-bench runs");
     assert!(out.status.success());
     let stdout = String::from_utf8_lossy(&out.stdout);
-    for flag in ["--out", "--samples", "--warmup", "--gap-us", "--transports"] {
+    for flag in [
+        "--out",
+        "--samples",
+        "--frame-samples",
+        "--warmup",
+        "--gap-us",
+        "--rt-priority",
+        "--transports",
+        "--reps",
+    ] {
         assert!(stdout.contains(flag), "{flag} missing from --help");
     }
     assert!(!stdout.contains("--role"), "internal flags are hidden");

@@ -127,6 +127,8 @@ mod tests {
         }
     }
 
+    // Guards the interleaving: with the repetition loop innermost in `schedule` (A A A B B B)
+    // this fails, and so does `bench_smoke`'s check of the report's order.
     #[test]
     fn the_schedule_measures_every_transport_once_per_repetition_round_robin() {
         let t = [Transport::IoxEvent, Transport::OwnHop];
