@@ -17,9 +17,9 @@ use latency_tests::bench::{self, ConsumerArgs, RunOptions, Transport};
 /// Repetitions of a default run.
 const DEFAULT_REPS: u64 = 5;
 /// Samples of the 64-byte message per transport and repetition in a default run.
-const DEFAULT_SMALL_SAMPLES: u64 = 1000;
+const DEFAULT_SMALL_SAMPLES: u64 = 600;
 /// Samples of the frame per transport and repetition in a default run.
-const DEFAULT_FRAME_SAMPLES: u64 = 400;
+const DEFAULT_FRAME_SAMPLES: u64 = 300;
 
 /// One-way IPC latency, side by side: writes DIR/ipc-compare.json and prints a table.
 #[derive(Debug, Parser)]
@@ -28,7 +28,7 @@ struct Args {
     /// Folder for ipc-compare.json (created if missing).
     #[arg(long, value_name = "DIR", required_unless_present = "role")]
     out: Option<PathBuf>,
-    /// Samples per transport and repetition for both payloads [default: 1000 for 64 B, 400
+    /// Samples per transport and repetition for both payloads [default: 600 for 64 B, 300
     /// for the frame].
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=10_000_000))]
     samples: Option<u64>,
