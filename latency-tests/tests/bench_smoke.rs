@@ -128,7 +128,8 @@ fn a_tiny_run_reports_every_transport_at_both_sizes() {
         }
     }
     // Interleaved: every measurement of the run, in order, is repetition after repetition,
-    // and within one each size has every measured transport once, in the report's order.
+    // and within one each size has every measured transport once, in the report's order in
+    // even repetitions and reversed in odd ones.
     assert_eq!(order.len(), measured.len() * reps as usize, "{order:?}");
     let taken: Vec<(u64, &str, u64)> = order
         .iter()
@@ -138,8 +139,23 @@ fn a_tiny_run_reports_every_transport_at_both_sizes() {
             (rep, t, s["payload_bytes"].as_u64().unwrap())
         })
         .collect();
+    let mut sizes: Vec<u64> = measured.iter().map(|&(_, p)| p).collect();
+    sizes.dedup();
     let expected: Vec<(u64, &str, u64)> = (0..reps)
-        .flat_map(|rep| measured.iter().map(move |&(t, p)| (rep, t, p)))
+        .flat_map(|rep| {
+            let measured = &measured;
+            sizes.iter().flat_map(move |&size| {
+                let mut at: Vec<&str> = measured
+                    .iter()
+                    .filter(|&&(_, p)| p == size)
+                    .map(|&(t, _)| t)
+                    .collect();
+                if rep % 2 == 1 {
+                    at.reverse();
+                }
+                at.into_iter().map(move |t| (rep, t, size))
+            })
+        })
         .collect();
     assert_eq!(taken, expected);
     for key in [

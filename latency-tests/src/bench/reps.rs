@@ -2,10 +2,12 @@
 //!
 //! On a shared 2-core VM a ratio of two transports measured minutes apart moves by ±30 %:
 //! the other work on the machine comes and goes. So a run measures every transport once per
-//! repetition, round-robin ([`schedule`]: for each repetition, for each payload size, every
-//! transport in order, A B A B …), and an entry reports, for each percentile, the median over
-//! its repetitions ([`summarise`]). Two transports compared in one run then saw the same
-//! machine, and one slow repetition moves neither median.
+//! repetition, round-robin and counterbalanced ([`schedule`]: for each repetition, for each
+//! payload size, every transport, in order in even repetitions and in reverse in odd ones,
+//! A B B A A B …), and an entry reports, for each percentile, the median over its
+//! repetitions ([`summarise`]). Two transports compared in one run then saw the same
+//! machine, neither always runs first (right after the setup of a new pair of processes,
+//! say), and one slow repetition moves neither median.
 
 use super::report::Stats;
 use super::Transport;
@@ -22,13 +24,18 @@ pub struct Step {
 }
 
 /// The interleaved order of a run: for each of `reps` repetitions, for each payload size in
-/// `payloads`, every transport of `transports` in order. So no transport is measured twice
-/// before every other one has been measured once more.
+/// `payloads`, every transport of `transports`, in order in even repetitions and reversed
+/// in odd ones. So no transport is measured twice before every other one has been measured
+/// once more, and each takes every place in the order alike.
 pub fn schedule(reps: usize, payloads: &[usize], transports: &[Transport]) -> Vec<Step> {
     let mut steps = Vec::with_capacity(reps * payloads.len() * transports.len());
     for rep in 0..reps {
         for &payload in payloads {
-            for &transport in transports {
+            let mut order: Vec<Transport> = transports.to_vec();
+            if rep % 2 == 1 {
+                order.reverse();
+            }
+            for transport in order {
                 steps.push(Step {
                     rep,
                     transport,
@@ -128,9 +135,10 @@ mod tests {
     }
 
     // Guards the interleaving: with the repetition loop innermost in `schedule` (A A A B B B)
-    // this fails, and so does `bench_smoke`'s check of the report's order.
+    // this fails, and so does `bench_smoke`'s check of the report's order; so does it
+    // without the reversal of odd repetitions (A B A B).
     #[test]
-    fn the_schedule_measures_every_transport_once_per_repetition_round_robin() {
+    fn the_schedule_measures_every_transport_once_per_repetition_counterbalanced() {
         let t = [Transport::IoxEvent, Transport::OwnHop];
         let steps = schedule(3, &[64, 128], &t);
         assert_eq!(steps.len(), 3 * 2 * 2);
@@ -147,15 +155,16 @@ mod tests {
                 (0, "own-hop", 128),
             ]
         );
-        // Between two measurements of one transport at one size, every other transport at
-        // that size is measured once: A B A B ….
+        // Each repetition measures every transport at each size once, the odd ones in
+        // reverse: A B, B A, A B.
+        let r = [t[1], t[0]];
         for payload in [64, 128] {
             let seq: Vec<Transport> = steps
                 .iter()
                 .filter(|s| s.payload == payload)
                 .map(|s| s.transport)
                 .collect();
-            assert_eq!(seq, [t, t, t].concat(), "{payload} B");
+            assert_eq!(seq, [t, r, t].concat(), "{payload} B");
         }
     }
 

@@ -165,7 +165,8 @@ pub fn apply(process: &str, req: RtRequest) -> Vec<String> {
     }
     if req.mlockall {
         // SAFETY: mlockall has no memory-safety preconditions.
-        let rc = unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE | libc::MCL_ONFAULT) };
+        let rc =
+            unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE | libc::MCL_ONFAULT) };
         if rc != 0 {
             warnings.push(format!(
                 "{process}: mlockall refused ({}); memory may page",
