@@ -8,16 +8,25 @@
 //! the white calibration marks over the first frames ([`calib`]); until then every
 //! detection is invalid and `calibrated` is 0.
 //!
-//! Per frame ([`Vision::process`]): classify every pixel by a lookup table (hue behind a
+//! Per frame ([`Vision::process`]): classify pixels by a lookup table (hue behind a
 //! chroma threshold, so a lighting gradient does not matter), join same-class pixels into
 //! blobs ([`segment`]), refine each blob's centre to sub-pixel accuracy, map it to the field,
 //! pair every team patch with the id patch at the right distance (robot centre: midpoint;
 //! heading: team → id), and feed the ball and each robot slot to its tracker ([`track`]).
+//!
+//! Which pixels: while every object (the ball, each robot of both teams) is tracked and
+//! was seen in the last frame, only the regions around the tracks' predictions
+//! ([`roi`]) are segmented. The whole frame is searched instead while calibrating, after a
+//! gap the trackers do not bridge, while any object is not tracked, every
+//! [`VisionConfig::full_search_every`] frames as a safety net, and — in the same frame —
+//! when an object is not found whole in its region (a robot put elsewhere by the referee
+//! is found again in the frame that shows it there).
 //! Everything is allocated in [`Vision::new`]; `process` never allocates and never panics on
 //! any input: a frame of the wrong size or format, or one too cluttered to segment, counts
 //! as a frame in which nothing was seen.
 
 pub mod calib;
+pub mod roi;
 pub mod segment;
 pub mod service;
 pub mod track;
@@ -31,7 +40,7 @@ use shared_types::{
 };
 
 pub use calib::{Calibrator, CameraModel};
-pub use segment::{ColourClass, Segmenter};
+pub use segment::{ColourClass, Rect, Segmenter};
 pub use track::{Track, TrackParams, TrackState};
 
 use segment::Centroid;
@@ -51,6 +60,9 @@ pub struct VisionConfig {
     pub calibration_frames: u32,
     /// Frames a track is predicted without a measurement before it is dropped.
     pub max_frames_unseen: u8,
+    /// The whole frame is searched at least once every this many frames, even while every
+    /// object is found in its region (1: every frame).
+    pub full_search_every: u32,
 }
 
 impl VisionConfig {
@@ -75,6 +87,7 @@ impl Default for VisionConfig {
             team_size: MAX_TEAM_SIZE,
             calibration_frames: 30,
             max_frames_unseen: 6,
+            full_search_every: 30,
         }
     }
 }
@@ -117,6 +130,13 @@ pub struct VisionStats {
     pub calibration_frames: u64,
     /// Frames in which the calibration searched for the mark pattern.
     pub calibration_attempts: u32,
+    /// Frames segmented whole (calibration frames included).
+    pub full_searches: u64,
+    /// Frames in which only the regions of interest were segmented.
+    pub roi_frames: u64,
+    /// Frames in which an object was not found in its region, so the whole frame was
+    /// searched as well (counted in `full_searches`, not in `roi_frames`).
+    pub roi_misses: u64,
 }
 
 /// One robot as measured in the last frame (before tracking).
@@ -195,6 +215,11 @@ pub struct Vision {
     dots: Vec<[f32; 2]>,
     candidates: Vec<Candidate>,
     pairs: Vec<Pair>,
+    /// This frame's regions of interest (`rois[..roi_count]`; none in a full search).
+    rois: [Rect; roi::MAX_ROIS],
+    roi_count: usize,
+    /// Frames since the last full search.
+    since_full: u32,
 }
 
 impl Vision {
@@ -209,6 +234,9 @@ impl Vision {
         }
         if !(1..=calib::MAX_CALIBRATION_FRAMES as u32).contains(&config.calibration_frames) {
             return Err(InvalidConfig("calibration_frames must be in 1..=240"));
+        }
+        if config.full_search_every == 0 {
+            return Err(InvalidConfig("full_search_every must be at least 1"));
         }
         let g = &config.geometry;
         if !(g.length_mm.is_finite()
@@ -241,6 +269,9 @@ impl Vision {
             dots: vec![[0.0; 2]; calib::MAX_CANDIDATES],
             candidates: vec![Candidate::default(); MAX_OBJECT_BLOBS],
             pairs: vec![Pair::default(); MAX_PAIRS],
+            rois: [Rect::default(); roi::MAX_ROIS],
+            roi_count: 0,
+            since_full: 0,
             config,
         })
     }
@@ -299,6 +330,23 @@ impl Vision {
 
         let calibrating = self.model.is_none();
         self.segmenter.set_enabled(ColourClass::White, calibrating);
+        if let Some(dt) = dt.filter(|_| self.roi_due()) {
+            self.plan_rois(dt);
+            let rois = &self.rois[..self.roi_count];
+            if self.segmenter.segment_in(pixels, stride, rois).is_ok() {
+                self.detect(pixels, stride);
+                if self.all_found() {
+                    self.stats.roi_frames += 1;
+                    self.since_full += 1;
+                    self.track(Some(dt));
+                    return self.output(header);
+                }
+            }
+            self.stats.roi_misses += 1;
+        }
+        self.roi_count = 0;
+        self.since_full = 0;
+        self.stats.full_searches += 1;
         if self.segmenter.segment(pixels, stride).is_err() {
             self.status = FrameStatus::TooCluttered;
             self.stats.cluttered_frames += 1;
@@ -316,6 +364,47 @@ impl Vision {
         self.detect(pixels, stride);
         self.track(dt);
         self.output(header)
+    }
+
+    /// Whether this frame may be searched in regions only: calibrated, every object seen
+    /// in the last frame, and the safety net's full search not due.
+    fn roi_due(&self) -> bool {
+        let team = self.config.team_size;
+        self.model.is_some()
+            && self.since_full + 1 < self.config.full_search_every
+            && self.ball.is_seen()
+            && self.ours[..team].iter().all(Track::is_seen)
+            && self.theirs[..team].iter().all(Track::is_seen)
+    }
+
+    /// Every object's region at its prediction `dt` seconds after the last frame.
+    fn plan_rois(&mut self, dt: f64) {
+        self.roi_count = 0;
+        let Some(model) = self.model else { return };
+        let team = self.config.team_size;
+        let objects = core::iter::once((&self.ball, roi::BALL_REACH_MM)).chain(
+            self.ours[..team]
+                .iter()
+                .chain(&self.theirs[..team])
+                .map(|t| (t, roi::ROBOT_REACH_MM)),
+        );
+        let (w, h) = (self.config.width, self.config.height);
+        for (track, reach) in objects {
+            let centre = track.predicted_position(dt);
+            if let Some(r) = roi::rect_around(&model, centre, reach, w, h) {
+                self.rois[self.roi_count] = r;
+                self.roi_count += 1;
+            }
+        }
+    }
+
+    /// Whether this frame's measurements hold every object.
+    fn all_found(&self) -> bool {
+        let team = self.config.team_size;
+        let m = &self.measurements;
+        m.ball.is_some()
+            && m.ours[..team].iter().all(Option::is_some)
+            && m.theirs[..team].iter().all(Option::is_some)
     }
 
     fn check(&self, header: &FrameHeader, len: usize) -> FrameStatus {
@@ -385,8 +474,12 @@ impl Vision {
         found
     }
 
-    /// Finds the ball and the robots of this frame into `measurements`.
+    /// Finds the ball and the robots of this frame into `measurements`. With regions of
+    /// interest, a blob counts only if one region holds it whole with the ring its
+    /// refinement reads (the others are still labelled, as in a full search, so that the
+    /// rings of their neighbours are the same).
     fn detect(&mut self, pixels: &[u8], stride: usize) {
+        self.measurements = Measurements::default();
         let Some(model) = self.model else { return };
         let mut n = 0;
         for (i, b) in self.segmenter.blobs().iter().enumerate() {
@@ -403,6 +496,11 @@ impl Vision {
         let mut count = 0;
         self.refine_blobs(n, pixels, stride, |me, b, c| {
             let blob = me.segmenter.blobs()[b];
+            let rois = &me.rois[..me.roi_count];
+            let (w, h) = (me.config.width as usize, me.config.height as usize);
+            if !rois.is_empty() && !rois.iter().any(|r| r.holds(&blob, 2, w, h)) {
+                return;
+            }
             let (u, v) = (c.u as f64, c.v as f64);
             let (Some(world), Some(px_area)) = (model.unproject(u, v), model.pixel_area_mm2(u, v))
             else {

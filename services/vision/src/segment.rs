@@ -3,8 +3,11 @@
 //! Every pixel is classified by a lookup table indexed by its colour quantised to 6 bits a
 //! channel. Chromatic classes are decided by hue, which a brightness gradient does not move,
 //! behind a chroma and a saturation threshold; white by low chroma and high brightness.
-//! Pixels of one class are collected into horizontal runs, and runs that touch (8-connected)
-//! are joined by union-find into blobs. A blob's position is then refined to sub-pixel
+//! A frame is segmented whole or only inside a few rectangles ([`Segmenter::segment_in`]):
+//! each row's part inside them is classified into a class buffer first (one table look-up
+//! per pixel, no branch), then that buffer is cut into horizontal runs of one class,
+//! skipping background eight pixels at a time, and runs that touch (8-connected) are
+//! joined by union-find into blobs. A blob's position is then refined to sub-pixel
 //! accuracy by a weighted centroid over the blob and the ring of pixels around it, with
 //! weights proportional to how much of each pixel the marking covers (see
 //! [`Segmenter::refine`]). All buffers are allocated once, in [`Segmenter::new`].
@@ -154,6 +157,36 @@ pub fn classify(r: f32, g: f32, b: f32) -> ColourClass {
 /// Bits kept per channel by the lookup table.
 const LUT_BITS: u32 = 6;
 const LUT_SHIFT: u32 = 8 - LUT_BITS;
+/// Entries of the lookup table.
+const LUT_LEN: usize = 1 << (3 * LUT_BITS);
+
+/// A rectangle of the image: columns `c0..c1`, rows `r0..r1` (ends exclusive).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Rect {
+    /// First column.
+    pub c0: u16,
+    /// First row.
+    pub r0: u16,
+    /// One past the last column.
+    pub c1: u16,
+    /// One past the last row.
+    pub r1: u16,
+}
+
+impl Rect {
+    /// Whether the rectangle holds blob `b`'s bounding box grown by `grow` pixels on every
+    /// side (a blob whose grown box reaches past the rectangle may be cut off by it); a
+    /// side on the border of the `width × height` image cuts nothing off.
+    pub fn holds(&self, b: &Blob, grow: u16, width: usize, height: usize) -> bool {
+        (self.c0 == 0 || b.c0 >= self.c0.saturating_add(grow))
+            && (self.r0 == 0 || b.r0 >= self.r0.saturating_add(grow))
+            && (self.c1 as usize >= width || (b.c1 as usize + grow as usize) < self.c1 as usize)
+            && (self.r1 as usize >= height || (b.r1 as usize + grow as usize) < self.r1 as usize)
+    }
+}
+
+/// Rectangles [`Segmenter::segment_in`] takes at most (more are ignored).
+pub const MAX_RECTS: usize = 16;
 
 /// One horizontal run of same-class pixels.
 #[derive(Debug, Clone, Copy, Default)]
@@ -226,14 +259,17 @@ pub enum SegmentError {
 pub struct Segmenter {
     width: usize,
     height: usize,
-    lut: Vec<u8>,
+    lut: Box<[u8; LUT_LEN]>,
+    /// Table value → the class it counts as (0 for a disabled class).
+    remap: [u8; 16],
+    /// One row's classes, by column.
+    classes: Vec<u8>,
     runs: Vec<Run>,
     run_count: usize,
     blobs: Vec<Blob>,
     blob_count: usize,
     /// Blob label per pixel (blob index + 1) while refining, else 0.
     labels: Vec<u16>,
-    enabled: [bool; CLASS_COUNT],
     /// Blobs dropped because the blob table was full, in the last frame.
     pub dropped_blobs: u32,
 }
@@ -246,8 +282,7 @@ pub const MAX_BLOBS: usize = 8_000;
 impl Segmenter {
     /// Preallocates everything for `width × height` images.
     pub fn new(width: usize, height: usize) -> Segmenter {
-        let n = 1usize << (3 * LUT_BITS);
-        let mut lut = vec![0u8; n];
+        let mut lut = Box::new([0u8; LUT_LEN]);
         let step = (1u32 << LUT_SHIFT) as f32;
         for (i, slot) in lut.iter_mut().enumerate() {
             let q = |shift: u32| {
@@ -256,32 +291,35 @@ impl Segmenter {
             let (r, g, b) = (q(2 * LUT_BITS), q(LUT_BITS), q(0));
             *slot = classify(r, g, b) as u8;
         }
+        let mut remap = [0u8; 16];
+        for (c, slot) in remap.iter_mut().enumerate().take(CLASS_COUNT) {
+            *slot = c as u8;
+        }
         Segmenter {
             width,
             height,
             lut,
+            remap,
+            classes: vec![0; width],
             runs: vec![Run::default(); MAX_RUNS],
             run_count: 0,
             blobs: vec![Blob::default(); MAX_BLOBS],
             blob_count: 0,
             labels: vec![0; width * height],
-            enabled: [true; CLASS_COUNT],
             dropped_blobs: 0,
         }
     }
 
     /// Chooses which classes form blobs (the rest count as background).
     pub fn set_enabled(&mut self, class: ColourClass, on: bool) {
-        self.enabled[class as usize] = on && class != ColourClass::None;
+        let c = class as usize;
+        self.remap[c] = if on { c as u8 } else { 0 };
     }
 
-    /// The class of one pixel by the lookup table.
+    /// The class of one pixel by the lookup table (disabled classes are not applied).
     #[inline]
     pub fn class_of(&self, r: u8, g: u8, b: u8) -> u8 {
-        let idx = ((r as usize >> LUT_SHIFT) << (2 * LUT_BITS))
-            | ((g as usize >> LUT_SHIFT) << LUT_BITS)
-            | (b as usize >> LUT_SHIFT);
-        self.lut[idx]
+        self.lut[lut_index(r, g, b)]
     }
 
     /// The blobs of the last segmented frame.
@@ -289,35 +327,75 @@ impl Segmenter {
         &self.blobs[..self.blob_count]
     }
 
-    /// Segments one frame. `pixels` holds `height` rows of `stride` bytes, RGB8; the caller
-    /// has checked the sizes.
+    /// Segments one whole frame. `pixels` holds `height` rows of `stride` bytes, RGB8; the
+    /// caller has checked the sizes.
     pub fn segment(&mut self, pixels: &[u8], stride: usize) -> Result<(), SegmentError> {
+        let all = Rect {
+            c0: 0,
+            r0: 0,
+            c1: self.width as u16,
+            r1: self.height as u16,
+        };
+        self.segment_in(pixels, stride, &[all])
+    }
+
+    /// Segments the parts of a frame inside `rects` (clipped to the image; overlapping
+    /// ones are joined, so no pixel is classified twice); everything outside is
+    /// background. Sizes as for [`Segmenter::segment`].
+    pub fn segment_in(
+        &mut self,
+        pixels: &[u8],
+        stride: usize,
+        rects: &[Rect],
+    ) -> Result<(), SegmentError> {
         self.run_count = 0;
         self.blob_count = 0;
         self.dropped_blobs = 0;
-        let mut prev_start = 0usize;
-        let mut enabled = [0u8; CLASS_COUNT];
-        for (e, &on) in enabled.iter_mut().zip(&self.enabled) {
-            *e = on as u8;
-        }
-        for row in 0..self.height {
-            let line = &pixels[row * stride..row * stride + self.width * 3];
-            let row_start = self.run_count;
-            let mut current = 0u8;
-            let mut start = 0usize;
-            for (col, px) in line.chunks_exact(3).enumerate() {
-                let mut c = self.class_of(px[0], px[1], px[2]);
-                c *= enabled[c as usize];
-                if c != current {
-                    if current != 0 {
-                        self.push_run(row, start, col, current)?;
-                    }
-                    current = c;
-                    start = col;
-                }
+        // The rectangles clipped to the image and ordered by first column, so that each
+        // row's spans come out left to right.
+        let mut sorted = [Rect::default(); MAX_RECTS];
+        let mut n = 0;
+        for r in rects.iter().take(MAX_RECTS) {
+            let c = Rect {
+                c0: r.c0,
+                r0: r.r0,
+                c1: r.c1.min(self.width as u16),
+                r1: r.r1.min(self.height as u16),
+            };
+            if c.c0 < c.c1 && c.r0 < c.r1 {
+                sorted[n] = c;
+                n += 1;
             }
-            if current != 0 {
-                self.push_run(row, start, self.width, current)?;
+        }
+        let sorted = &mut sorted[..n];
+        sorted.sort_unstable_by_key(|r| r.c0);
+        let (row0, row1) = sorted
+            .iter()
+            .fold((usize::MAX, 0), |(a, b), r| {
+                (a.min(r.r0 as usize), b.max(r.r1 as usize))
+            });
+        let mut prev_start = 0usize;
+        for row in row0..row1 {
+            let row_start = self.run_count;
+            let line = &pixels[row * stride..row * stride + self.width * 3];
+            // The union of the rectangles' column ranges on this row, span by span.
+            let mut span: Option<(usize, usize)> = None;
+            for r in sorted.iter() {
+                if !(r.r0 as usize..r.r1 as usize).contains(&row) {
+                    continue;
+                }
+                let (a, b) = (r.c0 as usize, r.c1 as usize);
+                span = match span {
+                    Some((s, e)) if a <= e => Some((s, e.max(b))),
+                    Some((s, e)) => {
+                        self.segment_span(line, row, s, e)?;
+                        Some((a, b))
+                    }
+                    None => Some((a, b)),
+                };
+            }
+            if let Some((s, e)) = span {
+                self.segment_span(line, row, s, e)?;
             }
             self.join_rows(prev_start, row_start, self.run_count);
             prev_start = row_start;
@@ -326,28 +404,50 @@ impl Segmenter {
         Ok(())
     }
 
-    fn push_run(
+    /// Classifies columns `c0..c1` of one row and appends their runs.
+    fn segment_span(
         &mut self,
+        line: &[u8],
         row: usize,
-        start: usize,
-        end: usize,
-        class: u8,
+        c0: usize,
+        c1: usize,
     ) -> Result<(), SegmentError> {
-        if self.run_count >= MAX_RUNS {
-            return Err(SegmentError::TooManyRuns);
+        let classes = &mut self.classes[c0..c1];
+        classify_span(&self.lut, &self.remap, &line[c0 * 3..c1 * 3], classes);
+        let mut i = 0;
+        loop {
+            // Background, eight pixels at a time, then one by one.
+            while let Some(w) = classes.get(i..i + 8) {
+                if w != [0u8; 8] {
+                    break;
+                }
+                i += 8;
+            }
+            while i < classes.len() && classes[i] == 0 {
+                i += 1;
+            }
+            let Some(&class) = classes.get(i) else {
+                return Ok(());
+            };
+            let start = i;
+            while i < classes.len() && classes[i] == class {
+                i += 1;
+            }
+            if self.run_count >= MAX_RUNS {
+                return Err(SegmentError::TooManyRuns);
+            }
+            let k = self.run_count;
+            self.runs[k] = Run {
+                row: row as u16,
+                start: (c0 + start) as u16,
+                end: (c0 + i) as u16,
+                class,
+                parent: k as u32,
+                blob: u32::MAX,
+                next: u32::MAX,
+            };
+            self.run_count += 1;
         }
-        let i = self.run_count;
-        self.runs[i] = Run {
-            row: row as u16,
-            start: start as u16,
-            end: end as u16,
-            class,
-            parent: i as u32,
-            blob: u32::MAX,
-            next: u32::MAX,
-        };
-        self.run_count += 1;
-        Ok(())
     }
 
     /// Unites the runs of one row with the 8-connected, same-class runs of the row above.
@@ -534,6 +634,23 @@ impl Segmenter {
             || (col + 1 < w && self.labels[i + 1] == me)
             || (row > 0 && self.labels[i - w] == me)
             || (row + 1 < self.height && self.labels[i + w] == me)
+    }
+}
+
+/// The lookup table's index of a colour.
+#[inline]
+fn lut_index(r: u8, g: u8, b: u8) -> usize {
+    ((r as usize >> LUT_SHIFT) << (2 * LUT_BITS))
+        | ((g as usize >> LUT_SHIFT) << LUT_BITS)
+        | (b as usize >> LUT_SHIFT)
+}
+
+/// One table look-up per pixel of `rgb` into `out`, without a branch; the index is below
+/// `LUT_LEN` by construction and the class masked into `remap`, so neither look-up needs a
+/// bounds check.
+fn classify_span(lut: &[u8; LUT_LEN], remap: &[u8; 16], rgb: &[u8], out: &mut [u8]) {
+    for (o, px) in out.iter_mut().zip(rgb.chunks_exact(3)) {
+        *o = remap[(lut[lut_index(px[0], px[1], px[2])] & 15) as usize];
     }
 }
 

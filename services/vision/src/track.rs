@@ -107,6 +107,17 @@ impl Track {
         [self.x[0], self.x[1]]
     }
 
+    /// Whether the track is alive and was measured in its last frame.
+    pub fn is_seen(&self) -> bool {
+        self.alive && self.unseen == 0
+    }
+
+    /// Where the track puts the object `dt` seconds after its last update (valid while
+    /// alive), without changing the track.
+    pub fn predicted_position(&self, dt: f64) -> [f64; 2] {
+        [self.x[0] + self.x[2] * dt, self.x[1] + self.x[3] * dt]
+    }
+
     fn restart(&mut self, pos: [f64; 2], heading: f64) {
         let pm = self.params.measure_mm.powi(2);
         self.x = V4::new(pos[0], pos[1], 0.0, 0.0);

@@ -1,5 +1,6 @@
-//! After construction, neither rendering nor processing allocates: counted on this thread
-//! by the shared test allocator.
+//! After construction, neither rendering nor processing allocates (full searches, regions of
+//! interest, a miss in a region, garbage): counted on this thread by the shared test
+//! allocator.
 
 mod common;
 
@@ -29,6 +30,10 @@ fn render_and_process_do_not_allocate() {
             },
         );
     }
+    // The same scene again: searched in regions of interest only.
+    for _ in 0..5 {
+        rig.step(&scenes[scenes.len() - 1], PERIOD_NS);
+    }
     let header = rig.header();
     rig.vision.process(&header, &garbage);
     rig.vision.process(
@@ -41,5 +46,6 @@ fn render_and_process_do_not_allocate() {
     let n = test_support::this_thread().allocs - before.allocs;
 
     assert!(rig.vision.is_calibrated());
+    assert!(rig.vision.stats().roi_frames >= 4, "{:?}", rig.vision.stats());
     assert_eq!(n, 0, "{n} allocations in render/process");
 }

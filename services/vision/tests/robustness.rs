@@ -205,6 +205,10 @@ fn rejects_bad_configs() {
             calibration_frames: 0,
             ..Default::default()
         },
+        VisionConfig {
+            full_search_every: 0,
+            ..Default::default()
+        },
     ] {
         assert!(Vision::new(c).is_err(), "{c:?}");
     }

@@ -4,38 +4,6 @@ mod common;
 
 use common::*;
 use field_sim::rng::Rng;
-use shared_types::{GroundTruth, TruthRobot};
-
-fn moving_scene(t: f32) -> GroundTruth {
-    let mut truth = GroundTruth {
-        team_size: 5,
-        ..Default::default()
-    };
-    for id in 0..5 {
-        // Circles of radius 150 mm at 0.6 m/s (4 rad/s), centres spread over the field.
-        let (cx, cy) = (-800.0 + 400.0 * id as f32, 350.0);
-        let w = 4.0 * if id % 2 == 0 { 1.0 } else { -1.0 };
-        let a = w * t + id as f32;
-        truth.ours[id] = TruthRobot {
-            x_mm: cx + 150.0 * a.cos(),
-            y_mm: cy + 150.0 * a.sin(),
-            heading_rad: a + w.signum() * std::f32::consts::FRAC_PI_2,
-            ..Default::default()
-        };
-        // Straight lines at 0.8 m/s, constant heading, clear of the circles.
-        truth.theirs[id] = TruthRobot {
-            x_mm: -900.0 + 800.0 * t,
-            y_mm: -780.0 + 180.0 * id as f32,
-            heading_rad: 0.0,
-            ..Default::default()
-        };
-    }
-    // Rolling between the two groups at 1 m/s.
-    truth.ball.x_mm = 900.0 - 1000.0 * t;
-    truth.ball.y_mm = 100.0;
-    truth.ball.vx_mm_s = -1000.0;
-    truth
-}
 
 #[test]
 fn tracks_velocity_and_coasts_when_unseen() {

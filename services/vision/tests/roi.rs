@@ -1,0 +1,120 @@
+//! Regions of interest: searching only around the tracks' predictions finds what a full
+//! search finds, and an object that is not where its track predicts it (a robot put at its
+//! kickoff spot) is found again in the frame that shows it there.
+
+mod common;
+
+use common::*;
+use field_sim::physics::Team;
+use field_sim::referee::kickoff_pose;
+use field_sim::rng::Rng;
+use shared_types::{DetectedRobot, TruthRobot, MAX_TEAM_SIZE};
+use vision::VisionConfig;
+
+/// The default camera (noise seed 31) and vision searching the whole frame only every
+/// `full_search_every` frames, calibrated on the same scenes.
+fn rig(full_search_every: u32) -> Rig {
+    let mut rig = Rig::with(
+        field_sim::camera::CameraConfig {
+            seed: 31,
+            ..Default::default()
+        },
+        VisionConfig {
+            full_search_every,
+            ..Default::default()
+        },
+    );
+    rig.calibrate(&mut Rng::new(6), 300);
+    rig
+}
+
+fn assert_at(seen: &DetectedRobot, truth: &TruthRobot, what: &str) {
+    assert_eq!((seen.valid, seen.frames_unseen), (1, 0), "{what}: {seen:?}");
+    let e = ((seen.x_mm - truth.x_mm) as f64).hypot((seen.y_mm - truth.y_mm) as f64);
+    let h = angle_error(seen.heading_rad, truth.heading_rad).to_degrees();
+    assert!(e < 3.0 && h < 3.0, "{what}: {e:.2} mm, {h:.2} deg off");
+}
+
+#[test]
+fn regions_and_full_search_give_the_same_detections() {
+    let mut full = rig(1);
+    let mut roi = rig(30);
+    assert_eq!(full.vision.calibration(), roi.vision.calibration());
+    let before = roi.vision.stats();
+    let frames = 120;
+    for k in 0..frames {
+        let truth = moving_scene(k as f32 * PERIOD_NS as f32 * 1e-9);
+        let a = full.step(&truth, PERIOD_NS);
+        let b = roi.step(&truth, PERIOD_NS);
+        assert_eq!(
+            full.vision.measurements(),
+            roi.vision.measurements(),
+            "frame {k}"
+        );
+        assert_eq!(a, b, "frame {k}");
+        assert!(b.ours.iter().chain(&b.theirs).all(|r| r.valid == 1) && b.ball.valid == 1);
+    }
+    // The regions did the work: all but the first frame (new tracks) and the safety net's
+    // one frame in 30 are searched in regions only, and nothing was missed there.
+    let s = roi.vision.stats();
+    assert_eq!(s.roi_misses, before.roi_misses, "{s:?}");
+    assert_eq!(s.roi_frames - before.roi_frames, frames - 1 - frames / 30, "{s:?}");
+    assert_eq!(full.vision.stats().roi_frames, 0);
+}
+
+/// Mutation tried: in `Vision::process`, the region result kept when an object is not
+/// found in its region (`if self.all_found() || true`): the teleported robots are missing
+/// in the frame that shows them at their kickoff spots (found one frame later by the full
+/// search a lost track starts), and the test fails on `frames_unseen` 1.
+#[test]
+fn a_robot_put_at_its_kickoff_spot_is_found_in_the_next_frame() {
+    // No safety-net search in this test: only a miss in a region can start a full search.
+    let mut rig = rig(u32::MAX);
+    let g = rig.camera.config().geometry;
+    let mut k = 0;
+    let scene = |k: u32| moving_scene(k as f32 * PERIOD_NS as f32 * 1e-9);
+    for _ in 0..40 {
+        let d = rig.step(&scene(k), PERIOD_NS);
+        k += 1;
+        assert!(d.ours.iter().chain(&d.theirs).all(|r| r.frames_unseen == 0));
+    }
+    let before = rig.vision.stats();
+    assert_eq!(before.roi_misses, 0, "{before:?}");
+    assert!(before.roi_frames >= 38, "{before:?}");
+
+    // Between two frames the referee puts our robot 0 and their robot 0 on their goal
+    // lines (both more than 300 mm from where their tracks predict them).
+    let place = |truth: &mut shared_types::GroundTruth| {
+        for (team, robot) in [(Team::Us, &mut truth.ours[0]), (Team::Them, &mut truth.theirs[0])]
+        {
+            let [x, y, heading] = kickoff_pose(&g, team, 0, false);
+            *robot = TruthRobot {
+                x_mm: x,
+                y_mm: y,
+                heading_rad: heading,
+                ..Default::default()
+            };
+        }
+    };
+    for _ in 0..5 {
+        let mut truth = scene(k);
+        k += 1;
+        let jump = |a: &TruthRobot, b: &TruthRobot| (a.x_mm - b.x_mm).hypot(a.y_mm - b.y_mm);
+        let moved = [truth.ours[0], truth.theirs[0]];
+        place(&mut truth);
+        assert!(jump(&moved[0], &truth.ours[0]) > 300.0);
+        assert!(jump(&moved[1], &truth.theirs[0]) > 300.0);
+        let d = rig.step(&truth, PERIOD_NS);
+        assert_at(&d.ours[0], &truth.ours[0], "ours[0]");
+        assert_at(&d.theirs[0], &truth.theirs[0], "theirs[0]");
+        for id in 1..MAX_TEAM_SIZE {
+            assert_at(&d.ours[id], &truth.ours[id], "ours");
+            assert_at(&d.theirs[id], &truth.theirs[id], "theirs");
+        }
+    }
+    // One full search, in the frame that showed the jump; regions again after it.
+    let after = rig.vision.stats();
+    assert_eq!(after.roi_misses - before.roi_misses, 1, "{after:?}");
+    assert_eq!(after.full_searches - before.full_searches, 1, "{after:?}");
+    assert_eq!(after.roi_frames - before.roi_frames, 4, "{after:?}");
+}
