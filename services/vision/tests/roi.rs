@@ -41,7 +41,7 @@ fn regions_and_full_search_give_the_same_detections() {
     let mut roi = rig(30);
     assert_eq!(full.vision.calibration(), roi.vision.calibration());
     let before = roi.vision.stats();
-    let frames = 120;
+    let frames: u64 = 120;
     for k in 0..frames {
         let truth = moving_scene(k as f32 * PERIOD_NS as f32 * 1e-9);
         let a = full.step(&truth, PERIOD_NS);
@@ -54,11 +54,12 @@ fn regions_and_full_search_give_the_same_detections() {
         assert_eq!(a, b, "frame {k}");
         assert!(b.ours.iter().chain(&b.theirs).all(|r| r.valid == 1) && b.ball.valid == 1);
     }
-    // The regions did the work: all but the first frame (new tracks) and the safety net's
-    // one frame in 30 are searched in regions only, and nothing was missed there.
+    // The regions did the work: every frame but the first (new tracks) and then every
+    // 30th (the safety net: frames 0, 30, 60, 90) is searched in regions only, and nothing
+    // was missed there.
     let s = roi.vision.stats();
     assert_eq!(s.roi_misses, before.roi_misses, "{s:?}");
-    assert_eq!(s.roi_frames - before.roi_frames, frames - 1 - frames / 30, "{s:?}");
+    assert_eq!(s.roi_frames - before.roi_frames, frames - frames.div_ceil(30), "{s:?}");
     assert_eq!(full.vision.stats().roi_frames, 0);
 }
 
