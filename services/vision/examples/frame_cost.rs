@@ -96,7 +96,11 @@ fn main() {
     let t0 = Instant::now();
     let last = steady(&mut vision, &camera, &rendered, n + 1);
     let per_frame_us = t0.elapsed().as_secs_f64() * 1e6 / frames as f64;
-    let valid = last.ours.iter().chain(&last.theirs).filter(|r| r.valid == 1);
+    let valid = last
+        .ours
+        .iter()
+        .chain(&last.theirs)
+        .filter(|r| r.valid == 1);
     println!(
         "frames {frames}, calibrated after {n}, {per_frame_us:.1} us per frame, \
          last frame: ball valid {}, robots valid {}",

@@ -9,7 +9,8 @@
 //! blobs are not held whole by a region ([`crate::segment::Rect::holds`]) is not found
 //! there, and [`crate::Vision`] searches the whole frame instead.
 
-use shared_types::{markings::PATCH_WIDTH_MM, BALL_RADIUS_MM, MAX_TEAM_SIZE, ROBOT_SIZE_MM};
+use shared_types::markings::{PATCH_LENGTH_MM, PATCH_OFFSET_MM, PATCH_WIDTH_MM};
+use shared_types::{BALL_RADIUS_MM, MAX_TEAM_SIZE};
 
 use crate::calib::CameraModel;
 use crate::segment::Rect;
@@ -17,26 +18,31 @@ use crate::segment::Rect;
 /// Regions per frame at most: the ball and every robot of both teams.
 pub const MAX_ROIS: usize = 1 + 2 * MAX_TEAM_SIZE;
 
-/// How far a robot may be off its prediction after one frame, mm: about a robot's top
-/// speed (1.2 m/s) over one to two camera periods, which covers a collision that stops it
-/// dead or a dropped frame.
-pub const ROBOT_SLACK_MM: f64 = 45.0;
-/// The same for the ball, mm: a kick at up to 4 m/s, over one camera period and a half.
-pub const BALL_SLACK_MM: f64 = 100.0;
+/// How far a robot may be off its prediction after one frame, mm: more than a robot's
+/// top speed (1.2 m/s) over one camera period, which covers a collision that stops it
+/// dead.
+pub const ROBOT_SLACK_MM: f64 = 30.0;
+/// The same for the ball, mm: a kick (about 3 m/s) over one camera period, or a bounce
+/// off a wall at 2 m/s.
+pub const BALL_SLACK_MM: f64 = 70.0;
 
-/// Half side of a robot's region, mm: its top's half diagonal (which holds both patches at
-/// any heading) plus [`ROBOT_SLACK_MM`].
-pub const ROBOT_REACH_MM: f64 =
-    ROBOT_SIZE_MM as f64 * std::f64::consts::FRAC_1_SQRT_2 + ROBOT_SLACK_MM;
+/// Distance from a robot's centre to the farthest corner of its two patches, mm, rounded
+/// up (each patch's centre is `PATCH_OFFSET_MM` ahead of or behind the centre).
+pub const PATCH_REACH_MM: f64 = 39.0;
+const _: () = {
+    let along = (PATCH_OFFSET_MM + PATCH_LENGTH_MM / 2.0) as f64;
+    let across = (PATCH_WIDTH_MM / 2.0) as f64;
+    assert!(PATCH_REACH_MM * PATCH_REACH_MM >= along * along + across * across);
+};
+/// Half side of a robot's region, mm: its patches at any heading plus
+/// [`ROBOT_SLACK_MM`].
+pub const ROBOT_REACH_MM: f64 = PATCH_REACH_MM + ROBOT_SLACK_MM;
 /// Half side of the ball's region, mm.
 pub const BALL_REACH_MM: f64 = BALL_RADIUS_MM as f64 + BALL_SLACK_MM;
 
 /// Pixels added on every side of a region: the two-pixel ring a blob's refinement reads
 /// ([`crate::segment::Segmenter::refine`]) and one for rounding.
 pub const EDGE_PX: f64 = 3.0;
-
-// A robot's patches lie inside its top.
-const _: () = assert!(PATCH_WIDTH_MM < ROBOT_SIZE_MM);
 
 /// The pixel rectangle of the field square `centre ± half_mm`, or `None` if it does not
 /// reach into the `width × height` image or the model cannot project it.

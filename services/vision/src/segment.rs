@@ -259,9 +259,11 @@ pub enum SegmentError {
 pub struct Segmenter {
     width: usize,
     height: usize,
+    /// The class of every quantised colour.
+    table: Box<[u8; LUT_LEN]>,
+    /// `table` with the disabled classes as background: what a frame is classified by.
     lut: Box<[u8; LUT_LEN]>,
-    /// Table value → the class it counts as (0 for a disabled class).
-    remap: [u8; 16],
+    enabled: [bool; CLASS_COUNT],
     /// One row's classes, by column.
     classes: Vec<u8>,
     runs: Vec<Run>,
@@ -282,24 +284,21 @@ pub const MAX_BLOBS: usize = 8_000;
 impl Segmenter {
     /// Preallocates everything for `width × height` images.
     pub fn new(width: usize, height: usize) -> Segmenter {
-        let mut lut = Box::new([0u8; LUT_LEN]);
+        let mut table = Box::new([0u8; LUT_LEN]);
         let step = (1u32 << LUT_SHIFT) as f32;
-        for (i, slot) in lut.iter_mut().enumerate() {
+        for (i, slot) in table.iter_mut().enumerate() {
             let q = |shift: u32| {
                 ((i >> shift) & ((1 << LUT_BITS) - 1)) as f32 * step + (step - 1.0) / 2.0
             };
             let (r, g, b) = (q(2 * LUT_BITS), q(LUT_BITS), q(0));
             *slot = classify(r, g, b) as u8;
         }
-        let mut remap = [0u8; 16];
-        for (c, slot) in remap.iter_mut().enumerate().take(CLASS_COUNT) {
-            *slot = c as u8;
-        }
         Segmenter {
             width,
             height,
-            lut,
-            remap,
+            lut: table.clone(),
+            table,
+            enabled: [true; CLASS_COUNT],
             classes: vec![0; width],
             runs: vec![Run::default(); MAX_RUNS],
             run_count: 0,
@@ -310,16 +309,28 @@ impl Segmenter {
         }
     }
 
-    /// Chooses which classes form blobs (the rest count as background).
+    /// Chooses which classes form blobs (the rest count as background). A change rewrites
+    /// the lookup table once (at the end of calibration, not per frame).
     pub fn set_enabled(&mut self, class: ColourClass, on: bool) {
         let c = class as usize;
-        self.remap[c] = if on { c as u8 } else { 0 };
+        if class == ColourClass::None || self.enabled[c] == on {
+            return;
+        }
+        self.enabled[c] = on;
+        let enabled = self.enabled;
+        for (l, &t) in self.lut.iter_mut().zip(self.table.iter()) {
+            *l = if enabled[t as usize % CLASS_COUNT] {
+                t
+            } else {
+                0
+            };
+        }
     }
 
     /// The class of one pixel by the lookup table (disabled classes are not applied).
     #[inline]
     pub fn class_of(&self, r: u8, g: u8, b: u8) -> u8 {
-        self.lut[lut_index(r, g, b)]
+        self.table[lut_index(r, g, b)]
     }
 
     /// The blobs of the last segmented frame.
@@ -369,11 +380,9 @@ impl Segmenter {
         }
         let sorted = &mut sorted[..n];
         sorted.sort_unstable_by_key(|r| r.c0);
-        let (row0, row1) = sorted
-            .iter()
-            .fold((usize::MAX, 0), |(a, b), r| {
-                (a.min(r.r0 as usize), b.max(r.r1 as usize))
-            });
+        let (row0, row1) = sorted.iter().fold((usize::MAX, 0), |(a, b), r| {
+            (a.min(r.r0 as usize), b.max(r.r1 as usize))
+        });
         let mut prev_start = 0usize;
         for row in row0..row1 {
             let row_start = self.run_count;
@@ -413,7 +422,7 @@ impl Segmenter {
         c1: usize,
     ) -> Result<(), SegmentError> {
         let classes = &mut self.classes[c0..c1];
-        classify_span(&self.lut, &self.remap, &line[c0 * 3..c1 * 3], classes);
+        classify_span(&self.lut, &line[c0 * 3..c1 * 3], classes);
         let mut i = 0;
         loop {
             // Background, eight pixels at a time, then one by one.
@@ -646,11 +655,10 @@ fn lut_index(r: u8, g: u8, b: u8) -> usize {
 }
 
 /// One table look-up per pixel of `rgb` into `out`, without a branch; the index is below
-/// `LUT_LEN` by construction and the class masked into `remap`, so neither look-up needs a
-/// bounds check.
-fn classify_span(lut: &[u8; LUT_LEN], remap: &[u8; 16], rgb: &[u8], out: &mut [u8]) {
+/// `LUT_LEN` by construction, so the look-up needs no bounds check.
+fn classify_span(lut: &[u8; LUT_LEN], rgb: &[u8], out: &mut [u8]) {
     for (o, px) in out.iter_mut().zip(rgb.chunks_exact(3)) {
-        *o = remap[(lut[lut_index(px[0], px[1], px[2])] & 15) as usize];
+        *o = lut[lut_index(px[0], px[1], px[2])];
     }
 }
 

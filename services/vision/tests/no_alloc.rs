@@ -46,6 +46,10 @@ fn render_and_process_do_not_allocate() {
     let n = test_support::this_thread().allocs - before.allocs;
 
     assert!(rig.vision.is_calibrated());
-    assert!(rig.vision.stats().roi_frames >= 4, "{:?}", rig.vision.stats());
+    assert!(
+        rig.vision.stats().roi_frames >= 4,
+        "{:?}",
+        rig.vision.stats()
+    );
     assert_eq!(n, 0, "{n} allocations in render/process");
 }

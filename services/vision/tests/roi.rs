@@ -59,7 +59,11 @@ fn regions_and_full_search_give_the_same_detections() {
     // was missed there.
     let s = roi.vision.stats();
     assert_eq!(s.roi_misses, before.roi_misses, "{s:?}");
-    assert_eq!(s.roi_frames - before.roi_frames, frames - frames.div_ceil(30), "{s:?}");
+    assert_eq!(
+        s.roi_frames - before.roi_frames,
+        frames - frames.div_ceil(30),
+        "{s:?}"
+    );
     assert_eq!(full.vision.stats().roi_frames, 0);
 }
 
@@ -86,8 +90,10 @@ fn a_robot_put_at_its_kickoff_spot_is_found_in_the_next_frame() {
     // Between two frames the referee puts our robot 0 and their robot 0 on their goal
     // lines (both more than 300 mm from where their tracks predict them).
     let place = |truth: &mut shared_types::GroundTruth| {
-        for (team, robot) in [(Team::Us, &mut truth.ours[0]), (Team::Them, &mut truth.theirs[0])]
-        {
+        for (team, robot) in [
+            (Team::Us, &mut truth.ours[0]),
+            (Team::Them, &mut truth.theirs[0]),
+        ] {
             let [x, y, heading] = kickoff_pose(&g, team, 0, false);
             *robot = TruthRobot {
                 x_mm: x,
