@@ -10,14 +10,19 @@
 //! What stands in for the rest ([`VisionModel`]):
 //! * **vision** is the ground truth plus Gaussian noise, per axis, with standard deviations
 //!   chosen so that the 99th percentile of the error matches the live stack's measured
-//!   p99 (ball 1.6 mm, robots 0.7 mm, heading 1.3°; the measured p50 of 0.1–0.2 mm is
-//!   below what this Gaussian gives, so the noise is on the pessimistic side). Velocities
-//!   are the truth's (the ball's, and each robot's from its wheel speeds): the tracker's
-//!   velocity error has not been measured. Every object is seen in every frame.
+//!   p99 (`vision_error` in `summary.json` of `soccer run --duration 60 --opponent still`,
+//!   the median of four runs: ball 1.9 mm, robots 0.85 mm, heading 1.5°; the measured p50
+//!   of 0.1–0.2 mm is below what this Gaussian gives, so the noise is on the pessimistic
+//!   side). Velocities are the truth's (the ball's, and each robot's from its wheel
+//!   speeds): the tracker's velocity error has not been measured. Every object is seen in
+//!   every frame.
 //! * **latency**: a command computed from a frame captured at `t` drives the wheels from
 //!   `t + delay` until the next command, with a constant delay of
-//!   [`DEFAULT_PIPELINE_DELAY_NS`] = 10 ms (about the measured capture → command latency of
-//!   the live stack, a few ms, plus the radio). Every robot's link is up.
+//!   [`DEFAULT_PIPELINE_DELAY_NS`] = 6 ms: the live stack's measured capture → wheels
+//!   latency (the p50 of `capture_to_robot` in the same runs' `summary.json`: capture to
+//!   the first SRP frame of the command accepted by the robot, so the radio included;
+//!   before, 10 ms, a round figure above the few ms then measured). Every robot's link is
+//!   up.
 //!
 //! Our team is either the strategy with a [`FormationPolicy`] ([`OurTeam::Strategy`]) or
 //! one of the built-in opponents playing on our side ([`OurTeam::Builtin`], for comparing
@@ -45,8 +50,8 @@ use strategy::{Strategy, StrategyConfig};
 pub const PHYSICS_STEP_NS: u64 = 1_000_000;
 /// The camera period (60 Hz).
 pub const CAMERA_PERIOD_NS: u64 = 1_000_000_000 / 60;
-/// Capture → wheels delay of the vision model.
-pub const DEFAULT_PIPELINE_DELAY_NS: u64 = 10_000_000;
+/// Capture → wheels delay of the vision model (the measured `capture_to_robot` p50).
+pub const DEFAULT_PIPELINE_DELAY_NS: u64 = 6_000_000;
 
 /// The shipped stack config, compiled in: the trainer plays with its control limits.
 const SHIPPED_CONFIG: &str = include_str!(concat!(
@@ -105,12 +110,12 @@ pub struct VisionModel {
 }
 
 impl VisionModel {
-    /// The live stack's measured p99 errors (ball 1.6 mm, robots 0.7 mm, heading 1.3°) and
-    /// the 10 ms delay.
+    /// The live stack's measured p99 errors (ball 1.9 mm, robots 0.85 mm, heading 1.5°)
+    /// and the 6 ms delay.
     pub const MEASURED: VisionModel = VisionModel {
-        ball_sigma_mm: 1.6 / P99_OF_NORMAL,
-        robot_sigma_mm: 0.7 / P99_OF_NORMAL,
-        heading_sigma_rad: 1.3 * core::f32::consts::PI / 180.0 / P99_OF_NORMAL,
+        ball_sigma_mm: 1.9 / P99_OF_NORMAL,
+        robot_sigma_mm: 0.85 / P99_OF_NORMAL,
+        heading_sigma_rad: 1.5 * core::f32::consts::PI / 180.0 / P99_OF_NORMAL,
         delay_ns: DEFAULT_PIPELINE_DELAY_NS,
     };
 
@@ -490,7 +495,9 @@ mod tests {
     #[test]
     fn the_vision_model_matches_the_measured_p99() {
         let v = VisionModel::MEASURED;
-        assert!((v.ball_sigma_mm * P99_OF_NORMAL - 1.6).abs() < 1e-5);
-        assert!((v.robot_sigma_mm * P99_OF_NORMAL - 0.7).abs() < 1e-5);
+        assert!((v.ball_sigma_mm * P99_OF_NORMAL - 1.9).abs() < 1e-5);
+        assert!((v.robot_sigma_mm * P99_OF_NORMAL - 0.85).abs() < 1e-5);
+        assert!((v.heading_sigma_rad * P99_OF_NORMAL - 1.5f32.to_radians()).abs() < 1e-6);
+        assert_eq!(v.delay_ns, 6_000_000);
     }
 }
