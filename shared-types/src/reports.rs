@@ -131,6 +131,16 @@ pub struct VisionReport {
     pub cluttered_frames: u64,
     /// Frames used for calibration.
     pub calibration_frames: u64,
+    /// Frames segmented whole: calibration, a lost or unseen object, a miss in its region,
+    /// and the periodic safety net.
+    #[serde(default)]
+    pub full_searches: u64,
+    /// Frames in which only the regions of interest around the tracks were segmented.
+    #[serde(default)]
+    pub roi_frames: u64,
+    /// Frames whose region search missed an object, so the whole frame was searched too.
+    #[serde(default)]
+    pub roi_misses: u64,
 }
 
 /// The formation policy's part of strategy's exit report.
