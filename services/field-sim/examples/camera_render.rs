@@ -1,0 +1,97 @@
+//! Renders frames of a fixed scene (ten robots and the ball) and prints what one frame costs.
+//!
+//! `cargo run --release -p field-sim --example camera_render -- [FRAMES] [--clean] [--dump FILE]`
+//!
+//! For instruction counts per frame, run it under callgrind with collection only inside
+//! `Camera::render`:
+//! `valgrind --tool=callgrind --collect-atstart=no --toggle-collect='*Camera*render*'
+//! target/release/examples/camera_render 20` and divide the total by the frames.
+//! `--clean` renders without noise and lighting gradient (for comparing images),
+//! `--dump FILE` writes the last frame's raw RGB8 bytes to FILE.
+
+use std::time::Instant;
+
+use field_sim::camera::{Camera, CameraConfig};
+use shared_types::{GroundTruth, TruthRobot, MAX_TEAM_SIZE};
+
+/// The scene: robots spread over the field at assorted headings, one pair in contact, the
+/// ball near a robot.
+fn scene() -> GroundTruth {
+    let mut t = GroundTruth {
+        team_size: MAX_TEAM_SIZE as u8,
+        ..Default::default()
+    };
+    t.ball.x_mm = 312.5;
+    t.ball.y_mm = -141.0;
+    let spots: [(f32, f32, f32); 2 * MAX_TEAM_SIZE] = [
+        (-950.0, 10.0, 0.0),
+        (-500.0, 420.0, 0.7),
+        (-420.0, -530.0, 2.1),
+        (-120.0, 80.0, -1.2),
+        (260.0, -120.0, 3.0),
+        (180.0, 610.0, 1.57),
+        (620.0, -300.0, -2.6),
+        (700.0, 220.0, 0.3),
+        (1000.0, -760.0, -0.4),
+        (261.0, -45.0, 0.05),
+    ];
+    for (i, &(x, y, h)) in spots.iter().enumerate() {
+        let r = TruthRobot {
+            x_mm: x,
+            y_mm: y,
+            heading_rad: h,
+            ..Default::default()
+        };
+        if i < MAX_TEAM_SIZE {
+            t.ours[i] = r;
+        } else {
+            t.theirs[i - MAX_TEAM_SIZE] = r;
+        }
+    }
+    t
+}
+
+fn main() {
+    let mut frames = 200usize;
+    let mut clean = false;
+    let mut dump = None;
+    let mut args = std::env::args().skip(1);
+    while let Some(a) = args.next() {
+        match a.as_str() {
+            "--clean" => clean = true,
+            "--dump" => dump = args.next(),
+            n => frames = n.parse().expect("FRAMES is a number"),
+        }
+    }
+    let mut config = CameraConfig::default();
+    if clean {
+        config.noise_sigma = 0.0;
+        config.lighting_gradient = 0.0;
+    }
+    let built = Instant::now();
+    let mut cam = Camera::new(config).expect("camera");
+    let build_ms = built.elapsed().as_secs_f64() * 1e3;
+    let truth = scene();
+    let mut out = vec![0u8; cam.frame_bytes()];
+    let mut us = Vec::with_capacity(frames);
+    for _ in 0..frames {
+        let t0 = Instant::now();
+        cam.render(&truth, &mut out).expect("render");
+        us.push(t0.elapsed().as_secs_f64() * 1e6);
+    }
+    us.sort_by(f64::total_cmp);
+    let checksum = out
+        .iter()
+        .fold(0u64, |h, &b| h.wrapping_mul(31).wrapping_add(b as u64));
+    if !us.is_empty() {
+        println!(
+            "{frames} frames: min {:.1} us, p50 {:.1} us, p90 {:.1} us (build {build_ms:.0} ms, last frame checksum {checksum:016x})",
+            us[0],
+            us[us.len() / 2],
+            us[us.len() * 9 / 10],
+        );
+    }
+    if let Some(path) = dump {
+        std::fs::write(&path, &out).expect("write the frame");
+    }
+}
