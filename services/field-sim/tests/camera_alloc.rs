@@ -70,7 +70,9 @@ fn render_never_allocates_or_panics_on_any_ground_truth() {
     }
     // A buffer too small is an error, not a panic (and allocates nothing either).
     let short = out.len() - 1;
-    assert!(cam.render(&GroundTruth::default(), &mut out[..short]).is_err());
+    assert!(cam
+        .render(&GroundTruth::default(), &mut out[..short])
+        .is_err());
     let allocs = runtime::alloc::total_allocs() - before;
     assert_eq!(allocs, 0, "render allocated {allocs} times");
     assert_eq!(cam.frames_rendered(), 400);

@@ -3,7 +3,12 @@
 //! pattern. Measured on the rendered frames against the same camera without noise, so the
 //! noise is exactly `frame - clean` wherever neither saturates.
 //!
-//! Broken on purpose once each (issue 14), and seen to fail: TODO
+//! Broken on purpose once each (issue 14), and seen to fail (σ = 4):
+//! * the same row offsets in every frame (drawn from `Rng::new(7)` in each `Noise::add`):
+//!   frame-to-frame correlation 1.000, pattern ratio 64.0;
+//! * two fixed sets of row offsets, alternating frame by frame: correlation 0.000, but
+//!   pattern ratio 32.0;
+//! * the table made with σ/2: σ measured 2.02.
 
 use field_sim::camera::{Camera, CameraConfig};
 use shared_types::GroundTruth;

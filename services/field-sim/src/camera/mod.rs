@@ -203,7 +203,9 @@ impl Camera {
     /// The field point seen at continuous pixel coordinates `(u, v)`: the inverse of
     /// [`Camera::world_to_pixel`].
     pub fn pixel_to_world(&self, u: f32, v: f32) -> [f32; 2] {
-        self.lens.pixel_to_world(u as f64, v as f64).map(|w| w as f32)
+        self.lens
+            .pixel_to_world(u as f64, v as f64)
+            .map(|w| w as f32)
     }
 
     /// Renders `truth` into `out` (RGB8, row-major, no row padding, the first

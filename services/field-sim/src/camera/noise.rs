@@ -44,7 +44,11 @@ impl Noise {
         let sd = (draws.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / n).sqrt();
         let table = draws
             .iter()
-            .map(|d| ((d - mean) / sd * f64::from(sigma)).round().clamp(-127.0, 127.0) as i8)
+            .map(|d| {
+                ((d - mean) / sd * f64::from(sigma))
+                    .round()
+                    .clamp(-127.0, 127.0) as i8
+            })
             .collect();
         Noise {
             table,

@@ -33,6 +33,8 @@ pub(super) trait Shape {
     fn sin_cos(&self) -> (f32, f32);
     /// Radius of a circle around the centre that holds the whole shape.
     fn radius_mm(&self) -> f32;
+    /// Half the side of the square `|x|, |y| <= half` of the shape's frame that holds it.
+    fn half_extent_mm(&self) -> f32;
     /// The colours, indexed as [`Shape::at`] and [`Shape::cover`] index them.
     fn colours(&self) -> &[[f32; 3]; COLOURS];
     /// At a point of the shape's frame: a lower bound of the distance to the nearest colour
@@ -64,7 +66,10 @@ impl Canvas<'_> {
         if !(x.is_finite() && y.is_finite()) || x.abs() > 1e6 || y.abs() > 1e6 {
             return;
         }
-        let [pu, pv] = self.lens.world_to_pixel(x as f64, y as f64).map(|p| p as f32);
+        let [pu, pv] = self
+            .lens
+            .world_to_pixel(x as f64, y as f64)
+            .map(|p| p as f32);
         let half = shape.radius_mm() * self.max_px_per_mm + 2.0;
         let (w, h) = (self.width as f32, self.height as f32);
         let c0 = (pu - half).floor().clamp(0.0, w) as usize;
@@ -83,6 +88,10 @@ impl Canvas<'_> {
             [cos * wx + sin * wy, -sin * wx + cos * wy]
         };
         let (per_col, per_row) = (turn(du), turn(dv));
+        if !per_col.iter().chain(&per_row).all(|v| v.is_finite()) {
+            // A heading that is not a number: nothing to draw.
+            return;
+        }
         let (oc, or) = (c0 as f32 + 0.5 - pu, r0 as f32 + 0.5 - pv);
         let origin = [
             oc * per_col[0] + or * per_row[0],
@@ -111,9 +120,15 @@ impl Canvas<'_> {
                 return;
             }
             let k = (row - r0) as f32;
-            let (mut lx, mut ly) = (origin[0] + k * per_row[0], origin[1] + k * per_row[1]);
-            let mut gain = light.at(c0, row);
-            for col in c0..c1 {
+            let at_c0 = [origin[0] + k * per_row[0], origin[1] + k * per_row[1]];
+            let Some((first, last)) = row_span(at_c0, per_col, shape.half_extent_mm() + rho) else {
+                continue;
+            };
+            let (first, last) = (c0 + first, (c0 + last + 1).min(c1));
+            let j = (first - c0) as f32;
+            let (mut lx, mut ly) = (at_c0[0] + j * per_col[0], at_c0[1] + j * per_col[1]);
+            let mut gain = light.at(first, row);
+            for col in first..last {
                 let (edge, inside) = shape.at(lx, ly);
                 let px = &mut out[col * 3..col * 3 + 3];
                 let n = &noise[col * 3..col * 3 + 3];
@@ -153,6 +168,27 @@ impl Canvas<'_> {
             }
         }
     }
+}
+
+/// The pixels of one row (column steps from the row's first pixel of the box) whose centres
+/// lie inside the square `|x|, |y| <= half` of the shape's frame, given the frame
+/// coordinates `at` of the first pixel and the step `per_col`; `None` if there are none.
+fn row_span(at: [f32; 2], per_col: [f32; 2], half: f32) -> Option<(usize, usize)> {
+    let (mut lo, mut hi) = (0.0f32, f32::INFINITY);
+    for (a, s) in at.into_iter().zip(per_col) {
+        if s.abs() < 1e-9 {
+            if a.abs() > half {
+                return None;
+            }
+            continue;
+        }
+        let (p, q) = ((-half - a) / s, (half - a) / s);
+        lo = lo.max(p.min(q));
+        hi = hi.min(p.max(q));
+    }
+    // Widened by a hair, so that rounding never drops a pixel the square reaches.
+    let (lo, hi) = ((lo - 1e-3).ceil().max(0.0), (hi + 1e-3).floor());
+    (lo <= hi).then(|| (lo as usize, hi.min(1e6) as usize))
 }
 
 /// Rounds a value to the nearest byte, saturating at 0 and 255 (`as` saturates).
@@ -197,6 +233,9 @@ impl Shape for Disc {
         (0.0, 1.0)
     }
     fn radius_mm(&self) -> f32 {
+        self.radius
+    }
+    fn half_extent_mm(&self) -> f32 {
         self.radius
     }
     fn colours(&self) -> &[[f32; 3]; COLOURS] {
@@ -265,6 +304,9 @@ impl Shape for RobotTop {
     }
     fn radius_mm(&self) -> f32 {
         HALF_ROBOT * core::f32::consts::SQRT_2
+    }
+    fn half_extent_mm(&self) -> f32 {
+        HALF_ROBOT
     }
     fn colours(&self) -> &[[f32; 3]; COLOURS] {
         &self.colours

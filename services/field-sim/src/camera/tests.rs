@@ -70,12 +70,18 @@ fn forward_and_inverse_lens_agree() {
 #[test]
 fn the_jacobian_is_the_lens_derivative() {
     let cam = Camera::new(small()).unwrap();
-    for &(x, y) in &[(0.0, 0.0), (1000.0, 800.0), (-1150.0, -850.0), (300.0, -50.0)] {
+    for &(x, y) in &[
+        (0.0, 0.0),
+        (1000.0, 800.0),
+        (-1150.0, -850.0),
+        (300.0, -50.0),
+    ] {
         let [du, dv] = cam.lens.world_per_pixel(x, y);
         let p = cam.lens.world_to_pixel(x, y);
         // Central differences through the inverse lens, along the columns and along the rows.
         let h = 1e-3;
-        let diff = |a: [f64; 2], b: [f64; 2]| [(b[0] - a[0]) / (2.0 * h), (b[1] - a[1]) / (2.0 * h)];
+        let diff =
+            |a: [f64; 2], b: [f64; 2]| [(b[0] - a[0]) / (2.0 * h), (b[1] - a[1]) / (2.0 * h)];
         let along_cols = diff(
             cam.lens.pixel_to_world(p[0] - h, p[1]),
             cam.lens.pixel_to_world(p[0] + h, p[1]),
