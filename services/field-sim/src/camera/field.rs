@@ -9,12 +9,14 @@ use shared_types::{
 use super::lens::{Lens, Light};
 use super::SUB;
 
-/// The lit background, RGB8 row-major: each pixel's field colour (4×4 supersampled where a
+/// The lit background, RGB8 row-major, from the field position of every pixel centre
+/// (`world`, row-major): each pixel's field colour (4×4 supersampled where a
 /// colour edge comes within reach of the pixel) times its lighting gain.
 pub(super) fn background(
     geometry: &FieldGeometry,
     lens: &Lens,
     light: &Light,
+    world: &[[f32; 2]],
     width: usize,
     height: usize,
 ) -> Vec<u8> {
@@ -22,9 +24,10 @@ pub(super) fn background(
     let mut out = vec![0u8; width * height * 3];
     for row in 0..height {
         for col in 0..width {
-            let [x, y] = lens.pixel_to_world(col as f64 + 0.5, row as f64 + 0.5);
-            let [du, dv] = lens.world_per_pixel(x, y).map(|v| v.map(|c| c as f32));
-            let (wx, wy) = (x as f32, y as f32);
+            let [wx, wy] = world[row * width + col];
+            let [du, dv] = lens
+                .world_per_pixel(wx as f64, wy as f64)
+                .map(|v| v.map(|c| c as f32));
             let rho = 0.5 * (norm2(du) + norm2(dv)) + 0.05;
             let colour = if field.edge_distance(wx, wy) > rho {
                 field.sample(wx, wy).map(f32::from)

@@ -7,16 +7,16 @@
 //! [`shared_types::markings`]), under a linear lighting gradient (a brightness gain that goes
 //! from `1 - g` to `1 + g` across the image), with Gaussian per-pixel, per-channel noise.
 //!
-//! Cost model: everything static is done in [`Camera::new`]: the lit background (floor,
-//! surroundings, lines, goals, calibration marks, anti-aliased by 4×4 supersampling at
-//! edges, `field.rs`) and a table of noise samples (`noise.rs`). [`Camera::render`] then
-//! writes background plus noise in one vectorised pass, reading the small table at a random
-//! offset per row and frame, and draws only what moves, the ball and the robots
-//! (`shapes.rs`): each inside its pixel bounding box, in its own frame mapped affinely onto
-//! the pixels by the lens's jacobian at its centre (`lens.rs`), supersampling only the
-//! pixels an edge crosses, so that blob centroids stay sub-pixel accurate. It never
-//! allocates.
-
+//! Cost model: everything static is done in [`Camera::new`]: the field position of every
+//! pixel centre (the inverse of the lens), the lit background (floor, surroundings, lines,
+//! goals, calibration marks, anti-aliased by 4×4 supersampling at edges, `field.rs`) and a
+//! table of noise samples (`noise.rs`). [`Camera::render`] then writes background plus
+//! noise in one vectorised pass, reading the small table at a random offset per row and
+//! frame, and draws only what moves, the ball and the robots (`shapes.rs`): each in its own
+//! frame, only over the pixels of each row it can reach, supersampling only the pixels an
+//! edge crosses (offsets from the lens's jacobian at its centre, `lens.rs`), so that blob
+//! centroids stay sub-pixel accurate. It never allocates.
+//!
 mod field;
 mod lens;
 mod noise;
@@ -102,6 +102,8 @@ pub struct Camera {
     light: Light,
     /// Upper bound of the local scale anywhere in the image, pixels per millimetre.
     max_px_per_mm: f32,
+    /// Field position of every pixel centre, row-major.
+    world: Vec<[f32; 2]>,
     /// Lit background, RGB8 row-major.
     background: Vec<u8>,
     noise: Noise,
@@ -140,6 +142,14 @@ impl Camera {
             config.lighting_gradient as f64,
             config.lighting_angle_rad as f64,
         );
+        let mut world = Vec::with_capacity(width * height);
+        for row in 0..height {
+            for col in 0..width {
+                let w = lens.pixel_to_world(col as f64 + 0.5, row as f64 + 0.5);
+                world.push(w.map(|c| c as f32));
+            }
+        }
+        let background = field::background(g, &lens, &light, &world, width, height);
         Ok(Camera {
             config,
             width,
@@ -147,7 +157,8 @@ impl Camera {
             lens,
             light,
             max_px_per_mm: (scale * max_stretch) as f32,
-            background: field::background(g, &lens, &light, width, height),
+            world,
+            background,
             noise: Noise::new(
                 config.noise_sigma,
                 config.seed ^ 0x5EED_CA3E_7A5E_0001,
@@ -221,6 +232,7 @@ impl Camera {
         self.noise.add(&self.background, out);
         let mut canvas = Canvas {
             lens: &self.lens,
+            world: &self.world,
             light: &self.light,
             noise: &self.noise,
             width: self.width,

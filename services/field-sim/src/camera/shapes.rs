@@ -1,13 +1,14 @@
 //! What moves: the ball and the robots' tops, drawn over the noisy background each frame.
 //!
-//! A shape is drawn in its own frame (centred on it, turned with its heading). Over the few
-//! pixels of one shape the lens is as good as affine, so the shape's frame coordinates of a
-//! pixel centre are its neighbour's plus a constant step per column and per row, from the
-//! lens's jacobian at the shape's centre: no per-pixel lens, and two adds per pixel. A pixel
-//! whose centre is farther from every colour edge than its subsamples reach (all the
-//! distances below are 1-Lipschitz, so then every subsample sees the same colour) takes the
-//! colour at its centre; the others are 4×4 supersampled and mixed with what lies under
-//! them, so blob centroids stay sub-pixel accurate.
+//! A shape is drawn in its own frame (centred on it, turned with its heading), at the field
+//! position of each pixel centre (through the lens, precomputed). Over the few pixels of one
+//! shape the lens is as good as affine, so the lens's jacobian at the shape's centre gives,
+//! once per shape, the subsample offsets inside a pixel and, per row, the span of pixels
+//! the shape can reach; only those are visited. A pixel whose centre is farther from every
+//! colour edge than its subsamples reach (all the distances below are 1-Lipschitz, so then
+//! every subsample sees the same colour) takes the colour at its centre; the others are 4×4
+//! supersampled and mixed with what lies under them, so blob centroids stay sub-pixel
+//! accurate.
 
 use shared_types::markings::{
     team_patch_rgb, BALL_RGB, ID_PATCH_RGB, PATCH_LENGTH_MM, PATCH_OFFSET_MM, PATCH_WIDTH_MM,
@@ -48,6 +49,8 @@ pub(super) trait Shape {
 /// The frame being drawn and what drawing on it needs.
 pub(super) struct Canvas<'a> {
     pub lens: &'a Lens,
+    /// Field position of every pixel centre, row-major.
+    pub world: &'a [[f32; 2]],
     pub light: &'a Light,
     pub noise: &'a Noise,
     pub width: usize,
@@ -100,6 +103,9 @@ impl Canvas<'_> {
         // How far the farthest subsample lies from the pixel centre, with room for rounding.
         let reach = SUB[SUB.len() - 1] * (norm2(per_col) + norm2(per_row));
         let rho = reach * 1.01 + 0.01;
+        // The row spans come from the affine map, which is off by far less than a pixel over
+        // a shape: half a pixel more on every side.
+        let span_room = rho + 0.5 * (norm2(per_col) + norm2(per_row));
         let mut sub_x = [0.0f32; SUBSAMPLES];
         let mut sub_y = [0.0f32; SUBSAMPLES];
         for (i, (sx, sy)) in sub_x.iter_mut().zip(sub_y.iter_mut()).enumerate() {
@@ -121,14 +127,21 @@ impl Canvas<'_> {
             }
             let k = (row - r0) as f32;
             let at_c0 = [origin[0] + k * per_row[0], origin[1] + k * per_row[1]];
-            let Some((first, last)) = row_span(at_c0, per_col, shape.half_extent_mm() + rho) else {
+            let Some((first, last)) = row_span(at_c0, per_col, shape.half_extent_mm() + span_room)
+            else {
                 continue;
             };
             let (first, last) = (c0 + first, (c0 + last + 1).min(c1));
-            let j = (first - c0) as f32;
-            let (mut lx, mut ly) = (at_c0[0] + j * per_col[0], at_c0[1] + j * per_col[1]);
+            let Some(world) = self
+                .world
+                .get(row * self.width + first..row * self.width + last)
+            else {
+                return;
+            };
             let mut gain = light.at(first, row);
-            for col in first..last {
+            for (col, w) in (first..last).zip(world) {
+                let (dx, dy) = (w[0] - x, w[1] - y);
+                let (lx, ly) = (cos * dx + sin * dy, -sin * dx + cos * dy);
                 let (edge, inside) = shape.at(lx, ly);
                 let px = &mut out[col * 3..col * 3 + 3];
                 let n = &noise[col * 3..col * 3 + 3];
@@ -162,8 +175,6 @@ impl Canvas<'_> {
                         }
                     }
                 }
-                lx += per_col[0];
-                ly += per_col[1];
                 gain += light.per_col;
             }
         }
