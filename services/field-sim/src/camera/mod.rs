@@ -16,7 +16,7 @@
 //! frame, only over the pixels of each row it can reach, supersampling only the pixels an
 //! edge crosses (offsets from the lens's jacobian at its centre, `lens.rs`), so that blob
 //! centroids stay sub-pixel accurate. It never allocates.
-//!
+
 mod field;
 mod lens;
 mod noise;
