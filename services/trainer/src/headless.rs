@@ -18,11 +18,12 @@
 //!   every frame.
 //! * **latency**: a command computed from a frame captured at `t` drives the wheels from
 //!   `t + delay` until the next command, with a constant delay of
-//!   [`DEFAULT_PIPELINE_DELAY_NS`] = 6 ms: the live stack's measured capture → wheels
-//!   latency (the p50 of `capture_to_robot` in the same runs' `summary.json`: capture to
-//!   the first SRP frame of the command accepted by the robot, so the radio included;
-//!   before, 10 ms, a round figure above the few ms then measured). Every robot's link is
-//!   up.
+//!   [`DEFAULT_PIPELINE_DELAY_NS`] = 4 ms: the live stack's measured capture → wheels
+//!   latency (the p50 of `capture_to_robot` in `summary.json` of a 60 s default run on an
+//!   idle machine, 4.07 ms: capture to the first SRP frame of the command accepted by the
+//!   robot, so the radio's 2.8 ms included; 6 ms on the same machine loaded by two
+//!   builds; before, 10 ms, a round figure above the few ms then measured). Every robot's
+//!   link is up.
 //!
 //! Our team is either the strategy with a [`FormationPolicy`] ([`OurTeam::Strategy`]) or
 //! one of the built-in opponents playing on our side ([`OurTeam::Builtin`], for comparing
@@ -51,7 +52,7 @@ pub const PHYSICS_STEP_NS: u64 = 1_000_000;
 /// The camera period (60 Hz).
 pub const CAMERA_PERIOD_NS: u64 = 1_000_000_000 / 60;
 /// Capture → wheels delay of the vision model (the measured `capture_to_robot` p50).
-pub const DEFAULT_PIPELINE_DELAY_NS: u64 = 6_000_000;
+pub const DEFAULT_PIPELINE_DELAY_NS: u64 = 4_000_000;
 
 /// The shipped stack config, compiled in: the trainer plays with its control limits.
 const SHIPPED_CONFIG: &str = include_str!(concat!(
@@ -111,7 +112,7 @@ pub struct VisionModel {
 
 impl VisionModel {
     /// The live stack's measured p99 errors (ball 1.9 mm, robots 0.85 mm, heading 1.5°)
-    /// and the 6 ms delay.
+    /// and the 4 ms delay.
     pub const MEASURED: VisionModel = VisionModel {
         ball_sigma_mm: 1.9 / P99_OF_NORMAL,
         robot_sigma_mm: 0.85 / P99_OF_NORMAL,
@@ -498,6 +499,6 @@ mod tests {
         assert!((v.ball_sigma_mm * P99_OF_NORMAL - 1.9).abs() < 1e-5);
         assert!((v.robot_sigma_mm * P99_OF_NORMAL - 0.85).abs() < 1e-5);
         assert!((v.heading_sigma_rad * P99_OF_NORMAL - 1.5f32.to_radians()).abs() < 1e-6);
-        assert_eq!(v.delay_ns, 6_000_000);
+        assert_eq!(v.delay_ns, 4_000_000);
     }
 }

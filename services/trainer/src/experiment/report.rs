@@ -49,7 +49,7 @@ pub(super) fn write_report(
     let _ = writeln!(
         md,
         "Setup: 5-vs-5 on the 2.20 × 1.80 m field, the live stack's physics at its 1 ms step, strategy at 60 Hz, vision = ground truth + \
-         Gaussian noise (p99 as measured) delivered 10 ms late, control's speed and acceleration limits. Encoding `{ENCODING_ID}`; \
+         Gaussian noise (p99 as measured) delivered 4 ms late, control's speed and acceleration limits. Encoding `{ENCODING_ID}`; \
          the same hyperparameters for the three rules (α = {}, γ = {}, λ = {}, ε = {}). A round is {} min of match clock. \
          Every number below is a mean over {k} seeds with its 95 % confidence interval (Student's t); one seed is one sample \
          (its per-round mean, or its least-squares slope over rounds). All teams of a seed play the same world seeds.\n",
