@@ -184,8 +184,9 @@ fn fifo_only_for_the_loops_that_keep_time_and_every_thread_where_the_profile_put
     for (service, ts) in &seen {
         for t in ts {
             let main = t.comm == *service || (service.starts_with("srp-tx") && t.comm == "srp-tx");
-            let rt_loop = main && ["field-sim", "control"].contains(&service.as_str())
-                || main && service.starts_with("srp-tx");
+            let rt_loop = main
+                && (["field-sim", "control"].contains(&service.as_str())
+                    || service.starts_with("srp-tx"));
             let what = format!("{service}/{}: {t:?}", t.comm);
             if rt_loop {
                 assert_eq!((t.policy, t.rt_priority), (1, 30), "{what}: SCHED_FIFO 30");
