@@ -132,15 +132,15 @@ pub struct VisionReport {
     /// Frames used for calibration.
     pub calibration_frames: u64,
     /// Frames segmented whole: calibration, a lost or unseen object, a miss in its region,
-    /// and the periodic safety net.
-    #[serde(default)]
-    pub full_searches: u64,
+    /// and the periodic safety net (`None` in reports from before regions of interest).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub full_searches: Option<u64>,
     /// Frames in which only the regions of interest around the tracks were segmented.
-    #[serde(default)]
-    pub roi_frames: u64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub roi_frames: Option<u64>,
     /// Frames whose region search missed an object, so the whole frame was searched too.
-    #[serde(default)]
-    pub roi_misses: u64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub roi_misses: Option<u64>,
 }
 
 /// The formation policy's part of strategy's exit report.

@@ -29,6 +29,17 @@ pub fn escape(s: &str) -> String {
     out
 }
 
+/// A µs value as a label: three significant figures down to two decimals.
+pub(crate) fn fmt_us(v: f64) -> String {
+    if v >= 100.0 {
+        format!("{v:.0}")
+    } else if v >= 10.0 {
+        format!("{v:.1}")
+    } else {
+        format!("{v:.2}")
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -4,7 +4,7 @@
 
 use std::fmt::Write as _;
 
-use crate::escape;
+use crate::{escape, fmt_us};
 
 const SVG_W: f64 = 1000.0;
 const SVG_H: f64 = 620.0;
@@ -36,16 +36,6 @@ fn us_label(decade: i32) -> String {
         out
     } else {
         format!("{}", 10f64.powi(decade))
-    }
-}
-
-fn fmt_us(v: f64) -> String {
-    if v >= 100.0 {
-        format!("{v:.0}")
-    } else if v >= 10.0 {
-        format!("{v:.1}")
-    } else {
-        format!("{v:.2}")
     }
 }
 

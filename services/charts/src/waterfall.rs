@@ -6,7 +6,7 @@
 
 use std::fmt::Write as _;
 
-use crate::escape;
+use crate::{escape, fmt_us};
 
 const SVG_W: f64 = 1000.0;
 const LABEL_X: f64 = 180.0;
@@ -191,16 +191,6 @@ fn nice_step(raw: f64) -> f64 {
         .map(|m| m * p)
         .find(|&s| s >= raw)
         .unwrap_or(10.0 * p)
-}
-
-fn fmt_us(v: f64) -> String {
-    if v >= 100.0 {
-        format!("{v:.0}")
-    } else if v >= 10.0 {
-        format!("{v:.1}")
-    } else {
-        format!("{v:.2}")
-    }
 }
 
 #[cfg(test)]

@@ -62,9 +62,9 @@ impl Stage for VisionStage {
             rejected_frames: s.rejected_frames,
             cluttered_frames: s.cluttered_frames,
             calibration_frames: s.calibration_frames,
-            full_searches: s.full_searches,
-            roi_frames: s.roi_frames,
-            roi_misses: s.roi_misses,
+            full_searches: Some(s.full_searches),
+            roi_frames: Some(s.roi_frames),
+            roi_misses: Some(s.roi_misses),
         }
     }
 }
