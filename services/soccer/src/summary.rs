@@ -65,8 +65,10 @@ pub struct Summary {
     pub processes: Vec<ProcessSummary>,
     /// Camera frames.
     pub frames: Frames,
-    /// What each process cost: CPU time and context switches.
-    pub cpu: CpuSummary,
+    /// What each process cost: CPU time and context switches (absent in summaries from
+    /// before it was measured).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cpu: Option<CpuSummary>,
     /// Our robots' firmware counters.
     pub robots: Vec<RobotSummary>,
     /// Vision against ground truth.
@@ -455,7 +457,7 @@ pub fn build(i: Inputs<'_>) -> Summary {
             rendered,
             processed: vision.as_ref().map_or(0, |v| v.frames_processed),
         },
-        cpu: CpuSummary::new(cpu, i.wall_s, rendered),
+        cpu: Some(CpuSummary::new(cpu, i.wall_s, rendered)),
         robots,
         vision_error: i.vision_error,
         safety_violations: sim.as_ref().map_or(0, |s| s.safety_violations),
@@ -525,11 +527,17 @@ pub fn print(s: &Summary, out: &Path) {
             p.name, p.pid,
         );
     }
-    println!(
-        "cpu (share of one core; context switches per frame of {}):",
-        s.cpu.frames
-    );
-    for c in s.cpu.processes.iter().chain([&s.cpu.total]) {
+    let cpu = s
+        .cpu
+        .iter()
+        .flat_map(|c| c.processes.iter().chain([&c.total]));
+    if let Some(c) = &s.cpu {
+        println!(
+            "cpu (share of one core; context switches per frame of {}):",
+            c.frames
+        );
+    }
+    for c in cpu {
         println!(
             "  {:<10} user {:>7.2} s  system {:>7.2} s  {:>5.1} %  switches/frame {}",
             c.name,
