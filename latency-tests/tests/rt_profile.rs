@@ -84,15 +84,15 @@ fn the_rt_profile_is_the_default_with_only_the_real_time_keys_changed() {
     let stack = rt["stack"].as_table_mut().unwrap();
     assert_eq!(stack.remove("rt_priority").unwrap().as_integer(), Some(30));
     assert_eq!(stack.remove("mlockall").unwrap().as_bool(), Some(true));
-    assert_eq!(
-        stack
-            .remove("helper_cpus")
+    let cores = |v: toml::Value| -> Vec<i64> {
+        v.as_array()
             .unwrap()
-            .as_array()
-            .unwrap()
-            .len(),
-        1
-    );
+            .iter()
+            .map(|c| c.as_integer().unwrap())
+            .collect()
+    };
+    assert_eq!(cores(stack.remove("helper_cpus").unwrap()), [0]);
+    assert_eq!(cores(stack.remove("idle_poll_cpus").unwrap()), [1]);
     assert_eq!(
         rt["physics"]
             .as_table_mut()
@@ -102,15 +102,18 @@ fn the_rt_profile_is_the_default_with_only_the_real_time_keys_changed() {
             .as_integer(),
         Some(1)
     );
-    assert_eq!(
-        rt["control"]
-            .as_table_mut()
-            .unwrap()
-            .remove("cpu")
-            .unwrap()
-            .as_integer(),
-        Some(1)
-    );
+    for (section, core) in [("control", 1), ("vision", 0), ("strategy", 0)] {
+        assert_eq!(
+            rt[section]
+                .as_table_mut()
+                .unwrap()
+                .remove("cpu")
+                .unwrap()
+                .as_integer(),
+            Some(core),
+            "{section}.cpu"
+        );
+    }
     for r in rt["robots"].as_array_mut().unwrap() {
         assert_eq!(
             r.as_table_mut()
@@ -163,6 +166,17 @@ fn fifo_only_for_the_loops_that_keep_time_and_every_thread_where_the_profile_put
     let needle = out.display().to_string();
     // Every service up, its threads started: well inside the run.
     std::thread::sleep(Duration::from_secs(3));
+    // The launcher keeps the real-time core from idling: one SCHED_IDLE (5) spinner there.
+    let spinners: Vec<Thread> = threads(child.id() as i32)
+        .into_iter()
+        .filter(|t| t.comm.starts_with("idle-poll"))
+        .collect();
+    assert_eq!(spinners.len(), 1, "{spinners:?}");
+    assert_eq!(
+        (spinners[0].policy, spinners[0].cpus.as_str()),
+        (5, "1"),
+        "{spinners:?}"
+    );
     let mut seen: BTreeMap<String, Vec<Thread>> = BTreeMap::new();
     for (name, binary, extra) in [
         ("field-sim", "field-sim", ""),
@@ -179,7 +193,6 @@ fn fifo_only_for_the_loops_that_keep_time_and_every_thread_where_the_profile_put
     let status = child.wait().unwrap();
     assert!(status.success(), "soccer run: {status}");
 
-    let all = all_cpus();
     let mut fifo = Vec::new();
     for (service, ts) in &seen {
         for t in ts {
@@ -189,14 +202,20 @@ fn fifo_only_for_the_loops_that_keep_time_and_every_thread_where_the_profile_put
                     || service.starts_with("srp-tx"));
             let what = format!("{service}/{}: {t:?}", t.comm);
             if rt_loop {
-                assert_eq!((t.policy, t.rt_priority), (1, 30), "{what}: SCHED_FIFO 30");
+                // Rate monotonic: the 1 ms physics step above control's 5 ms tick above
+                // the 15 ms SRP cycle.
+                let prio = match service.as_str() {
+                    "field-sim" => 32,
+                    "control" => 31,
+                    _ => 30,
+                };
+                assert_eq!((t.policy, t.rt_priority), (1, prio), "{what}: SCHED_FIFO");
                 assert_eq!(t.cpus, "1", "{what}: pinned to core 1");
                 fifo.push(what);
             } else {
                 assert_eq!(t.policy, 0, "{what}: the normal scheduler");
-                // The loops without real-time needs run anywhere; every helper on core 0.
-                let expected = if main { all.as_str() } else { "0" };
-                assert_eq!(t.cpus, expected, "{what}");
+                // Every other thread off the real-time core.
+                assert_eq!(t.cpus, "0", "{what}");
             }
         }
     }
@@ -222,6 +241,7 @@ fn fifo_only_for_the_loops_that_keep_time_and_every_thread_where_the_profile_put
         "srp-tx-0",
         "srp-tx-4",
         "soccer",
+        "idle-poll",
     ] {
         assert!(names.contains(&n), "{names:?}");
     }
@@ -231,7 +251,10 @@ fn fifo_only_for_the_loops_that_keep_time_and_every_thread_where_the_profile_put
     for r in rows {
         let used = r["user_s"].as_f64().unwrap() + r["system_s"].as_f64().unwrap();
         assert!(used > 0.0, "{r}");
-        sum += used;
+        // The total is the stack's own work, without the spinner's.
+        if r["name"] != "idle-poll" {
+            sum += used;
+        }
         let switches =
             r["voluntary_switches"].as_u64().unwrap() + r["involuntary_switches"].as_u64().unwrap();
         let per_frame = r["switches_per_frame"].as_f64().unwrap();

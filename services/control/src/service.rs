@@ -3,6 +3,7 @@
 //! publishes its status and looks at the emergency-stop latch.
 
 use runtime::ipc::{Ipc, Qos};
+use runtime::rt::RtLoop;
 use runtime::service::Context;
 use runtime::stage::{self, Cx, DriverCounts, Sink, Source, Spec, Stage, Tick, Wake};
 use shared_types::hops;
@@ -41,8 +42,8 @@ pub fn spec(cfg: &runtime::config::StackConfig) -> Spec {
         trigger: stage::Trigger {
             wake: Wake::from_config(c.trigger, c.poll_period_ms, f64::INFINITY),
             tick: Some(Tick {
-                period_ns: ms_ns(c.tick_ms),
-                phase_ns: 0,
+                period_ns: RtLoop::Control.period_ns(cfg),
+                phase_ns: RtLoop::Control.phase_ns(cfg),
             }),
         },
         latched_by_estop: true,
@@ -234,7 +235,10 @@ impl Stage for ControlStage {
 pub fn run(ctx: &Context) -> Result<ControlReport, Box<dyn std::error::Error>> {
     let cfg = &ctx.config;
     let c = &cfg.control;
-    runtime::rt::apply(&ctx.name, runtime::rt::RtRequest::rt_loop(cfg, c.cpu));
+    runtime::rt::apply(
+        &ctx.name,
+        runtime::rt::RtRequest::rt_loop(cfg, c.cpu, RtLoop::Control),
+    );
     let team_size = cfg.game.team_size.min(MAX_TEAM_SIZE);
     let ipc = Ipc::new(&cfg.stack.prefix, &ctx.name)?;
     let team = ipc.subscriber::<TeamCommand>(names::TEAM_COMMAND, Qos::STREAM)?;

@@ -13,6 +13,7 @@ use runtime::config::{LinkKind, StackConfig};
 use runtime::ipc::{Ipc, Publisher, Qos, Server, Subscriber};
 use runtime::latency::{LatencyLog, Recorder};
 use runtime::progress::LoopCounter;
+use runtime::rt::RtLoop;
 use runtime::service::Context;
 use runtime::stage::{self, Cx, DriverCounts, NoInput, Spec, Stage, Wake};
 use shared_types::hops;
@@ -334,7 +335,7 @@ pub fn run(ctx: &Context) -> Result<FieldSimReport, Box<dyn std::error::Error>> 
     let cfg = &ctx.config;
     runtime::rt::apply(
         &ctx.name,
-        runtime::rt::RtRequest::rt_loop(cfg, cfg.physics.cpu),
+        runtime::rt::RtRequest::rt_loop(cfg, cfg.physics.cpu, RtLoop::Physics),
     );
     runtime::report::create_private_dir(&cfg.stack_dir())?;
     let world = World::new(world_config(cfg))?;
@@ -379,7 +380,7 @@ pub fn run(ctx: &Context) -> Result<FieldSimReport, Box<dyn std::error::Error>> 
             )
         })?;
 
-    let step_ns = 1_000_000_000 / cfg.physics.rate_hz as u64;
+    let step_ns = RtLoop::Physics.period_ns(cfg);
     let stale_age_ns = (cfg.control.max_command_age_ms * 1e6) as u64;
     let violation_age_ns =
         ((cfg.control.max_command_age_ms + cfg.srp.watchdog_ms as f64) * 1e6) as u64;

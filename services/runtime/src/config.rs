@@ -10,8 +10,10 @@ use serde::{Deserialize, Serialize};
 
 mod choice;
 mod opponent;
+mod stack;
 pub use choice::{DefenderName, FormationName};
 pub use opponent::{OpponentKind, UnknownOpponent};
+pub use stack::{StackSection, MAX_RT_PRIORITY};
 
 /// Exit code of every process for a bad config or bad command line.
 pub const EXIT_BAD_CONFIG: i32 = 2;
@@ -59,36 +61,6 @@ pub enum Trigger {
     Poll,
 }
 
-/// `[stack]`
-#[derive(Debug, Clone, Deserialize, Serialize)]
-#[serde(deny_unknown_fields)]
-pub struct StackSection {
-    /// Names this stack's iceoryx2 resources, sockets and lock; two stacks with different
-    /// prefixes run side by side.
-    pub prefix: String,
-    /// Parent of the per-stack runtime folder (`<run_dir>/<prefix>/`: sockets, lock).
-    pub run_dir: PathBuf,
-    /// Timer slack for every service thread, ns.
-    #[serde(default = "default_timer_slack")]
-    pub timer_slack_ns: u64,
-    /// SCHED_FIFO priority of the real-time loops (the physics loop, control, each
-    /// transmitter), 1..=[`MAX_RT_PRIORITY`]; 0 keeps the normal scheduler. No other thread
-    /// gets it. No loop of the stack busy-polls, so FIFO cannot starve the machine.
-    #[serde(default)]
-    pub rt_priority: u8,
-    /// The cores of every helper thread (camera renderer, firmware, log writers); empty:
-    /// every core. A service's loop runs on its own `cpu`, or anywhere without one.
-    #[serde(default)]
-    pub helper_cpus: Vec<usize>,
-    /// Lock every service's memory (mlockall) so no page fault stalls a loop.
-    #[serde(default)]
-    pub mlockall: bool,
-}
-
-/// Highest SCHED_FIFO priority a service may ask for: below the kernel's own threaded
-/// interrupt handlers (50), so the stack never outranks the machine's I/O.
-pub const MAX_RT_PRIORITY: u8 = 49;
-
 /// When srp-tx sends.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
 #[serde(rename_all = "kebab-case")]
@@ -107,10 +79,6 @@ impl SrpMode {
             SrpMode::Immediate => "immediate",
         }
     }
-}
-
-fn default_timer_slack() -> u64 {
-    1_000
 }
 
 /// `[match]`

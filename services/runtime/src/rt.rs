@@ -7,7 +7,7 @@
 //! firmware, recorder writer) calls [`helper_thread`] first, which puts it back on the
 //! normal scheduler and on the helper cores. Pinning a loop never pins its helpers with it.
 
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
 /// What a service's loop thread asks for.
 #[derive(Debug, Clone, Copy, Default)]
@@ -25,12 +25,74 @@ pub struct RtRequest {
     pub helper_cpus: u64,
 }
 
+/// The stack's real-time loops.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RtLoop {
+    /// field-sim's physics step.
+    Physics,
+    /// control's supervision tick.
+    Control,
+    /// A transmitter's slot of the SRP cycle.
+    Transmitter,
+}
+
+impl RtLoop {
+    const ALL: [RtLoop; 3] = [RtLoop::Physics, RtLoop::Control, RtLoop::Transmitter];
+
+    /// Its period under `config`: a physics step, control's tick, the SRP cycle.
+    pub fn period_ns(self, config: &crate::config::StackConfig) -> u64 {
+        let ms = |ms: f64| (ms * 1e6) as u64;
+        match self {
+            RtLoop::Physics => 1_000_000_000 / config.physics.rate_hz.max(1) as u64,
+            RtLoop::Control => ms(config.control.tick_ms),
+            RtLoop::Transmitter => ms(config.srp.cycle_ms),
+        }
+    }
+
+    /// Where its deadlines sit on their grid: control's tick falls halfway between two
+    /// transmitter slots, so a slot never waits for a tick that fell due with it (the
+    /// transmitters' own slots are spread over the cycle by srp-tx; physics steps keep the
+    /// phase they started with).
+    pub fn phase_ns(self, config: &crate::config::StackConfig) -> u64 {
+        match self {
+            RtLoop::Control => {
+                RtLoop::Transmitter.period_ns(config) / config.game.team_size.max(1) as u64 / 2
+            }
+            RtLoop::Physics | RtLoop::Transmitter => 0,
+        }
+    }
+
+    /// Its SCHED_FIFO priority, rate monotonic: `stack.rt_priority` for the longest period,
+    /// one more for each real-time loop whose period is longer than its own, so a shorter
+    /// loop always preempts a longer one (capped at [`crate::config::MAX_RT_PRIORITY`]);
+    /// 0 when `stack.rt_priority` is 0.
+    pub fn fifo_priority(self, config: &crate::config::StackConfig) -> u8 {
+        let base = config.stack.rt_priority;
+        if base == 0 {
+            return 0;
+        }
+        let own = self.period_ns(config);
+        let mut longer: Vec<u64> = RtLoop::ALL
+            .iter()
+            .map(|l| l.period_ns(config))
+            .filter(|&p| p > own)
+            .collect();
+        longer.sort_unstable();
+        longer.dedup();
+        (base as usize + longer.len()).min(crate::config::MAX_RT_PRIORITY as usize) as u8
+    }
+}
+
 impl RtRequest {
-    /// A real-time loop (physics, control, a transmitter): SCHED_FIFO at
-    /// `stack.rt_priority`, pinned to `cpu`.
-    pub fn rt_loop(config: &crate::config::StackConfig, cpu: Option<usize>) -> RtRequest {
+    /// A real-time loop (physics, control, a transmitter): SCHED_FIFO at its rate-monotonic
+    /// priority ([`RtLoop::fifo_priority`]), pinned to `cpu`.
+    pub fn rt_loop(
+        config: &crate::config::StackConfig,
+        cpu: Option<usize>,
+        which: RtLoop,
+    ) -> RtRequest {
         RtRequest {
-            fifo_priority: config.stack.rt_priority,
+            fifo_priority: which.fifo_priority(config),
             ..RtRequest::normal_loop(config, cpu)
         }
     }
@@ -115,6 +177,31 @@ pub fn helper_thread(thread: &str) {
     }
 }
 
+/// Keeps core `cpu` from idling until `stop` is set: moves the calling thread there at
+/// SCHED_IDLE (every other thread preempts it at once) and spins. An error names what was
+/// refused, before any spinning.
+pub fn idle_spin(cpu: usize, stop: &AtomicBool) -> Result<(), String> {
+    if cpu >= online_cpus().min(64) {
+        return Err(format!("core {cpu} does not exist here"));
+    }
+    set_affinity(1 << cpu)?;
+    let param = libc::sched_param { sched_priority: 0 };
+    // SAFETY: pid 0 is the calling thread; `param` is a valid sched_param.
+    if unsafe { libc::sched_setscheduler(0, libc::SCHED_IDLE, &param) } != 0 {
+        return Err(format!(
+            "SCHED_IDLE refused ({})",
+            std::io::Error::last_os_error()
+        ));
+    }
+    while !stop.load(Ordering::Relaxed) {
+        // PAUSE: leaves the pipeline to a sibling hyperthread while spinning.
+        for _ in 0..64 {
+            std::hint::spin_loop();
+        }
+    }
+    Ok(())
+}
+
 /// Applies `req` to the calling thread (the service's loop) and notes where its helper
 /// threads go; returns the warnings (also logged).
 pub fn apply(process: &str, req: RtRequest) -> Vec<String> {
@@ -178,4 +265,36 @@ pub fn apply(process: &str, req: RtRequest) -> Vec<String> {
         log::warn!("{w}");
     }
     warnings
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::StackConfig;
+
+    fn config(edit: &dyn Fn(&mut StackConfig)) -> StackConfig {
+        let file = concat!(env!("CARGO_MANIFEST_DIR"), "/../../config/stack.toml");
+        let text = std::fs::read_to_string(file).unwrap();
+        let mut c = StackConfig::parse(std::path::Path::new(file), &text).unwrap();
+        edit(&mut c);
+        c
+    }
+
+    #[test]
+    fn a_shorter_loop_gets_the_higher_priority() {
+        let c = config(&|c| c.stack.rt_priority = 30);
+        // 1 ms physics step, 5 ms control tick, 15 ms SRP cycle.
+        let prio: Vec<u8> = RtLoop::ALL.iter().map(|l| l.fifo_priority(&c)).collect();
+        assert_eq!(prio, [32, 31, 30]);
+        // Equal periods share a priority; the cap holds.
+        let c = config(&|c| {
+            c.stack.rt_priority = 48;
+            c.control.tick_ms = c.srp.cycle_ms;
+        });
+        let prio: Vec<u8> = RtLoop::ALL.iter().map(|l| l.fifo_priority(&c)).collect();
+        assert_eq!(prio, [49, 48, 48]);
+        // No real-time priority at all without stack.rt_priority.
+        let c = config(&|_| {});
+        assert!(RtLoop::ALL.iter().all(|l| l.fifo_priority(&c) == 0));
+    }
 }

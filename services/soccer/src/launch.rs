@@ -223,6 +223,8 @@ pub fn write_summary(
 fn run(config: &StackConfig, args: &RunArgs) -> anyhow::Result<i32> {
     let out = args.out.clone().unwrap_or_else(default_out);
     let prepared = prepare(config, &out)?;
+    // Before any service starts, so the real-time cores never idle while the stack runs.
+    let idle_poll = crate::idle_poll::IdlePoll::start(&config.stack.idle_poll_cpus);
     let mut stack = new_stack(config, &prepared)?;
     // The recorder first: spawned and ready before anyone opens the services it records
     // (it creates them, with its longer buffers), and stopped after every service.
@@ -248,6 +250,7 @@ fn run(config: &StackConfig, args: &RunArgs) -> anyhow::Result<i32> {
         t => t,
     };
     let stop = stack.stop_all(since);
+    let idle_poll_cpu = idle_poll.stop();
     let recording = recorder.as_mut().map(|r| r.stop(&out));
     drop(relay);
     let wall_s = (monotonic_ns() - started) as f64 * 1e-9;
@@ -275,6 +278,7 @@ fn run(config: &StackConfig, args: &RunArgs) -> anyhow::Result<i32> {
             events_log_error: stack.events_log_error.clone(),
             recording,
             recorder_cpu: recorder.as_ref().map(|r| r.cpu()),
+            idle_poll_cpu,
         },
         prepared.reserve.as_mut(),
     )?;

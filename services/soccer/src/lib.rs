@@ -14,6 +14,7 @@ pub mod estop;
 pub mod evaluate;
 pub mod external;
 pub mod faults;
+pub mod idle_poll;
 pub mod iox2_config;
 pub mod latency_report;
 pub mod launch;

@@ -38,6 +38,27 @@ impl CpuUse {
         CpuUse::from_rusage(&r)
     }
 
+    /// The calling thread so far.
+    pub fn of_thread() -> CpuUse {
+        // SAFETY: rusage is plain data; getrusage fills it.
+        let mut r: libc::rusage = unsafe { std::mem::zeroed() };
+        // SAFETY: `r` is a valid rusage.
+        unsafe { libc::getrusage(libc::RUSAGE_THREAD, &mut r) };
+        CpuUse::from_rusage(&r)
+    }
+
+    /// Subtracts a part of this use (a thread's, reported on its own).
+    pub fn sub(&mut self, part: CpuUse) {
+        self.user_s = (self.user_s - part.user_s).max(0.0);
+        self.system_s = (self.system_s - part.system_s).max(0.0);
+        self.voluntary_switches = self
+            .voluntary_switches
+            .saturating_sub(part.voluntary_switches);
+        self.involuntary_switches = self
+            .involuntary_switches
+            .saturating_sub(part.involuntary_switches);
+    }
+
     /// Adds another process's (or incarnation's) use.
     pub fn add(&mut self, other: CpuUse) {
         self.user_s += other.user_s;

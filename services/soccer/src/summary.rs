@@ -46,6 +46,8 @@ pub struct Inputs<'a> {
     pub recording: Option<RecordSummary>,
     /// The recorder's CPU use, if there was one.
     pub recorder_cpu: Option<CpuUse>,
+    /// The idle-poll spinners' CPU use, if there were any.
+    pub idle_poll_cpu: Option<CpuUse>,
 }
 
 /// `summary.json`.
@@ -132,9 +134,11 @@ pub struct ProcessSummary {
 pub struct CpuSummary {
     /// The per-frame denominator: camera frames rendered.
     pub frames: u64,
-    /// The services, the recorder and the launcher (`soccer`, with its relay thread).
+    /// The services, the recorder, the launcher (`soccer`, with its relay thread) and the
+    /// launcher's idle-poll spinners (`idle-poll`, with `stack.idle_poll_cpus`).
     pub processes: Vec<ProcessCpu>,
-    /// All of them together.
+    /// All of them together but the spinners: the stack's own work. The spinners' time is
+    /// what their cores had left over.
     pub total: ProcessCpu,
 }
 
@@ -160,8 +164,10 @@ pub struct ProcessCpu {
 impl CpuSummary {
     fn new(mut processes: Vec<(String, CpuUse)>, wall_s: f64, frames: u64) -> CpuSummary {
         let mut total = CpuUse::default();
-        for (_, c) in &processes {
-            total.add(*c);
+        for (name, c) in &processes {
+            if name != crate::idle_poll::NAME {
+                total.add(*c);
+            }
         }
         processes.push(("total".into(), total));
         let round = |x: f64, d: f64| (x * d).round() / d;
@@ -445,7 +451,13 @@ pub fn build(i: Inputs<'_>) -> Summary {
     if let Some(c) = i.recorder_cpu {
         cpu.push((crate::record::NAME.to_string(), c));
     }
-    cpu.push(("soccer".to_string(), CpuUse::of_self()));
+    // The spinners are the launcher's threads, reported on their own row.
+    let mut launcher = CpuUse::of_self();
+    if let Some(c) = i.idle_poll_cpu {
+        launcher.sub(c);
+        cpu.push((crate::idle_poll::NAME.to_string(), c));
+    }
+    cpu.push(("soccer".to_string(), launcher));
     Summary {
         duration_s: (i.wall_s * 1000.0).round() / 1000.0,
         opponent: i.config.game.opponent.name().to_string(),

@@ -7,6 +7,7 @@ use std::time::Duration;
 
 use runtime::config::{LinkKind, SrpMode};
 use runtime::ipc::{Ipc, Qos};
+use runtime::rt::RtLoop;
 use runtime::service::Context;
 use runtime::stage::{self, Cx, DriverCounts, Sink, Spec, Stage, Tick, Wake};
 use shared_types::hops;
@@ -305,7 +306,10 @@ pub fn run(ctx: &Context) -> Result<SrpTxReport, Box<dyn std::error::Error>> {
     let robot = cfg
         .robot(id)
         .ok_or_else(|| format!("robot {id} is not in the config"))?;
-    runtime::rt::apply(&ctx.name, runtime::rt::RtRequest::rt_loop(cfg, robot.cpu));
+    runtime::rt::apply(
+        &ctx.name,
+        runtime::rt::RtRequest::rt_loop(cfg, robot.cpu, RtLoop::Transmitter),
+    );
     let endpoint = cfg.endpoint_path(robot);
     let link_spec = match robot.link {
         LinkKind::Unix => LinkSpec::Unix(endpoint),
@@ -316,7 +320,7 @@ pub fn run(ctx: &Context) -> Result<SrpTxReport, Box<dyn std::error::Error>> {
     };
     let ipc = Ipc::new(&cfg.stack.prefix, &ctx.name)?;
     let commands = ipc.subscriber::<RobotCommand>(&names::robot_command(id), Qos::STATE)?;
-    let cycle_ns = (cfg.srp.cycle_ms * 1e6) as u64;
+    let cycle_ns = RtLoop::Transmitter.period_ns(cfg);
     let slot_index = cfg.robots.iter().position(|r| r.id == id).unwrap_or(0) as u64;
     let slot_ns = cycle_ns / cfg.game.team_size as u64;
     let mut machine = Machine::new(random_u32() as u64 | 1);

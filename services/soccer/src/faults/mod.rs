@@ -705,6 +705,7 @@ fn run(config: &StackConfig, args: &FaultsArgs, scenarios: &[Scenario]) -> anyho
             events_log_error: stack.events_log_error.clone(),
             recording: None,
             recorder_cpu: None,
+            idle_poll_cpu: None,
         },
         prepared.reserve.as_mut(),
     )?;
