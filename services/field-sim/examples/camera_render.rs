@@ -7,7 +7,10 @@
 //! `valgrind --tool=callgrind --collect-atstart=no --toggle-collect='*Camera*render*'
 //! target/release/examples/camera_render 20` and divide the total by the frames.
 //! `--clean` renders without noise and lighting gradient (for comparing images),
-//! `--dump FILE` writes the last frame's raw RGB8 bytes to FILE.
+//! `--dump FILE` writes the last frame's raw RGB8 bytes to FILE. As in the stack:
+//! `--gap-ms MS` sleeps between frames (16.7 at 60 Hz), `--buffers N` renders into N
+//! frame buffers in turn (as into the publisher's pool of loaned samples), `--spin` waits
+//! out the gap busy instead of asleep (so the core never idles).
 
 use std::time::Instant;
 
@@ -55,11 +58,27 @@ fn main() {
     let mut frames = 200usize;
     let mut clean = false;
     let mut dump = None;
+    let mut gap_ms = 0.0f64;
+    let mut buffers = 1usize;
+    let mut spin = false;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
             "--clean" => clean = true,
             "--dump" => dump = args.next(),
+            "--spin" => spin = true,
+            "--gap-ms" => {
+                gap_ms = args
+                    .next()
+                    .and_then(|v| v.parse().ok())
+                    .expect("--gap-ms MS")
+            }
+            "--buffers" => {
+                buffers = args
+                    .next()
+                    .and_then(|v| v.parse().ok())
+                    .expect("--buffers N");
+            }
             n => frames = n.parse().expect("FRAMES is a number"),
         }
     }
@@ -72,13 +91,26 @@ fn main() {
     let mut cam = Camera::new(config).expect("camera");
     let build_ms = built.elapsed().as_secs_f64() * 1e3;
     let truth = scene();
-    let mut out = vec![0u8; cam.frame_bytes()];
+    let mut pool = vec![vec![0u8; cam.frame_bytes()]; buffers.max(1)];
     let mut us = Vec::with_capacity(frames);
-    for _ in 0..frames {
+    for i in 0..frames {
+        if gap_ms > 0.0 {
+            let gap = std::time::Duration::from_secs_f64(gap_ms * 1e-3);
+            if spin {
+                let t = Instant::now();
+                while t.elapsed() < gap {
+                    std::hint::spin_loop();
+                }
+            } else {
+                std::thread::sleep(gap);
+            }
+        }
+        let k = i % pool.len();
         let t0 = Instant::now();
-        cam.render(&truth, &mut out).expect("render");
+        cam.render(&truth, &mut pool[k]).expect("render");
         us.push(t0.elapsed().as_secs_f64() * 1e6);
     }
+    let out = &pool[(frames.max(1) - 1) % pool.len()];
     us.sort_by(f64::total_cmp);
     let checksum = out
         .iter()
@@ -92,6 +124,6 @@ fn main() {
         );
     }
     if let Some(path) = dump {
-        std::fs::write(&path, &out).expect("write the frame");
+        std::fs::write(&path, out).expect("write the frame");
     }
 }
