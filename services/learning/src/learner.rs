@@ -5,6 +5,8 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+use crate::coverage::Coverage;
+use crate::observed::{MinOver, Visits};
 use crate::policy::{Policy, PolicyError, PolicyFileError, PolicySpec};
 use crate::rng::Rng;
 use crate::value::{ShapeError, ValueFunction};
@@ -166,6 +168,24 @@ pub trait Learner {
         true
     }
 
+    /// The direct updates of each weight so far (see [`crate::observed`]).
+    fn visits(&self) -> &Visits;
+
+    /// The visit counts, mutable (loading a policy replaces them).
+    fn visits_mut(&mut self) -> &mut Visits;
+
+    /// Which opponent actions the `min` over `o` runs over ([`MinOver::All`] for a learner
+    /// without an opponent model).
+    fn min_over(&self) -> MinOver {
+        MinOver::All
+    }
+
+    /// How much of the value function the updates so far have reached, for weights that all
+    /// started at `initial`.
+    fn coverage(&self, initial: f64) -> Coverage {
+        Coverage::of(self.values(), self.visits(), initial)
+    }
+
     /// The action to take in `state`, exploring as the learner's parameters say.
     fn act(&mut self, state: &Self::State, rng: &mut Rng) -> usize;
 
@@ -219,6 +239,7 @@ pub trait Learner {
         let v = self.values();
         PolicySpec {
             algorithm: self.algorithm(),
+            min_over: self.min_over(),
             encoding: encoding.to_owned(),
             layout: v.layout(),
             n_states: v.n_rows(),
@@ -227,18 +248,24 @@ pub trait Learner {
         }
     }
 
-    /// The learnt values as a policy.
+    /// The learnt values as a policy; with the visit counts when the learner's `min` needs
+    /// them ([`MinOver::Observed`]), so that the policy plays the same after loading.
     fn to_policy(&self, encoding: &str) -> Policy {
-        Policy::new(self.policy_spec(encoding), self.values().weights().to_vec())
+        let mut policy = Policy::new(self.policy_spec(encoding), self.values().weights().to_vec());
+        if self.min_over() == MinOver::Observed {
+            policy.visits = Some(self.visits().counts().to_vec());
+        }
+        policy
     }
 
-    /// Replaces the learnt values by `policy`'s, if it matches this learner and `encoding`;
-    /// clears the traces.
+    /// Replaces the learnt values (and visit counts: zero when the policy has none) by
+    /// `policy`'s, if it matches this learner and `encoding`; clears the traces.
     fn apply_policy(&mut self, policy: &Policy, encoding: &str) -> Result<(), PolicyError> {
         policy.check(&self.policy_spec(encoding))?;
         self.values_mut()
             .weights_mut()
             .copy_from_slice(&policy.values);
+        self.visits_mut().load(policy.visits.as_deref());
         self.start_episode();
         Ok(())
     }

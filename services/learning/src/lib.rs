@@ -22,6 +22,10 @@
 //!     exploratory actions;
 //!   * [`MinimaxQ`]: Littman's minimax-Q, `V(s)` the value of the matrix game `Q(s, ·, ·)`
 //!     solved as a linear program ([`lp`]) at every use.
+//! * **The opponent actions of the `min`** ([`observed`]): over all of them, as published,
+//!   or only over those observed in the state ([`MinOver`]), the remedy for a `min` that
+//!   otherwise meets unvisited entries; the per-weight [`Visits`] it is decided by, and the
+//!   [`Coverage`] report made from them.
 //! * **Persistence** ([`policy`]): a versioned JSON policy file with a checksum, refused on
 //!   load unless algorithm, encoding, layout and dimensions match what the caller expects.
 //! * **Randomness** ([`Rng`]): a seeded xoshiro256**; identical seeds give identical tables
@@ -58,10 +62,12 @@
 //! trace, so "for all s, a, o" costs the number of live traces, not the table size.
 
 pub mod cmac;
+pub mod coverage;
 pub mod game;
 pub mod learner;
 pub mod lp;
 pub mod minimax;
+pub mod observed;
 pub mod policy;
 pub mod rng;
 pub mod tabular;
@@ -71,6 +77,7 @@ pub mod watkins;
 pub mod zero_sum;
 
 pub use cmac::{Cmac, CmacDimension, CmacShape};
+pub use coverage::{Coverage, Distribution};
 pub use game::{
     train, Adversary, FnOpponent, MarkovGame, MatrixGame, Opponent, Step, TrainConfig, TrainError,
     TrainReport, UniformOpponent,
@@ -80,6 +87,7 @@ pub use learner::{
 };
 pub use lp::{solve_matrix_game, LpError, MatrixGameSolution, MatrixGameSolver, Simplex};
 pub use minimax::MinimaxQ;
+pub use observed::{MinOver, UnknownMinOver, Visits};
 pub use policy::{Policy, PolicyError, PolicyFileError, PolicySpec, FORMAT_VERSION};
 pub use rng::Rng;
 pub use tabular::Tabular;

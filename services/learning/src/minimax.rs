@@ -16,9 +16,14 @@
 //! Acting: with probability ε a uniformly random action, otherwise a sample of `π(s)`.
 //! A terminal next state has value 0. No eligibility traces. If the LP cannot be solved (only
 //! possible with non-finite values), `π` falls back to uniform and `V` to the pure max-min.
+//!
+//! Built [`with_min_over`](MinimaxQ::with_min_over)`(MinOver::Observed)`, the matrix game of
+//! a state has only the columns of the opponent actions observed there (all of them where
+//! none is), for `V` and `π` alike (see [`crate::observed`]).
 
 use crate::learner::{Algorithm, BuildError, Learner, MinimaxQParams, Transition};
 use crate::lp::MatrixGameSolver;
+use crate::observed::{MinOver, Visits};
 use crate::rng::Rng;
 use crate::tabular::Tabular;
 use crate::value::{Features, ValueFunction};
@@ -34,6 +39,10 @@ pub struct MinimaxQ<V: ValueFunction = Tabular> {
     matrix: Vec<f64>,
     /// `π` of the state last solved.
     policy: Vec<f64>,
+    /// The opponent actions of the matrix game being solved (capacity `n_o`).
+    columns: Vec<usize>,
+    visits: Visits,
+    min_over: MinOver,
 }
 
 impl MinimaxQ<Tabular> {
@@ -56,6 +65,7 @@ impl<V: ValueFunction> MinimaxQ<V> {
     pub fn new(values: V, params: MinimaxQParams) -> Result<Self, BuildError> {
         params.validate()?;
         let (n_a, n_o) = (values.n_actions(), values.n_opponent_actions());
+        let visits = Visits::new(values.n_rows(), n_a, n_o);
         Ok(MinimaxQ {
             values,
             params,
@@ -63,7 +73,17 @@ impl<V: ValueFunction> MinimaxQ<V> {
             solver: MatrixGameSolver::new(n_a, n_o),
             matrix: vec![0.0; n_a * n_o],
             policy: vec![1.0 / n_a as f64; n_a],
+            columns: Vec::with_capacity(n_o),
+            visits,
+            min_over: MinOver::All,
         })
+    }
+
+    /// The same learner with its matrix games over `min_over`'s opponent actions (default
+    /// [`MinOver::All`], Littman's).
+    pub fn with_min_over(mut self, min_over: MinOver) -> Self {
+        self.min_over = min_over;
+        self
     }
 
     /// The hyperparameters.
@@ -91,11 +111,30 @@ impl<V: ValueFunction> MinimaxQ<V> {
         self.solve(&f)
     }
 
-    /// Solves `Q` at `f` into `self.policy`; returns the value.
+    /// Solves `Q` at `f` (over the columns of the `min`) into `self.policy`; returns the
+    /// value.
     fn solve(&mut self, f: &Features) -> f64 {
-        let (n_a, n_o) = (self.values.n_actions(), self.values.n_opponent_actions());
-        self.values.q_matrix(f, &mut self.matrix);
-        match self.solver.solve(&self.matrix, n_a, n_o) {
+        let (n_a, all) = (self.values.n_actions(), self.values.n_opponent_actions());
+        let n_o = if self.visits.restricts(self.min_over, f) {
+            self.columns.clear();
+            for o in 0..all {
+                if self.visits.counts_in_min(true, f, o) {
+                    self.columns.push(o);
+                }
+            }
+            let n_o = self.columns.len();
+            for a in 0..n_a {
+                for (j, &o) in self.columns.iter().enumerate() {
+                    self.matrix[a * n_o + j] = self.values.q(f, a, o);
+                }
+            }
+            n_o
+        } else {
+            self.values.q_matrix(f, &mut self.matrix);
+            all
+        };
+        let matrix = &self.matrix[..n_a * n_o];
+        match self.solver.solve(matrix, n_a, n_o) {
             Ok(value) => {
                 self.policy.copy_from_slice(self.solver.strategy());
                 value
@@ -104,7 +143,7 @@ impl<V: ValueFunction> MinimaxQ<V> {
                 self.policy.fill(1.0 / n_a as f64);
                 (0..n_a)
                     .map(|a| {
-                        self.matrix[a * n_o..(a + 1) * n_o]
+                        matrix[a * n_o..(a + 1) * n_o]
                             .iter()
                             .copied()
                             .fold(f64::INFINITY, f64::min)
@@ -148,6 +187,18 @@ impl<V: ValueFunction> Learner for MinimaxQ<V> {
         &mut self.values
     }
 
+    fn visits(&self) -> &Visits {
+        &self.visits
+    }
+
+    fn visits_mut(&mut self) -> &mut Visits {
+        &mut self.visits
+    }
+
+    fn min_over(&self) -> MinOver {
+        self.min_over
+    }
+
     fn act(&mut self, state: &V::Input, rng: &mut Rng) -> usize {
         if rng.chance(self.params.epsilon) {
             rng.below(self.values.n_actions())
@@ -165,6 +216,14 @@ impl<V: ValueFunction> Learner for MinimaxQ<V> {
     }
 
     fn update(&mut self, t: &Transition<'_, V::Input>) {
+        let mut f = Features::new();
+        self.values.features(t.state, &mut f);
+        // The opponent's action is observed in `s` from now on, also for `V(s')` when `s'`
+        // is `s`.
+        for &row in f.rows() {
+            self.visits
+                .record(self.values.index(row, t.action, t.opponent_action));
+        }
         let v_next = if t.terminal {
             0.0
         } else {
@@ -172,8 +231,6 @@ impl<V: ValueFunction> Learner for MinimaxQ<V> {
             self.values.features(t.next_state, &mut next);
             self.solve(&next)
         };
-        let mut f = Features::new();
-        self.values.features(t.state, &mut f);
         let q = self.values.q(&f, t.action, t.opponent_action);
         let step = self.alpha * (t.reward + self.params.gamma * v_next - q);
         for (k, &row) in f.rows().iter().enumerate() {

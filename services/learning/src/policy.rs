@@ -6,6 +6,11 @@
 //!  "checksum":"fnv1a64:…","values":[…]}
 //! ```
 //!
+//! A learner whose `min` runs over the opponent actions observed in each state
+//! ([`MinOver::Observed`]) also stores `"min_over":"observed"` (after `n_opponent_actions`)
+//! and its visit counts, `"visits":[…]` (after `values`, in the same order); a policy of
+//! the plain rule has neither field, so its file is what it was before they existed.
+//!
 //! `values` are the value function's weights in its own order
 //! ([`ValueFunction::weights`](crate::ValueFunction::weights)). `encoding` is an opaque id
 //! chosen by the caller for its state and action encoding: this crate only compares it. The
@@ -22,6 +27,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::learner::Algorithm;
+use crate::observed::MinOver;
 use crate::value::Layout;
 
 /// The policy file format this crate writes and reads.
@@ -32,6 +38,8 @@ pub const FORMAT_VERSION: u32 = 1;
 pub struct PolicySpec {
     /// The learning rule.
     pub algorithm: Algorithm,
+    /// Which opponent actions its `min` runs over.
+    pub min_over: MinOver,
     /// The caller's id for its state and action encoding.
     pub encoding: String,
     /// How the value function's rows are laid out.
@@ -51,6 +59,8 @@ pub struct Policy {
     pub format_version: u32,
     /// The learning rule.
     pub algorithm: Algorithm,
+    /// Which opponent actions its `min` runs over.
+    pub min_over: MinOver,
     /// The caller's id for its state and action encoding.
     pub encoding: String,
     /// How the value function's rows are laid out.
@@ -63,6 +73,9 @@ pub struct Policy {
     pub n_opponent_actions: usize,
     /// `n_states * n_actions * n_opponent_actions` weights, row-major.
     pub values: Vec<f64>,
+    /// The direct updates of each weight, in the same order (required with
+    /// [`MinOver::Observed`], whose `min` depends on them).
+    pub visits: Option<Vec<u32>>,
 }
 
 /// The file form of a [`Policy`].
@@ -76,8 +89,16 @@ struct StoredPolicy {
     n_states: usize,
     n_actions: usize,
     n_opponent_actions: usize,
+    #[serde(default, skip_serializing_if = "is_all")]
+    min_over: MinOver,
     checksum: String,
     values: Vec<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    visits: Option<Vec<u32>>,
+}
+
+fn is_all(m: &MinOver) -> bool {
+    *m == MinOver::All
 }
 
 /// Why a policy was refused.
@@ -112,6 +133,14 @@ pub enum PolicyError {
         found: Algorithm,
         /// The caller's.
         expected: Algorithm,
+    },
+    /// Learnt with another opponent set in its `min`.
+    #[error("policy takes its min over {found} opponent actions, expected {expected}")]
+    MinOver {
+        /// The policy's.
+        found: MinOver,
+        /// The caller's.
+        expected: MinOver,
     },
     /// Learnt with another state and action encoding.
     #[error("policy uses encoding `{found}`, expected `{expected}`")]
@@ -163,7 +192,8 @@ fn layout_json(layout: &Layout) -> String {
     serde_json::to_string(layout).unwrap_or_else(|e| format!("<unserialisable layout: {e}>"))
 }
 
-/// FNV-1a over the bytes of every field but the checksum itself.
+/// FNV-1a over the bytes of every field but the checksum itself (`min_over` and `visits`
+/// only when present in the file, so that a file written before they existed checks).
 fn checksum(p: &Policy) -> String {
     const OFFSET: u64 = 0xCBF2_9CE4_8422_2325;
     const PRIME: u64 = 0x0000_0100_0000_01B3;
@@ -193,21 +223,34 @@ fn checksum(p: &Policy) -> String {
     for v in &p.values {
         eat(&v.to_bits().to_le_bytes());
     }
+    if p.min_over != MinOver::All {
+        let name = p.min_over.name();
+        eat(&(name.len() as u64).to_le_bytes());
+        eat(name.as_bytes());
+    }
+    if let Some(visits) = &p.visits {
+        eat(&(visits.len() as u64).to_le_bytes());
+        for c in visits {
+            eat(&c.to_le_bytes());
+        }
+    }
     format!("fnv1a64:{h:016x}")
 }
 
 impl Policy {
-    /// A policy of the current format version.
+    /// A policy of the current format version, without visit counts.
     pub fn new(spec: PolicySpec, values: Vec<f64>) -> Policy {
         Policy {
             format_version: FORMAT_VERSION,
             algorithm: spec.algorithm,
+            min_over: spec.min_over,
             encoding: spec.encoding,
             layout: spec.layout,
             n_states: spec.n_states,
             n_actions: spec.n_actions,
             n_opponent_actions: spec.n_opponent_actions,
             values,
+            visits: None,
         }
     }
 
@@ -215,6 +258,7 @@ impl Policy {
     pub fn spec(&self) -> PolicySpec {
         PolicySpec {
             algorithm: self.algorithm,
+            min_over: self.min_over,
             encoding: self.encoding.clone(),
             layout: self.layout.clone(),
             n_states: self.n_states,
@@ -247,10 +291,31 @@ impl Policy {
         if let Some(i) = self.values.iter().position(|v| !v.is_finite()) {
             return Err(corrupt(format!("value {i} is not finite")));
         }
+        match &self.visits {
+            Some(v) if v.len() != self.values.len() => {
+                return Err(corrupt(format!(
+                    "{} visit counts for {} values",
+                    v.len(),
+                    self.values.len()
+                )))
+            }
+            None if self.min_over == MinOver::Observed => {
+                return Err(corrupt(
+                    "min over observed opponent actions without the visit counts",
+                ))
+            }
+            _ => {}
+        }
         if self.algorithm != expected.algorithm {
             return Err(PolicyError::Algorithm {
                 found: self.algorithm,
                 expected: expected.algorithm,
+            });
+        }
+        if self.min_over != expected.min_over {
+            return Err(PolicyError::MinOver {
+                found: self.min_over,
+                expected: expected.min_over,
             });
         }
         if self.encoding != expected.encoding {
@@ -295,8 +360,10 @@ impl Policy {
             n_states: self.n_states,
             n_actions: self.n_actions,
             n_opponent_actions: self.n_opponent_actions,
+            min_over: self.min_over,
             checksum: checksum(self),
             values: self.values.clone(),
+            visits: self.visits.clone(),
         };
         // Plain data with string keys: serialisation cannot fail. Non-finite values, which
         // JSON cannot hold, are written as null and refused on loading.
@@ -334,12 +401,14 @@ impl Policy {
         let policy = Policy {
             format_version: stored.format_version,
             algorithm: stored.algorithm,
+            min_over: stored.min_over,
             encoding: stored.encoding,
             layout: stored.layout,
             n_states: stored.n_states,
             n_actions: stored.n_actions,
             n_opponent_actions: stored.n_opponent_actions,
             values: stored.values,
+            visits: stored.visits,
         };
         let computed = checksum(&policy);
         if computed != stored.checksum {

@@ -16,6 +16,7 @@
 //! a state are not zeroed when one is visited (plain replacing traces).
 
 use crate::learner::{argmax, Algorithm, BuildError, Learner, QLambdaParams, Transition};
+use crate::observed::Visits;
 use crate::rng::Rng;
 use crate::tabular::Tabular;
 use crate::traces::Traces;
@@ -28,6 +29,7 @@ pub struct WatkinsQLambda<V: ValueFunction = Tabular> {
     params: QLambdaParams,
     alpha: f64,
     traces: Traces,
+    visits: Visits,
 }
 
 impl WatkinsQLambda<Tabular> {
@@ -48,11 +50,13 @@ impl<V: ValueFunction> WatkinsQLambda<V> {
             return Err(BuildError::OpponentActions(values.n_opponent_actions()));
         }
         params.validate(values.max_active_rows())?;
+        let visits = Visits::new(values.n_rows(), values.n_actions(), 1);
         Ok(WatkinsQLambda {
             values,
             params,
             alpha: params.alpha,
             traces: Traces::new(params.trace_capacity, params.trace_cutoff),
+            visits,
         })
     }
 
@@ -103,6 +107,14 @@ impl<V: ValueFunction> Learner for WatkinsQLambda<V> {
         false
     }
 
+    fn visits(&self) -> &Visits {
+        &self.visits
+    }
+
+    fn visits_mut(&mut self) -> &mut Visits {
+        &mut self.visits
+    }
+
     fn act(&mut self, state: &V::Input, rng: &mut Rng) -> usize {
         if rng.chance(self.params.epsilon) {
             rng.below(self.values.n_actions())
@@ -138,7 +150,9 @@ impl<V: ValueFunction> Learner for WatkinsQLambda<V> {
         };
         let delta = target - q;
         for &row in f.rows() {
-            self.traces.replace(self.values.index(row, t.action, 0));
+            let i = self.values.index(row, t.action, 0);
+            self.visits.record(i);
+            self.traces.replace(i);
         }
         let decay = self.params.gamma * self.params.lambda;
         self.traces

@@ -27,9 +27,14 @@
 //!   transition, observed after acting;
 //! * α is constant unless `alpha_decay < 1`; the paper gives no values for α, γ, λ, ε;
 //! * "for all s, a, o" runs over the bounded trace list (see the crate docs); with a CMAC,
-//!   traces are per weight of each active tile.
+//!   traces are per weight of each active tile;
+//! * `min_o` runs over every opponent action (Fig. 5) unless the learner is built
+//!   [`with_min_over`](ZeroSumQLambda::with_min_over)`(MinOver::Observed)`: then over the
+//!   opponent actions observed in the state, in acting and in the target alike (see
+//!   [`crate::observed`] for why).
 
 use crate::learner::{argmax, Algorithm, BuildError, Learner, QLambdaParams, Transition};
+use crate::observed::{MinOver, Visits};
 use crate::rng::Rng;
 use crate::tabular::Tabular;
 use crate::traces::Traces;
@@ -42,6 +47,8 @@ pub struct ZeroSumQLambda<V: ValueFunction = Tabular> {
     params: QLambdaParams,
     alpha: f64,
     traces: Traces,
+    visits: Visits,
+    min_over: MinOver,
 }
 
 impl ZeroSumQLambda<Tabular> {
@@ -63,12 +70,25 @@ impl<V: ValueFunction> ZeroSumQLambda<V> {
     /// A learner over `values` (its current contents are the initial Q).
     pub fn new(values: V, params: QLambdaParams) -> Result<Self, BuildError> {
         params.validate(values.max_active_rows())?;
+        let visits = Visits::new(
+            values.n_rows(),
+            values.n_actions(),
+            values.n_opponent_actions(),
+        );
         Ok(ZeroSumQLambda {
             values,
             params,
             alpha: params.alpha,
             traces: Traces::new(params.trace_capacity, params.trace_cutoff),
+            visits,
+            min_over: MinOver::All,
         })
+    }
+
+    /// The same learner with its `min` over `min_over` (default [`MinOver::All`], Fig. 5).
+    pub fn with_min_over(mut self, min_over: MinOver) -> Self {
+        self.min_over = min_over;
+        self
     }
 
     /// Weights with a non-zero trace (at most `trace_capacity`).
@@ -98,15 +118,19 @@ impl<V: ValueFunction> ZeroSumQLambda<V> {
         self.max_min_at(&f)
     }
 
-    fn worst_case(&self, f: &Features, a: usize) -> f64 {
+    /// `min_o Q(f, a, o)` over the opponent actions of the `min` (`restricted`: only the
+    /// observed ones).
+    fn worst_case(&self, f: &Features, a: usize, restricted: bool) -> f64 {
         (0..self.values.n_opponent_actions())
+            .filter(|&o| self.visits.counts_in_min(restricted, f, o))
             .map(|o| self.values.q(f, a, o))
             .fold(f64::INFINITY, f64::min)
     }
 
     fn max_min_at(&self, f: &Features) -> f64 {
+        let restricted = self.visits.restricts(self.min_over, f);
         (0..self.values.n_actions())
-            .map(|a| self.worst_case(f, a))
+            .map(|a| self.worst_case(f, a, restricted))
             .fold(f64::NEG_INFINITY, f64::max)
     }
 }
@@ -127,6 +151,18 @@ impl<V: ValueFunction> Learner for ZeroSumQLambda<V> {
         &mut self.values
     }
 
+    fn visits(&self) -> &Visits {
+        &self.visits
+    }
+
+    fn visits_mut(&mut self) -> &mut Visits {
+        &mut self.visits
+    }
+
+    fn min_over(&self) -> MinOver {
+        self.min_over
+    }
+
     fn act(&mut self, state: &V::Input, rng: &mut Rng) -> usize {
         if rng.chance(self.params.epsilon) {
             rng.below(self.values.n_actions())
@@ -138,8 +174,9 @@ impl<V: ValueFunction> Learner for ZeroSumQLambda<V> {
     fn greedy_action(&mut self, state: &V::Input, rng: &mut Rng) -> usize {
         let mut f = Features::new();
         self.values.features(state, &mut f);
+        let restricted = self.visits.restricts(self.min_over, &f);
         argmax(
-            (0..self.values.n_actions()).map(|a| self.worst_case(&f, a)),
+            (0..self.values.n_actions()).map(|a| self.worst_case(&f, a, restricted)),
             rng,
         )
         .0
@@ -148,6 +185,12 @@ impl<V: ValueFunction> Learner for ZeroSumQLambda<V> {
     fn update(&mut self, t: &Transition<'_, V::Input>) {
         let mut f = Features::new();
         self.values.features(t.state, &mut f);
+        // The opponent's action is observed in `s` from now on, also for the target when
+        // `s'` is `s`.
+        for &row in f.rows() {
+            self.visits
+                .record(self.values.index(row, t.action, t.opponent_action));
+        }
         let q = self.values.q(&f, t.action, t.opponent_action);
         let target = if t.terminal {
             t.reward

@@ -1,8 +1,8 @@
 //! `act` and `update` never allocate: counted by a global allocator, on this thread only.
 
 use learning::{
-    Cmac, CmacDimension, CmacShape, Learner, MinimaxQ, MinimaxQParams, QLambdaParams, Rng,
-    WatkinsQLambda, ZeroSumQLambda,
+    Cmac, CmacDimension, CmacShape, Learner, MinOver, MinimaxQ, MinimaxQParams, QLambdaParams,
+    Rng, WatkinsQLambda, ZeroSumQLambda,
 };
 
 #[global_allocator]
@@ -106,6 +106,22 @@ fn learning_steps_do_not_allocate() {
         0,
         "minimax-Q on a CMAC"
     );
+}
+
+#[test]
+fn learning_steps_with_the_min_over_observed_opponent_actions_do_not_allocate() {
+    let zsq = ZeroSumQLambda::tabular(10, 5, 4, small_traces()).unwrap();
+    assert_eq!(count_tabular(zsq.with_min_over(MinOver::Observed)), 0);
+    let minimax = MinimaxQ::tabular(10, 5, 4, MinimaxQParams::default()).unwrap();
+    assert_eq!(count_tabular(minimax.with_min_over(MinOver::Observed)), 0);
+    let params = QLambdaParams {
+        trace_capacity: 64,
+        ..small_traces()
+    };
+    let zsq = ZeroSumQLambda::new(cmac(4), params).unwrap();
+    assert_eq!(count_cmac(zsq.with_min_over(MinOver::Observed)), 0);
+    let minimax = MinimaxQ::new(cmac(4), MinimaxQParams::default()).unwrap();
+    assert_eq!(count_cmac(minimax.with_min_over(MinOver::Observed)), 0);
 }
 
 #[test]
