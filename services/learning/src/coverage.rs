@@ -104,7 +104,11 @@ impl Coverage {
     pub fn of<V: ValueFunction + ?Sized>(values: &V, visits: &Visits, initial: f64) -> Coverage {
         let (n_a, n_o) = (values.n_actions(), values.n_opponent_actions());
         let counts = visits.counts();
-        assert_eq!(counts.len(), values.weights().len(), "visits of another table");
+        assert_eq!(
+            counts.len(),
+            values.weights().len(),
+            "visits of another table"
+        );
         let rows = values.n_rows();
         let mut per_row = Vec::new();
         let mut observed_per_row = Vec::new();
@@ -149,7 +153,10 @@ mod tests {
     #[test]
     fn percentiles_are_nearest_rank() {
         let d = Distribution::of((1..=10).collect());
-        assert_eq!((d.min, d.p10, d.p50, d.p90, d.p99, d.max), (1, 1, 5, 9, 10, 10));
+        assert_eq!(
+            (d.min, d.p10, d.p50, d.p90, d.p99, d.max),
+            (1, 1, 5, 9, 10, 10)
+        );
         assert_eq!(d.mean, 5.5);
         let one = Distribution::of(vec![7]);
         assert_eq!((one.p10, one.p99, one.mean), (7, 7, 7.0));

@@ -67,7 +67,14 @@ fn run<L: Learner<State = usize>>(learner: &mut L) {
         max_steps: 10,
     };
     let mut rng = Rng::seed_from(5);
-    train(learner, &mut GoOnOrCashIn, &mut opponent(), config, &mut rng).unwrap();
+    train(
+        learner,
+        &mut GoOnOrCashIn,
+        &mut opponent(),
+        config,
+        &mut rng,
+    )
+    .unwrap();
 }
 
 fn zsq(min_over: MinOver) -> ZeroSumQLambda {
@@ -92,7 +99,9 @@ fn minimax(min_over: MinOver) -> MinimaxQ {
         gamma: GAMMA,
         epsilon: 0.3,
     };
-    let mut l = MinimaxQ::tabular(2, 2, 3, p).unwrap().with_min_over(min_over);
+    let mut l = MinimaxQ::tabular(2, 2, 3, p)
+        .unwrap()
+        .with_min_over(min_over);
     run(&mut l);
     l
 }
@@ -132,7 +141,11 @@ fn zero_sum_q_lambda_goes_on_only_with_the_min_over_observed_opponent_actions() 
 fn minimax_q_goes_on_only_with_the_columns_of_observed_opponent_actions() {
     let mut plain = minimax(MinOver::All);
     let mut observed = minimax(MinOver::Observed);
-    assert!(near(plain.state_value(&1), 0.0), "{}", plain.state_value(&1));
+    assert!(
+        near(plain.state_value(&1), 0.0),
+        "{}",
+        plain.state_value(&1)
+    );
     assert!(
         near(observed.state_value(&1), 1.0),
         "{}",
@@ -186,7 +199,10 @@ fn a_saved_policy_keeps_its_observed_sets_and_plain_policies_stay_as_they_were()
     );
     // A plain policy has neither field.
     let text = zsq(MinOver::All).to_policy("go-on-v1").to_json();
-    assert!(!text.contains("min_over") && !text.contains("visits"), "{text}");
+    assert!(
+        !text.contains("min_over") && !text.contains("visits"),
+        "{text}"
+    );
     // Without its counts, an observed-set policy is corrupt.
     let mut bare = policy.clone();
     bare.visits = None;

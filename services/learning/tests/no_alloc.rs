@@ -1,8 +1,8 @@
 //! `act` and `update` never allocate: counted by a global allocator, on this thread only.
 
 use learning::{
-    Cmac, CmacDimension, CmacShape, Learner, MinOver, MinimaxQ, MinimaxQParams, QLambdaParams,
-    Rng, WatkinsQLambda, ZeroSumQLambda,
+    Cmac, CmacDimension, CmacShape, Learner, MinOver, MinimaxQ, MinimaxQParams, QLambdaParams, Rng,
+    WatkinsQLambda, ZeroSumQLambda,
 };
 
 #[global_allocator]

@@ -26,6 +26,13 @@ enum Command {
         /// The learning rule.
         #[arg(long, value_parser = trainer::train::algorithm_arg())]
         algo: strategy::learned::Algorithm,
+        /// How the learners see the ball's state (recorded in the policy files).
+        #[arg(long, value_parser = trainer::train::state_arg(), default_value = "table")]
+        state: strategy::learned::StateCoding,
+        /// The opponent actions the min of Zero-Sum Q(λ) and minimax-Q's matrix games run
+        /// over (recorded in the policy files).
+        #[arg(long, value_parser = trainer::train::min_over_arg(), default_value = "observed")]
+        min_over: strategy::learned::MinOver,
         /// The opposing team.
         #[arg(long, value_enum)]
         opponent: field_sim::opponents::OpponentKind,
@@ -77,6 +84,8 @@ fn main() {
     let code = match cli.command {
         Command::Train {
             algo,
+            state,
+            min_over,
             opponent,
             rounds,
             round_minutes,
@@ -84,6 +93,8 @@ fn main() {
             out,
         } => trainer::train::train_command(trainer::train::TrainArgs {
             algo,
+            state,
+            min_over,
             opponent,
             rounds,
             round_minutes,

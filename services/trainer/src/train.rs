@@ -6,9 +6,22 @@
 //! * `policy.helpers.json`, `policy.defender.json`: the learnt tables (the learning crate's
 //!   versioned policy format, with algorithm and encoding id, checksummed);
 //! * `curve.svg`: goals for and against per round with their regression lines (Fig. 9);
-//! * `summary.json`: the arguments, totals, trend, learner counters and `sim_speedup`
-//!   (simulated seconds per wall-clock second; `cpu_speedup` per second of this thread's
-//!   CPU time, which other load on the machine does not lower).
+//! * `summary.json`: the arguments, totals, trend, learner counters, each learner's
+//!   `coverage` (below) and `sim_speedup` (simulated seconds per wall-clock second;
+//!   `cpu_speedup` per second of this thread's CPU time, which other load on the machine
+//!   does not lower).
+//!
+//! `--state table|tiles` chooses the state coding (the 864-state table or the tile coder,
+//! [`strategy::learned::StateCoding`]), `--min-over observed|all` the opponent actions the
+//! `min` runs over ([`strategy::learned::MinOver`]); both are recorded in the policy files.
+//!
+//! `coverage` (the learning crate's `Coverage`, one per learner): rows are the
+//! table's states or the tile coder's tiles; the fraction of rows visited, of entries
+//! `(row, a, o)` trained directly and of entries changed at all (traces reach more), of
+//! `(row, o)` pairs whose opponent action was observed, and the distribution of visits per
+//! visited row. A visit of a row is a decision whose step was learnt from with the ball in
+//! that state (or tile; one tile per tiling): each completed step is one decision and one
+//! update of each learner, and the step a round's end cuts is not learnt from.
 //!
 //! The same seed gives the same `scores.csv` and the same tables: everything is seeded
 //! (rounds by [`crate::headless::round_seed`]) and nothing depends on the wall clock.
@@ -20,7 +33,8 @@ use std::time::Instant;
 use anyhow::{bail, Context as _};
 use field_sim::opponents::OpponentKind;
 use strategy::learned::{
-    Algorithm, Choice, FormationPolicy, LearnParams, PolicyOptions, PolicyStats, ENCODING_ID,
+    Algorithm, Choice, FormationPolicy, LearnParams, LearnerRole, MinOver, PolicyOptions,
+    PolicyStats, StateCoding,
 };
 
 use crate::headless::{play_round, round_seed, OurTeam, RoundConfig, RoundResult, VisionModel};
@@ -40,11 +54,39 @@ pub fn algorithm_arg() -> impl clap::builder::TypedValueParser<Value = Algorithm
     .try_map(|name| name.parse::<Algorithm>())
 }
 
+/// `--state`: a [`StateCoding`] by its [name](StateCoding::name), each with a line of help.
+pub fn state_arg() -> impl clap::builder::TypedValueParser<Value = StateCoding> {
+    use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser as _};
+    PossibleValuesParser::new(StateCoding::ALL.map(|c| {
+        PossibleValue::new(c.name()).help(match c {
+            StateCoding::Table => "The 864-state table (6 x 9 grid, bipolar speed, 8 directions)",
+            StateCoding::Tiles => "Linear tile coding of the same variables, 8 offset tilings",
+        })
+    }))
+    .try_map(|name| name.parse::<StateCoding>())
+}
+
+/// `--min-over`: a [`MinOver`] by its [name](MinOver::name), each with a line of help.
+pub fn min_over_arg() -> impl clap::builder::TypedValueParser<Value = MinOver> {
+    use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser as _};
+    PossibleValuesParser::new(MinOver::ALL.map(|m| {
+        PossibleValue::new(m.name()).help(match m {
+            MinOver::All => "Every opponent action, as published (Fig. 5, Littman)",
+            MinOver::Observed => "The opponent actions observed in the state (all where none is)",
+        })
+    }))
+    .try_map(|name| name.parse::<MinOver>())
+}
+
 /// Arguments of `soccer train`.
 #[derive(Debug, Clone)]
 pub struct TrainArgs {
     /// Learning rule.
     pub algo: Algorithm,
+    /// State coding.
+    pub state: StateCoding,
+    /// The opponent actions of the `min`.
+    pub min_over: MinOver,
     /// Opponent.
     pub opponent: OpponentKind,
     /// Rounds to play.
@@ -100,8 +142,18 @@ pub fn thread_cpu_s() -> f64 {
     }
 }
 
-/// A fresh learning policy of `algo` (the options' seed is `seed`).
+/// A fresh learning policy of `algo` with the default [`LearnParams`] (the options' seed is
+/// `seed`).
 pub fn new_policy(algo: Algorithm, seed: u64) -> anyhow::Result<FormationPolicy> {
+    new_policy_with(algo, seed, &LearnParams::default())
+}
+
+/// A fresh learning policy of `algo` with `params`.
+pub fn new_policy_with(
+    algo: Algorithm,
+    seed: u64,
+    params: &LearnParams,
+) -> anyhow::Result<FormationPolicy> {
     let options = PolicyOptions {
         seed,
         ..PolicyOptions::default()
@@ -109,7 +161,7 @@ pub fn new_policy(algo: Algorithm, seed: u64) -> anyhow::Result<FormationPolicy>
     Ok(FormationPolicy::learning(
         field_sim::world::WorldConfig::new(5, OpponentKind::Still, 0).geometry,
         algo,
-        &LearnParams::default(),
+        params,
         options,
     )?)
 }
@@ -299,6 +351,22 @@ fn stats_json(s: &PolicyStats) -> serde_json::Value {
     })
 }
 
+/// `{"helpers": Coverage, "defender": Coverage}` of a learning policy (`null` when fixed).
+fn coverage_json(policy: &FormationPolicy) -> serde_json::Value {
+    let mut map = serde_json::Map::new();
+    for role in LearnerRole::ALL {
+        if let Some(l) = policy.learner(role) {
+            let c = serde_json::to_value(l.coverage()).unwrap_or_default();
+            map.insert(role.name().to_string(), c);
+        }
+    }
+    if map.is_empty() {
+        serde_json::Value::Null
+    } else {
+        serde_json::Value::Object(map)
+    }
+}
+
 fn write(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
     runtime::report::write_atomic(path, bytes)
         .with_context(|| format!("writing {}", path.display()))
@@ -325,7 +393,12 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<serde_json::Value> {
         seed: args.seed,
         vision: VisionModel::MEASURED,
     };
-    let mut policy = new_policy(args.algo, args.seed)?;
+    let params = LearnParams {
+        state: args.state,
+        min_over: args.min_over,
+        ..LearnParams::default()
+    };
+    let mut policy = new_policy_with(args.algo, args.seed, &params)?;
     let expected_ns = (args.rounds as f64 * args.round_minutes * 60e9 * 1.05) as u64;
     let mut bar = ProgressBar::new(
         format!("train {} vs {}", args.algo, args.opponent),
@@ -405,12 +478,14 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<serde_json::Value> {
         "rounds": args.rounds,
         "round_minutes": args.round_minutes,
         "seed": args.seed,
-        "encoding": ENCODING_ID,
+        "state": args.state.name(),
+        "min_over": args.min_over.name(),
+        "encoding": args.state.encoding(),
         "learn_params": {
-            "alpha": LearnParams::default().alpha,
-            "gamma": LearnParams::default().gamma,
-            "lambda": LearnParams::default().lambda,
-            "epsilon": LearnParams::default().epsilon,
+            "alpha": params.alpha,
+            "gamma": params.gamma,
+            "lambda": params.lambda,
+            "epsilon": params.epsilon,
         },
         "vision_model": {
             "ball_sigma_mm": spec.vision.ball_sigma_mm,
@@ -427,6 +502,7 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<serde_json::Value> {
         "trend_goals_against": trend(pts(|r| r.goals_against)),
         "free_balls": outcome.rounds.iter().map(|r| r.free_balls as u64).sum::<u64>(),
         "learner": stats_json(policy.stats()),
+        "coverage": coverage_json(&policy),
         "sim_seconds": sim_s,
         "wall_seconds": outcome.wall_s,
         "cpu_seconds": outcome.cpu_s,
@@ -447,9 +523,12 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<serde_json::Value> {
 pub fn train_command(args: TrainArgs) -> i32 {
     match train(&args) {
         Ok(s) => {
+            let c = &s["coverage"]["helpers"];
             println!(
-                "trained {} vs {}: {} rounds, {}:{} ({:.2} : {:.2} per round), sim_speedup {:.0}x (cpu {:.0}x); wrote {}",
+                "trained {} ({}, min over {}) vs {}: {} rounds, {}:{} ({:.2} : {:.2} per round), sim_speedup {:.0}x (cpu {:.0}x); wrote {}",
                 args.algo,
+                args.state,
+                args.min_over,
                 args.opponent,
                 args.rounds,
                 s["goals_for"],
@@ -459,6 +538,18 @@ pub fn train_command(args: TrainArgs) -> i32 {
                 s["sim_speedup"].as_f64().unwrap_or(0.0),
                 s["cpu_speedup"].as_f64().unwrap_or(0.0),
                 args.out.display()
+            );
+            println!(
+                "coverage (helpers): {:.1} % of {} {}, {:.1} % of {} entries visited, {:.1} % of (state, opponent action) pairs observed; {:.1} decisions per visited {} (median {})",
+                c["rows_visited_fraction"].as_f64().unwrap_or(0.0) * 100.0,
+                c["rows"],
+                if args.state == StateCoding::Tiles { "tiles" } else { "states" },
+                c["entries_visited_fraction"].as_f64().unwrap_or(0.0) * 100.0,
+                c["entries"],
+                c["row_opponent_pairs_observed_fraction"].as_f64().unwrap_or(0.0) * 100.0,
+                c["visits_per_visited_row"]["mean"].as_f64().unwrap_or(0.0),
+                if args.state == StateCoding::Tiles { "tile" } else { "state" },
+                c["visits_per_visited_row"]["p50"],
             );
             0
         }

@@ -77,8 +77,75 @@ fn train_writes_its_files_and_the_same_seed_gives_the_same_scores() {
     assert!(summary["sim_speedup"].as_f64().unwrap() > 0.0);
     assert!(summary["sim_seconds"].as_f64().unwrap() >= 60.0);
     assert_eq!(summary["rounds"], 2);
+    assert_eq!(
+        (summary["state"].as_str(), summary["min_over"].as_str()),
+        (Some("table"), Some("observed"))
+    );
+    assert!(policy.contains("\"min_over\":\"observed\""));
+    let c = &summary["coverage"]["helpers"];
+    assert_eq!(c["rows"], 864);
+    assert_eq!(c["entries"], 864 * 3 * 17);
+    let visited = c["rows_visited"].as_u64().unwrap();
+    assert!(visited > 0 && visited < 864, "{c}");
+    assert!(c["visits_per_visited_row"]["mean"].as_f64().unwrap() >= 1.0);
+    assert!(summary["coverage"]["defender"].is_object());
     let svg = std::fs::read_to_string(a.join("curve.svg")).unwrap();
     assert!(svg.starts_with("<svg") && svg.contains("goals for"));
+}
+
+#[test]
+fn train_with_the_tile_coder_records_it_in_the_policy_and_the_summary() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("tiles");
+    let o = Command::new(TRAINER)
+        .args([
+            "train",
+            "--state",
+            "tiles",
+            "--min-over",
+            "all",
+            "--algo",
+            "minimaxq",
+        ])
+        .args([
+            "--opponent",
+            "basic",
+            "--rounds",
+            "1",
+            "--round-minutes",
+            "0.5",
+        ])
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let policy = std::fs::read_to_string(out.join("policy.defender.json")).unwrap();
+    assert!(
+        policy.contains("\"encoding\":\"hwang-tiles-v1"),
+        "{policy:.200}"
+    );
+    assert!(policy.contains("\"layout\":{\"cmac\""), "{policy:.300}");
+    assert!(!policy.contains("min_over"), "the plain min is not written");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["state"], "tiles");
+    assert_eq!(summary["min_over"], "all");
+    let c = &summary["coverage"]["defender"];
+    assert_eq!(c["rows"], 8 * 10 * 7 * 3 * 9);
+    // Every update visits one tile per tiling.
+    let visits =
+        c["visits_per_visited_row"]["mean"].as_f64().unwrap() * c["rows_visited"].as_f64().unwrap();
+    let transitions = summary["learner"]["transitions"].as_f64().unwrap();
+    assert!(
+        (visits - 8.0 * transitions).abs() < 1e-6,
+        "{visits} {transitions}"
+    );
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains("coverage (helpers)") && stdout.contains("tiles"),
+        "{stdout}"
+    );
 }
 
 #[test]
@@ -143,6 +210,9 @@ fn train_refuses_bad_arguments_and_has_help() {
         help.contains("--round-minutes") && help.contains("--seed"),
         "{help}"
     );
+    for v in ["--state", "tiles", "--min-over", "observed"] {
+        assert!(help.contains(v), "{v}: {help}");
+    }
     let o = Command::new(TRAINER)
         .args(["experiment", "--help"])
         .output()

@@ -1,9 +1,10 @@
-//! The encoding (id [`ENCODING_ID`]): the ball's state and the opponent's action as the
-//! paper's learners see them (see the module docs of [`crate::learned`]), and the names of
-//! the two learners and their files.
+//! The encoding (id [`ENCODING_ID`], or [`TILES_ENCODING_ID`] for the tile coder): the
+//! ball's state and the opponent's action as the paper's learners see them (see the module
+//! docs of [`crate::learned`]), and the names of the two learners and their files.
 
 use std::path::Path;
 
+use learning::{CmacDimension, CmacShape};
 use shared_types::{Detections, FieldGeometry};
 
 /// Columns of the ball grid, along the field's length.
@@ -38,10 +39,158 @@ pub const N_ACTIONS: usize = 3;
 pub const ENCODING_ID: &str =
     "hwang-6x9-v1:grid=9x6,fast>=250mm/s,dir=8x45deg,unit=75mm,rings=3/6,o=16+far";
 
+/// Offset tilings of the tile coder.
+pub const TILINGS: usize = 8;
+/// Inputs of the tile coder: x, y, speed, direction.
+pub const TILE_INPUTS: usize = 4;
+/// The tile coder's speed axis ends here (two tiles of [`FAST_BALL_MM_S`]); faster balls
+/// count as this fast.
+pub const TILE_MAX_SPEED_MM_S: f64 = SPEED_LEVELS as f64 * FAST_BALL_MM_S as f64;
+/// The tile coder's direction axis starts here, so that tiling 0's eight 45° tiles are the
+/// table's direction sectors (`k · 45° ± 22.5°`).
+pub const TILE_DIRECTION_FROM_DEG: f64 = -22.5;
+
+/// The id of the tile coder's encoding. The tile geometry itself is in the policy file's
+/// layout and is checked too.
+pub const TILES_ENCODING_ID: &str = "hwang-tiles-v1:x=9/field-length,y=6/field-width,speed=2x250mm/s,dir=8x45deg,tilings=8;unit=75mm,rings=3/6,o=16+far";
+
+/// How the learners see the ball's state (the opponent's action is the same in both).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum StateCoding {
+    /// A table of the [`N_STATES`] cells of the 6 × 9 grid, bipolar speed and eight
+    /// directions.
+    #[default]
+    Table,
+    /// Linear tile coding of the same variables (§2.2): [`TILINGS`] offset tilings over
+    /// ball x, y, speed and direction, each tile as wide as the table's cell ([`tile_shape`]).
+    Tiles,
+}
+
+impl StateCoding {
+    /// Both, in order.
+    pub const ALL: [StateCoding; 2] = [StateCoding::Table, StateCoding::Tiles];
+
+    /// The name on the command line and in reports (`table`, `tiles`).
+    pub fn name(self) -> &'static str {
+        match self {
+            StateCoding::Table => "table",
+            StateCoding::Tiles => "tiles",
+        }
+    }
+
+    /// The encoding id of its policies ([`ENCODING_ID`] or [`TILES_ENCODING_ID`]).
+    pub fn encoding(self) -> &'static str {
+        match self {
+            StateCoding::Table => ENCODING_ID,
+            StateCoding::Tiles => TILES_ENCODING_ID,
+        }
+    }
+}
+
+impl core::fmt::Display for StateCoding {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// A name that is not a [`StateCoding::name`].
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown state coding `{0}`: expected table or tiles")]
+pub struct UnknownStateCoding(pub String);
+
+impl core::str::FromStr for StateCoding {
+    type Err = UnknownStateCoding;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        StateCoding::ALL
+            .into_iter()
+            .find(|c| c.name() == s)
+            .ok_or_else(|| UnknownStateCoding(s.to_string()))
+    }
+}
+
 /// The encoding id of one learner's policy (the role is part of it, so a helpers' policy
 /// cannot be loaded into the defender).
-pub fn encoding_id(role: LearnerRole) -> String {
-    format!("{ENCODING_ID};role={}", role.name())
+pub fn encoding_id(coding: StateCoding, role: LearnerRole) -> String {
+    format!("{};role={}", coding.encoding(), role.name())
+}
+
+/// The tile coder's geometry: x and y as fractions of the half-length and half-width
+/// (−1 … 1) in [`GRID_X`] and [`GRID_Y`] tiles, speed 0 … [`TILE_MAX_SPEED_MM_S`] in
+/// [`SPEED_LEVELS`] tiles, direction [`TILE_DIRECTION_FROM_DEG`] … +360° in [`DIRECTIONS`]
+/// tiles; [`TILINGS`] tilings, dense.
+pub fn tile_shape() -> CmacShape {
+    let dim = |lower: f64, upper: f64, tiles: usize| CmacDimension {
+        lower,
+        upper,
+        tiles,
+    };
+    CmacShape {
+        dimensions: vec![
+            dim(-1.0, 1.0, GRID_X),
+            dim(-1.0, 1.0, GRID_Y),
+            dim(0.0, TILE_MAX_SPEED_MM_S, SPEED_LEVELS),
+            dim(
+                TILE_DIRECTION_FROM_DEG,
+                TILE_DIRECTION_FROM_DEG + 360.0,
+                DIRECTIONS,
+            ),
+        ],
+        n_tilings: TILINGS,
+        hash_size: None,
+    }
+}
+
+/// The tile coder's input of a ball at `(x, y)` moving at `(vx, vy)`: `[x / half-length,
+/// y / half-width, speed mm/s, direction °]`. Non-finite coordinates count as the centre, a
+/// zero or non-finite velocity as still with direction 0 (as in the table).
+pub fn tile_input(
+    g: &FieldGeometry,
+    x_mm: f32,
+    y_mm: f32,
+    vx_mm_s: f32,
+    vy_mm_s: f32,
+) -> [f64; TILE_INPUTS] {
+    let finite = |v: f32| if v.is_finite() { f64::from(v) } else { 0.0 };
+    let (vx, vy) = (finite(vx_mm_s), finite(vy_mm_s));
+    let speed = (vx * vx + vy * vy).sqrt();
+    let mut dir = if speed > 0.0 {
+        vy.atan2(vx).to_degrees()
+    } else {
+        0.0
+    };
+    if dir < TILE_DIRECTION_FROM_DEG {
+        dir += 360.0;
+    }
+    [
+        finite(x_mm) / f64::from(g.half_length_mm()),
+        finite(y_mm) / f64::from(g.half_width_mm()),
+        speed,
+        dir,
+    ]
+}
+
+/// The state of one frame in both codings: the table's index and the tile coder's input.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StateInput {
+    /// [`encode_state`].
+    pub index: usize,
+    /// [`tile_input`] of the same ball.
+    pub tiles: [f64; TILE_INPUTS],
+}
+
+/// [`StateInput`] of one detection message (an invalid ball counts as still at the centre
+/// spot).
+pub fn encode(g: &FieldGeometry, det: &Detections) -> StateInput {
+    let b = &det.ball;
+    let (x, y, vx, vy) = if b.valid == 0 {
+        (0.0, 0.0, 0.0, 0.0)
+    } else {
+        (b.x_mm, b.y_mm, b.vx_mm_s, b.vy_mm_s)
+    };
+    StateInput {
+        index: state_index(g, x, y, vx, vy),
+        tiles: tile_input(g, x, y, vx, vy),
+    }
 }
 
 /// The two files of a saved policy named `base`: `<base>.helpers.json` and

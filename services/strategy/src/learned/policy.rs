@@ -3,13 +3,15 @@
 
 use std::path::Path;
 
-use learning::{Algorithm, PolicyFileError, Rng};
+use learning::{Algorithm, Layout, PolicyFileError, Rng};
 use shared_types::{
     DefenderPosition, Detections, FieldGeometry, Formation, GamePhase, GameState, Role,
     MAX_TEAM_SIZE,
 };
 
-use super::encoding::{encode_state, encoding_id, opponent_action, policy_paths, LearnerRole};
+use super::encoding::{
+    encode, encoding_id, opponent_action, policy_paths, LearnerRole, StateCoding, StateInput,
+};
 use super::learners::{AnyLearner, LearnParams};
 use crate::assignment::Assignment;
 
@@ -122,7 +124,7 @@ pub struct PolicyStats {
 
 #[derive(Debug, Clone, Copy)]
 struct Step {
-    state: usize,
+    state: StateInput,
     helpers_action: usize,
     defender_action: usize,
     helpers_reward: f64,
@@ -212,7 +214,15 @@ impl FormationPolicy {
     pub fn algo(&self) -> Option<Algorithm> {
         match &self.mode {
             Mode::Fixed => None,
-            Mode::Learning(l) => Some(l[0].get_ref().algorithm()),
+            Mode::Learning(l) => Some(l[0].algorithm()),
+        }
+    }
+
+    /// The state coding of the learners, `None` when fixed.
+    pub fn state_coding(&self) -> Option<StateCoding> {
+        match &self.mode {
+            Mode::Fixed => None,
+            Mode::Learning(l) => Some(l[0].state_coding()),
         }
     }
 
@@ -256,9 +266,8 @@ impl FormationPolicy {
         if let Mode::Learning(l) = &self.mode {
             for role in LearnerRole::ALL {
                 let path = dir.join(format!("{prefix}.{}.json", role.name()));
-                l[role as usize]
-                    .get_ref()
-                    .save_policy(&path, &encoding_id(role))?;
+                let learner = &l[role as usize];
+                learner.save_policy(&path, &encoding_id(learner.state_coding(), role))?;
                 written.push(path);
             }
         }
@@ -271,18 +280,20 @@ impl FormationPolicy {
         if let Mode::Learning(l) = &mut self.mode {
             for role in LearnerRole::ALL {
                 let path = dir.join(format!("{prefix}.{}.json", role.name()));
-                l[role as usize]
-                    .get()
-                    .load_policy(&path, &encoding_id(role))?;
+                let learner = &mut l[role as usize];
+                let id = encoding_id(learner.state_coding(), role);
+                learner.load_policy(&path, &id)?;
             }
         }
         Ok(())
     }
 
     /// A learning policy made from the two files at `base` ([`policy_paths`]): the
-    /// algorithm is the one the helpers' file names, and both files must be whole, of this
-    /// format version, of that algorithm and of this encoding and role, or they are refused
-    /// with the file named. `params` are used if the policy goes on learning.
+    /// algorithm, the state coding (from the file's layout: a table or a tile coder) and
+    /// the opponent set of the `min` are the ones the helpers' file names, and both files
+    /// must be whole, of this format version, of that algorithm, coding and opponent set,
+    /// and of this encoding and role, or they are refused with the file named. `params`'
+    /// hyperparameters are used if the policy goes on learning.
     pub fn from_saved(
         geometry: FieldGeometry,
         base: &Path,
@@ -290,8 +301,17 @@ impl FormationPolicy {
         options: PolicyOptions,
     ) -> Result<FormationPolicy, PolicyFileError> {
         let [helpers, defender] = policy_paths(base);
-        let algo = learning::Policy::read(&helpers)?.algorithm;
-        let mut p = FormationPolicy::learning(geometry, algo, params, options).map_err(|e| {
+        let head = learning::Policy::read(&helpers)?;
+        let params = LearnParams {
+            state: match head.layout {
+                Layout::Tabular => StateCoding::Table,
+                Layout::Cmac(_) => StateCoding::Tiles,
+            },
+            min_over: head.min_over,
+            ..*params
+        };
+        let algo = head.algorithm;
+        let mut p = FormationPolicy::learning(geometry, algo, &params, options).map_err(|e| {
             PolicyFileError {
                 path: helpers.clone(),
                 error: learning::PolicyError::Corrupt {
@@ -301,9 +321,8 @@ impl FormationPolicy {
         })?;
         if let Mode::Learning(l) = &mut p.mode {
             for (role, path) in LearnerRole::ALL.into_iter().zip([&helpers, &defender]) {
-                l[role as usize]
-                    .get()
-                    .load_policy(path, &encoding_id(role))?;
+                let id = encoding_id(params.state, role);
+                l[role as usize].load_policy(path, &id)?;
             }
         }
         Ok(p)
@@ -318,11 +337,9 @@ impl FormationPolicy {
             Mode::Learning(l) => LearnerRole::ALL
                 .into_iter()
                 .map(|role| {
-                    let json = l[role as usize]
-                        .get_ref()
-                        .to_policy(&encoding_id(role))
-                        .to_json();
-                    (role, json)
+                    let learner = &l[role as usize];
+                    let id = encoding_id(learner.state_coding(), role);
+                    (role, learner.to_policy(&id).to_json())
                 })
                 .collect(),
         }
@@ -335,9 +352,9 @@ impl FormationPolicy {
     ) -> Result<(), learning::PolicyError> {
         if let (Mode::Learning(mine), Mode::Learning(theirs)) = (&mut self.mode, &other.mode) {
             for role in LearnerRole::ALL {
-                let id = encoding_id(role);
-                let p = theirs[role as usize].get_ref().to_policy(&id);
-                mine[role as usize].get().apply_policy(&p, &id)?;
+                let id = encoding_id(theirs[role as usize].state_coding(), role);
+                let p = theirs[role as usize].to_policy(&id);
+                mine[role as usize].apply_policy(&p, &id)?;
             }
         }
         Ok(())
@@ -352,7 +369,7 @@ impl FormationPolicy {
         self.score = None;
         if let Mode::Learning(l) = &mut self.mode {
             for learner in l.iter_mut() {
-                learner.get().start_episode();
+                learner.start_episode();
             }
         }
     }
@@ -387,19 +404,19 @@ impl FormationPolicy {
                     if let (true, Some(learners)) = (learn, learners.as_mut()) {
                         let o = opponent_action(det);
                         learners[0].observe(
-                            step.state,
+                            &step.state,
                             step.helpers_action,
                             o,
                             step.helpers_reward,
-                            step.state,
+                            &step.state,
                             true,
                         );
                         learners[1].observe(
-                            step.state,
+                            &step.state,
                             step.defender_action,
                             o,
                             step.defender_reward,
-                            step.state,
+                            &step.state,
                             true,
                         );
                         self.stats.transitions += 1;
@@ -424,7 +441,7 @@ impl FormationPolicy {
             return self.choice;
         }
 
-        let state = encode_state(&self.geometry, det);
+        let state = encode(&self.geometry, det);
         if let Some(mut step) = self.step.take() {
             // The attacker moved to another robot: the step ends here.
             self.stats.attacker_changes += 1;
@@ -446,19 +463,19 @@ impl FormationPolicy {
             if let (true, Some(learners)) = (learn, learners.as_mut()) {
                 let o = opponent_action(det);
                 learners[0].observe(
-                    step.state,
+                    &step.state,
                     step.helpers_action,
                     o,
                     step.helpers_reward,
-                    state,
+                    &state,
                     false,
                 );
                 learners[1].observe(
-                    step.state,
+                    &step.state,
                     step.defender_action,
                     o,
                     step.defender_reward,
-                    state,
+                    &state,
                     false,
                 );
                 self.stats.transitions += 1;
@@ -470,14 +487,7 @@ impl FormationPolicy {
             Some(learners) => {
                 let rng = &mut self.rng;
                 let explore = self.options.explore;
-                let mut pick = |l: &mut AnyLearner| {
-                    let l = l.get();
-                    if explore {
-                        l.act(&state, rng)
-                    } else {
-                        l.greedy_action(&state, rng)
-                    }
-                };
+                let mut pick = |l: &mut AnyLearner| l.act(&state, explore, rng);
                 let h = pick(&mut learners[0]);
                 (h, pick(&mut learners[1]))
             }

@@ -3,7 +3,7 @@
 
 use super::*;
 use crate::assignment::Assignment;
-use learning::{Learner, ValueFunction};
+use learning::{Learner, MinOver, ValueFunction};
 use shared_types::{
     DefenderPosition, DetectedBall, DetectedRobot, Detections, FieldGeometry, Formation, GamePhase,
     GameState, Role,
@@ -144,7 +144,7 @@ fn zsq(learn: bool) -> FormationPolicy {
 
 fn q(p: &FormationPolicy, role: LearnerRole, s: usize, a: usize, o: usize) -> f64 {
     match p.learner(role).unwrap() {
-        AnyLearner::Zsq(l) => l.values().get(s, a, o),
+        AnyLearner::Table(Rule::Zsq(l)) => l.values().get(s, a, o),
         _ => unreachable!(),
     }
 }
@@ -257,8 +257,8 @@ fn a_fixed_policy_never_changes_and_a_frozen_one_never_learns() {
     p.on_frame(&d, &play((0, 0)), &assignment(3, [1, 4], 2));
     p.on_frame(&d, &play((1, 0)), &assignment(3, [1, 4], 2));
     assert_eq!(p.stats().transitions, 0);
-    let l = p.learner(LearnerRole::Helpers).unwrap().get_ref();
-    assert!(l.values().weights().iter().all(|w| *w == 0.0));
+    let l = p.learner(LearnerRole::Helpers).unwrap();
+    assert!(l.weights().iter().all(|w| *w == 0.0));
 }
 
 #[test]
@@ -274,16 +274,8 @@ fn policies_round_trip_and_refuse_another_encoding_or_algorithm() {
     let mut q = zsq(true);
     q.load(&dir, "policy").unwrap();
     assert_eq!(
-        p.learner(LearnerRole::Helpers)
-            .unwrap()
-            .get_ref()
-            .values()
-            .weights(),
-        q.learner(LearnerRole::Helpers)
-            .unwrap()
-            .get_ref()
-            .values()
-            .weights()
+        p.learner(LearnerRole::Helpers).unwrap().weights(),
+        q.learner(LearnerRole::Helpers).unwrap().weights()
     );
     let mut m = FormationPolicy::learning(
         G,
@@ -323,14 +315,7 @@ fn a_saved_policy_is_found_by_folder_or_base_name_and_knows_its_algorithm() {
     m.on_frame(&d, &play((0, 0)), &assignment(1, [3, 4], 2));
     m.on_frame(&d, &play((0, 0)), &assignment(3, [1, 4], 2));
     m.save(&dir, "policy").unwrap();
-    let weights = |p: &FormationPolicy, role| {
-        p.learner(role)
-            .unwrap()
-            .get_ref()
-            .values()
-            .weights()
-            .to_vec()
-    };
+    let weights = |p: &FormationPolicy, role| p.learner(role).unwrap().weights().to_vec();
     for base in [dir.clone(), dir.join("policy")] {
         let q = FormationPolicy::from_saved(
             G,
@@ -388,4 +373,193 @@ fn a_fixed_policy_counts_its_decision_points() {
     assert_eq!(s.formations, [0, 2, 0]);
     assert_eq!(s.defender_positions, [0, 2, 0]);
     assert_eq!(f.choice(), Choice::DEFAULT);
+}
+
+#[test]
+fn the_tile_coders_input_is_position_over_the_half_field_speed_and_direction() {
+    let x = tile_input(&G, 550.0, -450.0, 0.0, -300.0);
+    assert_eq!(x, [0.5, -0.5, 300.0, 270.0]);
+    // Directions from −22.5° to 337.5°, as the table's sectors; a still ball has 0°.
+    assert_eq!(tile_input(&G, 0.0, 0.0, 1.0, 0.0)[3], 0.0);
+    assert_eq!(tile_input(&G, 0.0, 0.0, -1.0, 0.0)[3], 180.0);
+    assert!((tile_input(&G, 0.0, 0.0, 1.0, -0.3)[3] + 16.7).abs() < 0.1);
+    assert!((tile_input(&G, 0.0, 0.0, 1.0, -0.5)[3] - 333.4).abs() < 0.1);
+    assert_eq!(
+        tile_input(&G, f32::NAN, 0.0, f32::INFINITY, 1.0),
+        [0.0, 0.0, 1.0, 90.0]
+    );
+    // An invalid ball is the still ball at the centre spot, in both codings.
+    let mut d = det([300.0, 200.0, 500.0, 0.0], &[]);
+    d.ball.valid = 0;
+    assert_eq!(
+        encode(&G, &d),
+        StateInput {
+            index: state_index(&G, 0.0, 0.0, 0.0, 0.0),
+            tiles: [0.0; 4]
+        }
+    );
+}
+
+#[test]
+fn tiling_zero_is_the_table_and_the_other_tilings_are_offset() {
+    use learning::Cmac;
+    let cmac = Cmac::new(tile_shape(), N_ACTIONS, N_OPPONENT_ACTIONS, 0.0).unwrap();
+    assert_eq!(cmac.n_rows(), TILINGS * 10 * 7 * 3 * 9);
+    let mut f = learning::Features::new();
+    let mut tile0_of_state = std::collections::HashMap::new();
+    for gx in 0..GRID_X {
+        for gy in 0..GRID_Y {
+            // Well inside the cell, away from every tiling's boundary but tiling 0's.
+            let x = -1100.0 + (gx as f32 + 0.05) * 2200.0 / 9.0;
+            let y = -900.0 + (gy as f32 + 0.05) * 300.0;
+            for speed in [10.0, 490.0] {
+                for k in 0..8 {
+                    let a = (k as f32 * 45.0 - 20.0).to_radians();
+                    let (vx, vy) = (speed * a.cos(), speed * a.sin());
+                    let s = state_index(&G, x, y, vx, vy);
+                    cmac.features(&tile_input(&G, x, y, vx, vy)[..], &mut f);
+                    assert_eq!(f.len(), TILINGS);
+                    assert_eq!(tile0_of_state.insert(f.rows()[0], s), None, "state {s}");
+                }
+            }
+        }
+    }
+    assert_eq!(tile0_of_state.len(), N_STATES);
+    // Two balls in one table cell, an eighth of a cell apart along x: one tile differs.
+    let mut g = learning::Features::new();
+    let cell = 2200.0 / 9.0;
+    cmac.features(&tile_input(&G, 0.3 * cell, 0.0, 0.0, 0.0)[..], &mut f);
+    cmac.features(
+        &tile_input(&G, (0.3 + 0.125) * cell, 0.0, 0.0, 0.0)[..],
+        &mut g,
+    );
+    let shared = f.rows().iter().filter(|r| g.rows().contains(r)).count();
+    assert_eq!(shared, TILINGS - 1);
+}
+
+fn tiles_zsq() -> FormationPolicy {
+    let params = LearnParams {
+        state: StateCoding::Tiles,
+        ..LearnParams::default()
+    };
+    let options = PolicyOptions {
+        explore: false,
+        ..PolicyOptions::default()
+    };
+    FormationPolicy::learning(G, Algorithm::ZeroSumQLambda, &params, options).unwrap()
+}
+
+#[test]
+fn the_tile_coder_generalises_to_a_ball_in_the_next_cell_and_the_table_does_not() {
+    // A helper becomes the attacker with the ball at x = 100 mm; then the same formation is
+    // valued at x = 200 mm, in the next column of the grid (columns are 244 mm wide, one
+    // boundary at 122 mm).
+    let value_at = |p: &FormationPolicy, a: usize, x: f32| {
+        let d = det([x, 0.0, 0.0, 0.0], &[]);
+        let l = p.learner(LearnerRole::Helpers).unwrap();
+        match l {
+            AnyLearner::Table(Rule::Zsq(l)) => l.values().value(&encode_state(&G, &d), a, FAR_CELL),
+            AnyLearner::Tiles(Rule::Zsq(l)) => {
+                l.values().value(&encode(&G, &d).tiles[..], a, FAR_CELL)
+            }
+            _ => unreachable!(),
+        }
+    };
+    for (mut p, shares) in [(zsq(true), false), (tiles_zsq(), true)] {
+        assert_eq!(
+            p.state_coding(),
+            Some(p.learner(LearnerRole::Helpers).unwrap().state_coding())
+        );
+        let d = det([100.0, 0.0, 0.0, 0.0], &[]);
+        p.on_frame(&d, &play((0, 0)), &assignment(1, [3, 4], 2));
+        let a = p.choice().formation as usize;
+        p.on_frame(&d, &play((0, 0)), &assignment(3, [1, 4], 2));
+        let alpha = LearnParams::default().alpha;
+        assert!((value_at(&p, a, 100.0) - alpha * 0.5).abs() < 1e-12);
+        let there = value_at(&p, a, 200.0);
+        if shares {
+            assert!(there > 0.0 && there < alpha * 0.5, "{there}");
+        } else {
+            assert_eq!(there, 0.0);
+        }
+    }
+}
+
+#[test]
+fn a_tile_coded_policy_is_saved_and_deployed_with_its_coding_and_opponent_set() {
+    let dir = std::env::temp_dir().join(format!("learned-tiles-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut p = tiles_zsq();
+    let d = det([100.0, 50.0, 400.0, 0.0], &[[150.0, 0.0]]);
+    p.on_frame(&d, &play((0, 0)), &assignment(1, [3, 4], 2));
+    p.on_frame(&d, &play((0, 0)), &assignment(3, [1, 4], 2));
+    p.save(&dir, "policy").unwrap();
+    let text = std::fs::read_to_string(dir.join("policy.helpers.json")).unwrap();
+    assert!(
+        text.contains("\"encoding\":\"hwang-tiles-v1"),
+        "{:.200}",
+        text
+    );
+    assert!(text.contains("\"min_over\":\"observed\""));
+    // Deployed with the table's defaults asked for: the file decides.
+    let q = FormationPolicy::from_saved(G, &dir, &LearnParams::default(), PolicyOptions::default())
+        .unwrap();
+    assert_eq!(q.state_coding(), Some(StateCoding::Tiles));
+    for role in LearnerRole::ALL {
+        let (mine, theirs) = (p.learner(role).unwrap(), q.learner(role).unwrap());
+        assert_eq!(mine.weights(), theirs.weights());
+        assert_eq!(theirs.min_over(), MinOver::Observed);
+        assert_eq!(mine.coverage(), theirs.coverage());
+    }
+    // A table's defender file beside a tile coder's helpers file is refused, named.
+    zsq(true).save(&dir, "table").unwrap();
+    std::fs::copy(
+        dir.join("table.defender.json"),
+        dir.join("policy.defender.json"),
+    )
+    .unwrap();
+    let err =
+        FormationPolicy::from_saved(G, &dir, &LearnParams::default(), PolicyOptions::default())
+            .unwrap_err();
+    assert!(err.path.ends_with("policy.defender.json"), "{err}");
+    assert!(
+        matches!(err.error, learning::PolicyError::Encoding { .. }),
+        "{err}"
+    );
+    // A policy of the plain min loads as one.
+    let plain = LearnParams {
+        min_over: MinOver::All,
+        ..LearnParams::default()
+    };
+    FormationPolicy::learning(G, Algorithm::MinimaxQ, &plain, PolicyOptions::default())
+        .unwrap()
+        .save(&dir, "plain")
+        .unwrap();
+    let q = FormationPolicy::from_saved(
+        G,
+        &dir.join("plain"),
+        &LearnParams::default(),
+        PolicyOptions::default(),
+    )
+    .unwrap();
+    assert_eq!(
+        q.learner(LearnerRole::Defender).unwrap().min_over(),
+        MinOver::All
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn coverage_counts_the_states_and_opponent_cells_learnt_from() {
+    let mut p = zsq(true);
+    let d = det([0.0, 0.0, 0.0, 0.0], &[[100.0, 0.0]]);
+    p.on_frame(&d, &play((0, 0)), &assignment(1, [3, 4], 2));
+    p.on_frame(&d, &play((0, 0)), &assignment(3, [1, 4], 2));
+    p.on_frame(&d, &play((0, 0)), &assignment(1, [3, 4], 2));
+    let c = p.learner(LearnerRole::Helpers).unwrap().coverage();
+    assert_eq!((c.rows, c.rows_visited), (N_STATES, 1));
+    assert_eq!(c.entries, N_STATES * N_ACTIONS * N_OPPONENT_ACTIONS);
+    assert_eq!(c.row_opponent_pairs_observed, 1);
+    assert_eq!(c.visits_per_visited_row.max, 2);
+    assert!(c.entries_visited >= 1 && c.entries_visited <= 2);
 }
