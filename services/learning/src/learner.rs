@@ -180,6 +180,9 @@ pub trait Learner {
         MinOver::All
     }
 
+    /// The greedy choices made so far and how many a tie decided (not saved in policies).
+    fn greedy_choices(&self) -> GreedyChoices;
+
     /// How much of the value function the updates so far have reached, for weights that all
     /// started at `initial`.
     fn coverage(&self, initial: f64) -> Coverage {
@@ -452,7 +455,8 @@ pub enum BuildError {
 
 /// The index of the largest of `values` and that value; ties are broken uniformly at random
 /// (a draw from `rng` only when there is a tie). NaNs are never chosen unless all are NaN.
-pub(crate) fn argmax(values: impl Iterator<Item = f64>, rng: &mut Rng) -> (usize, f64) {
+/// Also returns how many values tied for the largest.
+pub(crate) fn argmax(values: impl Iterator<Item = f64>, rng: &mut Rng) -> (usize, f64, usize) {
     let mut best = (0, f64::NEG_INFINITY);
     let mut ties = 0;
     for (i, v) in values.enumerate() {
@@ -466,7 +470,28 @@ pub(crate) fn argmax(values: impl Iterator<Item = f64>, rng: &mut Rng) -> (usize
             }
         }
     }
-    best
+    (best.0, best.1, ties)
+}
+
+/// Greedy choices a learner made, and how many of them a tie decided: two or more actions
+/// with the same best value (Zero-Sum Q(λ): worst case; Q(λ): value), or for minimax-Q two
+/// or more actions sharing the largest probability of the mixed policy (an untrained state
+/// is played uniformly).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct GreedyChoices {
+    /// Greedy choices ([`Learner::greedy_action`], also when [`Learner::act`] does not
+    /// explore).
+    pub greedy: u64,
+    /// Of those, the ones a tie decided (broken at random).
+    pub tied: u64,
+}
+
+impl GreedyChoices {
+    /// Counts one choice.
+    pub(crate) fn count(&mut self, tied: bool) {
+        self.greedy += 1;
+        self.tied += u64::from(tied);
+    }
 }
 
 #[cfg(test)]
@@ -557,6 +582,7 @@ mod tests {
         }
         assert_eq!(counts[1], 0);
         assert!(counts[0] > 1300 && counts[2] > 1300, "{counts:?}");
-        assert_eq!(argmax([f64::NAN, 2.0].into_iter(), &mut rng), (1, 2.0));
+        assert_eq!(argmax([f64::NAN, 2.0].into_iter(), &mut rng), (1, 2.0, 1));
+        assert_eq!(argmax([3.0, 3.0, 1.0].into_iter(), &mut rng).2, 2);
     }
 }

@@ -83,7 +83,8 @@ pub use game::{
     TrainReport, UniformOpponent,
 };
 pub use learner::{
-    Algorithm, BuildError, Learner, MinimaxQParams, QLambdaParams, Transition, UnknownAlgorithm,
+    Algorithm, BuildError, GreedyChoices, Learner, MinimaxQParams, QLambdaParams, Transition,
+    UnknownAlgorithm,
 };
 pub use lp::{solve_matrix_game, LpError, MatrixGameSolution, MatrixGameSolver, Simplex};
 pub use minimax::MinimaxQ;

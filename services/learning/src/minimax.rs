@@ -21,7 +21,7 @@
 //! a state has only the columns of the opponent actions observed there (all of them where
 //! none is), for `V` and `π` alike (see [`crate::observed`]).
 
-use crate::learner::{Algorithm, BuildError, Learner, MinimaxQParams, Transition};
+use crate::learner::{Algorithm, BuildError, GreedyChoices, Learner, MinimaxQParams, Transition};
 use crate::lp::MatrixGameSolver;
 use crate::observed::{MinOver, Visits};
 use crate::rng::Rng;
@@ -43,6 +43,7 @@ pub struct MinimaxQ<V: ValueFunction = Tabular> {
     columns: Vec<usize>,
     visits: Visits,
     min_over: MinOver,
+    choices: GreedyChoices,
 }
 
 impl MinimaxQ<Tabular> {
@@ -76,6 +77,7 @@ impl<V: ValueFunction> MinimaxQ<V> {
             columns: Vec::with_capacity(n_o),
             visits,
             min_over: MinOver::All,
+            choices: GreedyChoices::default(),
         })
     }
 
@@ -199,6 +201,10 @@ impl<V: ValueFunction> Learner for MinimaxQ<V> {
         self.min_over
     }
 
+    fn greedy_choices(&self) -> GreedyChoices {
+        self.choices
+    }
+
     fn act(&mut self, state: &V::Input, rng: &mut Rng) -> usize {
         if rng.chance(self.params.epsilon) {
             rng.below(self.values.n_actions())
@@ -212,6 +218,9 @@ impl<V: ValueFunction> Learner for MinimaxQ<V> {
         let mut f = Features::new();
         self.values.features(state, &mut f);
         self.solve(&f);
+        let top = self.policy.iter().copied().fold(0.0, f64::max);
+        let sharing = self.policy.iter().filter(|&&p| p == top).count();
+        self.choices.count(sharing > 1);
         self.sample(rng)
     }
 

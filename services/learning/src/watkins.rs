@@ -15,7 +15,9 @@
 //! itself. An action tied with the greedy one counts as greedy. The other actions' traces of
 //! a state are not zeroed when one is visited (plain replacing traces).
 
-use crate::learner::{argmax, Algorithm, BuildError, Learner, QLambdaParams, Transition};
+use crate::learner::{
+    argmax, Algorithm, BuildError, GreedyChoices, Learner, QLambdaParams, Transition,
+};
 use crate::observed::Visits;
 use crate::rng::Rng;
 use crate::tabular::Tabular;
@@ -30,6 +32,7 @@ pub struct WatkinsQLambda<V: ValueFunction = Tabular> {
     alpha: f64,
     traces: Traces,
     visits: Visits,
+    choices: GreedyChoices,
 }
 
 impl WatkinsQLambda<Tabular> {
@@ -57,6 +60,7 @@ impl<V: ValueFunction> WatkinsQLambda<V> {
             alpha: params.alpha,
             traces: Traces::new(params.trace_capacity, params.trace_cutoff),
             visits,
+            choices: GreedyChoices::default(),
         })
     }
 
@@ -115,6 +119,10 @@ impl<V: ValueFunction> Learner for WatkinsQLambda<V> {
         &mut self.visits
     }
 
+    fn greedy_choices(&self) -> GreedyChoices {
+        self.choices
+    }
+
     fn act(&mut self, state: &V::Input, rng: &mut Rng) -> usize {
         if rng.chance(self.params.epsilon) {
             rng.below(self.values.n_actions())
@@ -126,11 +134,12 @@ impl<V: ValueFunction> Learner for WatkinsQLambda<V> {
     fn greedy_action(&mut self, state: &V::Input, rng: &mut Rng) -> usize {
         let mut f = Features::new();
         self.values.features(state, &mut f);
-        argmax(
+        let (a, _, ties) = argmax(
             (0..self.values.n_actions()).map(|a| self.values.q(&f, a, 0)),
             rng,
-        )
-        .0
+        );
+        self.choices.count(ties > 1);
+        a
     }
 
     /// Ignores `transition.opponent_action`.

@@ -33,7 +33,9 @@
 //!   opponent actions observed in the state, in acting and in the target alike (see
 //!   [`crate::observed`] for why).
 
-use crate::learner::{argmax, Algorithm, BuildError, Learner, QLambdaParams, Transition};
+use crate::learner::{
+    argmax, Algorithm, BuildError, GreedyChoices, Learner, QLambdaParams, Transition,
+};
 use crate::observed::{MinOver, Visits};
 use crate::rng::Rng;
 use crate::tabular::Tabular;
@@ -49,6 +51,7 @@ pub struct ZeroSumQLambda<V: ValueFunction = Tabular> {
     traces: Traces,
     visits: Visits,
     min_over: MinOver,
+    choices: GreedyChoices,
 }
 
 impl ZeroSumQLambda<Tabular> {
@@ -82,6 +85,7 @@ impl<V: ValueFunction> ZeroSumQLambda<V> {
             traces: Traces::new(params.trace_capacity, params.trace_cutoff),
             visits,
             min_over: MinOver::All,
+            choices: GreedyChoices::default(),
         })
     }
 
@@ -163,6 +167,10 @@ impl<V: ValueFunction> Learner for ZeroSumQLambda<V> {
         self.min_over
     }
 
+    fn greedy_choices(&self) -> GreedyChoices {
+        self.choices
+    }
+
     fn act(&mut self, state: &V::Input, rng: &mut Rng) -> usize {
         if rng.chance(self.params.epsilon) {
             rng.below(self.values.n_actions())
@@ -175,11 +183,12 @@ impl<V: ValueFunction> Learner for ZeroSumQLambda<V> {
         let mut f = Features::new();
         self.values.features(state, &mut f);
         let restricted = self.visits.restricts(self.min_over, &f);
-        argmax(
+        let (a, _, ties) = argmax(
             (0..self.values.n_actions()).map(|a| self.worst_case(&f, a, restricted)),
             rng,
-        )
-        .0
+        );
+        self.choices.count(ties > 1);
+        a
     }
 
     fn update(&mut self, t: &Transition<'_, V::Input>) {
@@ -345,6 +354,18 @@ mod tests {
         l.values_mut().set(0, 1, 1, 1.0);
         let mut rng = Rng::seed_from(0);
         assert!((0..50).all(|_| l.act(&0, &mut rng) == 1));
+    }
+
+    #[test]
+    fn greedy_choices_count_the_ties() {
+        let mut l = ZeroSumQLambda::tabular(2, 2, 2, params(0.1, 0.9, 0.5)).unwrap();
+        l.values_mut().set(1, 0, 0, 1.0);
+        l.values_mut().set(1, 0, 1, 1.0);
+        let mut rng = Rng::seed_from(0);
+        l.greedy_action(&0, &mut rng); // all 0: a tie
+        l.greedy_action(&1, &mut rng); // action 0's worst case is 1: no tie
+        let c = l.greedy_choices();
+        assert_eq!((c.greedy, c.tied), (2, 1));
     }
 
     #[test]

@@ -21,7 +21,9 @@
 //! `(row, o)` pairs whose opponent action was observed, and the distribution of visits per
 //! visited row. A visit of a row is a decision whose step was learnt from with the ball in
 //! that state (or tile; one tile per tiling): each completed step is one decision and one
-//! update of each learner, and the step a round's end cuts is not learnt from.
+//! update of each learner, and the step a round's end cuts is not learnt from. Beside them,
+//! `greedy_choices` (the decisions that did not explore) and `greedy_choices_tied` (those
+//! a tie between actions decided, broken at random).
 //!
 //! The same seed gives the same `scores.csv` and the same tables: everything is seeded
 //! (rounds by [`crate::headless::round_seed`]) and nothing depends on the wall clock.
@@ -351,12 +353,18 @@ fn stats_json(s: &PolicyStats) -> serde_json::Value {
     })
 }
 
-/// `{"helpers": Coverage, "defender": Coverage}` of a learning policy (`null` when fixed).
+/// `{"helpers": …, "defender": …}` of each learner's coverage and greedy choices
+/// (`null` when fixed).
 fn coverage_json(policy: &FormationPolicy) -> serde_json::Value {
     let mut map = serde_json::Map::new();
     for role in LearnerRole::ALL {
         if let Some(l) = policy.learner(role) {
-            let c = serde_json::to_value(l.coverage()).unwrap_or_default();
+            let mut c = serde_json::to_value(l.coverage()).unwrap_or_default();
+            if let Some(c) = c.as_object_mut() {
+                let g = l.greedy_choices();
+                c.insert("greedy_choices".into(), g.greedy.into());
+                c.insert("greedy_choices_tied".into(), g.tied.into());
+            }
             map.insert(role.name().to_string(), c);
         }
     }
@@ -540,7 +548,7 @@ pub fn train_command(args: TrainArgs) -> i32 {
                 args.out.display()
             );
             println!(
-                "coverage (helpers): {:.1} % of {} {}, {:.1} % of {} entries visited, {:.1} % of (state, opponent action) pairs observed; {:.1} decisions per visited {} (median {})",
+                "coverage (helpers): {:.1} % of {} {}, {:.1} % of {} entries visited, {:.1} % of (state, opponent action) pairs observed; {:.1} decisions per visited {} (median {}); {} of {} greedy choices were ties",
                 c["rows_visited_fraction"].as_f64().unwrap_or(0.0) * 100.0,
                 c["rows"],
                 if args.state == StateCoding::Tiles { "tiles" } else { "states" },
@@ -550,6 +558,8 @@ pub fn train_command(args: TrainArgs) -> i32 {
                 c["visits_per_visited_row"]["mean"].as_f64().unwrap_or(0.0),
                 if args.state == StateCoding::Tiles { "tile" } else { "state" },
                 c["visits_per_visited_row"]["p50"],
+                c["greedy_choices_tied"],
+                c["greedy_choices"],
             );
             0
         }

@@ -4,8 +4,9 @@
 use std::path::Path;
 
 use learning::{
-    Algorithm, Cmac, Coverage, Learner, MinOver, MinimaxQ, MinimaxQParams, Policy, PolicyError,
-    PolicyFileError, QLambdaParams, Rng, Tabular, ValueFunction, WatkinsQLambda, ZeroSumQLambda,
+    Algorithm, Cmac, Coverage, GreedyChoices, Learner, MinOver, MinimaxQ, MinimaxQParams, Policy,
+    PolicyError, PolicyFileError, QLambdaParams, Rng, Tabular, ValueFunction, WatkinsQLambda,
+    ZeroSumQLambda,
 };
 
 use super::encoding::{
@@ -74,8 +75,8 @@ pub enum Rule<V: ValueFunction> {
     Zsq(ZeroSumQLambda<V>),
     /// Watkins Q(λ) on `Q(s, a)`.
     QLambda(WatkinsQLambda<V>),
-    /// minimax-Q on `Q(s, a, o)`.
-    MinimaxQ(MinimaxQ<V>),
+    /// minimax-Q on `Q(s, a, o)` (boxed: its LP buffers make it the largest by far).
+    MinimaxQ(Box<MinimaxQ<V>>),
 }
 
 impl<V: ValueFunction> Rule<V> {
@@ -94,10 +95,10 @@ impl<V: ValueFunction> Rule<V> {
             Algorithm::WatkinsQLambda => {
                 Rule::QLambda(WatkinsQLambda::new(values(1)?, params.q_lambda())?)
             }
-            Algorithm::MinimaxQ => Rule::MinimaxQ(
+            Algorithm::MinimaxQ => Rule::MinimaxQ(Box::new(
                 MinimaxQ::new(values(N_OPPONENT_ACTIONS)?, params.minimax())?
                     .with_min_over(params.min_over),
-            ),
+            )),
         })
     }
 
@@ -106,7 +107,7 @@ impl<V: ValueFunction> Rule<V> {
         match self {
             Rule::Zsq(l) => l,
             Rule::QLambda(l) => l,
-            Rule::MinimaxQ(l) => l,
+            Rule::MinimaxQ(l) => l.as_mut(),
         }
     }
 
@@ -115,7 +116,7 @@ impl<V: ValueFunction> Rule<V> {
         match self {
             Rule::Zsq(l) => l,
             Rule::QLambda(l) => l,
-            Rule::MinimaxQ(l) => l,
+            Rule::MinimaxQ(l) => l.as_ref(),
         }
     }
 }
@@ -180,6 +181,14 @@ impl AnyLearner {
         match self {
             AnyLearner::Table(r) => r.get_ref().coverage(0.0),
             AnyLearner::Tiles(r) => r.get_ref().coverage(0.0),
+        }
+    }
+
+    /// Its greedy choices so far and how many a tie decided.
+    pub fn greedy_choices(&self) -> GreedyChoices {
+        match self {
+            AnyLearner::Table(r) => r.get_ref().greedy_choices(),
+            AnyLearner::Tiles(r) => r.get_ref().greedy_choices(),
         }
     }
 
