@@ -19,7 +19,9 @@
 //!
 //! Built [`with_min_over`](MinimaxQ::with_min_over)`(MinOver::Observed)`, the matrix game of
 //! a state has only the columns of the opponent actions observed there (all of them where
-//! none is), for `V` and `π` alike (see [`crate::observed`]).
+//! none is), and an entry of an action never tried against its column counts as that
+//! action's worst observed value (its own value if the action was never tried there), for
+//! `V` and `π` alike (see [`crate::observed`]).
 
 use crate::learner::{Algorithm, BuildError, GreedyChoices, Learner, MinimaxQParams, Transition};
 use crate::lp::MatrixGameSolver;
@@ -117,23 +119,37 @@ impl<V: ValueFunction> MinimaxQ<V> {
     /// value.
     fn solve(&mut self, f: &Features) -> f64 {
         let (n_a, all) = (self.values.n_actions(), self.values.n_opponent_actions());
-        let n_o = if self.visits.restricts(self.min_over, f) {
-            self.columns.clear();
+        self.columns.clear();
+        if self.min_over == MinOver::Observed {
             for o in 0..all {
-                if self.visits.counts_in_min(true, f, o) {
+                if self.visits.observed_any(f, o) {
                     self.columns.push(o);
                 }
             }
+        }
+        let n_o = if self.columns.is_empty() {
+            self.values.q_matrix(f, &mut self.matrix);
+            all
+        } else {
             let n_o = self.columns.len();
             for a in 0..n_a {
+                let worst_observed = self
+                    .columns
+                    .iter()
+                    .filter(|&&o| self.visits.observed(f, a, o))
+                    .map(|&o| self.values.q(f, a, o))
+                    .fold(f64::INFINITY, f64::min);
                 for (j, &o) in self.columns.iter().enumerate() {
-                    self.matrix[a * n_o + j] = self.values.q(f, a, o);
+                    let q = self.values.q(f, a, o);
+                    self.matrix[a * n_o + j] =
+                        if worst_observed < f64::INFINITY && !self.visits.observed(f, a, o) {
+                            worst_observed
+                        } else {
+                            q
+                        };
                 }
             }
             n_o
-        } else {
-            self.values.q_matrix(f, &mut self.matrix);
-            all
         };
         let matrix = &self.matrix[..n_a * n_o];
         match self.solver.solve(matrix, n_a, n_o) {

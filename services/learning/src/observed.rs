@@ -15,35 +15,52 @@
 //!
 //! # The remedy: [`MinOver::Observed`]
 //!
-//! The `min` runs only over the opponent actions **observed in that state**: `o` counts
-//! once some update started in `s` with the opponent playing `o` (with any own action).
-//! When none has been observed (a state never visited), it runs over all of them, as
-//! before, which there changes nothing since all entries hold the initial value.
-//! minimax-Q solves its linear program over the same columns.
+//! An entry never visited is not evidence, so it never decides a worst case. The `min` of
+//! own action `a` in `s` runs only over the opponent actions **observed in `s` against
+//! `a`**: `o` counts once an update started in `s` with the learner playing `a` and the
+//! opponent `o`. An action never tried in `s` keeps the plain `min` over all opponent
+//! actions, which there is the initial value (an untried action is valued as in any Q
+//! table); so does every action of a state never visited.
+//!
+//! minimax-Q cannot drop entries from the rows of its matrix game one by one, so it takes
+//! the same rule as an imputation: the game's columns are the opponent actions observed in
+//! `s` (against any action), and an entry of an action that was never tried against that
+//! column counts as that action's worst observed value. A pure strategy `a` is then worth
+//! exactly Zero-Sum Q(λ)'s worst case of `a`, and only entries that experience reached set
+//! the mixed one.
 //!
 //! Why this and not another remedy:
 //! * The opponent's "action" of a game like the paper's is not chosen from a fixed menu:
 //!   it is what is seen of the opponent (the cell its attacker stands in), and which cells
-//!   are possible depends on the state (a ball in a corner has no opponent beyond the
-//!   wall). The max-min is meant over the opponent's *feasible* replies in `s`; the set
-//!   observed in `s` is the empirical estimate of that set, and it grows towards it with
-//!   experience. An action never seen in `s` is not evidence of a bad reply, so it should
-//!   not decide the worst case.
-//! * It keeps the rule pessimistic about everything the opponent has been seen to do, so
-//!   where experience is complete it is exactly the paper's max-min (and Littman's
-//!   minimax-Q); the plain rule is the limit of it.
+//!   occur depends on the state (a ball in a corner has no opponent beyond the wall). The
+//!   max-min is meant over the replies the opponent can make; the replies observed are the
+//!   empirical estimate of that set, and it grows towards it with experience.
+//! * Dropping a missing entry is the same as imputing it with the worst value observed for
+//!   that action: the most pessimistic value the data support, so the zero-sum rule stays
+//!   pessimistic about everything the opponent was seen to do, and where experience is
+//!   complete it is exactly the paper's max-min (and Littman's minimax-Q).
+//! * Restricting only the opponent actions to those observed in the state, against any
+//!   own action, was tried first and measured (README, Learning): it leaves the entries
+//!   `(s, a, o)` of an `o` seen with another action at the initial value, and those still
+//!   decided about half of the helpers' greedy choices by a tie.
 //! * Optimistic initial values would also break the ties, but they put a made-up number
-//!   (how optimistic?) into every target, and the zero-sum rule's `min` then drives towards
-//!   whichever entry is still optimistic: a bias of the same kind, with a free parameter.
+//!   (how optimistic?) into every target, and the `min` then drives towards whichever entry
+//!   is still optimistic: a bias of the same kind, with a free parameter.
 //! * A tile coder's generalisation shares learning between nearby states, not between
-//!   opponent actions: an opponent action never seen near `s` is still the initial value.
-//!   So it does not remove the problem, though it shrinks it; this rule applies to a tile
-//!   coder as well, with "observed in `s`" meaning observed in one of the tiles `s`
-//!   activates.
+//!   opponent actions or own actions: an entry never seen near `s` is still the initial
+//!   value. It shrinks the problem but does not remove it; this rule applies to a tile
+//!   coder as well (below).
 //!
-//! What it does not fix: an own action never tried in `s` against an observed opponent
-//! action still has that entry at the initial value. That is the ordinary cold start of
-//! every Q table, which exploration removes; it is not specific to the `min`.
+//! Its bias, stated: an action tried against few replies has its worst case taken over few
+//! samples, so it can look better than a well-tried one. While learning, ε-greedy
+//! exploration then tries it again until its replies are seen, which corrects it; a frozen
+//! policy keeps whatever bias its table has.
+//!
+//! **With a tile coder** an input activates one tile per tiling, and what was seen is
+//! shared between inputs as values are: `(a, o)` counts as observed at `x` when the visit
+//! counts of its active tiles add up to at least one visit's worth (their sum is at least
+//! the number of tilings, as after one update at `x` itself). For a table (one row) this is
+//! "visited at least once".
 //!
 //! The plain rule, [`MinOver::All`], is each learner's default, as published (Fig. 5 of
 //! Hwang et al., Littman 1994).
@@ -145,24 +162,26 @@ impl Visits {
         }
     }
 
-    /// Whether opponent action `o` was observed in one of the rows of `f`.
-    pub(crate) fn observed(&self, f: &Features, o: usize) -> bool {
+    /// Whether `(a, o)` was observed at `f`: its rows' counts add up to one visit's worth.
+    pub(crate) fn observed(&self, f: &Features, a: usize, o: usize) -> bool {
         let (n_a, n_o) = (self.n_actions, self.n_opponent_actions);
-        f.rows().iter().any(|&row| {
-            let base = row * n_a * n_o + o;
-            (0..n_a).any(|a| self.counts[base + a * n_o] > 0)
-        })
+        let sum: u64 = f
+            .rows()
+            .iter()
+            .map(|&row| u64::from(self.counts[(row * n_a + a) * n_o + o]))
+            .sum();
+        sum >= f.len() as u64
     }
 
-    /// Whether the `min` at `f` is restricted: `min_over` is [`MinOver::Observed`] and
-    /// some opponent action was observed there.
-    pub(crate) fn restricts(&self, min_over: MinOver, f: &Features) -> bool {
-        min_over == MinOver::Observed && (0..self.n_opponent_actions).any(|o| self.observed(f, o))
-    }
-
-    /// Whether `o` takes part in the `min` at `f` (`restricted` from
-    /// [`Visits::restricts`]).
-    pub(crate) fn counts_in_min(&self, restricted: bool, f: &Features, o: usize) -> bool {
-        !restricted || self.observed(f, o)
+    /// Whether `o` was observed at `f` against any action (summed over actions and rows).
+    pub(crate) fn observed_any(&self, f: &Features, o: usize) -> bool {
+        let (n_a, n_o) = (self.n_actions, self.n_opponent_actions);
+        let sum: u64 = f
+            .rows()
+            .iter()
+            .flat_map(|&row| (0..n_a).map(move |a| (row * n_a + a) * n_o + o))
+            .map(|i| u64::from(self.counts[i]))
+            .sum();
+        sum >= f.len() as u64
     }
 }

@@ -29,9 +29,9 @@
 //! * "for all s, a, o" runs over the bounded trace list (see the crate docs); with a CMAC,
 //!   traces are per weight of each active tile;
 //! * `min_o` runs over every opponent action (Fig. 5) unless the learner is built
-//!   [`with_min_over`](ZeroSumQLambda::with_min_over)`(MinOver::Observed)`: then over the
-//!   opponent actions observed in the state, in acting and in the target alike (see
-//!   [`crate::observed`] for why).
+//!   [`with_min_over`](ZeroSumQLambda::with_min_over)`(MinOver::Observed)`: then, for each
+//!   own action, over the opponent actions observed in the state against it, in acting and
+//!   in the target alike (see [`crate::observed`] for why).
 
 use crate::learner::{
     argmax, Algorithm, BuildError, GreedyChoices, Learner, QLambdaParams, Transition,
@@ -122,19 +122,27 @@ impl<V: ValueFunction> ZeroSumQLambda<V> {
         self.max_min_at(&f)
     }
 
-    /// `min_o Q(f, a, o)` over the opponent actions of the `min` (`restricted`: only the
-    /// observed ones).
-    fn worst_case(&self, f: &Features, a: usize, restricted: bool) -> f64 {
-        (0..self.values.n_opponent_actions())
-            .filter(|&o| self.visits.counts_in_min(restricted, f, o))
+    /// `min_o Q(f, a, o)`: over every `o`, or with [`MinOver::Observed`] over those observed
+    /// at `f` against `a` (every `o` if none is).
+    fn worst_case(&self, f: &Features, a: usize) -> f64 {
+        let n_o = self.values.n_opponent_actions();
+        if self.min_over == MinOver::Observed {
+            let observed = (0..n_o)
+                .filter(|&o| self.visits.observed(f, a, o))
+                .map(|o| self.values.q(f, a, o))
+                .fold(f64::INFINITY, f64::min);
+            if observed < f64::INFINITY {
+                return observed;
+            }
+        }
+        (0..n_o)
             .map(|o| self.values.q(f, a, o))
             .fold(f64::INFINITY, f64::min)
     }
 
     fn max_min_at(&self, f: &Features) -> f64 {
-        let restricted = self.visits.restricts(self.min_over, f);
         (0..self.values.n_actions())
-            .map(|a| self.worst_case(f, a, restricted))
+            .map(|a| self.worst_case(f, a))
             .fold(f64::NEG_INFINITY, f64::max)
     }
 }
@@ -182,9 +190,8 @@ impl<V: ValueFunction> Learner for ZeroSumQLambda<V> {
     fn greedy_action(&mut self, state: &V::Input, rng: &mut Rng) -> usize {
         let mut f = Features::new();
         self.values.features(state, &mut f);
-        let restricted = self.visits.restricts(self.min_over, &f);
         let (a, _, ties) = argmax(
-            (0..self.values.n_actions()).map(|a| self.worst_case(&f, a, restricted)),
+            (0..self.values.n_actions()).map(|a| self.worst_case(&f, a)),
             rng,
         );
         self.choices.count(ties > 1);

@@ -3,8 +3,8 @@
 //! plain and restricted, and a restricted policy saved and loaded.
 
 use learning::{
-    train, FnOpponent, Learner, MarkovGame, MinOver, MinimaxQ, MinimaxQParams, Policy,
-    QLambdaParams, Rng, Step, TrainConfig, ZeroSumQLambda,
+    train, Cmac, CmacDimension, CmacShape, FnOpponent, Learner, MarkovGame, MinOver, MinimaxQ,
+    MinimaxQParams, Policy, QLambdaParams, Rng, Step, TrainConfig, ZeroSumQLambda,
 };
 
 /// Two states and a terminal one. Own actions: 0 "go on", 1 "cash in". Opponent actions
@@ -166,13 +166,92 @@ fn where_nothing_was_observed_the_min_is_over_every_opponent_action() {
         .unwrap()
         .with_min_over(MinOver::Observed);
     assert_eq!(fresh.max_min(&1), 0.0);
-    // One observation of o = 1 in state 1: only it counts there; state 0 is untouched.
+    // One observation of o = 1 against action 0 in state 1: only it counts for action 0;
+    // action 1, never tried there, keeps the plain min (0); state 0 is untouched.
     let mut l = fresh;
     l.values_mut().set(1, 0, 0, -5.0); // never observed: not part of the min
     l.observe(&1, 0, 1, 1.0, &1, true);
     assert_eq!(l.values().get(1, 0, 1), 0.1);
     assert_eq!(l.max_min(&1), 0.1);
     assert_eq!(l.max_min(&0), 0.0);
+}
+
+#[test]
+fn each_action_takes_its_worst_case_over_the_replies_observed_against_it() {
+    // State 0: "go on" was seen against reply 0 (worth 1), "cash in" against reply 1
+    // (worth 0.5). Restricted to the replies seen in the state, each action's other entry
+    // (never visited, 0) would still be its worst case: a tie at 0. Against the replies
+    // seen against each action: 1 against 0.5.
+    let p = QLambdaParams {
+        alpha: 1.0,
+        epsilon: 0.0,
+        ..QLambdaParams::default()
+    };
+    let mut zsq = ZeroSumQLambda::tabular(2, 2, 3, p)
+        .unwrap()
+        .with_min_over(MinOver::Observed);
+    zsq.observe(&0, GO_ON, 0, 1.0, &1, true);
+    zsq.observe(&0, CASH_IN, 1, 0.5, &1, true);
+    assert_eq!(zsq.max_min(&0), 1.0);
+    assert_eq!(greedy_in_start(&mut zsq), GO_ON);
+    let mut plain = ZeroSumQLambda::tabular(2, 2, 3, p).unwrap();
+    plain.observe(&0, GO_ON, 0, 1.0, &1, true);
+    plain.observe(&0, CASH_IN, 1, 0.5, &1, true);
+    assert_eq!(plain.max_min(&0), 0.0);
+    // minimax-Q: the same entries; the game has the columns of replies 0 and 1, and the
+    // missing entries count as their action's worst observed value: [[1, 1], [0.5, 0.5]].
+    let mp = MinimaxQParams {
+        alpha: 1.0,
+        alpha_decay: 1.0,
+        gamma: GAMMA,
+        epsilon: 0.0,
+    };
+    let mut minimax = MinimaxQ::tabular(2, 2, 3, mp)
+        .unwrap()
+        .with_min_over(MinOver::Observed);
+    minimax.observe(&0, GO_ON, 0, 1.0, &1, true);
+    minimax.observe(&0, CASH_IN, 1, 0.5, &1, true);
+    assert_eq!(minimax.state_value(&0), 1.0);
+    assert_eq!(minimax.policy(&0), &[1.0, 0.0]);
+    let mut plain = MinimaxQ::tabular(2, 2, 3, mp).unwrap();
+    plain.observe(&0, GO_ON, 0, 1.0, &1, true);
+    plain.observe(&0, CASH_IN, 1, 0.5, &1, true);
+    // [[1, 0, 0], [0, 0.5, 0]]: the never-seen reply 2 holds both actions to 0.
+    assert_eq!(plain.state_value(&0), 0.0);
+}
+
+#[test]
+fn with_a_tile_coder_a_reply_counts_once_its_tiles_add_up_to_one_visit() {
+    // One input in [0, 1], tiles 0.1 wide, 8 tilings. x1 shares half its tiles with x0
+    // and half with x2; x0 and x2 share none.
+    let shape = CmacShape {
+        dimensions: vec![CmacDimension {
+            lower: 0.0,
+            upper: 1.0,
+            tiles: 10,
+        }],
+        n_tilings: 8,
+        hash_size: None,
+    };
+    let p = QLambdaParams {
+        alpha: 0.5,
+        epsilon: 0.0,
+        ..QLambdaParams::default()
+    };
+    let cmac = Cmac::new(shape, 2, 3, 0.0).unwrap();
+    let mut l = ZeroSumQLambda::new(cmac, p)
+        .unwrap()
+        .with_min_over(MinOver::Observed);
+    let (x0, x1, x2) = ([0.50625], [0.55625], [0.60625]);
+    l.observe(&x0[..], GO_ON, 1, 1.0, &x0[..], true);
+    // At x0: one visit, so reply 1 counts for "go on": worth 0.5 there.
+    assert_eq!(l.max_min(&x0[..]), 0.5);
+    // At x1: half a visit's worth; "go on" keeps the plain min (0 for the other replies).
+    assert_eq!(l.max_min(&x1[..]), 0.0);
+    l.observe(&x2[..], GO_ON, 1, 1.0, &x2[..], true);
+    // Now half from x0 and half from x2: one visit's worth at x1, where reply 1 is worth
+    // the mean of the eight tiles (four moved by 0.5 from x0, four by 0.5 from x2).
+    assert_eq!(l.max_min(&x1[..]), 0.5);
 }
 
 #[test]
