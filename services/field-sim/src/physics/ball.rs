@@ -13,7 +13,9 @@ struct Contact {
     robot: bool,
 }
 
-/// Contacts of the ball within one sub-step, in a fixed array.
+/// Contacts of the ball within one sub-step, in a fixed array kept in [`Physics`] (cleared,
+/// not rebuilt, at each use).
+#[derive(Debug, Clone)]
 pub(super) struct Contacts {
     list: [Contact; MAX_CONTACTS],
     len: usize,
@@ -25,6 +27,9 @@ impl Contacts {
             list: [Contact::default(); MAX_CONTACTS],
             len: 0,
         }
+    }
+    pub(super) fn clear(&mut self) {
+        self.len = 0;
     }
     fn push(&mut self, n: V2, v: V2, robot: bool) {
         if self.len < MAX_CONTACTS {
@@ -40,16 +45,16 @@ impl Contacts {
 impl Physics {
     pub(super) fn step_ball(&mut self, h: f64) {
         self.roll_ball(h);
-        let mut contacts = Contacts::new();
-        self.ball_walls(&mut contacts, self.params.ball_wall_restitution as f64);
+        self.contacts.clear();
+        self.ball_walls(self.params.ball_wall_restitution as f64);
         for k in 0..ROBOT_COUNT {
             if self.active & (1 << k) != 0 {
-                self.ball_robot(k, &mut contacts);
+                self.ball_robot(k);
             }
         }
         // A robot may have pushed the ball into a wall: put it back without a bounce.
-        self.ball_walls(&mut contacts, 0.0);
-        let list = contacts.as_slice();
+        self.ball_walls(0.0);
+        let list = self.contacts.as_slice();
         let mut squeezed = false;
         for (i, a) in list.iter().enumerate() {
             for b in &list[i + 1..] {
@@ -77,7 +82,7 @@ impl Physics {
             self.ball.vx_mm_s = v.x;
             self.ball.vy_mm_s = v.y;
         }
-        if contacts.len > 0 {
+        if self.contacts.len > 0 {
             for k in 0..ROBOT_COUNT {
                 if self.active & (1 << k) != 0 {
                     self.robot_off_ball(k, Some(h));
@@ -126,7 +131,7 @@ impl Physics {
     }
 
     /// Ball against the boundary with restitution `e`; records the contacts.
-    pub(super) fn ball_walls(&mut self, contacts: &mut Contacts, e: f64) {
+    pub(super) fn ball_walls(&mut self, e: f64) {
         let mut p = V2::new(self.ball.x_mm, self.ball.y_mm);
         if !self.near_boundary(p, BALL_R) {
             return;
@@ -150,7 +155,7 @@ impl Physics {
             if vn < 0.0 {
                 v -= w.n * ((1.0 + e) * vn);
             }
-            contacts.push(w.n, V2::ZERO, false);
+            self.contacts.push(w.n, V2::ZERO, false);
         }
         for (vertex, reflex) in self.vertices.iter().zip(self.reflex.iter()) {
             if !reflex {
@@ -167,7 +172,7 @@ impl Physics {
             if vn < 0.0 {
                 v -= n * ((1.0 + e) * vn);
             }
-            contacts.push(n, V2::ZERO, false);
+            self.contacts.push(n, V2::ZERO, false);
         }
         self.ball = BallState {
             x_mm: p.x,
@@ -179,7 +184,7 @@ impl Physics {
 
     /// Ball against robot `k`: pushes the ball out and applies the restitution to the
     /// approaching velocity relative to the robot's contact point.
-    fn ball_robot(&mut self, k: usize, contacts: &mut Contacts) {
+    fn ball_robot(&mut self, k: usize) {
         let r = self.robots[k];
         let c = V2::new(r.x_mm, r.y_mm);
         let (ax, ay) = self.axes[k];
@@ -201,7 +206,7 @@ impl Physics {
             vx_mm_s: v.x,
             vy_mm_s: v.y,
         };
-        contacts.push(n, v_cp, true);
+        self.contacts.push(n, v_cp, true);
     }
 
     /// Moves robot `k` off the ball if they overlap (the ball is held by something else).

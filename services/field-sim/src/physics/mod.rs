@@ -86,6 +86,11 @@ const MAX_STEP_S: f64 = 0.25;
 const MAX_CONTACTS: usize = 24;
 /// Below this a length counts as zero.
 const EPS: f64 = 1e-9;
+/// A squared half turn `h2` at most this (2⁻⁵⁴) makes the midpoint series of
+/// [`Physics::substep`] give exactly `sin = half`, `cos = 1`: each correction term is at
+/// most `h2` ≤ 2⁻⁵⁴, and `1 − x` for 0 ≤ x ≤ 2⁻⁵⁴ rounds to 1 (2⁻⁵⁴ is half the spacing of
+/// the doubles below 1, and the tie goes to the even 1.0). A test checks it at the edge.
+const TAYLOR_EXACT_H2: f64 = 1.0 / (1u64 << 54) as f64;
 
 /// One of the two teams.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Deserialize)]
@@ -264,6 +269,8 @@ pub struct Physics {
     wall_grid: WallGrid,
     /// The exponentials of the last sub-step length.
     step_cache: StepCache,
+    /// The ball's contacts of the current sub-step.
+    contacts: Contacts,
 }
 
 /// `1 − e^(−h/τ)` (motor lag) and `e^(−k·h)` (ball rolling) for one sub-step length `h`:
@@ -378,6 +385,7 @@ impl Physics {
                 alpha: 0.0,
                 roll_decay: 0.0,
             },
+            contacts: Contacts::new(),
         };
         for k in 0..ROBOT_COUNT {
             if physics.is_active_slot(k) {
@@ -470,8 +478,8 @@ impl Physics {
     pub fn resolve_overlaps(&mut self) {
         self.refresh_axes();
         self.resolve_robot_contacts();
-        let mut contacts = Contacts::new();
-        self.ball_walls(&mut contacts, 0.0);
+        self.contacts.clear();
+        self.ball_walls(0.0);
         for k in 0..ROBOT_COUNT {
             if self.is_active_slot(k) {
                 self.robot_off_ball(k, None);
@@ -575,14 +583,26 @@ impl Physics {
             let (cos0, sin0) = (self.axes[k].0.x, self.axes[k].0.y);
             let half = 0.5 * om * h;
             let h2 = half * half;
-            let sh = half * (1.0 - h2 / 6.0 * (1.0 - h2 / 20.0));
-            let ch = 1.0 - h2 / 2.0 * (1.0 - h2 / 12.0);
+            let (sh, ch) = if h2 <= TAYLOR_EXACT_H2 {
+                // The series' correction terms round away: exactly what it gives.
+                (half, 1.0)
+            } else {
+                (
+                    half * (1.0 - h2 / 6.0 * (1.0 - h2 / 20.0)),
+                    1.0 - h2 / 2.0 * (1.0 - h2 / 12.0),
+                )
+            };
             r.x_mm += v * h * (cos0 * ch - sin0 * sh);
             r.y_mm += v * h * (sin0 * ch + cos0 * sh);
             r.omega_rad_s = om;
             if om != 0.0 {
-                r.heading_rad = wrap_angle(r.heading_rad + om * h);
-                self.axes[k] = body_axes(r.heading_rad);
+                let heading = wrap_angle(r.heading_rad + om * h);
+                // A turn below half an ulp of the heading leaves it, and its axes, as
+                // they are (the same bits: the same sine and cosine).
+                if heading.to_bits() != r.heading_rad.to_bits() {
+                    r.heading_rad = heading;
+                    self.axes[k] = body_axes(heading);
+                }
             }
         }
         self.resolve_robot_contacts();
