@@ -129,6 +129,8 @@ pub struct Opponents {
     chaser: Option<usize>,
     go_to: GoToParams,
     rule: RuleBasedState,
+    /// `kickoff_pose` of each robot of the team not kicking off: where `basic` holds.
+    homes: [[f32; 3]; MAX_TEAM_SIZE],
 }
 
 fn pose(r: &TruthRobot) -> [f32; 3] {
@@ -145,6 +147,7 @@ impl Opponents {
             chaser: None,
             go_to: GoToParams::default(),
             rule: RuleBasedState::new(RuleBasedParams::default()),
+            homes: core::array::from_fn(|i| kickoff_pose(&geometry, Team::Them, i, false)),
         }
     }
 
@@ -178,7 +181,6 @@ impl Opponents {
     }
 
     fn basic(&mut self, truth: &GroundTruth, refs: &mut [[f32; 2]; MAX_TEAM_SIZE]) {
-        let g = self.geometry;
         let n = self.team_size;
         let ball = [truth.ball.x_mm, truth.ball.y_mm];
         let first_field = if n >= 2 { 1 } else { 0 };
@@ -186,10 +188,11 @@ impl Opponents {
             refs[0] = self.goalie(&truth.theirs[0], truth);
         }
         // The chaser: nearest field robot to the ball, with 40 mm of hysteresis.
-        let dist = |i: usize| {
-            let r = &truth.theirs[i];
-            ((r.x_mm - ball[0]).powi(2) + (r.y_mm - ball[1]).powi(2)).sqrt()
-        };
+        let mut dists = [0.0f32; MAX_TEAM_SIZE];
+        for (d, r) in dists.iter_mut().zip(truth.theirs.iter()).take(n) {
+            *d = ((r.x_mm - ball[0]).powi(2) + (r.y_mm - ball[1]).powi(2)).sqrt();
+        }
+        let dist = |i: usize| dists[i];
         let mut best = first_field;
         for i in first_field..n {
             if dist(i) < dist(best) {
@@ -211,7 +214,7 @@ impl Opponents {
             *out = if i == chaser {
                 self.chase(r, ball)
             } else {
-                let home = kickoff_pose(&g, Team::Them, i, false);
+                let home = self.homes[i];
                 go_to_point(pose(r), [home[0], home[1]], Some(home[2]), &self.go_to)
             };
         }

@@ -14,22 +14,55 @@ impl Physics {
     /// Relaxation over robot–robot and robot–wall contacts. After the first pass only pairs
     /// with a robot that moved in the previous pass, and walls against robots that a pair
     /// moved in this pass, are looked at again.
+    ///
+    /// Pairs are looked at row by row (`i` ascending, then `j > i` ascending) and walls robot
+    /// by robot after them, each test on the positions as they are at that moment. The
+    /// loops below skip only rows, pairs and robots whose test would fail: the first pass
+    /// takes the pairs within reach from [`Self::near_rows`] (for robots not pushed yet in
+    /// it), and the walls' first test from [`Self::near_boundary_mask`] (a robot's position
+    /// changes only in its own wall test).
     pub(super) fn resolve_robot_contacts(&mut self) {
         let active = self.active;
+        let above = |i: usize| active & !((2u16 << i) - 1);
         let mut dirty = active;
-        for _ in 0..CONSTRAINT_PASSES {
+        for pass in 0..CONSTRAINT_PASSES {
             let mut pushed: u16 = 0;
-            for i in 0..ROBOT_COUNT {
-                if active & (1 << i) == 0 {
-                    continue;
+            let rows = if pass == 0 {
+                self.near_rows()
+            } else {
+                [0; ROBOT_COUNT]
+            };
+            // The rows to look at: in the first pass, those with a pair within reach (more
+            // once something is pushed); after it, those of a dirty robot or with one above.
+            let mut todo_rows = if pass == 0 {
+                let mut m = 0u16;
+                for (i, row) in rows.iter().enumerate() {
+                    m |= ((row & above(i) != 0) as u16) << i;
                 }
+                m
+            } else {
+                let top = u16::BITS - dirty.leading_zeros();
+                active & (dirty | ((1u16 << top.saturating_sub(1)) - 1))
+            };
+            while todo_rows != 0 {
+                let i = todo_rows.trailing_zeros() as usize;
+                todo_rows &= todo_rows - 1;
                 // The pairs (i, j > i) to look at, in order of j: both active, one dirty.
-                let mut todo = active & !((2u16 << i) - 1);
+                let mut todo = above(i);
                 if dirty & (1 << i) == 0 {
                     todo &= dirty;
                 }
                 // Only those within reach: the others fail `separate_robots`' first test.
-                let mut near = self.near_mask(i, todo);
+                let mut near = if pass == 0 && pushed & (1 << i) == 0 {
+                    let moved = todo & pushed;
+                    let mut near = rows[i] & todo & !moved;
+                    if moved != 0 {
+                        near |= self.near_mask(i, moved);
+                    }
+                    near
+                } else {
+                    self.near_mask(i, todo)
+                };
                 while near != 0 {
                     let j = near.trailing_zeros() as usize;
                     near &= near - 1;
@@ -39,11 +72,18 @@ impl Physics {
                         near = self.near_mask(i, todo & !((2u16 << j) - 1));
                     }
                 }
+                if pass == 0 && pushed != 0 {
+                    // Rows below may now reach a pushed robot.
+                    todo_rows |= above(i);
+                }
             }
-            let check_walls = (dirty | pushed) & active;
+            let mut check_walls = (dirty | pushed) & active & self.near_boundary_mask();
             let mut walled: u16 = 0;
-            for k in 0..ROBOT_COUNT {
-                if check_walls & (1 << k) != 0 && self.robot_walls(k) {
+            while check_walls != 0 {
+                let k = check_walls.trailing_zeros() as usize;
+                check_walls &= check_walls - 1;
+                let c0 = V2::new(self.robots[k].x_mm, self.robots[k].y_mm);
+                if self.robot_walls_near(k, c0) {
                     walled |= 1 << k;
                 }
             }
@@ -52,6 +92,41 @@ impl Physics {
                 break;
             }
         }
+    }
+
+    /// For every robot `i`, the active robots `j > i` closer than two circumradii to it on
+    /// both axes, as bits: [`Self::near_mask`] of each row, computed without branches.
+    fn near_rows(&self) -> [u16; ROBOT_COUNT] {
+        let mut rows = [0u16; ROBOT_COUNT];
+        for i in 0..ROBOT_COUNT {
+            let (xi, yi) = (self.robots[i].x_mm, self.robots[i].y_mm);
+            let mut out = 0u16;
+            for j in i + 1..ROBOT_COUNT {
+                let r = &self.robots[j];
+                let near = ((r.x_mm - xi).abs() < 2.0 * HALF_DIAG)
+                    & ((r.y_mm - yi).abs() < 2.0 * HALF_DIAG);
+                out |= (near as u16) << j;
+            }
+            rows[i] = out & self.active;
+        }
+        rows
+    }
+
+    /// Bit `k` set: robot `k` passes [`Self::near_boundary`] with its circumradius, the first
+    /// test of [`Self::robot_walls`].
+    fn near_boundary_mask(&self) -> u16 {
+        let Bounds {
+            hl, hw, corner: c, ..
+        } = self.bounds;
+        let r = HALF_DIAG + 1.0;
+        let (lx, ly, ld) = (hl - r, hw - r, hl + hw - c - r * SQRT_2);
+        let mut out = 0u16;
+        for (k, robot) in self.robots.iter().enumerate() {
+            let (ax, ay) = (robot.x_mm.abs(), robot.y_mm.abs());
+            let inside = (ax < lx) & (ay < ly) & (ax + ay < ld);
+            out |= (!inside as u16) << k;
+        }
+        out
     }
 
     /// The robots of `candidates` closer than two circumradii to robot `i` on both axes,
