@@ -306,29 +306,41 @@ impl Obstacles {
 /// the robot then touches it rather than circling for ever.
 pub fn deflect(pos: Vec2, dir_rad: f32, target: Vec2, obstacles: &Obstacles) -> f32 {
     let reach_mm = pos.dist(target);
+    // What does not depend on the direction, once per obstacle rather than once per pass
+    // (the same values: each is a function of the positions only).
+    let mut near = [Near::default(); MAX_OBSTACLES];
+    let mut count = 0;
+    for &(c, r) in obstacles.as_slice() {
+        let d = c - pos;
+        let dist = d.norm();
+        let r = r.min(c.dist(target) - 1.0);
+        if r <= 0.0 || (dist - r).partial_cmp(&reach_mm) != Some(core::cmp::Ordering::Less) {
+            continue;
+        }
+        near[count] = Near {
+            to_obs: d.angle(),
+            inside: dist <= r,
+            // Only used outside the circle, where it is what the test needs.
+            half: if dist <= r { 0.0 } else { (r / dist).asin() },
+        };
+        count += 1;
+    }
+    let near = &near[..count];
     let mut dir = dir_rad;
     for _pass in 0..4 {
         let mut changed = false;
-        for &(c, r) in obstacles.as_slice() {
-            let d = c - pos;
-            let dist = d.norm();
-            let r = r.min(c.dist(target) - 1.0);
-            if r <= 0.0 || (dist - r).partial_cmp(&reach_mm) != Some(core::cmp::Ordering::Less) {
-                continue;
-            }
-            let to_obs = d.angle();
-            let rel = wrap_angle(dir - to_obs);
-            if dist <= r {
+        for o in near {
+            let rel = wrap_angle(dir - o.to_obs);
+            if o.inside {
                 // Inside the safety circle: no component towards the obstacle.
                 if rel.abs() < FRAC_PI_2 {
-                    dir = to_obs + FRAC_PI_2.copysign(if rel == 0.0 { 1.0 } else { rel });
+                    dir = o.to_obs + FRAC_PI_2.copysign(if rel == 0.0 { 1.0 } else { rel });
                     changed = true;
                 }
                 continue;
             }
-            let half = (r / dist).asin();
-            if rel.abs() < half - 1e-4 {
-                dir = to_obs + half.copysign(if rel == 0.0 { 1.0 } else { rel });
+            if rel.abs() < o.half - 1e-4 {
+                dir = o.to_obs + o.half.copysign(if rel == 0.0 { 1.0 } else { rel });
                 changed = true;
             }
         }
@@ -337,6 +349,15 @@ pub fn deflect(pos: Vec2, dir_rad: f32, target: Vec2, obstacles: &Obstacles) -> 
         }
     }
     wrap_angle(dir)
+}
+
+/// An obstacle [`deflect`] may turn from: its direction, whether the robot is inside its
+/// (shrunk) safety circle, and otherwise the half angle the circle subtends.
+#[derive(Debug, Clone, Copy, Default)]
+struct Near {
+    to_obs: f32,
+    inside: bool,
+    half: f32,
 }
 
 /// Drives along the travel direction `dir_rad` at up to `speed_mm_s`, either end first.
