@@ -213,6 +213,32 @@ pub struct Referee {
     pending: Option<PhaseChange>,
     anchor: [f32; 2],
     anchor_clock_ns: u64,
+    /// The parameters' durations, converted once.
+    ns: Durations,
+}
+
+/// [`RefereeParams`]' durations by [`s_to_ns`].
+#[derive(Debug, Clone, Copy)]
+struct Durations {
+    pregame_timeout: u64,
+    kickoff: u64,
+    goal_stop: u64,
+    free_ball_window: u64,
+    free_ball_stop: u64,
+    half_length: u64,
+}
+
+impl Durations {
+    fn of(p: &RefereeParams) -> Durations {
+        Durations {
+            pregame_timeout: s_to_ns(p.pregame_timeout_s),
+            kickoff: s_to_ns(p.kickoff_s),
+            goal_stop: s_to_ns(p.goal_stop_s),
+            free_ball_window: s_to_ns(p.free_ball_window_s),
+            free_ball_stop: s_to_ns(p.free_ball_stop_s),
+            half_length: s_to_ns(p.half_length_s),
+        }
+    }
 }
 
 /// Seconds to nanoseconds; negative and non-finite values give 0.
@@ -305,6 +331,7 @@ impl Referee {
             pending: None,
             anchor: [0.0; 2],
             anchor_clock_ns: 0,
+            ns: Durations::of(&params),
         }
     }
 
@@ -383,26 +410,26 @@ impl Referee {
             ..RefereeOutput::default()
         };
         self.in_phase_ns = self.in_phase_ns.saturating_add(dt_ns);
-        let p = self.params;
+        let ns = self.ns;
         match self.phase {
             RefPhase::PreGame => {
-                if self.team_ready || self.in_phase_ns >= s_to_ns(p.pregame_timeout_s) {
+                if self.team_ready || self.in_phase_ns >= ns.pregame_timeout {
                     self.start_kickoff(&mut out);
                 }
             }
             RefPhase::Kickoff => {
-                if self.in_phase_ns >= s_to_ns(p.kickoff_s) {
+                if self.in_phase_ns >= ns.kickoff {
                     self.enter_play(ball, &mut out);
                 }
             }
             RefPhase::Play => self.update_play(dt_ns, ball, &mut out),
             RefPhase::Stop(StopReason::Goal) => {
-                if self.in_phase_ns >= s_to_ns(p.goal_stop_s) {
+                if self.in_phase_ns >= ns.goal_stop {
                     self.start_kickoff(&mut out);
                 }
             }
             RefPhase::Stop(StopReason::FreeBall { spot }) => {
-                if self.in_phase_ns >= s_to_ns(p.free_ball_stop_s) {
+                if self.in_phase_ns >= ns.free_ball_stop {
                     out.placement = Some(Placement::FreeBall { spot });
                     self.enter_play(spot, &mut out);
                 }
@@ -424,7 +451,7 @@ impl Referee {
             self.enter(RefPhase::Stop(StopReason::Goal), out);
             return;
         }
-        let half_ns = s_to_ns(self.params.half_length_s);
+        let half_ns = self.ns.half_length;
         if self.params.halves > 0 && self.match_clock_ns >= half_ns.saturating_mul(self.half as u64)
         {
             if self.half >= self.params.halves {
@@ -448,7 +475,7 @@ impl Referee {
             self.anchor = ball;
             self.anchor_clock_ns = self.match_clock_ns;
         } else if self.match_clock_ns - self.anchor_clock_ns
-            >= s_to_ns(self.params.free_ball_window_s)
+            >= self.ns.free_ball_window
         {
             let spot = nearest_free_ball_spot(&self.geometry, ball);
             self.free_balls += 1;

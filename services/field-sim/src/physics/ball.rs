@@ -1,7 +1,9 @@
 //! The ball: rolling resistance, bounces off walls, posts and robots, and a ball squeezed
 //! between two bodies.
 
-use super::{box_disc_contact, BallState, Physics, BALL_R, EPS, MAX_CONTACTS, ROBOT_COUNT, V2};
+use super::{
+    box_disc_contact, BallState, Physics, BALL_R, EPS, HALF_DIAG, MAX_CONTACTS, ROBOT_COUNT, V2,
+};
 
 #[derive(Debug, Clone, Copy, Default)]
 struct Contact {
@@ -47,9 +49,14 @@ impl Physics {
         self.roll_ball(h);
         self.contacts.clear();
         self.ball_walls(self.params.ball_wall_restitution as f64);
-        for k in 0..ROBOT_COUNT {
-            if self.active & (1 << k) != 0 {
-                self.ball_robot(k);
+        // Robots within reach of the ball, in slot order; a bounce moves the ball, and the
+        // rest are looked at again from where it is then.
+        let mut near = self.ball_reach_mask(self.active);
+        while near != 0 {
+            let k = near.trailing_zeros() as usize;
+            near &= near - 1;
+            if self.ball_robot(k) {
+                near = self.ball_reach_mask(self.active & !((2u16 << k) - 1));
             }
         }
         // A robot may have pushed the ball into a wall: put it back without a bounce.
@@ -182,15 +189,29 @@ impl Physics {
         };
     }
 
+    /// The robots of `candidates` that pass [`box_disc_contact`]'s first test against the
+    /// ball (within the circumradius plus the ball's radius), for every slot at once.
+    fn ball_reach_mask(&self, candidates: u16) -> u16 {
+        let b = V2::new(self.ball.x_mm, self.ball.y_mm);
+        let reach = HALF_DIAG + BALL_R;
+        let mut out = 0u16;
+        for (k, r) in self.robots.iter().enumerate() {
+            let d = b - V2::new(r.x_mm, r.y_mm);
+            out |= (!(d.norm2() >= reach * reach) as u16) << k;
+        }
+        out & candidates
+    }
+
     /// Ball against robot `k`: pushes the ball out and applies the restitution to the
-    /// approaching velocity relative to the robot's contact point.
-    fn ball_robot(&mut self, k: usize) {
+    /// approaching velocity relative to the robot's contact point. Returns whether they
+    /// touched (and the ball was moved).
+    fn ball_robot(&mut self, k: usize) -> bool {
         let r = self.robots[k];
         let c = V2::new(r.x_mm, r.y_mm);
         let (ax, ay) = self.axes[k];
         let b = V2::new(self.ball.x_mm, self.ball.y_mm);
         let Some((n, depth, cp)) = box_disc_contact(c, ax, ay, b, BALL_R) else {
-            return;
+            return false;
         };
         let arm = cp - c;
         let v_cp = V2::new(r.vx_mm_s, r.vy_mm_s) + V2::new(-arm.y, arm.x) * r.omega_rad_s;
@@ -207,6 +228,7 @@ impl Physics {
             vy_mm_s: v.y,
         };
         self.contacts.push(n, v_cp, true);
+        true
     }
 
     /// Moves robot `k` off the ball if they overlap (the ball is held by something else).

@@ -77,7 +77,7 @@ impl Physics {
                     todo_rows |= above(i);
                 }
             }
-            let mut check_walls = (dirty | pushed) & active & self.near_boundary_mask();
+            let mut check_walls = (dirty | pushed) & active & self.near_boundary_mask(HALF_DIAG);
             let mut walled: u16 = 0;
             while check_walls != 0 {
                 let k = check_walls.trailing_zeros() as usize;
@@ -112,13 +112,13 @@ impl Physics {
         rows
     }
 
-    /// Bit `k` set: robot `k` passes [`Self::near_boundary`] with its circumradius, the first
-    /// test of [`Self::robot_walls`].
-    fn near_boundary_mask(&self) -> u16 {
+    /// Bit `k` set: robot `k`'s centre passes [`Self::near_boundary`] with `reach` (with the
+    /// circumradius, the first test of [`Self::robot_walls`]), for every slot at once.
+    pub(super) fn near_boundary_mask(&self, reach: f64) -> u16 {
         let Bounds {
             hl, hw, corner: c, ..
         } = self.bounds;
-        let r = HALF_DIAG + 1.0;
+        let r = reach + 1.0;
         let (lx, ly, ld) = (hl - r, hw - r, hl + hw - c - r * SQRT_2);
         let mut out = 0u16;
         for (k, robot) in self.robots.iter().enumerate() {

@@ -224,18 +224,19 @@ impl Physics {
 
     /// Safety net after every sub-step: non-finite state reset, centres inside the outline.
     pub(super) fn keep_inside(&mut self) {
+        // Away from the boundary the clamp returns the point itself.
+        let mut near = self.near_boundary_mask(0.0) & self.active;
+        while near != 0 {
+            let k = near.trailing_zeros() as usize;
+            near &= near - 1;
+            let p = self.clamp_inside(V2::new(self.robots[k].x_mm, self.robots[k].y_mm), 0.0);
+            let r = &mut self.robots[k];
+            r.x_mm = p.x;
+            r.y_mm = p.y;
+        }
         for k in 0..ROBOT_COUNT {
             if self.active & (1 << k) == 0 {
                 continue;
-            }
-            let r = self.robots[k];
-            let c = V2::new(r.x_mm, r.y_mm);
-            // Away from the boundary the clamp returns the point itself.
-            if self.near_boundary(c, 0.0) {
-                let p = self.clamp_inside(c, 0.0);
-                let r = &mut self.robots[k];
-                r.x_mm = p.x;
-                r.y_mm = p.y;
             }
             let r = &mut self.robots[k];
             if !r.heading_rad.is_finite() {
