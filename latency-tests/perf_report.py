@@ -139,10 +139,16 @@ def main():
             for m in med.values()) + " |")
     md += ["", "| CPU, share of one core (context switches per frame) | " + " | ".join(f"{l} {p}" for (l, p) in med) + " |",
            "|---|" + "---:|" * len(med)]
-    for p in med[("idle", "default")]["cpu"]:
-        md.append(f"| {p} | " + " | ".join(
-            f"{fmt((m['cpu'].get(p, {}).get('core_share') or 0) * 100, 1)} % ({fmt(m['cpu'].get(p, {}).get('switches_per_frame'), 1)})"
-            for m in med.values()) + " |")
+    # Every process any run had (the RT profile's idle-poll spinner too), the total last.
+    names = list(dict.fromkeys(p for m in med.values() for p in m["cpu"] if p != "total")) + ["total"]
+
+    def cpu_cell(m, p):
+        c = m["cpu"].get(p)
+        if c is None:
+            return "–"
+        return f"{fmt((c.get('core_share') or 0) * 100, 1)} % ({fmt(c.get('switches_per_frame'), 1)})"
+    for p in names:
+        md.append(f"| {p} | " + " | ".join(cpu_cell(m, p) for m in med.values()) + " |")
     md += ["", "| vision error p99 | " + " | ".join(f"{l} {p}" for (l, p) in med) + " |", "|---|" + "---:|" * len(med)]
     for q, unit in (("ball_mm_p99", "mm"), ("robot_mm_p99", "mm"), ("heading_deg_p99", "°")):
         md.append(f"| {q.split('_')[0]} | " + " | ".join(f"{fmt(m['vision_error'][q], 2)} {unit}" for m in med.values()) + " |")
