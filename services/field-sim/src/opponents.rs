@@ -15,6 +15,12 @@
 //!   its goal that joins in close to its goal, a goalie that clears slow balls out of its
 //!   goal area, and a back-off for robots that are stuck. It beats `basic` clearly
 //!   (`soccer experiment` measures it; the test is in `services/trainer/tests`).
+//! * `wing`: a team with one idea, attacking down our left wing (+y), described at
+//!   [`wing`]: `basic`'s goalie and chaser, except that the chaser steers the ball to a point
+//!   ahead of it on the wing until it reaches our third, and a winger waits further down
+//!   that wing. Against it, where our defender stands should matter.
+
+mod wing;
 
 use core::f32::consts::{FRAC_PI_2, PI};
 
@@ -173,6 +179,7 @@ impl Opponents {
             OpponentKind::Still => {}
             OpponentKind::Basic => self.basic(truth, &mut refs),
             OpponentKind::RuleBased => self.rule_based(truth, &mut refs),
+            OpponentKind::Wing => self.wing(truth, &mut refs),
         }
         refs
     }
@@ -185,7 +192,28 @@ impl Opponents {
         if n >= 2 {
             refs[0] = self.goalie(&truth.theirs[0], truth);
         }
-        // The chaser: nearest field robot to the ball, with 40 mm of hysteresis.
+        let chaser = self.pick_chaser(truth, first_field);
+        for (i, (out, r)) in refs
+            .iter_mut()
+            .zip(truth.theirs.iter())
+            .enumerate()
+            .take(n)
+            .skip(first_field)
+        {
+            *out = if i == chaser {
+                self.chase(r, ball)
+            } else {
+                let home = kickoff_pose(&g, Team::Them, i, false);
+                go_to_point(pose(r), [home[0], home[1]], Some(home[2]), &self.go_to)
+            };
+        }
+    }
+
+    /// The chaser: the field robot (index `first_field` on) nearest to the ball, with 40 mm
+    /// of hysteresis; remembered in `self.chaser`.
+    fn pick_chaser(&mut self, truth: &GroundTruth, first_field: usize) -> usize {
+        let n = self.team_size;
+        let ball = [truth.ball.x_mm, truth.ball.y_mm];
         let dist = |i: usize| {
             let r = &truth.theirs[i];
             ((r.x_mm - ball[0]).powi(2) + (r.y_mm - ball[1]).powi(2)).sqrt()
@@ -201,20 +229,7 @@ impl Opponents {
             _ => best,
         };
         self.chaser = Some(chaser);
-        for (i, (out, r)) in refs
-            .iter_mut()
-            .zip(truth.theirs.iter())
-            .enumerate()
-            .take(n)
-            .skip(first_field)
-        {
-            *out = if i == chaser {
-                self.chase(r, ball)
-            } else {
-                let home = kickoff_pose(&g, Team::Them, i, false);
-                go_to_point(pose(r), [home[0], home[1]], Some(home[2]), &self.go_to)
-            };
-        }
+        chaser
     }
 
     fn goalie(&self, r: &TruthRobot, truth: &GroundTruth) -> [f32; 2] {
@@ -232,8 +247,11 @@ impl Opponents {
 
     /// Gets behind the ball on its line to our goal, then drives through it.
     fn chase(&self, r: &TruthRobot, ball: [f32; 2]) -> [f32; 2] {
-        let g = &self.geometry;
-        let goal = g.our_goal_mm();
+        self.chase_to(r, ball, self.geometry.our_goal_mm())
+    }
+
+    /// Gets behind the ball on its line to `goal`, then drives it there.
+    fn chase_to(&self, r: &TruthRobot, ball: [f32; 2], goal: [f32; 2]) -> [f32; 2] {
         let (mut ux, mut uy) = (goal[0] - ball[0], goal[1] - ball[1]);
         let len = (ux * ux + uy * uy).sqrt();
         if len > 1.0 {

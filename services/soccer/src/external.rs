@@ -15,7 +15,7 @@ use std::path::PathBuf;
 pub const TRAINER_BIN: &str = "soccer-trainer";
 
 /// The subcommands the trainer runs.
-pub const TRAINER_SUBCOMMANDS: [&str; 2] = ["train", "experiment"];
+pub const TRAINER_SUBCOMMANDS: [&str; 3] = ["train", "choices", "experiment"];
 
 /// The exit code when the trainer cannot be run (missing, not executable).
 pub const EXIT_NO_TRAINER: i32 = 2;

@@ -410,7 +410,7 @@ mod tests {
         assert_eq!(parse_opponent("rule-based"), Ok(OpponentKind::RuleBased));
         assert_eq!(
             parse_opponent("lingo"),
-            Err("--opponent \"lingo\": expected still, basic or rule-based".to_string())
+            Err("--opponent \"lingo\": expected still, basic, rule-based or wing".to_string())
         );
     }
 }

@@ -142,6 +142,16 @@ enum Command {
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
         args: Vec<OsString>,
     },
+    /// Whether the choice of formation matters: each of the 9 fixed choices against each
+    /// opponent on held-out seeds, compared with normal / middle: DIR/choices.md and .json.
+    ///
+    /// Run by the trainer's own binary (`soccer-trainer`), which parses the arguments.
+    #[command(disable_help_flag = true)]
+    Choices {
+        /// Passed through to `soccer-trainer choices`.
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<OsString>,
+    },
     /// The paper's experiments over several seeds (Fig. 9-11, Table 2, rule-based vs basic)
     /// with 95% confidence intervals: DIR/report.md, figures, per-job scores.
     ///
@@ -275,6 +285,7 @@ fn main() {
         // every argument reaches it untouched.
         Command::Train { args } => soccer::external::run_trainer("train", &args),
         Command::Experiment { args } => soccer::external::run_trainer("experiment", &args),
+        Command::Choices { args } => soccer::external::run_trainer("choices", &args),
     };
     if runtime::logger::dropped() > 0 {
         log::warn!(

@@ -7,6 +7,7 @@
 //! Its binary, `soccer-trainer`, is what `soccer train` and `soccer experiment` run (the
 //! launcher passes every argument through), so the launcher never links the simulator.
 
+pub mod choices;
 pub mod experiment;
 pub mod headless;
 pub mod stats;

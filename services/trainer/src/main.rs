@@ -11,7 +11,7 @@ use clap::{Parser, Subcommand};
     name = "soccer",
     bin_name = "soccer",
     version,
-    about = "The headless trainer of soccer-stack: `soccer train` and `soccer experiment`"
+    about = "The headless trainer of soccer-stack: `soccer train`, `soccer choices` and `soccer experiment`"
 )]
 struct Cli {
     #[command(subcommand)]
@@ -38,6 +38,34 @@ enum Command {
         /// Seed of everything (same seed, same scores).
         #[arg(long, default_value_t = 1)]
         seed: u64,
+        /// The output folder.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Whether the choice of formation matters: each of the 9 fixed choices against each
+    /// opponent on held-out seeds, compared with normal / middle (Holm-adjusted):
+    /// DIR/choices.md, DIR/choices.json.
+    Choices {
+        /// The opponents, comma-separated.
+        #[arg(
+            long,
+            value_enum,
+            value_delimiter = ',',
+            default_value = "basic,rule-based,wing"
+        )]
+        opponents: Vec<field_sim::opponents::OpponentKind>,
+        /// Evaluation seeds (held out: from 100001 on).
+        #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(2..))]
+        seeds: u32,
+        /// Rounds per seed and choice.
+        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
+        rounds: u32,
+        /// Match clock per round, minutes.
+        #[arg(long, default_value_t = 5.0)]
+        round_minutes: f64,
+        /// Worker threads (results do not depend on it).
+        #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(1..=64))]
+        workers: u32,
         /// The output folder.
         #[arg(long)]
         out: PathBuf,
@@ -104,6 +132,21 @@ fn main() {
             round_minutes,
             table2_rounds,
             table2_minutes,
+            workers: workers as usize,
+            out,
+        }),
+        Command::Choices {
+            opponents,
+            seeds,
+            rounds,
+            round_minutes,
+            workers,
+            out,
+        } => trainer::choices::choices_command(trainer::choices::ChoicesArgs {
+            opponents,
+            seeds,
+            rounds,
+            round_minutes,
             workers: workers as usize,
             out,
         }),

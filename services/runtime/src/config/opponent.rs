@@ -16,13 +16,18 @@ pub enum OpponentKind {
     Basic,
     /// Roles, fixed formation, positioning and shooting.
     RuleBased,
+    /// Attacks down one wing (our left) with a chaser and a winger.
+    Wing,
 }
 
 impl OpponentKind {
     /// How many kinds there are: an exhaustive match, so a new kind does not compile until
     /// it is counted here, and then not until it is listed in [`OpponentKind::ALL`].
     const COUNT: usize = match OpponentKind::Still {
-        OpponentKind::Still | OpponentKind::Basic | OpponentKind::RuleBased => 3,
+        OpponentKind::Still
+        | OpponentKind::Basic
+        | OpponentKind::RuleBased
+        | OpponentKind::Wing => 4,
     };
 
     /// Every kind, in declaration order.
@@ -30,6 +35,7 @@ impl OpponentKind {
         OpponentKind::Still,
         OpponentKind::Basic,
         OpponentKind::RuleBased,
+        OpponentKind::Wing,
     ];
 
     /// The spelling in the config, on the command line and in reports.
@@ -38,6 +44,7 @@ impl OpponentKind {
             OpponentKind::Still => "still",
             OpponentKind::Basic => "basic",
             OpponentKind::RuleBased => "rule-based",
+            OpponentKind::Wing => "wing",
         }
     }
 }

@@ -1,0 +1,405 @@
+//! `soccer choices`: does the choice of formation matter at all? Before anything can learn
+//! which formation and defender position to take, some choice must play better than
+//! another. This plays each of the 9 fixed choices (3 helper formations × 3 defender
+//! positions, never changing, nothing learnt) against each opponent on held-out seeds, and
+//! compares each with the built-in default (normal / middle).
+//!
+//! * **Seeds**: evaluation seeds start at [`EVALUATION_SEED_BASE`], far from the seeds that
+//!   training, the experiments and the tuning of the built-in teams use (1 … a few dozen).
+//!   Seed `k` plays the world seeds `round_seed(k, r)` for every choice, so the choices of
+//!   one seed meet the same kickoffs and referee draws: the comparisons are paired.
+//! * **Sample**: a seed's goal difference per round (goals for − against, averaged over its
+//!   rounds). The 95 % interval of a choice is Student's t over the seeds.
+//! * **Family**: every choice against normal / middle, for every opponent (8 × opponents
+//!   comparisons), declared before the runs in `choices.json`. Each is a paired t-test over
+//!   the seeds; p-values are Holm-adjusted over the whole family, and each difference gets
+//!   a Bonferroni interval at confidence 1 − 0.05 / m.
+//! * The output holds no wall-clock figure, so the same arguments give the same bytes,
+//!   whatever the number of workers.
+
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
+use std::sync::Mutex;
+
+use anyhow::Context as _;
+use field_sim::opponents::OpponentKind;
+use serde_json::json;
+use shared_types::{DefenderPosition, Formation};
+use strategy::learned::{Choice, FormationPolicy};
+
+use crate::headless::VisionModel;
+use crate::stats::{holm, mean_ci95, paired, Paired};
+use crate::train::{play_rounds, ProgressBar, RunSpec};
+
+/// The first evaluation seed.
+pub const EVALUATION_SEED_BASE: u64 = 100_001;
+
+/// The family-wise error rate of the comparisons.
+pub const ALPHA: f64 = 0.05;
+
+/// Arguments of `soccer choices`.
+#[derive(Debug, Clone)]
+pub struct ChoicesArgs {
+    /// The opponents.
+    pub opponents: Vec<OpponentKind>,
+    /// Evaluation seeds (from [`EVALUATION_SEED_BASE`] on).
+    pub seeds: u32,
+    /// Rounds per seed and choice.
+    pub rounds: u32,
+    /// Match clock per round.
+    pub round_minutes: f64,
+    /// Worker threads.
+    pub workers: usize,
+    /// Output folder.
+    pub out: PathBuf,
+}
+
+/// The 9 choices, in table order (formation major: attack, normal, defense; then left,
+/// middle, right).
+pub fn all_choices() -> [Choice; 9] {
+    let f = [Formation::Attack, Formation::Normal, Formation::Defense];
+    let d = [
+        DefenderPosition::Left,
+        DefenderPosition::Middle,
+        DefenderPosition::Right,
+    ];
+    std::array::from_fn(|i| Choice {
+        formation: f[i / 3],
+        defender: d[i % 3],
+    })
+}
+
+fn formation_name(f: Formation) -> &'static str {
+    match f {
+        Formation::Attack => "attack",
+        Formation::Normal => "normal",
+        Formation::Defense => "defense",
+    }
+}
+
+fn defender_name(d: DefenderPosition) -> &'static str {
+    match d {
+        DefenderPosition::Left => "left",
+        DefenderPosition::Middle => "middle",
+        DefenderPosition::Right => "right",
+    }
+}
+
+/// `normal / middle`.
+pub fn choice_name(c: Choice) -> String {
+    format!(
+        "{} / {}",
+        formation_name(c.formation),
+        defender_name(c.defender)
+    )
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Job {
+    opponent: usize,
+    choice: usize,
+    seed: u64,
+}
+
+/// Goals for and against over a job's rounds.
+type Goals = (u32, u32);
+
+/// `soccer choices`; returns the exit code.
+pub fn choices_command(args: ChoicesArgs) -> i32 {
+    match run(&args) {
+        Ok(()) => 0,
+        Err(e) => {
+            log::error!("soccer choices: {e:#}");
+            1
+        }
+    }
+}
+
+fn run(args: &ChoicesArgs) -> anyhow::Result<()> {
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create {}", args.out.display()))?;
+    let seeds: Vec<u64> = (0..args.seeds as u64)
+        .map(|k| EVALUATION_SEED_BASE + k)
+        .collect();
+    let choices = all_choices();
+    let mut jobs = Vec::new();
+    for o in 0..args.opponents.len() {
+        for c in 0..choices.len() {
+            for &seed in &seeds {
+                jobs.push(Job {
+                    opponent: o,
+                    choice: c,
+                    seed,
+                });
+            }
+        }
+    }
+    let round_ns = (args.round_minutes * 60e9) as u64;
+    let mut bar = ProgressBar::new("choices", jobs.len() as u64 * args.rounds as u64 * round_ns);
+    let goals = run_jobs(args, &jobs, &choices, &mut bar)?;
+    bar.finish(jobs.len() as u64 * args.rounds as u64 * round_ns, "done");
+
+    let report = Report::new(args, &seeds, &choices, &jobs, &goals);
+    let json = serde_json::to_string_pretty(&report.json(args, &seeds))? + "\n";
+    runtime::report::write_atomic(&args.out.join("choices.json"), json.as_bytes())?;
+    let md = report.markdown(args);
+    runtime::report::write_atomic(&args.out.join("choices.md"), md.as_bytes())?;
+    println!("{md}");
+    Ok(())
+}
+
+/// Plays every job on `args.workers` threads; results in job order.
+fn run_jobs(
+    args: &ChoicesArgs,
+    jobs: &[Job],
+    choices: &[Choice; 9],
+    bar: &mut ProgressBar,
+) -> anyhow::Result<Vec<Goals>> {
+    let next = AtomicUsize::new(0);
+    let done_ns = AtomicU64::new(0);
+    let results: Mutex<Vec<Option<anyhow::Result<Goals>>>> =
+        Mutex::new((0..jobs.len()).map(|_| None).collect());
+    let finished = AtomicUsize::new(0);
+    std::thread::scope(|s| {
+        for _ in 0..args.workers.max(1) {
+            s.spawn(|| loop {
+                let i = next.fetch_add(1, Ordering::Relaxed);
+                let Some(job) = jobs.get(i) else { break };
+                let r = play(args, job, choices[job.choice], &done_ns);
+                if let Ok(mut v) = results.lock() {
+                    v[i] = Some(r);
+                }
+                finished.fetch_add(1, Ordering::Relaxed);
+            });
+        }
+        while finished.load(Ordering::Relaxed) < jobs.len() {
+            std::thread::sleep(std::time::Duration::from_millis(200));
+            if bar.due() {
+                let n = finished.load(Ordering::Relaxed);
+                bar.update(
+                    done_ns.load(Ordering::Relaxed),
+                    &format!("{n}/{} games", jobs.len()),
+                );
+            }
+        }
+    });
+    let results = results
+        .into_inner()
+        .map_err(|_| anyhow::anyhow!("a worker panicked"))?;
+    results
+        .into_iter()
+        .map(|r| r.unwrap_or_else(|| Err(anyhow::anyhow!("a job did not run"))))
+        .collect()
+}
+
+fn play(
+    args: &ChoicesArgs,
+    job: &Job,
+    choice: Choice,
+    done_ns: &AtomicU64,
+) -> anyhow::Result<Goals> {
+    let geometry = field_sim::world::WorldConfig::new(5, OpponentKind::Still, 0).geometry;
+    let mut policy = FormationPolicy::fixed(geometry, choice);
+    let spec = RunSpec {
+        opponent: args.opponents[job.opponent],
+        rounds: args.rounds,
+        round_minutes: args.round_minutes,
+        seed: job.seed,
+        vision: VisionModel::MEASURED,
+    };
+    let mut last = 0u64;
+    let mut progress = |t: u64| {
+        done_ns.fetch_add(t.saturating_sub(last), Ordering::Relaxed);
+        last = last.max(t);
+    };
+    let out = play_rounds(&spec, &mut policy, &mut |_, _| {}, &mut progress)?;
+    Ok(out
+        .rounds
+        .iter()
+        .fold((0, 0), |(f, a), r| (f + r.goals_for, a + r.goals_against)))
+}
+
+/// One choice against one opponent.
+struct Cell {
+    /// Goal difference per round, per seed.
+    diff: Vec<f64>,
+    goals: Goals,
+    /// Against normal / middle (None for normal / middle itself).
+    vs_default: Option<Paired>,
+    p_holm: f64,
+}
+
+struct Report {
+    /// [opponent][choice]
+    cells: Vec<Vec<Cell>>,
+    choices: [Choice; 9],
+    family: usize,
+}
+
+impl Report {
+    fn new(
+        args: &ChoicesArgs,
+        seeds: &[u64],
+        choices: &[Choice; 9],
+        jobs: &[Job],
+        goals: &[Goals],
+    ) -> Report {
+        let per_round = |g: Goals| (g.0 as f64 - g.1 as f64) / args.rounds.max(1) as f64;
+        let default = choices
+            .iter()
+            .position(|&c| c == Choice::DEFAULT)
+            .expect("normal / middle is one of the 9");
+        let family = args.opponents.len() * (choices.len() - 1);
+        let bonferroni = ALPHA / family.max(1) as f64;
+        let mut cells: Vec<Vec<Cell>> = (0..args.opponents.len())
+            .map(|_| {
+                (0..choices.len())
+                    .map(|_| Cell {
+                        diff: Vec::with_capacity(seeds.len()),
+                        goals: (0, 0),
+                        vs_default: None,
+                        p_holm: f64::NAN,
+                    })
+                    .collect()
+            })
+            .collect();
+        for (job, &g) in jobs.iter().zip(goals) {
+            let cell = &mut cells[job.opponent][job.choice];
+            cell.diff.push(per_round(g));
+            cell.goals.0 += g.0;
+            cell.goals.1 += g.1;
+        }
+        let mut ps = Vec::new();
+        for row in cells.iter_mut() {
+            let base = row[default].diff.clone();
+            for (c, cell) in row.iter_mut().enumerate() {
+                if c == default {
+                    continue;
+                }
+                let d: Vec<f64> = cell.diff.iter().zip(&base).map(|(a, b)| a - b).collect();
+                let p = paired(&d, bonferroni);
+                ps.push(p.p);
+                cell.vs_default = Some(p);
+            }
+        }
+        let adjusted = holm(&ps);
+        let mut k = 0;
+        for row in cells.iter_mut() {
+            for cell in row.iter_mut().filter(|c| c.vs_default.is_some()) {
+                cell.p_holm = adjusted[k];
+                k += 1;
+            }
+        }
+        Report {
+            cells,
+            choices: *choices,
+            family,
+        }
+    }
+
+    /// The choice with the highest mean goal difference.
+    fn best(&self, opponent: usize) -> usize {
+        let mean = |c: &Cell| mean_ci95(&c.diff).0;
+        (0..self.choices.len())
+            .max_by(|&a, &b| {
+                mean(&self.cells[opponent][a]).total_cmp(&mean(&self.cells[opponent][b]))
+            })
+            .unwrap_or(0)
+    }
+
+    fn json(&self, args: &ChoicesArgs, seeds: &[u64]) -> serde_json::Value {
+        let opponents: Vec<serde_json::Value> = args
+            .opponents
+            .iter()
+            .enumerate()
+            .map(|(o, kind)| {
+                let rows: Vec<serde_json::Value> = self.cells[o]
+                    .iter()
+                    .zip(self.choices)
+                    .map(|(cell, choice)| {
+                        let (mean, half) = mean_ci95(&cell.diff);
+                        json!({
+                            "formation": formation_name(choice.formation),
+                            "defender": defender_name(choice.defender),
+                            "goal_diff_per_round": mean,
+                            "ci95": [mean - half, mean + half],
+                            "goals_for": cell.goals.0,
+                            "goals_against": cell.goals.1,
+                            "per_seed": cell.diff,
+                            "vs_default": cell.vs_default.map(|p| json!({
+                                "mean": p.mean,
+                                "p": p.p,
+                                "p_holm": cell.p_holm,
+                                "bonferroni_interval": [p.low, p.high],
+                            })),
+                        })
+                    })
+                    .collect();
+                let best = self.best(o);
+                let b = &self.cells[o][best];
+                json!({
+                    "opponent": kind.name(),
+                    "choices": rows,
+                    "best": choice_name(self.choices[best]),
+                    "best_beats_default": b.vs_default.is_some_and(|p| p.low > 0.0) && b.p_holm < ALPHA,
+                })
+            })
+            .collect();
+        json!({
+            "command": format!(
+                "soccer choices --opponents {} --seeds {} --rounds {} --round-minutes {}",
+                args.opponents.iter().map(|o| o.name()).collect::<Vec<_>>().join(","),
+                args.seeds, args.rounds, args.round_minutes
+            ),
+            "evaluation_seeds": seeds,
+            "rounds_per_seed": args.rounds,
+            "round_minutes": args.round_minutes,
+            "sample": "a seed's goal difference per round (goals for - against)",
+            "family": {
+                "comparisons": "each of the 8 other choices against normal / middle, per opponent: paired t-tests over the seeds",
+                "m": self.family,
+                "alpha": ALPHA,
+                "p_adjustment": "holm",
+                "intervals": format!("Bonferroni: confidence 1 - {ALPHA} / {}", self.family),
+            },
+            "opponents": opponents,
+        })
+    }
+
+    fn markdown(&self, args: &ChoicesArgs) -> String {
+        let mut md = format!(
+            "# Does the choice matter? {} seeds × {} round(s) of {} min per choice\n\n\
+             Goal difference per round (goals for − against), mean over the held-out seeds \
+             with its 95 % interval; against normal / middle: Holm-adjusted p over the family \
+             of {} comparisons, and the Bonferroni interval (confidence 1 − {ALPHA} / {}).\n",
+            args.seeds, args.rounds, args.round_minutes, self.family, self.family
+        );
+        for (o, kind) in args.opponents.iter().enumerate() {
+            md += &format!("\n## against `{}`\n\n| formation \\ defender | left | middle | right |\n|---|---:|---:|---:|\n", kind.name());
+            for f in 0..3 {
+                let name = formation_name(self.choices[3 * f].formation);
+                let cells: Vec<String> = (0..3)
+                    .map(|d| {
+                        let (m, h) = mean_ci95(&self.cells[o][3 * f + d].diff);
+                        format!("{m:+.2} ± {h:.2}")
+                    })
+                    .collect();
+                md += &format!("| {name} | {} |\n", cells.join(" | "));
+            }
+            let best = self.best(o);
+            let b = &self.cells[o][best];
+            md += &format!("\nbest: **{}**", choice_name(self.choices[best]));
+            match b.vs_default {
+                Some(p) => {
+                    md += &format!(
+                        ", {:+.2} goals per round over normal / middle, Bonferroni interval [{:+.2}, {:+.2}], Holm p = {:.3}{}\n",
+                        p.mean, p.low, p.high, b.p_holm,
+                        if p.low > 0.0 && b.p_holm < ALPHA { ": it beats the default" } else { ": not distinguishable from the default" }
+                    );
+                }
+                None => md += ": the default itself\n",
+            }
+        }
+        md
+    }
+}

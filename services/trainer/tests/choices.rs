@@ -1,0 +1,58 @@
+//! `soccer choices`: the same arguments give the same bytes whatever the number of workers;
+//! the seeds are the held-out ones; the family is every choice against normal / middle.
+
+use field_sim::opponents::OpponentKind;
+use trainer::choices::{choices_command, ChoicesArgs, EVALUATION_SEED_BASE};
+
+fn run(workers: usize, out: &std::path::Path) -> (Vec<u8>, serde_json::Value) {
+    let code = choices_command(ChoicesArgs {
+        opponents: vec![OpponentKind::Basic, OpponentKind::Wing],
+        seeds: 2,
+        rounds: 1,
+        round_minutes: 0.2,
+        workers,
+        out: out.to_path_buf(),
+    });
+    assert_eq!(code, 0);
+    let bytes = std::fs::read(out.join("choices.json")).unwrap();
+    let json = serde_json::from_slice(&bytes).unwrap();
+    (bytes, json)
+}
+
+#[test]
+fn the_same_seeds_give_the_same_bytes_with_any_number_of_workers() {
+    let dir = tempfile::tempdir().unwrap();
+    let (one, json) = run(1, &dir.path().join("one"));
+    let (three, _) = run(3, &dir.path().join("three"));
+    assert!(one == three, "choices.json differs between 1 and 3 workers");
+
+    let seeds: Vec<u64> = json["evaluation_seeds"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s.as_u64().unwrap())
+        .collect();
+    assert_eq!(seeds, [EVALUATION_SEED_BASE, EVALUATION_SEED_BASE + 1]);
+    // 8 comparisons per opponent, two opponents.
+    assert_eq!(json["family"]["m"], 16);
+    let opponents = json["opponents"].as_array().unwrap();
+    assert_eq!(opponents.len(), 2);
+    for o in opponents {
+        let rows = o["choices"].as_array().unwrap();
+        assert_eq!(rows.len(), 9);
+        let defaults: Vec<_> = rows.iter().filter(|r| r["vs_default"].is_null()).collect();
+        assert_eq!(defaults.len(), 1, "only normal / middle has no comparison");
+        assert_eq!(
+            (
+                defaults[0]["formation"].as_str(),
+                defaults[0]["defender"].as_str()
+            ),
+            (Some("normal"), Some("middle"))
+        );
+        for r in rows {
+            assert_eq!(r["per_seed"].as_array().unwrap().len(), 2, "{r}");
+        }
+    }
+    let md = std::fs::read_to_string(dir.path().join("one/choices.md")).unwrap();
+    assert!(md.contains("## against `wing`"), "{md}");
+}
