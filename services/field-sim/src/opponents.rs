@@ -15,12 +15,18 @@
 //!   its goal that joins in close to its goal, a goalie that clears slow balls out of its
 //!   goal area, and a back-off for robots that are stuck. It beats `basic` clearly
 //!   (`soccer experiment` measures it; the test is in `services/trainer/tests`).
+//! * `mirror`: our own team (the strategy library's assignment and behaviours) with the
+//!   fixed built-in choice, normal formation and middle defender, playing the other way on
+//!   the mirrored ground truth, described at [`mirror`].
 //! * `wing`: a team with one idea, attacking down our left wing (+y), described at
 //!   [`wing`]: `basic`'s goalie and chaser, except that the chaser steers the ball to a point
 //!   ahead of it on the wing until it reaches our third, and a winger waits further down
 //!   that wing. Against it, where our defender stands should matter.
 
+mod mirror;
 mod wing;
+
+pub use mirror::mirrored;
 
 use core::f32::consts::{FRAC_PI_2, PI};
 
@@ -135,6 +141,8 @@ pub struct Opponents {
     chaser: Option<usize>,
     go_to: GoToParams,
     rule: RuleBasedState,
+    /// `mirror`'s strategy.
+    mirror: Option<Box<mirror::MirrorTeam>>,
 }
 
 fn pose(r: &TruthRobot) -> [f32; 3] {
@@ -151,6 +159,12 @@ impl Opponents {
             chaser: None,
             go_to: GoToParams::default(),
             rule: RuleBasedState::new(RuleBasedParams::default()),
+            mirror: (kind == OpponentKind::Mirror).then(|| {
+                Box::new(mirror::MirrorTeam::new(
+                    geometry,
+                    team_size.clamp(1, MAX_TEAM_SIZE),
+                ))
+            }),
         }
     }
 
@@ -180,6 +194,7 @@ impl Opponents {
             OpponentKind::Basic => self.basic(truth, &mut refs),
             OpponentKind::RuleBased => self.rule_based(truth, &mut refs),
             OpponentKind::Wing => self.wing(truth, &mut refs),
+            OpponentKind::Mirror => self.mirror(truth, &mut refs),
         }
         refs
     }

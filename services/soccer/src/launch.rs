@@ -410,7 +410,10 @@ mod tests {
         assert_eq!(parse_opponent("rule-based"), Ok(OpponentKind::RuleBased));
         assert_eq!(
             parse_opponent("lingo"),
-            Err("--opponent \"lingo\": expected still, basic, rule-based or wing".to_string())
+            Err(
+                "--opponent \"lingo\": expected still, basic, rule-based, wing or mirror"
+                    .to_string()
+            )
         );
     }
 }

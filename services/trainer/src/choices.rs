@@ -172,14 +172,16 @@ fn run_jobs(
                 finished.fetch_add(1, Ordering::Relaxed);
             });
         }
+        // A redraw on a terminal; otherwise a line at every 5 % of the games.
+        let mut reported = 0;
         while finished.load(Ordering::Relaxed) < jobs.len() {
             std::thread::sleep(std::time::Duration::from_millis(200));
-            if bar.due() {
-                let n = finished.load(Ordering::Relaxed);
-                bar.update(
-                    done_ns.load(Ordering::Relaxed),
-                    &format!("{n}/{} games", jobs.len()),
-                );
+            let n = finished.load(Ordering::Relaxed);
+            let step = n * 20 / jobs.len().max(1);
+            if bar.due() || step > reported {
+                reported = step;
+                let status = format!("{n}/{} games", jobs.len());
+                bar.round_done(done_ns.load(Ordering::Relaxed), &status);
             }
         }
     });

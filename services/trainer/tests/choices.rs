@@ -56,3 +56,29 @@ fn the_same_seeds_give_the_same_bytes_with_any_number_of_workers() {
     let md = std::fs::read_to_string(dir.path().join("one/choices.md")).unwrap();
     assert!(md.contains("## against `wing`"), "{md}");
 }
+
+/// `mirror` is our own team playing the other way: the fixed default against it is an even
+/// game (it sees the truth exactly and at once, so it may be a little stronger), where a
+/// mirror that got its wheels or its side wrong loses every game.
+#[test]
+fn the_mirror_team_plays_our_default_evenly() {
+    use trainer::headless::{play_round, round_seed, OurTeam, RoundConfig};
+    let (mut us, mut them) = (0, 0);
+    for seed in 0..8 {
+        let cfg = RoundConfig::new(
+            OpponentKind::Mirror,
+            2.0,
+            round_seed(EVALUATION_SEED_BASE + seed, 0),
+        );
+        let mut policy = trainer::train::fixed_policy();
+        let r = play_round(&cfg, OurTeam::Strategy(&mut policy), &mut |_| {}).unwrap();
+        us += r.goals_for;
+        them += r.goals_against;
+    }
+    println!("default against mirror, 8 x 2 min: {us} : {them}");
+    assert!(us + them >= 4, "{us} : {them}: hardly a game");
+    assert!(
+        4 * us >= them && 4 * them >= us,
+        "{us} : {them}: not an even game"
+    );
+}

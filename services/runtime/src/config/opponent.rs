@@ -18,6 +18,8 @@ pub enum OpponentKind {
     RuleBased,
     /// Attacks down one wing (our left) with a chaser and a winger.
     Wing,
+    /// Our own strategy with the fixed normal formation and middle defender.
+    Mirror,
 }
 
 impl OpponentKind {
@@ -27,7 +29,8 @@ impl OpponentKind {
         OpponentKind::Still
         | OpponentKind::Basic
         | OpponentKind::RuleBased
-        | OpponentKind::Wing => 4,
+        | OpponentKind::Wing
+        | OpponentKind::Mirror => 5,
     };
 
     /// Every kind, in declaration order.
@@ -36,6 +39,7 @@ impl OpponentKind {
         OpponentKind::Basic,
         OpponentKind::RuleBased,
         OpponentKind::Wing,
+        OpponentKind::Mirror,
     ];
 
     /// The spelling in the config, on the command line and in reports.
@@ -45,6 +49,7 @@ impl OpponentKind {
             OpponentKind::Basic => "basic",
             OpponentKind::RuleBased => "rule-based",
             OpponentKind::Wing => "wing",
+            OpponentKind::Mirror => "mirror",
         }
     }
 }
