@@ -15,6 +15,18 @@
 //!   its goal that joins in close to its goal, a goalie that clears slow balls out of its
 //!   goal area, and a back-off for robots that are stuck. It beats `basic` clearly
 //!   (`soccer experiment` measures it; the test is in `services/trainer/tests`).
+//! * `mirror`: our own team (the strategy library's assignment and behaviours) with the
+//!   fixed built-in choice, normal formation and middle defender, playing the other way on
+//!   the mirrored ground truth, described at [`mirror`].
+//! * `wing`: a team with one idea, attacking down our left wing (+y), described at
+//!   [`wing`]: `basic`'s goalie and chaser, except that the chaser steers the ball to a point
+//!   ahead of it on the wing until it reaches our third, and a winger waits further down
+//!   that wing. Against it, where our defender stands should matter.
+
+mod mirror;
+mod wing;
+
+pub use mirror::mirrored;
 
 use core::f32::consts::{FRAC_PI_2, PI};
 
@@ -131,6 +143,8 @@ pub struct Opponents {
     rule: RuleBasedState,
     /// `kickoff_pose` of each robot of the team not kicking off: where `basic` holds.
     homes: [[f32; 3]; MAX_TEAM_SIZE],
+    /// `mirror`'s strategy.
+    mirror: Option<Box<mirror::MirrorTeam>>,
 }
 
 fn pose(r: &TruthRobot) -> [f32; 3] {
@@ -148,6 +162,12 @@ impl Opponents {
             go_to: GoToParams::default(),
             rule: RuleBasedState::new(RuleBasedParams::default()),
             homes: core::array::from_fn(|i| kickoff_pose(&geometry, Team::Them, i, false)),
+            mirror: (kind == OpponentKind::Mirror).then(|| {
+                Box::new(mirror::MirrorTeam::new(
+                    geometry,
+                    team_size.clamp(1, MAX_TEAM_SIZE),
+                ))
+            }),
         }
     }
 
@@ -176,6 +196,8 @@ impl Opponents {
             OpponentKind::Still => {}
             OpponentKind::Basic => self.basic(truth, &mut refs),
             OpponentKind::RuleBased => self.rule_based(truth, &mut refs),
+            OpponentKind::Wing => self.wing(truth, &mut refs),
+            OpponentKind::Mirror => self.mirror(truth, &mut refs),
         }
         refs
     }
@@ -187,23 +209,7 @@ impl Opponents {
         if n >= 2 {
             refs[0] = self.goalie(&truth.theirs[0], truth);
         }
-        // The chaser: nearest field robot to the ball, with 40 mm of hysteresis.
-        let mut dists = [0.0f32; MAX_TEAM_SIZE];
-        for (d, r) in dists.iter_mut().zip(truth.theirs.iter()).take(n) {
-            *d = ((r.x_mm - ball[0]).powi(2) + (r.y_mm - ball[1]).powi(2)).sqrt();
-        }
-        let dist = |i: usize| dists[i];
-        let mut best = first_field;
-        for i in first_field..n {
-            if dist(i) < dist(best) {
-                best = i;
-            }
-        }
-        let chaser = match self.chaser {
-            Some(c) if c >= first_field && c < n && dist(c) <= dist(best) + 40.0 => c,
-            _ => best,
-        };
-        self.chaser = Some(chaser);
+        let chaser = self.pick_chaser(truth, first_field);
         for (i, (out, r)) in refs
             .iter_mut()
             .zip(truth.theirs.iter())
@@ -218,6 +224,29 @@ impl Opponents {
                 go_to_point(pose(r), [home[0], home[1]], Some(home[2]), &self.go_to)
             };
         }
+    }
+
+    /// The chaser: the field robot (index `first_field` on) nearest to the ball, with 40 mm
+    /// of hysteresis; remembered in `self.chaser`.
+    fn pick_chaser(&mut self, truth: &GroundTruth, first_field: usize) -> usize {
+        let n = self.team_size;
+        let ball = [truth.ball.x_mm, truth.ball.y_mm];
+        let dist = |i: usize| {
+            let r = &truth.theirs[i];
+            ((r.x_mm - ball[0]).powi(2) + (r.y_mm - ball[1]).powi(2)).sqrt()
+        };
+        let mut best = first_field;
+        for i in first_field..n {
+            if dist(i) < dist(best) {
+                best = i;
+            }
+        }
+        let chaser = match self.chaser {
+            Some(c) if c >= first_field && c < n && dist(c) <= dist(best) + 40.0 => c,
+            _ => best,
+        };
+        self.chaser = Some(chaser);
+        chaser
     }
 
     fn goalie(&self, r: &TruthRobot, truth: &GroundTruth) -> [f32; 2] {
@@ -235,8 +264,11 @@ impl Opponents {
 
     /// Gets behind the ball on its line to our goal, then drives through it.
     fn chase(&self, r: &TruthRobot, ball: [f32; 2]) -> [f32; 2] {
-        let g = &self.geometry;
-        let goal = g.our_goal_mm();
+        self.chase_to(r, ball, self.geometry.our_goal_mm())
+    }
+
+    /// Gets behind the ball on its line to `goal`, then drives it there.
+    fn chase_to(&self, r: &TruthRobot, ball: [f32; 2], goal: [f32; 2]) -> [f32; 2] {
         let (mut ux, mut uy) = (goal[0] - ball[0], goal[1] - ball[1]);
         let len = (ux * ux + uy * uy).sqrt();
         if len > 1.0 {

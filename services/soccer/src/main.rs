@@ -26,7 +26,7 @@ enum Command {
         /// Stop after this many seconds (default: run until Ctrl-C).
         #[arg(long)]
         duration: Option<f64>,
-        /// The opposing team: still | basic | rule-based (overrides match.opponent).
+        /// The opposing team: still | basic | rule-based | wing | mirror (overrides match.opponent).
         #[arg(long)]
         opponent: Option<String>,
         /// The report folder (default: out/run-<unix time>).
@@ -139,6 +139,16 @@ enum Command {
     #[command(disable_help_flag = true)]
     Train {
         /// Passed through to `soccer-trainer train`.
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<OsString>,
+    },
+    /// Whether the choice of formation matters: each of the 9 fixed choices against each
+    /// opponent on held-out seeds, compared with normal / middle: DIR/choices.md and .json.
+    ///
+    /// Run by the trainer's own binary (`soccer-trainer`), which parses the arguments.
+    #[command(disable_help_flag = true)]
+    Choices {
+        /// Passed through to `soccer-trainer choices`.
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
         args: Vec<OsString>,
     },
@@ -275,6 +285,7 @@ fn main() {
         // every argument reaches it untouched.
         Command::Train { args } => soccer::external::run_trainer("train", &args),
         Command::Experiment { args } => soccer::external::run_trainer("experiment", &args),
+        Command::Choices { args } => soccer::external::run_trainer("choices", &args),
     };
     if runtime::logger::dropped() > 0 {
         log::warn!(
