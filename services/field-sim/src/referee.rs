@@ -474,9 +474,7 @@ impl Referee {
         if dx * dx + dy * dy > limit * limit {
             self.anchor = ball;
             self.anchor_clock_ns = self.match_clock_ns;
-        } else if self.match_clock_ns - self.anchor_clock_ns
-            >= self.ns.free_ball_window
-        {
+        } else if self.match_clock_ns - self.anchor_clock_ns >= self.ns.free_ball_window {
             let spot = nearest_free_ball_spot(&self.geometry, ball);
             self.free_balls += 1;
             out.free_ball = true;

@@ -35,7 +35,7 @@
 
 use std::path::Path;
 
-use field_sim::opponents::{OpponentKind, Opponents};
+use field_sim::opponents::{mirrored, OpponentKind, Opponents};
 use field_sim::physics::Team;
 use field_sim::rng::Rng as SimRng;
 use field_sim::world::{World, WorldConfig, WorldError};
@@ -263,29 +263,6 @@ pub fn detections(
         d.theirs[i] = detected(&t.theirs[i], i as u8, v, rng);
     }
     d
-}
-
-/// The ground truth as the other team sees it: x → −x, headings mirrored, left and right
-/// wheels swapped, teams swapped.
-pub fn mirrored(t: &GroundTruth) -> GroundTruth {
-    let m = |r: &TruthRobot| TruthRobot {
-        x_mm: -r.x_mm,
-        y_mm: r.y_mm,
-        heading_rad: wrap_angle_f32(core::f32::consts::PI - r.heading_rad),
-        left_mm_s: r.right_mm_s,
-        right_mm_s: r.left_mm_s,
-        left_ref_mm_s: r.right_ref_mm_s,
-        right_ref_mm_s: r.left_ref_mm_s,
-        command_frame_no: r.command_frame_no,
-    };
-    let mut out = *t;
-    out.ball.x_mm = -t.ball.x_mm;
-    out.ball.vx_mm_s = -t.ball.vx_mm_s;
-    for i in 0..MAX_TEAM_SIZE {
-        out.ours[i] = m(&t.theirs[i]);
-        out.theirs[i] = m(&t.ours[i]);
-    }
-    out
 }
 
 /// Frames captured and not yet delivered, oldest first.

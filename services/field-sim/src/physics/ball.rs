@@ -197,7 +197,9 @@ impl Physics {
         let mut out = 0u16;
         for (k, r) in self.robots.iter().enumerate() {
             let d = b - V2::new(r.x_mm, r.y_mm);
-            out |= (!(d.norm2() >= reach * reach) as u16) << k;
+            // NaN counts as within reach: the exact test decides.
+            let far = d.norm2() >= reach * reach;
+            out |= (!far as u16) << k;
         }
         out & candidates
     }

@@ -98,7 +98,7 @@ impl Physics {
     /// both axes, as bits: [`Self::near_mask`] of each row, computed without branches.
     fn near_rows(&self) -> [u16; ROBOT_COUNT] {
         let mut rows = [0u16; ROBOT_COUNT];
-        for i in 0..ROBOT_COUNT {
+        for (i, row) in rows.iter_mut().enumerate() {
             let (xi, yi) = (self.robots[i].x_mm, self.robots[i].y_mm);
             let mut out = 0u16;
             for j in i + 1..ROBOT_COUNT {
@@ -107,7 +107,7 @@ impl Physics {
                     & ((r.y_mm - yi).abs() < 2.0 * HALF_DIAG);
                 out |= (near as u16) << j;
             }
-            rows[i] = out & self.active;
+            *row = out & self.active;
         }
         rows
     }
