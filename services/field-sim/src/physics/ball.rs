@@ -1,7 +1,9 @@
 //! The ball: rolling resistance, bounces off walls, posts and robots, and a ball squeezed
 //! between two bodies.
 
-use super::{box_disc_contact, BallState, Physics, BALL_R, EPS, MAX_CONTACTS, ROBOT_COUNT, V2};
+use super::{
+    box_disc_contact, BallState, Physics, BALL_R, EPS, HALF_DIAG, MAX_CONTACTS, ROBOT_COUNT, V2,
+};
 
 #[derive(Debug, Clone, Copy, Default)]
 struct Contact {
@@ -13,7 +15,9 @@ struct Contact {
     robot: bool,
 }
 
-/// Contacts of the ball within one sub-step, in a fixed array.
+/// Contacts of the ball within one sub-step, in a fixed array kept in [`Physics`] (cleared,
+/// not rebuilt, at each use).
+#[derive(Debug, Clone)]
 pub(super) struct Contacts {
     list: [Contact; MAX_CONTACTS],
     len: usize,
@@ -25,6 +29,9 @@ impl Contacts {
             list: [Contact::default(); MAX_CONTACTS],
             len: 0,
         }
+    }
+    pub(super) fn clear(&mut self) {
+        self.len = 0;
     }
     fn push(&mut self, n: V2, v: V2, robot: bool) {
         if self.len < MAX_CONTACTS {
@@ -40,16 +47,21 @@ impl Contacts {
 impl Physics {
     pub(super) fn step_ball(&mut self, h: f64) {
         self.roll_ball(h);
-        let mut contacts = Contacts::new();
-        self.ball_walls(&mut contacts, self.params.ball_wall_restitution as f64);
-        for k in 0..ROBOT_COUNT {
-            if self.active & (1 << k) != 0 {
-                self.ball_robot(k, &mut contacts);
+        self.contacts.clear();
+        self.ball_walls(self.params.ball_wall_restitution as f64);
+        // Robots within reach of the ball, in slot order; a bounce moves the ball, and the
+        // rest are looked at again from where it is then.
+        let mut near = self.ball_reach_mask(self.active);
+        while near != 0 {
+            let k = near.trailing_zeros() as usize;
+            near &= near - 1;
+            if self.ball_robot(k) {
+                near = self.ball_reach_mask(self.active & !((2u16 << k) - 1));
             }
         }
         // A robot may have pushed the ball into a wall: put it back without a bounce.
-        self.ball_walls(&mut contacts, 0.0);
-        let list = contacts.as_slice();
+        self.ball_walls(0.0);
+        let list = self.contacts.as_slice();
         let mut squeezed = false;
         for (i, a) in list.iter().enumerate() {
             for b in &list[i + 1..] {
@@ -77,7 +89,7 @@ impl Physics {
             self.ball.vx_mm_s = v.x;
             self.ball.vy_mm_s = v.y;
         }
-        if contacts.len > 0 {
+        if self.contacts.len > 0 {
             for k in 0..ROBOT_COUNT {
                 if self.active & (1 << k) != 0 {
                     self.robot_off_ball(k, Some(h));
@@ -126,7 +138,7 @@ impl Physics {
     }
 
     /// Ball against the boundary with restitution `e`; records the contacts.
-    pub(super) fn ball_walls(&mut self, contacts: &mut Contacts, e: f64) {
+    pub(super) fn ball_walls(&mut self, e: f64) {
         let mut p = V2::new(self.ball.x_mm, self.ball.y_mm);
         if !self.near_boundary(p, BALL_R) {
             return;
@@ -150,7 +162,7 @@ impl Physics {
             if vn < 0.0 {
                 v -= w.n * ((1.0 + e) * vn);
             }
-            contacts.push(w.n, V2::ZERO, false);
+            self.contacts.push(w.n, V2::ZERO, false);
         }
         for (vertex, reflex) in self.vertices.iter().zip(self.reflex.iter()) {
             if !reflex {
@@ -167,7 +179,7 @@ impl Physics {
             if vn < 0.0 {
                 v -= n * ((1.0 + e) * vn);
             }
-            contacts.push(n, V2::ZERO, false);
+            self.contacts.push(n, V2::ZERO, false);
         }
         self.ball = BallState {
             x_mm: p.x,
@@ -177,15 +189,31 @@ impl Physics {
         };
     }
 
+    /// The robots of `candidates` that pass [`box_disc_contact`]'s first test against the
+    /// ball (within the circumradius plus the ball's radius), for every slot at once.
+    fn ball_reach_mask(&self, candidates: u16) -> u16 {
+        let b = V2::new(self.ball.x_mm, self.ball.y_mm);
+        let reach = HALF_DIAG + BALL_R;
+        let mut out = 0u16;
+        for (k, r) in self.robots.iter().enumerate() {
+            let d = b - V2::new(r.x_mm, r.y_mm);
+            // NaN counts as within reach: the exact test decides.
+            let far = d.norm2() >= reach * reach;
+            out |= (!far as u16) << k;
+        }
+        out & candidates
+    }
+
     /// Ball against robot `k`: pushes the ball out and applies the restitution to the
-    /// approaching velocity relative to the robot's contact point.
-    fn ball_robot(&mut self, k: usize, contacts: &mut Contacts) {
+    /// approaching velocity relative to the robot's contact point. Returns whether they
+    /// touched (and the ball was moved).
+    fn ball_robot(&mut self, k: usize) -> bool {
         let r = self.robots[k];
         let c = V2::new(r.x_mm, r.y_mm);
         let (ax, ay) = self.axes[k];
         let b = V2::new(self.ball.x_mm, self.ball.y_mm);
         let Some((n, depth, cp)) = box_disc_contact(c, ax, ay, b, BALL_R) else {
-            return;
+            return false;
         };
         let arm = cp - c;
         let v_cp = V2::new(r.vx_mm_s, r.vy_mm_s) + V2::new(-arm.y, arm.x) * r.omega_rad_s;
@@ -201,7 +229,8 @@ impl Physics {
             vx_mm_s: v.x,
             vy_mm_s: v.y,
         };
-        contacts.push(n, v_cp, true);
+        self.contacts.push(n, v_cp, true);
+        true
     }
 
     /// Moves robot `k` off the ball if they overlap (the ball is held by something else).
