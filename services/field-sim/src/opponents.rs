@@ -22,8 +22,13 @@
 //!   [`wing`]: `basic`'s goalie and chaser, except that the chaser steers the ball to a point
 //!   ahead of it on the wing until it reaches our third, and a winger waits further down
 //!   that wing. Against it, where our defender stands should matter.
+//! * `wall`: a team that parks in front of its goal and never attacks, described at
+//!   [`wall`]: `basic`'s goalie, a wall of the other field robots in front of the goal
+//!   area, and a chaser that clears the ball into our half. Against it, how many robots
+//!   we bring forward should matter.
 
 mod mirror;
+mod wall;
 mod wing;
 
 pub use mirror::mirrored;
@@ -198,6 +203,7 @@ impl Opponents {
             OpponentKind::RuleBased => self.rule_based(truth, &mut refs),
             OpponentKind::Wing => self.wing(truth, &mut refs),
             OpponentKind::Mirror => self.mirror(truth, &mut refs),
+            OpponentKind::Wall => self.wall(truth, &mut refs),
         }
         refs
     }

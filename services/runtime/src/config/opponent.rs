@@ -20,6 +20,8 @@ pub enum OpponentKind {
     Wing,
     /// Our own strategy with the fixed normal formation and middle defender.
     Mirror,
+    /// Parks in front of its goal: a wall of robots, a chaser that clears, no attack.
+    Wall,
 }
 
 impl OpponentKind {
@@ -30,7 +32,8 @@ impl OpponentKind {
         | OpponentKind::Basic
         | OpponentKind::RuleBased
         | OpponentKind::Wing
-        | OpponentKind::Mirror => 5,
+        | OpponentKind::Mirror
+        | OpponentKind::Wall => 6,
     };
 
     /// Every kind, in declaration order.
@@ -40,6 +43,7 @@ impl OpponentKind {
         OpponentKind::RuleBased,
         OpponentKind::Wing,
         OpponentKind::Mirror,
+        OpponentKind::Wall,
     ];
 
     /// The spelling in the config, on the command line and in reports.
@@ -50,6 +54,7 @@ impl OpponentKind {
             OpponentKind::RuleBased => "rule-based",
             OpponentKind::Wing => "wing",
             OpponentKind::Mirror => "mirror",
+            OpponentKind::Wall => "wall",
         }
     }
 }
