@@ -114,7 +114,7 @@ fn a_training_run_through_soccer_writes_what_the_trainer_writes() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(
-        stdout.starts_with("trained qlambda vs still: 1 rounds"),
+        stdout.starts_with("trained qlambda (table, min over observed) vs still: 1 rounds"),
         "{stdout}"
     );
     for f in [
