@@ -10,10 +10,13 @@
 //!   one seed meet the same kickoffs and referee draws: the comparisons are paired.
 //! * **Sample**: a seed's goal difference per round (goals for − against, averaged over its
 //!   rounds). The 95 % interval of a choice is Student's t over the seeds.
-//! * **Family**: every choice against normal / middle, for every opponent (8 × opponents
-//!   comparisons), declared before the runs in `choices.json`. Each is a paired t-test over
+//! * **Family**: every choice played against normal / middle, for every opponent (8 ×
+//!   opponents comparisons, or `--choices` × opponents), declared in `choices.json`. Each is a paired t-test over
 //!   the seeds; p-values are Holm-adjusted over the whole family, and each difference gets
 //!   a Bonferroni interval at confidence 1 − 0.05 / m.
+//! * **Confirming**: a first run over all 9 is exploratory. To confirm what it suggested,
+//!   play only those choices (`--choices`) on seeds no earlier run used (`--first-seed`):
+//!   the family is then only what was declared, and the seeds are fresh.
 //! * The output holds no wall-clock figure, so the same arguments give the same bytes,
 //!   whatever the number of workers.
 
@@ -42,8 +45,12 @@ pub const ALPHA: f64 = 0.05;
 pub struct ChoicesArgs {
     /// The opponents.
     pub opponents: Vec<OpponentKind>,
-    /// Evaluation seeds (from [`EVALUATION_SEED_BASE`] on).
+    /// Evaluation seeds (from `first_seed` on).
     pub seeds: u32,
+    /// The first evaluation seed, at least [`EVALUATION_SEED_BASE`].
+    pub first_seed: u64,
+    /// The choices compared with normal / middle; empty: the other 8.
+    pub choices: Vec<Choice>,
     /// Rounds per seed and choice.
     pub rounds: u32,
     /// Match clock per round.
@@ -85,6 +92,46 @@ fn defender_name(d: DefenderPosition) -> &'static str {
     }
 }
 
+/// The 9 choices as `--choices` spells them, in [`all_choices`]'s order.
+const CHOICE_ARG_NAMES: [&str; 9] = [
+    "attack/left",
+    "attack/middle",
+    "attack/right",
+    "normal/left",
+    "normal/middle",
+    "normal/right",
+    "defense/left",
+    "defense/middle",
+    "defense/right",
+];
+
+/// `normal/middle`, as `--choices` spells it.
+pub fn choice_arg_name(c: Choice) -> &'static str {
+    let i = all_choices().iter().position(|&x| x == c).unwrap_or(4);
+    CHOICE_ARG_NAMES[i]
+}
+
+/// `--choices`: one of the 9 by [`choice_arg_name`].
+pub fn choice_arg() -> impl clap::builder::TypedValueParser<Value = Choice> {
+    use clap::builder::{PossibleValuesParser, TypedValueParser as _};
+    PossibleValuesParser::new(CHOICE_ARG_NAMES).map(|name: String| {
+        let i = CHOICE_ARG_NAMES
+            .iter()
+            .position(|&n| n == name)
+            .unwrap_or(4);
+        all_choices()[i]
+    })
+}
+
+/// The choices `args` plays: normal / middle and those asked for (all 9 when none), in
+/// table order.
+fn played(args: &ChoicesArgs) -> Vec<Choice> {
+    all_choices()
+        .into_iter()
+        .filter(|&c| c == Choice::DEFAULT || args.choices.is_empty() || args.choices.contains(&c))
+        .collect()
+}
+
 /// `normal / middle`.
 pub fn choice_name(c: Choice) -> String {
     format!(
@@ -118,10 +165,20 @@ pub fn choices_command(args: ChoicesArgs) -> i32 {
 fn run(args: &ChoicesArgs) -> anyhow::Result<()> {
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
+    anyhow::ensure!(
+        args.first_seed >= EVALUATION_SEED_BASE,
+        "--first-seed {}: evaluation seeds start at {EVALUATION_SEED_BASE} (the seeds below are \
+         training's, the experiments' and the tuning's)",
+        args.first_seed
+    );
     let seeds: Vec<u64> = (0..args.seeds as u64)
-        .map(|k| EVALUATION_SEED_BASE + k)
+        .map(|k| args.first_seed + k)
         .collect();
-    let choices = all_choices();
+    let choices = played(args);
+    anyhow::ensure!(
+        choices.len() >= 2,
+        "--choices: name at least one choice other than normal/middle"
+    );
     let mut jobs = Vec::new();
     for o in 0..args.opponents.len() {
         for c in 0..choices.len() {
@@ -152,7 +209,7 @@ fn run(args: &ChoicesArgs) -> anyhow::Result<()> {
 fn run_jobs(
     args: &ChoicesArgs,
     jobs: &[Job],
-    choices: &[Choice; 9],
+    choices: &[Choice],
     bar: &mut ProgressBar,
 ) -> anyhow::Result<Vec<Goals>> {
     let next = AtomicUsize::new(0);
@@ -234,7 +291,7 @@ struct Cell {
 struct Report {
     /// [opponent][choice]
     cells: Vec<Vec<Cell>>,
-    choices: [Choice; 9],
+    choices: Vec<Choice>,
     family: usize,
 }
 
@@ -242,7 +299,7 @@ impl Report {
     fn new(
         args: &ChoicesArgs,
         seeds: &[u64],
-        choices: &[Choice; 9],
+        choices: &[Choice],
         jobs: &[Job],
         goals: &[Goals],
     ) -> Report {
@@ -250,7 +307,7 @@ impl Report {
         let default = choices
             .iter()
             .position(|&c| c == Choice::DEFAULT)
-            .expect("normal / middle is one of the 9");
+            .expect("normal / middle is always played");
         let family = args.opponents.len() * (choices.len() - 1);
         let bonferroni = ALPHA / family.max(1) as f64;
         let mut cells: Vec<Vec<Cell>> = (0..args.opponents.len())
@@ -294,7 +351,7 @@ impl Report {
         }
         Report {
             cells,
-            choices: *choices,
+            choices: choices.to_vec(),
             family,
         }
     }
@@ -317,7 +374,7 @@ impl Report {
             .map(|(o, kind)| {
                 let rows: Vec<serde_json::Value> = self.cells[o]
                     .iter()
-                    .zip(self.choices)
+                    .zip(&self.choices)
                     .map(|(cell, choice)| {
                         let (mean, half) = mean_ci95(&cell.diff);
                         json!({
@@ -348,17 +405,16 @@ impl Report {
             })
             .collect();
         json!({
-            "command": format!(
-                "soccer choices --opponents {} --seeds {} --rounds {} --round-minutes {}",
-                args.opponents.iter().map(|o| o.name()).collect::<Vec<_>>().join(","),
-                args.seeds, args.rounds, args.round_minutes
-            ),
+            "command": command_line(args),
             "evaluation_seeds": seeds,
             "rounds_per_seed": args.rounds,
             "round_minutes": args.round_minutes,
             "sample": "a seed's goal difference per round (goals for - against)",
             "family": {
-                "comparisons": "each of the 8 other choices against normal / middle, per opponent: paired t-tests over the seeds",
+                "comparisons": format!(
+                    "each of the {} other choices against normal / middle, per opponent: paired t-tests over the seeds",
+                    self.choices.len() - 1
+                ),
                 "m": self.family,
                 "alpha": ALPHA,
                 "p_adjustment": "holm",
@@ -371,22 +427,23 @@ impl Report {
     fn markdown(&self, args: &ChoicesArgs) -> String {
         let mut md = format!(
             "# Does the choice matter? {} seeds × {} round(s) of {} min per choice\n\n\
+             `{}`\n\n\
              Goal difference per round (goals for − against), mean over the held-out seeds \
              with its 95 % interval; against normal / middle: Holm-adjusted p over the family \
              of {} comparisons, and the Bonferroni interval (confidence 1 − {ALPHA} / {}).\n",
-            args.seeds, args.rounds, args.round_minutes, self.family, self.family
+            args.seeds,
+            args.rounds,
+            args.round_minutes,
+            command_line(args),
+            self.family,
+            self.family
         );
         for (o, kind) in args.opponents.iter().enumerate() {
-            md += &format!("\n## against `{}`\n\n| formation \\ defender | left | middle | right |\n|---|---:|---:|---:|\n", kind.name());
-            for f in 0..3 {
-                let name = formation_name(self.choices[3 * f].formation);
-                let cells: Vec<String> = (0..3)
-                    .map(|d| {
-                        let (m, h) = mean_ci95(&self.cells[o][3 * f + d].diff);
-                        format!("{m:+.2} ± {h:.2}")
-                    })
-                    .collect();
-                md += &format!("| {name} | {} |\n", cells.join(" | "));
+            md += &format!("\n## against `{}`\n\n", kind.name());
+            if self.choices.len() == 9 {
+                md += &self.grid(o);
+            } else {
+                md += &self.list(o);
             }
             let best = self.best(o);
             let b = &self.cells[o][best];
@@ -403,5 +460,83 @@ impl Report {
             }
         }
         md
+    }
+
+    /// The 9 choices of opponent `o` as a formation × defender table.
+    fn grid(&self, o: usize) -> String {
+        let mut md = String::from(
+            "| formation \\ defender | left | middle | right |\n|---|---:|---:|---:|\n",
+        );
+        for f in 0..3 {
+            let name = formation_name(self.choices[3 * f].formation);
+            let cells: Vec<String> = (0..3)
+                .map(|d| {
+                    let (m, h) = mean_ci95(&self.cells[o][3 * f + d].diff);
+                    format!("{m:+.2} ± {h:.2}")
+                })
+                .collect();
+            md += &format!("| {name} | {} |\n", cells.join(" | "));
+        }
+        md
+    }
+
+    /// The choices of opponent `o`, a line each, with their comparison.
+    fn list(&self, o: usize) -> String {
+        let mut md = String::from(
+            "| choice | goal difference per round | − normal / middle | Bonferroni interval | Holm p |\n\
+             |---|---:|---:|---|---:|\n",
+        );
+        for (cell, &choice) in self.cells[o].iter().zip(&self.choices) {
+            let (m, h) = mean_ci95(&cell.diff);
+            let vs = match cell.vs_default {
+                Some(p) => format!(
+                    "{:+.2} | [{:+.2}, {:+.2}] | {:.4}",
+                    p.mean, p.low, p.high, cell.p_holm
+                ),
+                None => "– | – | –".to_string(),
+            };
+            md += &format!("| {} | {m:+.2} ± {h:.2} | {vs} |\n", choice_name(choice));
+        }
+        md
+    }
+}
+
+/// The command that reproduces `args`'s output.
+fn command_line(args: &ChoicesArgs) -> String {
+    let mut line = format!(
+        "soccer choices --opponents {} --seeds {} --rounds {} --round-minutes {}",
+        args.opponents
+            .iter()
+            .map(|o| o.name())
+            .collect::<Vec<_>>()
+            .join(","),
+        args.seeds,
+        args.rounds,
+        args.round_minutes
+    );
+    if args.first_seed != EVALUATION_SEED_BASE {
+        line += &format!(" --first-seed {}", args.first_seed);
+    }
+    if !args.choices.is_empty() {
+        let names: Vec<&str> = args.choices.iter().map(|&c| choice_arg_name(c)).collect();
+        line += &format!(" --choices {}", names.join(","));
+    }
+    line
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn each_choice_is_spelt_by_its_formation_and_defender() {
+        for c in all_choices() {
+            let want = format!(
+                "{}/{}",
+                formation_name(c.formation),
+                defender_name(c.defender)
+            );
+            assert_eq!(choice_arg_name(c), want);
+        }
     }
 }

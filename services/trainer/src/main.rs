@@ -61,9 +61,17 @@ enum Command {
             default_value = "basic,rule-based,wing"
         )]
         opponents: Vec<field_sim::opponents::OpponentKind>,
-        /// Evaluation seeds (held out: from 100001 on).
+        /// Evaluation seeds (held out: from --first-seed on).
         #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(2..))]
         seeds: u32,
+        /// The first evaluation seed (100001 or above: the seeds below are for training and
+        /// tuning). A confirmatory run takes seeds that no earlier run used.
+        #[arg(long, default_value_t = trainer::choices::EVALUATION_SEED_BASE)]
+        first_seed: u64,
+        /// Only these choices (and normal/middle) are played and compared, e.g.
+        /// defense/middle,attack/right; by default all 9.
+        #[arg(long, value_delimiter = ',', value_parser = trainer::choices::choice_arg())]
+        choices: Vec<strategy::learned::Choice>,
         /// Rounds per seed and choice.
         #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
         rounds: u32,
@@ -149,6 +157,8 @@ fn main() {
         Command::Choices {
             opponents,
             seeds,
+            first_seed,
+            choices,
             rounds,
             round_minutes,
             workers,
@@ -156,6 +166,8 @@ fn main() {
         } => trainer::choices::choices_command(trainer::choices::ChoicesArgs {
             opponents,
             seeds,
+            first_seed,
+            choices,
             rounds,
             round_minutes,
             workers: workers as usize,

@@ -2,17 +2,31 @@
 //! the seeds are the held-out ones; the family is every choice against normal / middle.
 
 use field_sim::opponents::OpponentKind;
+use shared_types::{DefenderPosition, Formation};
+use strategy::learned::Choice;
 use trainer::choices::{choices_command, ChoicesArgs, EVALUATION_SEED_BASE};
 
-fn run(workers: usize, out: &std::path::Path) -> (Vec<u8>, serde_json::Value) {
-    let code = choices_command(ChoicesArgs {
+fn args(workers: usize, out: &std::path::Path) -> ChoicesArgs {
+    ChoicesArgs {
         opponents: vec![OpponentKind::Basic, OpponentKind::Wing],
         seeds: 2,
+        first_seed: EVALUATION_SEED_BASE,
+        choices: Vec::new(),
         rounds: 1,
         round_minutes: 0.2,
         workers,
         out: out.to_path_buf(),
-    });
+    }
+}
+
+fn read(out: &std::path::Path) -> (Vec<u8>, serde_json::Value) {
+    let bytes = std::fs::read(out.join("choices.json")).unwrap();
+    let json = serde_json::from_slice(&bytes).unwrap();
+    (bytes, json)
+}
+
+fn run(workers: usize, out: &std::path::Path) -> (Vec<u8>, serde_json::Value) {
+    let code = choices_command(args(workers, out));
     assert_eq!(code, 0);
     let bytes = std::fs::read(out.join("choices.json")).unwrap();
     let json = serde_json::from_slice(&bytes).unwrap();
@@ -55,6 +69,38 @@ fn the_same_seeds_give_the_same_bytes_with_any_number_of_workers() {
     }
     let md = std::fs::read_to_string(dir.path().join("one/choices.md")).unwrap();
     assert!(md.contains("## against `wing`"), "{md}");
+
+    // A confirmatory run: two choices on later seeds. The family is only what was asked
+    // for, and a choice's games are the full run's games of the same seed.
+    let sub = dir.path().join("sub");
+    let mut a = args(2, &sub);
+    a.first_seed = EVALUATION_SEED_BASE + 1;
+    a.choices = vec![Choice {
+        formation: Formation::Defense,
+        defender: DefenderPosition::Right,
+    }];
+    assert_eq!(choices_command(a), 0);
+    let (_, part) = read(&sub);
+    assert_eq!(part["family"]["m"], 2);
+    assert_eq!(part["evaluation_seeds"][0], EVALUATION_SEED_BASE + 1);
+    assert!(part["command"]
+        .as_str()
+        .unwrap()
+        .ends_with("--first-seed 100002 --choices defense/right"));
+    for (o, full) in part["opponents"].as_array().unwrap().iter().zip(opponents) {
+        let rows = o["choices"].as_array().unwrap();
+        assert_eq!(rows.len(), 2, "normal / middle and defense / right");
+        // In table order: normal / middle is row 4 of 9, defense / right row 8.
+        for (row, index) in rows.iter().zip([4, 8]) {
+            let full_row = &full["choices"][index];
+            assert_eq!(row["formation"], full_row["formation"]);
+            assert_eq!(row["per_seed"][0], full_row["per_seed"][1], "seed 100002");
+        }
+    }
+    // Seeds below the evaluation range are refused.
+    let mut low = args(1, &dir.path().join("low"));
+    low.first_seed = 7;
+    assert_ne!(choices_command(low), 0);
 }
 
 /// `mirror` is our own team playing the other way: the fixed default against it is an even
