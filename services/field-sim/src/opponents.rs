@@ -211,11 +211,7 @@ impl Opponents {
     fn basic(&mut self, truth: &GroundTruth, refs: &mut [[f32; 2]; MAX_TEAM_SIZE]) {
         let n = self.team_size;
         let ball = [truth.ball.x_mm, truth.ball.y_mm];
-        let first_field = if n >= 2 { 1 } else { 0 };
-        if n >= 2 {
-            refs[0] = self.goalie(&truth.theirs[0], truth);
-        }
-        let chaser = self.pick_chaser(truth, first_field);
+        let (first_field, chaser) = self.goalie_and_chaser(truth, refs);
         for (i, (out, r)) in refs
             .iter_mut()
             .zip(truth.theirs.iter())
@@ -230,6 +226,20 @@ impl Opponents {
                 go_to_point(pose(r), [home[0], home[1]], Some(home[2]), &self.go_to)
             };
         }
+    }
+
+    /// `basic`'s goalie on robot 0 (with two or more robots) into `refs`, and the chaser
+    /// ([`Self::pick_chaser`]): returns the first field robot's index and the chaser's.
+    fn goalie_and_chaser(
+        &mut self,
+        truth: &GroundTruth,
+        refs: &mut [[f32; 2]; MAX_TEAM_SIZE],
+    ) -> (usize, usize) {
+        let first_field = if self.team_size >= 2 { 1 } else { 0 };
+        if self.team_size >= 2 {
+            refs[0] = self.goalie(&truth.theirs[0], truth);
+        }
+        (first_field, self.pick_chaser(truth, first_field))
     }
 
     /// The chaser: the field robot (index `first_field` on) nearest to the ball, with 40 mm

@@ -58,11 +58,7 @@ impl Opponents {
         let g = self.geometry;
         let n = self.team_size;
         let ball = [truth.ball.x_mm, truth.ball.y_mm];
-        let first_field = if n >= 2 { 1 } else { 0 };
-        if n >= 2 {
-            refs[0] = self.goalie(&truth.theirs[0], truth);
-        }
-        let chaser = self.pick_chaser(truth, first_field);
+        let (first_field, chaser) = self.goalie_and_chaser(truth, refs);
         let r = &truth.theirs[chaser];
         refs[chaser] = if ball[0] > 0.0 {
             self.chase_to(r, ball, clearance_aim(&g, ball))

@@ -29,11 +29,7 @@ impl Opponents {
         let g = self.geometry;
         let n = self.team_size;
         let ball = [truth.ball.x_mm, truth.ball.y_mm];
-        let first_field = if n >= 2 { 1 } else { 0 };
-        if n >= 2 {
-            refs[0] = self.goalie(&truth.theirs[0], truth);
-        }
-        let chaser = self.pick_chaser(truth, first_field);
+        let (first_field, chaser) = self.goalie_and_chaser(truth, refs);
         let wing_y = WING_FRACTION * g.half_width_mm();
         // Our goal line is at −half length; "our third" starts a sixth of the length from
         // the centre.
