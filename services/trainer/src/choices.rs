@@ -451,8 +451,8 @@ impl Report {
             match b.vs_default {
                 Some(p) => {
                     md += &format!(
-                        ", {:+.2} goals per round over normal / middle, Bonferroni interval [{:+.2}, {:+.2}], Holm p = {:.3}{}\n",
-                        p.mean, p.low, p.high, b.p_holm,
+                        ", {:+.2} goals per round over normal / middle, Bonferroni interval [{:+.2}, {:+.2}], Holm p = {}{}\n",
+                        p.mean, p.low, p.high, p_text(b.p_holm),
                         if p.low > 0.0 && b.p_holm < ALPHA { ": it beats the default" } else { ": not distinguishable from the default" }
                     );
                 }
@@ -490,14 +490,26 @@ impl Report {
             let (m, h) = mean_ci95(&cell.diff);
             let vs = match cell.vs_default {
                 Some(p) => format!(
-                    "{:+.2} | [{:+.2}, {:+.2}] | {:.4}",
-                    p.mean, p.low, p.high, cell.p_holm
+                    "{:+.2} | [{:+.2}, {:+.2}] | {}",
+                    p.mean,
+                    p.low,
+                    p.high,
+                    p_text(cell.p_holm)
                 ),
                 None => "– | – | –".to_string(),
             };
             md += &format!("| {} | {m:+.2} ± {h:.2} | {vs} |\n", choice_name(choice));
         }
         md
+    }
+}
+
+/// A p-value for the tables: 3 significant digits, or an upper bound when tiny.
+fn p_text(p: f64) -> String {
+    if p < 1e-4 {
+        "< 0.0001".to_string()
+    } else {
+        format!("{p:.3}")
     }
 }
 
