@@ -504,7 +504,7 @@ impl Report {
     }
 }
 
-/// A p-value for the tables: 3 significant digits, or an upper bound when tiny.
+/// A p-value for the tables: three decimals, or an upper bound when tiny.
 fn p_text(p: f64) -> String {
     if p < 1e-4 {
         "< 0.0001".to_string()
