@@ -1,12 +1,12 @@
 //! Rendering a frame never allocates and never panics, whatever ground truth holds
-//! (counted by the runtime's allocator; one test in this binary so nothing else counts).
+//! (counted on the rendering thread only: the harness's threads allocate when they like).
 
 use field_sim::camera::{Camera, CameraConfig};
 use field_sim::rng::Rng;
 use shared_types::{GroundTruth, TruthRobot, MAX_TEAM_SIZE};
 
 #[global_allocator]
-static ALLOC: runtime::alloc::CountingAlloc = runtime::alloc::CountingAlloc;
+static ALLOC: test_support::ThreadCounting = test_support::ThreadCounting;
 
 /// A scene of arbitrary bit patterns: NaN, infinities, huge and tiny values, any team size.
 fn garbage(rng: &mut Rng) -> GroundTruth {
@@ -55,11 +55,11 @@ fn render_never_allocates_or_panics_on_any_ground_truth() {
     let mut out = vec![0u8; cam.frame_bytes()];
     let mut rng = Rng::new(14);
     // The counter counts.
-    let probe = runtime::alloc::total_allocs();
+    let probe = test_support::this_thread().allocs;
     drop(std::hint::black_box(vec![1u8; 16]));
-    assert!(runtime::alloc::total_allocs() > probe);
+    assert!(test_support::this_thread().allocs > probe);
 
-    let before = runtime::alloc::total_allocs();
+    let before = test_support::this_thread().allocs;
     for k in 0..400 {
         let truth = if k % 2 == 0 {
             garbage(&mut rng)
@@ -73,7 +73,7 @@ fn render_never_allocates_or_panics_on_any_ground_truth() {
     assert!(cam
         .render(&GroundTruth::default(), &mut out[..short])
         .is_err());
-    let allocs = runtime::alloc::total_allocs() - before;
+    let allocs = test_support::this_thread().allocs - before;
     assert_eq!(allocs, 0, "render allocated {allocs} times");
     assert_eq!(cam.frames_rendered(), 400);
 }

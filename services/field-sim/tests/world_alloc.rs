@@ -1,11 +1,13 @@
-//! The world's step never allocates after construction (counted by the runtime's allocator).
+//! The world's step never allocates after construction. Counted on this thread only: the
+//! test harness's own threads allocate at times of their choosing, and with a global count
+//! this test failed 32 of 40 runs beside three busy loops.
 
 use field_sim::opponents::OpponentKind;
 use field_sim::world::{World, WorldConfig};
 use shared_types::MAX_TEAM_SIZE;
 
 #[global_allocator]
-static ALLOC: runtime::alloc::CountingAlloc = runtime::alloc::CountingAlloc;
+static ALLOC: test_support::ThreadCounting = test_support::ThreadCounting;
 
 #[test]
 fn stepping_the_world_does_not_allocate() {
@@ -15,10 +17,10 @@ fn stepping_the_world_does_not_allocate() {
     let mut w = World::new(cfg).unwrap();
     let mut refs = [[0.0f32; 2]; MAX_TEAM_SIZE];
     // The counter counts.
-    let probe = runtime::alloc::total_allocs();
+    let probe = test_support::this_thread().allocs;
     drop(std::hint::black_box(vec![1u8; 16]));
-    assert!(runtime::alloc::total_allocs() > probe);
-    let before = runtime::alloc::total_allocs();
+    assert!(test_support::this_thread().allocs > probe);
+    let before = test_support::this_thread().allocs;
     w.set_team_ready(true);
     let mut phase_changes = 0;
     for k in 0..20_000usize {
@@ -41,7 +43,7 @@ fn stepping_the_world_does_not_allocate() {
     }
     w.halt();
     w.step(0.001, &refs);
-    let after = runtime::alloc::total_allocs();
+    let after = test_support::this_thread().allocs;
     assert!(
         phase_changes >= 3,
         "the run went through kickoffs and stops"
