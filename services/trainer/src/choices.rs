@@ -28,7 +28,7 @@ use anyhow::Context as _;
 use field_sim::opponents::OpponentKind;
 use serde_json::json;
 use shared_types::{DefenderPosition, Formation};
-use strategy::learned::{Choice, FormationPolicy};
+use strategy::learned::{Choice, FormationPolicy, LearnParams, PolicyOptions, Rewards};
 
 use crate::headless::VisionModel;
 use crate::stats::{holm, mean_ci95, paired, Paired};
@@ -49,8 +49,12 @@ pub struct ChoicesArgs {
     pub seeds: u32,
     /// The first evaluation seed, at least [`EVALUATION_SEED_BASE`].
     pub first_seed: u64,
-    /// The choices compared with normal / middle; empty: the other 8.
+    /// The choices compared with normal / middle; empty: the other 8 (none when `policy`
+    /// is given).
     pub choices: Vec<Choice>,
+    /// A saved policy (`soccer train`'s DIR or DIR/policy), played frozen and greedily
+    /// (ε = 0, learning off) and compared with normal / middle like a choice.
+    pub policy: Option<PathBuf>,
     /// Rounds per seed and choice.
     pub rounds: u32,
     /// Match clock per round.
@@ -123,13 +127,54 @@ pub fn choice_arg() -> impl clap::builder::TypedValueParser<Value = Choice> {
     })
 }
 
-/// The choices `args` plays: normal / middle and those asked for (all 9 when none), in
-/// table order.
-fn played(args: &ChoicesArgs) -> Vec<Choice> {
-    all_choices()
+/// A team of the comparison: a fixed choice, or the saved policy.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Entry {
+    Fixed(Choice),
+    Policy,
+}
+
+/// What `args` plays: normal / middle and the choices asked for (all 9 when none and no
+/// policy), in table order, then the policy.
+fn played(args: &ChoicesArgs) -> Vec<Entry> {
+    let all = args.choices.is_empty() && args.policy.is_none();
+    let mut out: Vec<Entry> = all_choices()
         .into_iter()
-        .filter(|&c| c == Choice::DEFAULT || args.choices.is_empty() || args.choices.contains(&c))
-        .collect()
+        .filter(|&c| c == Choice::DEFAULT || all || args.choices.contains(&c))
+        .map(Entry::Fixed)
+        .collect();
+    if args.policy.is_some() {
+        out.push(Entry::Policy);
+    }
+    out
+}
+
+fn entry_name(e: Entry) -> String {
+    match e {
+        Entry::Fixed(c) => choice_name(c),
+        Entry::Policy => "policy (frozen, greedy)".to_string(),
+    }
+}
+
+/// The saved policy of `args`, frozen and greedy, its tie-breaking draws seeded by `seed`.
+fn frozen_policy(path: &std::path::Path, seed: u64) -> anyhow::Result<FormationPolicy> {
+    let options = PolicyOptions {
+        learn: false,
+        explore: false,
+        rewards: Rewards::PAPER,
+        seed,
+    };
+    Ok(FormationPolicy::from_saved(
+        pitch(),
+        path,
+        &LearnParams::default(),
+        options,
+    )?)
+}
+
+/// The 5-vs-5 field every game here is played on.
+fn pitch() -> shared_types::FieldGeometry {
+    field_sim::world::WorldConfig::new(5, OpponentKind::Still, 0).geometry
 }
 
 /// `normal / middle`.
@@ -179,6 +224,10 @@ fn run(args: &ChoicesArgs) -> anyhow::Result<()> {
         choices.len() >= 2,
         "--choices: name at least one choice other than normal/middle"
     );
+    if let Some(path) = &args.policy {
+        // Refused here, once, with the file named, before any game.
+        frozen_policy(path, 0)?;
+    }
     let mut jobs = Vec::new();
     for o in 0..args.opponents.len() {
         for c in 0..choices.len() {
@@ -209,7 +258,7 @@ fn run(args: &ChoicesArgs) -> anyhow::Result<()> {
 fn run_jobs(
     args: &ChoicesArgs,
     jobs: &[Job],
-    choices: &[Choice],
+    choices: &[Entry],
     bar: &mut ProgressBar,
 ) -> anyhow::Result<Vec<Goals>> {
     let next = AtomicUsize::new(0);
@@ -251,14 +300,12 @@ fn run_jobs(
         .collect()
 }
 
-fn play(
-    args: &ChoicesArgs,
-    job: &Job,
-    choice: Choice,
-    done_ns: &AtomicU64,
-) -> anyhow::Result<Goals> {
-    let geometry = field_sim::world::WorldConfig::new(5, OpponentKind::Still, 0).geometry;
-    let mut policy = FormationPolicy::fixed(geometry, choice);
+fn play(args: &ChoicesArgs, job: &Job, entry: Entry, done_ns: &AtomicU64) -> anyhow::Result<Goals> {
+    let mut policy = match (entry, &args.policy) {
+        (Entry::Fixed(choice), _) => FormationPolicy::fixed(pitch(), choice),
+        (Entry::Policy, Some(path)) => frozen_policy(path, job.seed)?,
+        (Entry::Policy, None) => anyhow::bail!("no policy to play"),
+    };
     let spec = RunSpec {
         opponent: args.opponents[job.opponent],
         rounds: args.rounds,
@@ -291,7 +338,7 @@ struct Cell {
 struct Report {
     /// [opponent][choice]
     cells: Vec<Vec<Cell>>,
-    choices: Vec<Choice>,
+    choices: Vec<Entry>,
     family: usize,
 }
 
@@ -299,14 +346,14 @@ impl Report {
     fn new(
         args: &ChoicesArgs,
         seeds: &[u64],
-        choices: &[Choice],
+        choices: &[Entry],
         jobs: &[Job],
         goals: &[Goals],
     ) -> Report {
         let per_round = |g: Goals| (g.0 as f64 - g.1 as f64) / args.rounds.max(1) as f64;
         let default = choices
             .iter()
-            .position(|&c| c == Choice::DEFAULT)
+            .position(|&c| c == Entry::Fixed(Choice::DEFAULT))
             .expect("normal / middle is always played");
         let family = args.opponents.len() * (choices.len() - 1);
         let bonferroni = ALPHA / family.max(1) as f64;
@@ -375,11 +422,16 @@ impl Report {
                 let rows: Vec<serde_json::Value> = self.cells[o]
                     .iter()
                     .zip(&self.choices)
-                    .map(|(cell, choice)| {
+                    .map(|(cell, entry)| {
                         let (mean, half) = mean_ci95(&cell.diff);
+                        let (formation, defender) = match entry {
+                            Entry::Fixed(c) => (formation_name(c.formation), defender_name(c.defender)),
+                            Entry::Policy => ("policy", "policy"),
+                        };
                         json!({
-                            "formation": formation_name(choice.formation),
-                            "defender": defender_name(choice.defender),
+                            "team": entry_name(*entry),
+                            "formation": formation,
+                            "defender": defender,
                             "goal_diff_per_round": mean,
                             "ci95": [mean - half, mean + half],
                             "goals_for": cell.goals.0,
@@ -399,7 +451,7 @@ impl Report {
                 json!({
                     "opponent": kind.name(),
                     "choices": rows,
-                    "best": choice_name(self.choices[best]),
+                    "best": entry_name(self.choices[best]),
                     "best_beats_default": b.vs_default.is_some_and(|p| p.low > 0.0) && b.p_holm < ALPHA,
                 })
             })
@@ -440,14 +492,14 @@ impl Report {
         );
         for (o, kind) in args.opponents.iter().enumerate() {
             md += &format!("\n## against `{}`\n\n", kind.name());
-            if self.choices.len() == 9 {
+            if self.choices.len() == 9 && !self.choices.contains(&Entry::Policy) {
                 md += &self.grid(o);
             } else {
                 md += &self.list(o);
             }
             let best = self.best(o);
             let b = &self.cells[o][best];
-            md += &format!("\nbest: **{}**", choice_name(self.choices[best]));
+            md += &format!("\nbest: **{}**", entry_name(self.choices[best]));
             match b.vs_default {
                 Some(p) => {
                     md += &format!(
@@ -467,8 +519,7 @@ impl Report {
         let mut md = String::from(
             "| formation \\ defender | left | middle | right |\n|---|---:|---:|---:|\n",
         );
-        for f in 0..3 {
-            let name = formation_name(self.choices[3 * f].formation);
+        for (f, name) in ["attack", "normal", "defense"].into_iter().enumerate() {
             let cells: Vec<String> = (0..3)
                 .map(|d| {
                     let (m, h) = mean_ci95(&self.cells[o][3 * f + d].diff);
@@ -486,7 +537,7 @@ impl Report {
             "| choice | goal difference per round | − normal / middle | Bonferroni interval | Holm p |\n\
              |---|---:|---:|---|---:|\n",
         );
-        for (cell, &choice) in self.cells[o].iter().zip(&self.choices) {
+        for (cell, &entry) in self.cells[o].iter().zip(&self.choices) {
             let (m, h) = mean_ci95(&cell.diff);
             let vs = match cell.vs_default {
                 Some(p) => format!(
@@ -498,7 +549,7 @@ impl Report {
                 ),
                 None => "– | – | –".to_string(),
             };
-            md += &format!("| {} | {m:+.2} ± {h:.2} | {vs} |\n", choice_name(choice));
+            md += &format!("| {} | {m:+.2} ± {h:.2} | {vs} |\n", entry_name(entry));
         }
         md
     }
@@ -528,6 +579,9 @@ fn command_line(args: &ChoicesArgs) -> String {
     );
     if args.first_seed != EVALUATION_SEED_BASE {
         line += &format!(" --first-seed {}", args.first_seed);
+    }
+    if let Some(path) = &args.policy {
+        line += &format!(" --policy {}", path.display());
     }
     if !args.choices.is_empty() {
         let names: Vec<&str> = args.choices.iter().map(|&c| choice_arg_name(c)).collect();

@@ -72,6 +72,10 @@ enum Command {
         /// defense/middle,attack/right; by default all 9.
         #[arg(long, value_delimiter = ',', value_parser = trainer::choices::choice_arg())]
         choices: Vec<strategy::learned::Choice>,
+        /// A policy saved by `soccer train` (DIR or DIR/policy), played frozen and greedily
+        /// (no learning, no exploration) against normal/middle; without --choices, only it.
+        #[arg(long)]
+        policy: Option<PathBuf>,
         /// Rounds per seed and choice.
         #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
         rounds: u32,
@@ -159,6 +163,7 @@ fn main() {
             seeds,
             first_seed,
             choices,
+            policy,
             rounds,
             round_minutes,
             workers,
@@ -168,6 +173,7 @@ fn main() {
             seeds,
             first_seed,
             choices,
+            policy,
             rounds,
             round_minutes,
             workers: workers as usize,

@@ -12,6 +12,7 @@ fn args(workers: usize, out: &std::path::Path) -> ChoicesArgs {
         seeds: 2,
         first_seed: EVALUATION_SEED_BASE,
         choices: Vec::new(),
+        policy: None,
         rounds: 1,
         round_minutes: 0.2,
         workers,
@@ -127,4 +128,49 @@ fn the_mirror_team_plays_our_default_evenly() {
         4 * us >= them && 4 * them >= us,
         "{us} : {them}: not an even game"
     );
+}
+
+/// A trained policy is played frozen and greedy beside normal / middle: one comparison per
+/// opponent, the same bytes with any number of workers; a policy that cannot be read stops
+/// the run before any game.
+#[test]
+fn a_saved_policy_is_compared_with_the_default_frozen() {
+    use strategy::learned::{Algorithm, MinOver, StateCoding};
+    let dir = tempfile::tempdir().unwrap();
+    let trained = dir.path().join("trained");
+    let code = trainer::train::train_command(trainer::train::TrainArgs {
+        algo: Algorithm::ZeroSumQLambda,
+        state: StateCoding::Table,
+        min_over: MinOver::Observed,
+        opponent: OpponentKind::RuleBased,
+        rounds: 2,
+        round_minutes: 0.5,
+        seed: 3,
+        out: trained.clone(),
+    });
+    assert_eq!(code, 0);
+    let with_policy = |workers: usize, name: &str| {
+        let out = dir.path().join(name);
+        let mut a = args(workers, &out);
+        a.opponents = vec![OpponentKind::RuleBased];
+        a.policy = Some(trained.clone());
+        assert_eq!(choices_command(a), 0);
+        read(&out)
+    };
+    let (one, json) = with_policy(1, "p1");
+    let (two, _) = with_policy(2, "p2");
+    assert!(one == two, "choices.json differs between 1 and 2 workers");
+    assert_eq!(json["family"]["m"], 1);
+    let rows = json["opponents"][0]["choices"].as_array().unwrap();
+    assert_eq!(rows.len(), 2);
+    assert_eq!(rows[0]["team"], "normal / middle");
+    assert_eq!(rows[1]["team"], "policy (frozen, greedy)");
+    assert_eq!(rows[1]["per_seed"].as_array().unwrap().len(), 2);
+    assert!(json["command"].as_str().unwrap().contains("--policy"));
+
+    let missing = dir.path().join("none");
+    let mut a = args(1, &dir.path().join("bad"));
+    a.policy = Some(missing);
+    assert_ne!(choices_command(a), 0);
+    assert!(!dir.path().join("bad/choices.json").exists());
 }
