@@ -164,12 +164,10 @@ fn frozen_policy(path: &std::path::Path, seed: u64) -> anyhow::Result<FormationP
         rewards: Rewards::PAPER,
         seed,
     };
-    Ok(FormationPolicy::from_saved(
-        pitch(),
-        path,
-        &LearnParams::default(),
-        options,
-    )?)
+    // The file error's own text names the file and its cause; its source chain would
+    // repeat the cause.
+    FormationPolicy::from_saved(pitch(), path, &LearnParams::default(), options)
+        .map_err(|e| anyhow::anyhow!("{e}"))
 }
 
 /// The 5-vs-5 field every game here is played on.
