@@ -62,15 +62,31 @@ mkdir -p "$rootfs/opt/soccer-stack/bin"
 ln -sf /dev/null "$rootfs/etc/systemd/system/console-getty.service"
 ln -sf /dev/null "$rootfs/etc/systemd/system/systemd-networkd.service"
 
-log=$(mktemp)
-say "booting the container (log: $log)"
-systemd-nspawn --register=no --keep-unit --quiet -D "$rootfs" -b \
-    --bind-ro="$bins:/opt/soccer-stack/bin" >"$log" 2>&1 </dev/null &
-nspawn=$!
-
-# The container's PID 1: the init process whose ancestor is systemd-nspawn.
+# The container's PID 1: a descendant of systemd-nspawn that is PID 1 in its own PID
+# namespace (the last field of NSpid) and has exec'd the container's init (no longer
+# nspawn's image). Looked up afresh at every poll. The earlier lookup took it once and for
+# all, and could take a process nspawn forks while it sets up; a fresh CI machine once saw
+# an empty state for the whole 60 s wait, with no log to say why (now printed).
+find_leader() {
+    local todo=("$nspawn") found="" pid kid
+    while [ ${#todo[@]} -gt 0 ]; do
+        pid=${todo[0]}
+        todo=("${todo[@]:1}")
+        for kid in $(pgrep -P "$pid" 2>/dev/null); do
+            if [ "$(awk '/^NSpid:/ { print $NF }' "/proc/$kid/status" 2>/dev/null)" = 1 ] &&
+                [ "$(readlink "/proc/$kid/exe" 2>/dev/null)" != "$nspawn_exe" ]; then
+                found=$kid
+            else
+                todo+=("$kid")
+            fi
+        done
+    done
+    echo "$found"
+}
+nspawn=""
 leader=""
 poweroff() {
+    [ -n "$nspawn" ] || return 0
     if [ -n "$leader" ]; then
         nsenter -t "$leader" -a systemctl poweroff >/dev/null 2>&1 || true
     fi
@@ -83,31 +99,59 @@ poweroff() {
         say "the container did not power off within 10 s: killed"
     fi
     wait "$nspawn" 2>/dev/null || true
+    nspawn=""
+    leader=""
 }
 trap poweroff EXIT
-
-for _ in $(seq 1 100); do
-    for pid in $(pgrep -P "$nspawn" 2>/dev/null); do
-        if [ "$(readlink "/proc/$pid/exe" 2>/dev/null)" != "$(readlink -f /proc/$nspawn/exe)" ]; then
-            leader=$pid
-        else
-            for inner in $(pgrep -P "$pid" 2>/dev/null); do leader=$inner; done
-        fi
-    done
-    [ -n "$leader" ] && break
-    sleep 0.1
-done
-[ -n "$leader" ] || fail "no container init (see $log)"
 ct() { nsenter -t "$leader" -a "$@"; }
-# Until its bus is up, systemctl cannot even ask.
-state=""
-for _ in $(seq 1 120); do
-    state=$(ct systemctl is-system-running 2>/dev/null || true)
-    case "$state" in running | degraded) break ;; esac
-    sleep 0.5
-done
-say "container systemd is $state (PID 1 is host pid $leader)"
-case "$state" in running | degraded) ;; *) fail "container did not boot: $state" ;; esac
+
+# Boots the container and waits up to 120 s for its systemd to say running (or degraded).
+# On failure it prints what nspawn and the container said, powers off, and returns 1.
+boot() {
+    local log t0 state=""
+    log=$(mktemp)
+    say "booting the container (log: $log)"
+    t0=$(date +%s)
+    systemd-nspawn --register=no --keep-unit --quiet -D "$rootfs" -b \
+        --bind-ro="$bins:/opt/soccer-stack/bin" >"$log" 2>&1 </dev/null &
+    nspawn=$!
+    nspawn_exe=$(readlink -f "/proc/$nspawn/exe" 2>/dev/null || command -v systemd-nspawn)
+    for _ in $(seq 1 240); do
+        kill -0 "$nspawn" 2>/dev/null || break
+        leader=$(find_leader)
+        # Until its bus is up, systemctl cannot even ask.
+        if [ -n "$leader" ]; then
+            state=$(ct systemctl is-system-running 2>/dev/null || true)
+            case "$state" in running | degraded) break ;; esac
+        fi
+        sleep 0.5
+    done
+    case "$state" in
+    running | degraded)
+        say "container systemd is $state after $(($(date +%s) - t0)) s (PID 1 is host pid $leader)"
+        return 0
+        ;;
+    esac
+    echo "systemd-container: the container did not boot in $(($(date +%s) - t0)) s:" \
+        "state '${state}', PID 1 '${leader}', nspawn $(kill -0 "$nspawn" 2>/dev/null && echo alive || echo gone)" >&2
+    echo "--- processes under systemd-nspawn (pid $nspawn)" >&2
+    ps -o pid,ppid,stat,etime,args --ppid "$nspawn" >&2 || true
+    [ -z "$leader" ] || ps -o pid,ppid,stat,etime,args --ppid "$leader" >&2 || true
+    if [ -n "$leader" ]; then
+        echo "--- systemctl list-jobs in the container" >&2
+        timeout 5 nsenter -t "$leader" -a systemctl list-jobs --no-pager >&2 || true
+    fi
+    echo "--- the last 40 lines nspawn printed ($log)" >&2
+    tail -40 "$log" | sed 's/\x1b\[[0-9;]*m//g' >&2 || true
+    poweroff
+    return 1
+}
+# A boot that failed is reported above with what it said, and tried once more: the
+# container's boot is the harness, not what this script tests.
+if ! boot; then
+    say "the first boot failed (above): booting once more"
+    boot || fail "container did not boot twice (see above)"
+fi
 
 # A value verify cannot parse is only a warning to it: any word from it fails.
 said=$(ct systemd-analyze verify /etc/systemd/system/soccer@.service 2>&1) && [ -z "$said" ] ||
