@@ -44,7 +44,7 @@ fn help_and_errors_are_the_trainers() {
             "--out",
             "x",
         ],
-        &["experiment", "--rounds", "1", "--out", "x"],
+        &["experiment", "--rounds", "0", "--out", "x"],
         &["train"],
     ] {
         let (a, b) = (soccer(args), trainer(args));
@@ -87,7 +87,7 @@ fn the_launchers_help_lists_the_trainers_commands() {
         .collect();
     for line in [
         "train Train the formation learners headless",
-        "experiment The paper's experiments",
+        "experiment Does learning make the team better?",
     ] {
         assert!(rows.iter().any(|r| r.starts_with(line)), "{help}");
     }

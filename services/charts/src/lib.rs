@@ -1,10 +1,12 @@
 //! The workspace's one SVG writer, written by hand (no dependencies): [`line`](mod@line) charts (the
-//! training curves of `soccer train`, the figures of `soccer experiment`) and latency by
+//! training curves of `soccer train`, the figures of `soccer experiment`), [`heat`] maps (the
+//! fixed choices of `soccer experiment`) and latency by
 //! [`percentile`] (`soccer report`'s `latency.svg`). Every piece of text that goes into a
 //! document goes through [`escape`].
 //!
 //! It knows no soccer: its callers turn their data (rounds, histograms) into points.
 
+pub mod heat;
 pub mod line;
 pub mod percentile;
 pub mod waterfall;

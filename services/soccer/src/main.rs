@@ -152,8 +152,9 @@ enum Command {
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
         args: Vec<OsString>,
     },
-    /// The paper's experiments over several seeds (Fig. 9-11, Table 2, rule-based vs basic)
-    /// with 95% confidence intervals: DIR/report.md, figures, per-job scores.
+    /// Does learning make the team better? The learners trained, their frozen policies
+    /// evaluated on held-out seeds beside the 9 fixed choices (learning curves, Table 2),
+    /// Holm-adjusted: DIR/experiment.json, DIR/report.md, figures; resumes after Ctrl-C.
     ///
     /// Run by the trainer's own binary (`soccer-trainer`), which parses the arguments.
     #[command(disable_help_flag = true)]

@@ -21,8 +21,7 @@
 //!   whatever the number of workers.
 
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
-use std::sync::Mutex;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 use anyhow::Context as _;
 use field_sim::opponents::OpponentKind;
@@ -31,6 +30,7 @@ use shared_types::{DefenderPosition, Formation};
 use strategy::learned::{Choice, FormationPolicy, LearnParams, PolicyOptions, Rewards};
 
 use crate::headless::VisionModel;
+use crate::pool::run_parallel;
 use crate::stats::{holm, mean_ci95, paired, Paired};
 use crate::train::{play_rounds, ProgressBar, RunSpec};
 
@@ -94,6 +94,17 @@ fn defender_name(d: DefenderPosition) -> &'static str {
         DefenderPosition::Middle => "middle",
         DefenderPosition::Right => "right",
     }
+}
+
+/// The decisions a cell's games took, summed over its seeds: a fixed choice takes only its
+/// own; a policy shows what it chose.
+fn decisions_json(p: &Played) -> serde_json::Value {
+    let [attack, normal, defense] = p.formations;
+    let [left, middle, right] = p.defender_positions;
+    json!({
+        "formations": { "attack": attack, "normal": normal, "defense": defense },
+        "defender_positions": { "left": left, "middle": middle, "right": right },
+    })
 }
 
 /// The 9 choices as `--choices` spells them, in [`all_choices`]'s order.
@@ -171,7 +182,7 @@ fn frozen_policy(path: &std::path::Path, seed: u64) -> anyhow::Result<FormationP
 }
 
 /// The 5-vs-5 field every game here is played on.
-fn pitch() -> shared_types::FieldGeometry {
+pub(crate) fn pitch() -> shared_types::FieldGeometry {
     field_sim::world::WorldConfig::new(5, OpponentKind::Still, 0).geometry
 }
 
@@ -193,6 +204,16 @@ struct Job {
 
 /// Goals for and against over a job's rounds.
 type Goals = (u32, u32);
+
+/// What a job's rounds gave: the goals, and what the team chose at its decisions.
+#[derive(Debug, Clone, Copy, Default)]
+struct Played {
+    goals: Goals,
+    /// Decisions per formation (attack, normal, defense).
+    formations: [u64; 3],
+    /// Decisions per defender position (left, middle, right).
+    defender_positions: [u64; 3],
+}
 
 /// `soccer choices`; returns the exit code.
 pub fn choices_command(args: ChoicesArgs) -> i32 {
@@ -240,10 +261,10 @@ fn run(args: &ChoicesArgs) -> anyhow::Result<()> {
     }
     let round_ns = (args.round_minutes * 60e9) as u64;
     let mut bar = ProgressBar::new("choices", jobs.len() as u64 * args.rounds as u64 * round_ns);
-    let goals = run_jobs(args, &jobs, &choices, &mut bar)?;
+    let played = run_jobs(args, &jobs, &choices, &mut bar)?;
     bar.finish(jobs.len() as u64 * args.rounds as u64 * round_ns, "done");
 
-    let report = Report::new(args, &seeds, &choices, &jobs, &goals);
+    let report = Report::new(args, &seeds, &choices, &jobs, &played);
     let json = serde_json::to_string_pretty(&report.json(args, &seeds))? + "\n";
     runtime::report::write_atomic(&args.out.join("choices.json"), json.as_bytes())?;
     let md = report.markdown(args);
@@ -258,47 +279,31 @@ fn run_jobs(
     jobs: &[Job],
     choices: &[Entry],
     bar: &mut ProgressBar,
-) -> anyhow::Result<Vec<Goals>> {
-    let next = AtomicUsize::new(0);
+) -> anyhow::Result<Vec<Played>> {
     let done_ns = AtomicU64::new(0);
-    let results: Mutex<Vec<Option<anyhow::Result<Goals>>>> =
-        Mutex::new((0..jobs.len()).map(|_| None).collect());
-    let finished = AtomicUsize::new(0);
-    std::thread::scope(|s| {
-        for _ in 0..args.workers.max(1) {
-            s.spawn(|| loop {
-                let i = next.fetch_add(1, Ordering::Relaxed);
-                let Some(job) = jobs.get(i) else { break };
-                let r = play(args, job, choices[job.choice], &done_ns);
-                if let Ok(mut v) = results.lock() {
-                    v[i] = Some(r);
-                }
-                finished.fetch_add(1, Ordering::Relaxed);
-            });
-        }
-        // A redraw on a terminal; otherwise a line at every 5 % of the games.
-        let mut reported = 0;
-        while finished.load(Ordering::Relaxed) < jobs.len() {
-            std::thread::sleep(std::time::Duration::from_millis(200));
-            let n = finished.load(Ordering::Relaxed);
+    // A redraw on a terminal; otherwise a line at every 5 % of the games.
+    let mut reported = 0;
+    run_parallel(
+        jobs.len(),
+        args.workers,
+        |i| play(args, &jobs[i], choices[jobs[i].choice], &done_ns),
+        |n| {
             let step = n * 20 / jobs.len().max(1);
             if bar.due() || step > reported {
                 reported = step;
                 let status = format!("{n}/{} games", jobs.len());
                 bar.round_done(done_ns.load(Ordering::Relaxed), &status);
             }
-        }
-    });
-    let results = results
-        .into_inner()
-        .map_err(|_| anyhow::anyhow!("a worker panicked"))?;
-    results
-        .into_iter()
-        .map(|r| r.unwrap_or_else(|| Err(anyhow::anyhow!("a job did not run"))))
-        .collect()
+        },
+    )
 }
 
-fn play(args: &ChoicesArgs, job: &Job, entry: Entry, done_ns: &AtomicU64) -> anyhow::Result<Goals> {
+fn play(
+    args: &ChoicesArgs,
+    job: &Job,
+    entry: Entry,
+    done_ns: &AtomicU64,
+) -> anyhow::Result<Played> {
     let mut policy = match (entry, &args.policy) {
         (Entry::Fixed(choice), _) => FormationPolicy::fixed(pitch(), choice),
         (Entry::Policy, Some(path)) => frozen_policy(path, job.seed)?,
@@ -317,17 +322,24 @@ fn play(args: &ChoicesArgs, job: &Job, entry: Entry, done_ns: &AtomicU64) -> any
         last = last.max(t);
     };
     let out = play_rounds(&spec, &mut policy, &mut |_, _| {}, &mut progress)?;
-    Ok(out
+    let goals = out
         .rounds
         .iter()
-        .fold((0, 0), |(f, a), r| (f + r.goals_for, a + r.goals_against)))
+        .fold((0, 0), |(f, a), r| (f + r.goals_for, a + r.goals_against));
+    let stats = policy.stats();
+    Ok(Played {
+        goals,
+        formations: stats.formations,
+        defender_positions: stats.defender_positions,
+    })
 }
 
 /// One choice against one opponent.
 struct Cell {
     /// Goal difference per round, per seed.
     diff: Vec<f64>,
-    goals: Goals,
+    /// Summed over the seeds.
+    played: Played,
     /// Against normal / middle (None for normal / middle itself).
     vs_default: Option<Paired>,
     p_holm: f64,
@@ -346,7 +358,7 @@ impl Report {
         seeds: &[u64],
         choices: &[Entry],
         jobs: &[Job],
-        goals: &[Goals],
+        played: &[Played],
     ) -> Report {
         let per_round = |g: Goals| (g.0 as f64 - g.1 as f64) / args.rounds.max(1) as f64;
         let default = choices
@@ -360,18 +372,23 @@ impl Report {
                 (0..choices.len())
                     .map(|_| Cell {
                         diff: Vec::with_capacity(seeds.len()),
-                        goals: (0, 0),
+                        played: Played::default(),
                         vs_default: None,
                         p_holm: f64::NAN,
                     })
                     .collect()
             })
             .collect();
-        for (job, &g) in jobs.iter().zip(goals) {
+        for (job, p) in jobs.iter().zip(played) {
             let cell = &mut cells[job.opponent][job.choice];
-            cell.diff.push(per_round(g));
-            cell.goals.0 += g.0;
-            cell.goals.1 += g.1;
+            cell.diff.push(per_round(p.goals));
+            let sum = &mut cell.played;
+            sum.goals.0 += p.goals.0;
+            sum.goals.1 += p.goals.1;
+            for k in 0..3 {
+                sum.formations[k] += p.formations[k];
+                sum.defender_positions[k] += p.defender_positions[k];
+            }
         }
         let mut ps = Vec::new();
         for row in cells.iter_mut() {
@@ -432,8 +449,9 @@ impl Report {
                             "defender": defender,
                             "goal_diff_per_round": mean,
                             "ci95": [mean - half, mean + half],
-                            "goals_for": cell.goals.0,
-                            "goals_against": cell.goals.1,
+                            "goals_for": cell.played.goals.0,
+                            "goals_against": cell.played.goals.1,
+                            "decisions": decisions_json(&cell.played),
                             "per_seed": cell.diff,
                             "vs_default": cell.vs_default.map(|p| json!({
                                 "mean": p.mean,
@@ -553,10 +571,12 @@ impl Report {
     }
 }
 
-/// A p-value for the tables: three decimals, or an upper bound when tiny.
-fn p_text(p: f64) -> String {
+/// A p-value for the tables: three decimals, four below 0.001, or a bound when tiny.
+pub(crate) fn p_text(p: f64) -> String {
     if p < 1e-4 {
         "< 0.0001".to_string()
+    } else if p < 1e-3 {
+        format!("{p:.4}")
     } else {
         format!("{p:.3}")
     }
@@ -602,5 +622,15 @@ mod tests {
             );
             assert_eq!(choice_arg_name(c), want);
         }
+    }
+
+    #[test]
+    fn a_tiny_p_value_is_printed_as_a_bound() {
+        assert_eq!(p_text(1.8e-5), "< 0.0001");
+        assert_eq!(p_text(0.0), "< 0.0001");
+        assert_eq!(p_text(1e-4), "0.0001");
+        assert_eq!(p_text(0.00047), "0.0005");
+        assert_eq!(p_text(0.0412), "0.041");
+        assert_eq!(p_text(1.0), "1.000");
     }
 }

@@ -423,32 +423,6 @@ mod tests {
     use super::*;
 
     #[test]
-    fn mirroring_twice_is_the_identity() {
-        let mut t = GroundTruth {
-            team_size: 5,
-            ..GroundTruth::default()
-        };
-        t.ball.x_mm = 300.0;
-        t.ball.vx_mm_s = -50.0;
-        t.ours[1] = TruthRobot {
-            x_mm: -200.0,
-            y_mm: 100.0,
-            heading_rad: 0.5,
-            left_mm_s: 100.0,
-            right_mm_s: 300.0,
-            ..TruthRobot::default()
-        };
-        let m = mirrored(&t);
-        assert_eq!(m.theirs[1].x_mm, 200.0);
-        assert_eq!(m.theirs[1].left_mm_s, 300.0);
-        assert!((m.theirs[1].heading_rad - (core::f32::consts::PI - 0.5)).abs() < 1e-6);
-        let back = mirrored(&m);
-        assert_eq!(back.ball, t.ball);
-        assert_eq!(back.ours[1].x_mm, t.ours[1].x_mm);
-        assert!((back.ours[1].heading_rad - 0.5).abs() < 1e-6);
-    }
-
-    #[test]
     fn frames_are_delivered_in_order_after_the_delay() {
         let mut q = FrameQueue::new();
         for k in 0..3u64 {

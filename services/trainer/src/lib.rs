@@ -10,5 +10,6 @@
 pub mod choices;
 pub mod experiment;
 pub mod headless;
+pub mod pool;
 pub mod stats;
 pub mod train;

@@ -89,28 +89,61 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
-    /// The paper's experiments over several seeds (Fig. 9-11, Table 2, rule-based vs basic)
-    /// with 95% confidence intervals: DIR/report.md, figures, per-job scores.
+    /// Does learning make the team better? Each learner trains against each opponent; its
+    /// frozen greedy policy is evaluated on held-out seeds every few rounds beside the 9
+    /// fixed choices; the declared family of comparisons is Holm-adjusted. Writes
+    /// DIR/experiment.json, DIR/report.md and figures; after Ctrl-C the same command resumes.
     Experiment {
-        /// Rounds of each learning curve.
-        #[arg(long, default_value_t = 50, value_parser = clap::value_parser!(u32).range(2..))]
+        /// Training rounds of each learner.
+        #[arg(long, default_value_t = 50, value_parser = clap::value_parser!(u32).range(1..))]
         rounds: u32,
-        /// Seeds (independent repetitions).
-        #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(2..))]
+        /// Training seeds (1, 2, ...): independent training runs of each learner.
+        #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u32).range(2..))]
         seeds: u32,
-        /// Match clock per round, minutes.
-        #[arg(long, default_value_t = 10.0)]
-        round_minutes: f64,
-        /// Rounds of each team of the trained-vs-untrained comparison (Table 2).
-        #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..))]
-        table2_rounds: u32,
-        /// Match clock per Table 2 round, minutes.
+        /// Match clock per round (training and evaluation), minutes.
         #[arg(long, default_value_t = 5.0)]
-        table2_minutes: f64,
+        round_minutes: f64,
+        /// The opponents, comma-separated.
+        #[arg(
+            long,
+            value_enum,
+            value_delimiter = ',',
+            default_value = "rule-based,wall"
+        )]
+        opponents: Vec<field_sim::opponents::OpponentKind>,
+        /// Training rounds between evaluations of the frozen policy.
+        #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..))]
+        eval_every: u32,
+        /// Held-out evaluation seeds.
+        #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u32).range(2..))]
+        eval_seeds: u32,
+        /// The first evaluation seed (100001 or above; `soccer choices` used 100001-100100).
+        #[arg(long, default_value_t = trainer::experiment::FIRST_EVAL_SEED)]
+        first_eval_seed: u64,
+        /// Rounds per evaluation game.
+        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
+        eval_rounds: u32,
+        /// The best fixed choice per opponent, declared from an earlier run, e.g.
+        /// rule-based=defense/middle (the default, for the opponents played); `none` for none.
+        #[arg(long, value_delimiter = ',', value_parser = trainer::experiment::best_fixed_arg)]
+        best_fixed: Option<
+            Vec<
+                Option<(
+                    field_sim::opponents::OpponentKind,
+                    strategy::learned::Choice,
+                )>,
+            >,
+        >,
+        /// How the learners see the ball's state.
+        #[arg(long, value_parser = trainer::train::state_arg(), default_value = "table")]
+        state: strategy::learned::StateCoding,
+        /// The opponent actions the min runs over.
+        #[arg(long, value_parser = trainer::train::min_over_arg(), default_value = "observed")]
+        min_over: strategy::learned::MinOver,
         /// Worker threads (independent jobs; results do not depend on it).
         #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(1..=64))]
         workers: u32,
-        /// The output folder.
+        /// The output folder (run the same command on it again to resume).
         #[arg(long)]
         out: PathBuf,
     },
@@ -145,19 +178,41 @@ fn main() {
             rounds,
             seeds,
             round_minutes,
-            table2_rounds,
-            table2_minutes,
+            opponents,
+            eval_every,
+            eval_seeds,
+            first_eval_seed,
+            eval_rounds,
+            best_fixed,
+            state,
+            min_over,
             workers,
             out,
-        } => trainer::experiment::experiment_command(trainer::experiment::ExperimentArgs {
-            rounds,
-            seeds,
-            round_minutes,
-            table2_rounds,
-            table2_minutes,
-            workers: workers as usize,
-            out,
-        }),
+        } => {
+            let best_fixed = match best_fixed {
+                Some(v) => v.into_iter().flatten().collect(),
+                None => trainer::experiment::ExperimentArgs::default()
+                    .best_fixed
+                    .into_iter()
+                    .filter(|(o, _)| opponents.contains(o))
+                    .collect(),
+            };
+            trainer::experiment::experiment_command(trainer::experiment::ExperimentArgs {
+                rounds,
+                seeds,
+                round_minutes,
+                opponents,
+                eval_every,
+                eval_seeds,
+                first_eval_seed,
+                eval_rounds,
+                best_fixed,
+                state,
+                min_over,
+                workers: workers as usize,
+                out,
+            })
+        }
         Command::Choices {
             opponents,
             seeds,

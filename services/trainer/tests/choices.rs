@@ -26,6 +26,13 @@ fn read(out: &std::path::Path) -> (Vec<u8>, serde_json::Value) {
     (bytes, json)
 }
 
+/// A row's decisions summed over `kind` ("formations" or "defender_positions").
+fn decisions(row: &serde_json::Value, kind: &str) -> u64 {
+    let d = row["decisions"][kind].as_object().unwrap();
+    assert_eq!(d.len(), 3, "{row}");
+    d.values().map(|n| n.as_u64().unwrap()).sum()
+}
+
 fn run(workers: usize, out: &std::path::Path) -> (Vec<u8>, serde_json::Value) {
     let code = choices_command(args(workers, out));
     assert_eq!(code, 0);
@@ -66,6 +73,16 @@ fn the_same_seeds_give_the_same_bytes_with_any_number_of_workers() {
         );
         for r in rows {
             assert_eq!(r["per_seed"].as_array().unwrap().len(), 2, "{r}");
+            // A fixed choice decides only its own formation and defender position.
+            let total = decisions(r, "formations");
+            assert!(total > 0, "{r}");
+            let d = &r["decisions"];
+            let (f, p) = (
+                r["formation"].as_str().unwrap(),
+                r["defender"].as_str().unwrap(),
+            );
+            assert_eq!(d["formations"][f].as_u64(), Some(total), "{r}");
+            assert_eq!(d["defender_positions"][p].as_u64(), Some(total), "{r}");
         }
     }
     let md = std::fs::read_to_string(dir.path().join("one/choices.md")).unwrap();
@@ -166,6 +183,17 @@ fn a_saved_policy_is_compared_with_the_default_frozen() {
     assert_eq!(rows[0]["team"], "normal / middle");
     assert_eq!(rows[1]["team"], "policy (frozen, greedy)");
     assert_eq!(rows[1]["per_seed"].as_array().unwrap().len(), 2);
+    // The policy row plays the policy: after two short rounds of training most states are
+    // ties, drawn at random, so it takes more than normal / middle (a policy row that
+    // silently played the fixed default would take nothing else).
+    let d = &rows[1]["decisions"];
+    let total = decisions(&rows[1], "formations");
+    assert_eq!(decisions(&rows[1], "defender_positions"), total);
+    assert!(
+        d["formations"]["normal"].as_u64() < Some(total)
+            && d["defender_positions"]["middle"].as_u64() < Some(total),
+        "the policy decided only normal / middle: {d}"
+    );
     assert!(json["command"].as_str().unwrap().contains("--policy"));
 
     let missing = dir.path().join("none");

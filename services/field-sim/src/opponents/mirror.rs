@@ -185,10 +185,12 @@ mod tests {
         let m = mirrored(&t);
         assert_eq!(m.theirs[2].x_mm, 400.0);
         assert_eq!(m.theirs[2].left_mm_s, 200.0);
+        assert!((m.theirs[2].heading_rad - (core::f32::consts::PI - 0.3)).abs() < 1e-6);
+        assert_eq!(m.ball.x_mm, -120.0);
         let back = mirrored(&m);
         assert_eq!(back.ours[2].x_mm, t.ours[2].x_mm);
         assert!((back.ours[2].heading_rad - 0.3).abs() < 1e-6);
-        assert_eq!(back.ball.vx_mm_s, t.ball.vx_mm_s);
+        assert_eq!(back.ball, t.ball);
     }
 
     #[test]

@@ -1,109 +1,141 @@
-//! The figures: each team's learning curve against each opponent with its 95 % band
-//! (Fig. 9, Fig. 11 a–d style) and the trend lines of the goal difference (Fig. 10, 11 e).
+//! The figures: per opponent, the learning curves on the evaluation seeds with their bands
+//! (the fixed default and the best fixed choice as lines), the regret against the best
+//! fixed choice, and the 9 fixed choices as a heat map.
 
-use std::collections::BTreeMap;
-use std::path::Path;
+use charts::heat::{self, Grid};
+use charts::line::{self as plot, Band, Chart, Series, PALETTE};
+use serde_json::Value;
 
-use charts::line::{self as plot, Band, Chart, Series};
+use super::analysis::Data;
+use super::{write, Plan, LEARNERS};
+use crate::stats::mean_ci95;
 
-use super::jobs::Team;
-use super::series::{ga, gd, gf, Series2};
-use super::{write, OPPONENTS};
-
-fn curve_figure(title: &str, s: &Series2, color: &'static str) -> Chart {
-    let f = s.curve(gf);
-    let a = s.curve(ga);
-    let pts = |c: &[(f64, f64, f64)]| c.iter().map(|p| (p.0, p.1)).collect::<Vec<_>>();
-    // Goals cannot be negative: the symmetric t interval is drawn clipped at 0 (so the axis
-    // starts at 0 and the band does not suggest negative scores).
-    let band = |c: &[(f64, f64, f64)], color| Band {
-        points: c
+/// Writes the figures into the output folder; returns their file names.
+pub(super) fn write_all(plan: &Plan, data: &Data, results: &Value) -> anyhow::Result<Vec<String>> {
+    let mut names = Vec::new();
+    for (oi, (o, r)) in plan
+        .opponents
+        .iter()
+        .zip(results["opponents"].as_array().into_iter().flatten())
+        .enumerate()
+    {
+        let rounds = |f: &dyn Fn(usize) -> f64| -> Vec<(f64, f64)> {
+            plan.checkpoints
+                .iter()
+                .enumerate()
+                .map(|(k, c)| (*c as f64, f(k)))
+                .collect()
+        };
+        let flat = |v: f64| rounds(&|_| v);
+        let fixed_mean = |ci: usize| mean_ci95(&data.fixed[&(oi, ci)]).0;
+        let best = r["best_fixed"].as_str().unwrap_or("normal/middle");
+        let best_index = crate::choices::all_choices()
             .iter()
-            .filter(|p| p.2.is_finite())
-            .map(|p| (p.0, (p.1 - p.2).max(0.0), p.1 + p.2))
-            .collect(),
-        color,
-    };
-    let (pf, pa) = (pts(&f), pts(&a));
-    let mut series = vec![
-        Series::line("goals for (mean over seeds)", pf.clone(), color),
-        Series::line("goals against (mean over seeds)", pa.clone(), "#444444"),
-    ];
-    series.extend(Series::regression_of("for", &pf, color));
-    series.extend(Series::regression_of("against", &pa, "#444444"));
-    Chart {
-        title: title.to_string(),
-        x_label: "round".into(),
-        y_label: "goals per round".into(),
-        series,
-        bands: vec![band(&f, color), band(&a, "#444444")],
-        y_from_zero: true,
-    }
-}
-
-/// Writes the figures into `out`; returns their file names.
-pub(super) fn write_figures(
-    out: &Path,
-    curves: &BTreeMap<(Team, u8), Series2>,
-) -> anyhow::Result<Vec<String>> {
-    // Figures.
-    let mut figures = Vec::new();
-    for (oi, opponent) in OPPONENTS.iter().enumerate() {
-        let fig = if oi == 0 { "fig9" } else { "fig11" };
-        for (k, team) in Team::ALL.iter().enumerate() {
-            let Some(s) = curves.get(&(*team, oi as u8)) else {
-                continue;
-            };
-            let name = format!(
-                "{fig}{}_{}_vs_{}.svg",
-                (b'a' + k as u8) as char,
-                team.name(),
-                opponent.name()
-            );
-            let title = format!(
-                "{} vs {opponent}: goals per round, mean of {} seeds, 95% band (clipped at 0)",
-                team.label(),
-                s.rounds.len()
-            );
-            write(
-                &out.join(&name),
-                plot::render(&curve_figure(&title, s, team.color())).as_bytes(),
-            )?;
-            figures.push(name);
-        }
-        // Fig. 10 style: the trend lines together (goal difference).
+            .position(|c| crate::choices::choice_arg_name(*c) == best)
+            .unwrap_or(4);
         let mut series = Vec::new();
-        for team in Team::ALL {
-            if let Some(s) = curves.get(&(team, oi as u8)) {
-                let pts: Vec<(f64, f64)> = s.curve(gd).iter().map(|p| (p.0, p.1)).collect();
-                series.extend(Series::regression_of(team.name(), &pts, team.color()));
-                series.push(Series {
-                    width: 0.8,
-                    ..Series::line(
-                        format!("{} goal difference", team.name()),
-                        pts,
-                        team.color(),
-                    )
-                });
-            }
+        let mut bands = Vec::new();
+        let mut regret = Vec::new();
+        for (ai, a) in LEARNERS.iter().enumerate() {
+            let color = PALETTE[ai];
+            let stats: Vec<(f64, f64)> = (0..plan.checkpoints.len())
+                .map(|k| mean_ci95(&data.per_training_seed(oi, ai, k)))
+                .collect();
+            let mut line = Series::line(a.paper_name(), rounds(&|k| stats[k].0), color);
+            line.markers = true;
+            series.push(line);
+            bands.push(Band {
+                points: plan
+                    .checkpoints
+                    .iter()
+                    .zip(&stats)
+                    .filter(|(_, s)| s.1.is_finite())
+                    .map(|(c, s)| (*c as f64, s.0 - s.1, s.0 + s.1))
+                    .collect(),
+                color,
+            });
+            let b = fixed_mean(best_index);
+            regret.push(Series::line(
+                a.paper_name(),
+                rounds(&|k| b - stats[k].0),
+                color,
+            ));
         }
-        let name = format!(
-            "{}_trends_vs_{}.svg",
-            if oi == 0 { "fig10" } else { "fig11e" },
-            opponent.name()
-        );
-        let chart = Chart {
+        series.push(Series::trend(
+            "normal / middle (fixed default)",
+            flat(fixed_mean(4)),
+            "#7f7f7f",
+        ));
+        if best_index != 4 {
+            series.push(Series::trend(
+                format!("{best} (best fixed)"),
+                flat(fixed_mean(best_index)),
+                "#000000",
+            ));
+        }
+        let curves = Chart {
             title: format!(
-                "Goal difference per round vs {opponent} (mean over seeds) and trend lines"
+                "Frozen greedy policy on the evaluation seeds vs {}",
+                o.name()
             ),
-            x_label: "round".into(),
-            y_label: "goals for − goals against".into(),
+            x_label: "training rounds".into(),
+            y_label: "goal difference per round".into(),
             series,
+            bands,
+            y_from_zero: false,
+        };
+        let mut zero = Series::trend("best fixed choice", flat(0.0), "#000000");
+        zero.dashed = true;
+        regret.push(zero);
+        let regret = Chart {
+            title: format!(
+                "Regret against the best fixed choice ({best}) vs {}",
+                o.name()
+            ),
+            x_label: "training rounds".into(),
+            y_label: "best fixed - learner, goals per round".into(),
+            series: regret,
             bands: Vec::new(),
             y_from_zero: true,
         };
-        write(&out.join(&name), plot::render(&chart).as_bytes())?;
-        figures.push(name);
+        let values: Vec<Vec<f64>> = (0..3)
+            .map(|f| (0..3).map(|p| fixed_mean(f * 3 + p)).collect())
+            .collect();
+        let text: Vec<Vec<String>> = (0..3)
+            .map(|f| {
+                (0..3)
+                    .map(|p| {
+                        let (m, h) = mean_ci95(&data.fixed[&(oi, f * 3 + p)]);
+                        format!("{m:+.2} ± {h:.2}")
+                    })
+                    .collect()
+            })
+            .collect();
+        let subtitle = format!(
+            "goal difference per round over {} evaluation seeds (95 % interval); white = normal / middle",
+            plan.evaluation_seeds.len()
+        );
+        let title = format!("The 9 fixed choices vs {}", o.name());
+        let grid = Grid {
+            title: &title,
+            subtitle: &subtitle,
+            rows_label: "formation",
+            columns_label: "defender",
+            rows: &["attack", "normal", "defense"],
+            columns: &["left", "middle", "right"],
+            values: &values,
+            text: &text,
+            reference: fixed_mean(4),
+            marked: Some((1, 1)),
+        };
+        for (name, svg) in [
+            (format!("curves-{}.svg", o.name()), plot::render(&curves)),
+            (format!("regret-{}.svg", o.name()), plot::render(&regret)),
+            (format!("choices-{}.svg", o.name()), heat::render(&grid)),
+        ] {
+            write(&plan.out.join(&name), svg.as_bytes())?;
+            names.push(name);
+        }
     }
-    Ok(figures)
+    Ok(names)
 }

@@ -1,223 +1,282 @@
-//! The experiments' jobs: the teams of our side, one job per learning curve, Table 2 game
-//! and rule-based-vs-basic pair, each deterministic given its seed, run on worker threads.
+//! The experiment's jobs, each deterministic given the plan, each saved as
+//! `DIR/jobs/<name>.json` when it finishes (with the parameters it was run with, so a file
+//! of another plan is never taken for this one's):
+//! * **fixed**: one of the 9 fixed choices against one opponent, on every evaluation seed;
+//! * **learn**: one learner against one opponent from one training seed: it trains for the
+//!   plan's rounds (learning and exploring, as `soccer train` does) and at every checkpoint
+//!   (round 0, every `eval_every` rounds, the last) its frozen copy (no learning, no
+//!   exploration) plays every evaluation seed;
+//! * **rule-based vs basic**: `rule-based` against a `basic` team on our side and the
+//!   other way round, on every evaluation seed.
+//!
+//! An evaluation game is `soccer choices`'s: `eval_rounds` rounds from seed `e`, the
+//! tie-breaking draws of a frozen policy seeded by `e`, so the same saved policy gives the
+//! same games in both.
 
-use std::collections::BTreeMap;
-use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
-use std::sync::Mutex;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 use anyhow::Context as _;
-use charts::line::PALETTE;
 use field_sim::opponents::OpponentKind;
-use strategy::learned::{Algorithm, FormationPolicy};
+use serde_json::{json, Value};
+use strategy::learned::{Algorithm, Choice, FormationPolicy, LearnParams, PolicyOptions, Rewards};
 
-use super::{ExperimentArgs, TABLE2_SEED_OFFSET};
-use crate::headless::{play_round, round_seed, OurTeam, RoundConfig, RoundResult, VisionModel};
-use crate::train::{fixed_policy, new_policy, play_rounds, ProgressBar, RunSpec};
+use super::Plan;
+use crate::choices::{choice_arg_name, pitch};
+use crate::headless::{play_round, round_seed, OurTeam, RoundConfig, VisionModel};
+use crate::train::{new_policy_with, play_rounds, RunSpec};
 
-/// A team of our side in the experiments.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
-pub enum Team {
-    /// Normal formation, middle defender, no learning.
-    Fixed,
-    /// Learning with this rule.
-    Learner(Algorithm),
-}
-
-impl Team {
-    /// The teams, in report order: the paper's three rules in the order of its Fig. 9, then
-    /// the fixed team.
-    pub const ALL: [Team; 4] = [
-        Team::Learner(Algorithm::WatkinsQLambda),
-        Team::Learner(Algorithm::MinimaxQ),
-        Team::Learner(Algorithm::ZeroSumQLambda),
-        Team::Fixed,
-    ];
-
-    /// Short name (file names).
-    pub fn name(self) -> &'static str {
-        match self {
-            Team::Fixed => "fixed",
-            Team::Learner(a) => a.name(),
-        }
-    }
-
-    /// Name in the report.
-    pub fn label(self) -> &'static str {
-        match self {
-            Team::Fixed => "untrained fixed (Normal / Middle, no learning)",
-            Team::Learner(a) => a.paper_name(),
-        }
-    }
-
-    pub(super) fn color(self) -> &'static str {
-        match self {
-            Team::Learner(Algorithm::WatkinsQLambda) => PALETTE[0],
-            Team::Learner(Algorithm::MinimaxQ) => PALETTE[2],
-            Team::Learner(Algorithm::ZeroSumQLambda) => PALETTE[1],
-            Team::Fixed => "#7f7f7f",
-        }
-    }
-}
-
+/// One job of the plan.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(super) enum Job {
-    Curve {
-        team: Team,
+    Fixed {
         opponent: OpponentKind,
+        choice: Choice,
+    },
+    Learn {
+        opponent: OpponentKind,
+        algo: Algorithm,
         seed: u64,
     },
-    RuleVsBasic {
-        seed: u64,
-    },
-    Table2 {
-        trained: bool,
-        seed: u64,
-    },
+    RuleVsBasic,
 }
 
-pub(super) enum JobOutput {
-    Curve {
-        rounds: Vec<RoundResult>,
-        policy: Option<Box<FormationPolicy>>,
-        sim_ns: u64,
-    },
-    /// (rule-based goals, basic goals) with rule-based as the opponent, then as our side.
-    RuleVsBasic {
-        as_them: (u32, u32),
-        as_us: (u32, u32),
-        sim_ns: u64,
-    },
-    Table2 {
-        rounds: Vec<RoundResult>,
-        sim_ns: u64,
-    },
-}
-
-fn run_job(
-    job: Job,
-    args: &ExperimentArgs,
-    trained: Option<&FormationPolicy>,
-    done_ns: &AtomicU64,
-) -> anyhow::Result<JobOutput> {
-    let mut last = 0u64;
-    let mut progress = |t: u64| {
-        if t > last {
-            done_ns.fetch_add(t - last, Ordering::Relaxed);
-            last = t;
-        }
-    };
-    match job {
-        Job::Curve {
-            team,
-            opponent,
-            seed,
-        } => {
-            let mut policy = match team {
-                Team::Fixed => fixed_policy(),
-                Team::Learner(a) => new_policy(a, seed)?,
-            };
-            let spec = RunSpec {
+impl Job {
+    /// Its file name under `DIR/jobs/`, without `.json`.
+    pub(super) fn name(&self) -> String {
+        match self {
+            Job::Fixed { opponent, choice } => format!(
+                "fixed-{}-{}",
+                opponent.name(),
+                choice_arg_name(*choice).replace('/', "-")
+            ),
+            Job::Learn {
                 opponent,
-                rounds: args.rounds,
-                round_minutes: args.round_minutes,
+                algo,
                 seed,
-                vision: VisionModel::MEASURED,
-            };
-            let out = play_rounds(&spec, &mut policy, &mut |_, _| {}, &mut progress)?;
-            let keep = matches!(team, Team::Learner(Algorithm::ZeroSumQLambda))
-                && opponent == OpponentKind::Basic;
-            Ok(JobOutput::Curve {
-                rounds: out.rounds,
-                policy: keep.then(|| Box::new(policy)),
-                sim_ns: out.sim_ns,
-            })
+            } => format!("learn-{}-{}-seed{seed}", algo.name(), opponent.name()),
+            Job::RuleVsBasic => "rule-based-vs-basic".to_string(),
         }
-        Job::RuleVsBasic { seed } => {
-            let mut play = |opponent, ours| -> anyhow::Result<RoundResult> {
-                let cfg = RoundConfig {
-                    vision: VisionModel::PERFECT,
-                    ..RoundConfig::new(opponent, args.round_minutes, round_seed(seed, 0))
-                };
-                Ok(play_round(&cfg, OurTeam::Builtin(ours), &mut progress)?)
-            };
-            let a = play(OpponentKind::RuleBased, OpponentKind::Basic)?;
-            let b = play(OpponentKind::Basic, OpponentKind::RuleBased)?;
-            Ok(JobOutput::RuleVsBasic {
-                as_them: (a.goals_against, a.goals_for),
-                as_us: (b.goals_for, b.goals_against),
-                sim_ns: a.sim_ns + b.sim_ns,
-            })
+    }
+
+    /// Everything its result depends on: a saved result is reused only if this matches.
+    pub(super) fn spec(&self, plan: &Plan) -> Value {
+        let eval = json!({
+            "seeds": plan.evaluation_seeds,
+            "rounds": plan.eval_rounds,
+            "round_minutes": plan.round_minutes,
+        });
+        match self {
+            Job::Fixed { opponent, choice } => json!({
+                "kind": "fixed",
+                "opponent": opponent.name(),
+                "choice": choice_arg_name(*choice),
+                "eval": eval,
+            }),
+            Job::Learn {
+                opponent,
+                algo,
+                seed,
+            } => json!({
+                "kind": "learn",
+                "opponent": opponent.name(),
+                "algo": algo.name(),
+                "training_seed": seed,
+                "rounds": plan.rounds,
+                "round_minutes": plan.round_minutes,
+                "state": plan.state.name(),
+                "min_over": plan.min_over.name(),
+                "checkpoints": plan.checkpoints,
+                "eval": eval,
+            }),
+            Job::RuleVsBasic => json!({ "kind": "rule-based-vs-basic", "eval": eval }),
         }
-        Job::Table2 { trained: t, seed } => {
-            let mut policy = new_policy(Algorithm::ZeroSumQLambda, seed)?;
-            if t {
-                let from = trained.context("the trained Zero-Sum Q(lambda) tables are missing")?;
-                policy.copy_tables_from(from)?;
-            }
-            let spec = RunSpec {
-                opponent: OpponentKind::Basic,
-                rounds: args.table2_rounds,
-                round_minutes: args.table2_minutes,
-                seed: seed + TABLE2_SEED_OFFSET,
-                vision: VisionModel::MEASURED,
-            };
-            let out = play_rounds(&spec, &mut policy, &mut |_, _| {}, &mut progress)?;
-            Ok(JobOutput::Table2 {
-                rounds: out.rounds,
-                sim_ns: out.sim_ns,
-            })
+    }
+
+    /// Simulated time it plays, for the progress bar.
+    pub(super) fn expected_ns(&self, plan: &Plan) -> f64 {
+        let round = plan.round_minutes * 60e9;
+        let eval = plan.evaluation_seeds.len() as f64 * plan.eval_rounds as f64 * round;
+        match self {
+            Job::Fixed { .. } => eval,
+            Job::Learn { .. } => plan.rounds as f64 * round + plan.checkpoints.len() as f64 * eval,
+            Job::RuleVsBasic => 2.0 * eval,
         }
     }
 }
 
-/// Runs `jobs` on `workers` threads; results in job order.
-pub(super) fn run_pool(
-    jobs: &[Job],
-    args: &ExperimentArgs,
-    trained: &BTreeMap<u64, FormationPolicy>,
-    bar: &mut ProgressBar,
+/// Adds a run's simulated time to the experiment's total as it goes.
+struct Progress<'a> {
+    done: &'a AtomicU64,
+    last: u64,
+}
+
+impl Progress<'_> {
+    fn at(&mut self, t: u64) {
+        if t > self.last {
+            self.done.fetch_add(t - self.last, Ordering::Relaxed);
+            self.last = t;
+        }
+    }
+}
+
+/// Runs `job`; returns its result (the body of its file).
+pub(super) fn run(job: &Job, plan: &Plan, done_ns: &AtomicU64) -> anyhow::Result<Value> {
+    match *job {
+        Job::Fixed { opponent, choice } => {
+            let (diffs, sim_ns) = evaluate(plan, opponent, done_ns, |_| {
+                Ok(FormationPolicy::fixed(pitch(), choice))
+            })?;
+            Ok(json!({ "per_eval_seed": diffs, "sim_ns": sim_ns }))
+        }
+        Job::Learn {
+            opponent,
+            algo,
+            seed,
+        } => learn(plan, opponent, algo, seed, done_ns),
+        Job::RuleVsBasic => rule_vs_basic(plan, done_ns),
+    }
+}
+
+/// Plays every evaluation seed with the policy `policy_for(e)`; returns each seed's goal
+/// difference per round, and the simulated time.
+fn evaluate(
+    plan: &Plan,
+    opponent: OpponentKind,
     done_ns: &AtomicU64,
-    label: &str,
-) -> anyhow::Result<Vec<JobOutput>> {
-    let next = AtomicUsize::new(0);
-    let finished = AtomicUsize::new(0);
-    let results: Mutex<Vec<Option<anyhow::Result<JobOutput>>>> =
-        Mutex::new((0..jobs.len()).map(|_| None).collect());
-    std::thread::scope(|s| {
-        for _ in 0..args.workers.max(1) {
-            s.spawn(|| loop {
-                let i = next.fetch_add(1, Ordering::Relaxed);
-                if i >= jobs.len() {
-                    break;
-                }
-                let t = match jobs[i] {
-                    Job::Table2 { seed, .. } => trained.get(&seed),
-                    _ => None,
+    mut policy_for: impl FnMut(u64) -> anyhow::Result<FormationPolicy>,
+) -> anyhow::Result<(Vec<f64>, u64)> {
+    let mut diffs = Vec::with_capacity(plan.evaluation_seeds.len());
+    let mut sim_ns = 0;
+    for &e in &plan.evaluation_seeds {
+        let mut policy = policy_for(e)?;
+        let spec = RunSpec {
+            opponent,
+            rounds: plan.eval_rounds,
+            round_minutes: plan.round_minutes,
+            seed: e,
+            vision: VisionModel::MEASURED,
+        };
+        let mut p = Progress {
+            done: done_ns,
+            last: 0,
+        };
+        let out = play_rounds(&spec, &mut policy, &mut |_, _| {}, &mut |t| p.at(t))?;
+        let diff: i64 = out
+            .rounds
+            .iter()
+            .map(|r| r.goals_for as i64 - r.goals_against as i64)
+            .sum();
+        diffs.push(diff as f64 / plan.eval_rounds as f64);
+        sim_ns += out.sim_ns;
+    }
+    Ok((diffs, sim_ns))
+}
+
+/// A frozen, greedy copy of `trained`, its tie-breaking draws seeded by `seed`.
+fn freeze(
+    trained: &FormationPolicy,
+    algo: Algorithm,
+    params: &LearnParams,
+    seed: u64,
+) -> anyhow::Result<FormationPolicy> {
+    let options = PolicyOptions {
+        learn: false,
+        explore: false,
+        rewards: Rewards::PAPER,
+        seed,
+    };
+    let mut p = FormationPolicy::learning(pitch(), algo, params, options)?;
+    p.copy_tables_from(trained)?;
+    Ok(p)
+}
+
+fn learn(
+    plan: &Plan,
+    opponent: OpponentKind,
+    algo: Algorithm,
+    seed: u64,
+    done_ns: &AtomicU64,
+) -> anyhow::Result<Value> {
+    let params = LearnParams {
+        state: plan.state,
+        min_over: plan.min_over,
+        ..LearnParams::default()
+    };
+    let mut policy = new_policy_with(algo, seed, &params)?;
+    let mut training = Vec::with_capacity(plan.rounds as usize);
+    let mut evals = Vec::with_capacity(plan.checkpoints.len());
+    let mut sim_ns = 0u64;
+    let mut round = 0u32;
+    for &checkpoint in &plan.checkpoints {
+        // The rounds `soccer train --seed <seed>` plays, in its order.
+        while round < checkpoint {
+            let cfg = RoundConfig {
+                vision: VisionModel::MEASURED,
+                ..RoundConfig::new(opponent, plan.round_minutes, round_seed(seed, round as u64))
+            };
+            let mut p = Progress {
+                done: done_ns,
+                last: 0,
+            };
+            let r = play_round(&cfg, OurTeam::Strategy(&mut policy), &mut |t| p.at(t))?;
+            training.push([r.goals_for, r.goals_against]);
+            sim_ns += r.sim_ns;
+            round += 1;
+        }
+        let (diffs, t) = evaluate(plan, opponent, done_ns, |e| {
+            freeze(&policy, algo, &params, e)
+        })?;
+        sim_ns += t;
+        evals.push(diffs);
+    }
+    let policy_dir = plan.out.join("policies");
+    std::fs::create_dir_all(&policy_dir)
+        .with_context(|| format!("creating {}", policy_dir.display()))?;
+    let prefix = format!("{}-{}-seed{seed}", algo.name(), opponent.name());
+    policy
+        .save(&policy_dir, &prefix)
+        .with_context(|| format!("saving the policy {prefix} in {}", policy_dir.display()))?;
+    Ok(json!({
+        "training": training,
+        "eval": evals,
+        "sim_ns": sim_ns,
+    }))
+}
+
+fn rule_vs_basic(plan: &Plan, done_ns: &AtomicU64) -> anyhow::Result<Value> {
+    let mut per_seed = Vec::new();
+    let mut sim_ns = 0u64;
+    for &e in &plan.evaluation_seeds {
+        // [rule-based goals, basic goals]: rule-based as the opponent, then on our side.
+        let mut sides = [[0u32; 2]; 2];
+        for r in 0..plan.eval_rounds {
+            for (k, (them, us)) in [
+                (OpponentKind::RuleBased, OpponentKind::Basic),
+                (OpponentKind::Basic, OpponentKind::RuleBased),
+            ]
+            .into_iter()
+            .enumerate()
+            {
+                let cfg = RoundConfig {
+                    vision: VisionModel::PERFECT,
+                    ..RoundConfig::new(them, plan.round_minutes, round_seed(e, r as u64))
                 };
-                let r = run_job(jobs[i], args, t, done_ns);
-                if let Ok(mut v) = results.lock() {
-                    v[i] = Some(r);
-                }
-                finished.fetch_add(1, Ordering::Relaxed);
-            });
+                let mut p = Progress {
+                    done: done_ns,
+                    last: 0,
+                };
+                let res = play_round(&cfg, OurTeam::Builtin(us), &mut |t| p.at(t))?;
+                let (rb, basic) = if k == 0 {
+                    (res.goals_against, res.goals_for)
+                } else {
+                    (res.goals_for, res.goals_against)
+                };
+                sides[k][0] += rb;
+                sides[k][1] += basic;
+                sim_ns += res.sim_ns;
+            }
         }
-        while finished.load(Ordering::Relaxed) < jobs.len() {
-            std::thread::sleep(std::time::Duration::from_millis(200));
-            bar.update(
-                done_ns.load(Ordering::Relaxed),
-                &format!(
-                    "{label}: {}/{} jobs",
-                    finished.load(Ordering::Relaxed),
-                    jobs.len()
-                ),
-            );
-        }
-    });
-    let results = results
-        .into_inner()
-        .map_err(|_| anyhow::anyhow!("a worker panicked"))?;
-    results
-        .into_iter()
-        .map(|r| r.unwrap_or_else(|| Err(anyhow::anyhow!("a job did not run"))))
-        .collect()
+        per_seed.push(sides);
+    }
+    Ok(json!({ "per_eval_seed": per_seed, "sim_ns": sim_ns }))
 }

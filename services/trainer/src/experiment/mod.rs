@@ -1,59 +1,82 @@
-//! `soccer experiment`: the paper's experiments (§5.2, Fig. 9–11; §5.4, Table 2), done over
-//! several seeds with confidence intervals.
+//! `soccer experiment`: does learning make the team play better, on games it did not learn
+//! from? (The paper's §5.2, Fig. 9–11 and Table 2, redone so that they could show it.)
 //!
-//! Jobs, all independent and each deterministic given its seed (so the number of worker
-//! threads changes only how long it takes):
-//! * **learning curves**: each of Q(λ), minimax-Q and Zero-Sum Q(λ), and the untrained fixed
-//!   team (Normal formation, middle defender, no learning) for comparison, against `basic`
-//!   (the Lingo stand-in) and `rule-based` (the paper's "hand code C"), for `--rounds`
-//!   rounds of `--round-minutes`, one run per seed. Seed `k` plays the same world seeds
-//!   (`round_seed(k, r)`) for every team, so differences between teams are paired;
-//! * **Table 2**: per seed, an untrained Zero-Sum Q(λ) team (fresh tables, learning during
-//!   the games) and the trained one (the tables of its learning-curve run against `basic`,
-//!   still learning) each play `--table2-rounds` rounds of `--table2-minutes` against
-//!   `basic`, on the same world seeds (not used in training);
-//! * **rule-based vs basic**: per seed, one round with `rule-based` as the opponent of a
-//!   `basic` team on our side and one with the sides swapped (the physics is not quite
-//!   symmetric between the two teams; swapping cancels that).
+//! * **Training** (`--seeds` training seeds 1, 2, …): each of Q(λ), minimax-Q and Zero-Sum
+//!   Q(λ) learns against each opponent for `--rounds` rounds, as `soccer train` does.
+//! * **Evaluation** (`--eval-seeds` held-out seeds from `--first-eval-seed`, which no
+//!   training or tuning used): at round 0 and every `--eval-every` rounds, the learner's
+//!   frozen, greedy copy (no learning, no exploration) plays every evaluation seed. Those
+//!   evaluations are the learning curves. The 9 fixed choices (normal / middle, the default,
+//!   among them) play the same seeds the same way, and `rule-based` plays `basic` on them.
+//! * **Comparisons**: declared in `experiment.json` before any game (the plan); each is a
+//!   paired t-test over the evaluation seeds, Holm-adjusted over the family, with a
+//!   Bonferroni interval (confidence 1 − α / m). A learner's figure on a seed is its mean
+//!   over the training seeds. Table 2's comparison is the last checkpoint against round 0
+//!   (trained against untrained, both frozen and greedy).
+//! * **Resume**: each finished job is saved in `DIR/jobs/` at once. Run the same command
+//!   again after Ctrl-C and only the unfinished jobs are played. `experiment.json` holds no
+//!   wall time: the same plan gives the same bytes, whatever the workers, the job order, or
+//!   how often the run was resumed.
 //!
-//! Statistics: a seed's per-round mean is one sample; means over seeds with 95 % intervals
-//! from Student's t (K − 1 degrees of freedom). Trends are least-squares slopes per seed,
-//! then averaged the same way. Writes `DIR/report.md`, the figures as SVG, the per-job
-//! scores under `DIR/scores/`, and `DIR/summary.json`.
-use std::collections::BTreeMap;
+//! Writes `DIR/experiment.json`, `DIR/report.md`, the figures (SVG), `DIR/jobs/`, and each
+//! learner's final policy under `DIR/policies/`.
+
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
 use anyhow::{bail, Context as _};
 use field_sim::opponents::OpponentKind;
-use strategy::learned::FormationPolicy;
+use serde_json::{json, Value};
+use strategy::learned::{Algorithm, Choice, MinOver, StateCoding};
 
-use crate::headless::RoundResult;
-use crate::train::{scores_csv, ProgressBar};
+use crate::choices::{choice_arg_name, EVALUATION_SEED_BASE};
+use crate::pool::run_parallel;
+use crate::train::ProgressBar;
 
+mod analysis;
 mod figures;
 mod jobs;
 mod report;
-mod series;
 
-pub use jobs::Team;
-use jobs::{run_pool, Job, JobOutput};
-use series::Series2;
+use jobs::Job;
+
+/// The learners, in report order.
+pub const LEARNERS: [Algorithm; 3] = [
+    Algorithm::ZeroSumQLambda,
+    Algorithm::MinimaxQ,
+    Algorithm::WatkinsQLambda,
+];
+
+/// The first evaluation seed of the experiment by default: after every seed `soccer
+/// choices` was run on (100001–100100).
+pub const FIRST_EVAL_SEED: u64 = 200_001;
 
 /// Arguments of `soccer experiment`.
 #[derive(Debug, Clone)]
 pub struct ExperimentArgs {
-    /// Rounds of each learning curve.
+    /// Training rounds of each learner.
     pub rounds: u32,
-    /// Seeds (independent repetitions).
+    /// Training seeds (1 … seeds).
     pub seeds: u32,
-    /// Match clock per round of the learning curves.
+    /// Match clock per round (training and evaluation).
     pub round_minutes: f64,
-    /// Rounds of each Table 2 team.
-    pub table2_rounds: u32,
-    /// Match clock per Table 2 round.
-    pub table2_minutes: f64,
+    /// The opponents.
+    pub opponents: Vec<OpponentKind>,
+    /// Rounds between evaluations.
+    pub eval_every: u32,
+    /// Evaluation seeds.
+    pub eval_seeds: u32,
+    /// The first evaluation seed, at least [`EVALUATION_SEED_BASE`].
+    pub first_eval_seed: u64,
+    /// Rounds per evaluation game.
+    pub eval_rounds: u32,
+    /// The best fixed choice against an opponent, declared from an earlier run.
+    pub best_fixed: Vec<(OpponentKind, Choice)>,
+    /// The learners' state coding.
+    pub state: StateCoding,
+    /// The opponent actions the `min` runs over.
+    pub min_over: MinOver,
     /// Worker threads.
     pub workers: usize,
     /// Output folder.
@@ -64,206 +87,376 @@ impl Default for ExperimentArgs {
     fn default() -> Self {
         ExperimentArgs {
             rounds: 50,
-            seeds: 10,
-            round_minutes: 10.0,
-            table2_rounds: 10,
-            table2_minutes: 5.0,
+            seeds: 5,
+            round_minutes: 5.0,
+            opponents: vec![OpponentKind::RuleBased, OpponentKind::Wall],
+            eval_every: 10,
+            eval_seeds: 20,
+            first_eval_seed: FIRST_EVAL_SEED,
+            eval_rounds: 1,
+            best_fixed: vec![(OpponentKind::RuleBased, DEFENSE_MIDDLE)],
+            state: StateCoding::Table,
+            min_over: MinOver::Observed,
             workers: 2,
             out: PathBuf::from("out/experiment"),
         }
     }
 }
 
-/// Goals (rule-based, basic) with rule-based as the opponent, then on our side.
-type RuleVsBasicScore = ((u32, u32), (u32, u32));
+/// Defense / middle: the best fixed choice against `rule-based`, confirmed on fresh seeds
+/// (README, "Does the choice matter?").
+pub const DEFENSE_MIDDLE: Choice = Choice {
+    formation: shared_types::Formation::Defense,
+    defender: shared_types::DefenderPosition::Middle,
+};
 
-const OPPONENTS: [OpponentKind; 2] = [OpponentKind::Basic, OpponentKind::RuleBased];
-/// Seeds of the Table 2 games are offset from the training seeds by this.
-const TABLE2_SEED_OFFSET: u64 = 1_000_000;
+/// What the run does, fixed before any game: the seeds, the checkpoints, the family.
+#[derive(Debug, Clone)]
+pub(crate) struct Plan {
+    pub command: String,
+    pub rounds: u32,
+    pub round_minutes: f64,
+    pub opponents: Vec<OpponentKind>,
+    pub training_seeds: Vec<u64>,
+    pub evaluation_seeds: Vec<u64>,
+    pub eval_rounds: u32,
+    /// Training rounds after which the frozen policy is evaluated: 0, every `eval_every`,
+    /// and the last.
+    pub checkpoints: Vec<u32>,
+    pub best_fixed: Vec<(OpponentKind, Choice)>,
+    pub state: StateCoding,
+    pub min_over: MinOver,
+    pub out: PathBuf,
+}
+
+impl Plan {
+    fn new(args: &ExperimentArgs) -> anyhow::Result<Plan> {
+        if args.rounds < 1 || args.seeds < 2 || args.eval_seeds < 2 {
+            bail!("--rounds must be at least 1, --seeds and --eval-seeds at least 2 (an interval needs two)");
+        }
+        if args.eval_every < 1 || args.eval_rounds < 1 {
+            bail!("--eval-every and --eval-rounds must be at least 1");
+        }
+        let m = args.round_minutes;
+        if !(m.is_finite() && m > 0.0 && m <= 1440.0) {
+            bail!("--round-minutes {m}: expected a number in (0, 1440]");
+        }
+        if args.first_eval_seed < EVALUATION_SEED_BASE {
+            bail!(
+                "--first-eval-seed {}: evaluation seeds start at {EVALUATION_SEED_BASE} (the seeds below are \
+                 training's and the tuning's)",
+                args.first_eval_seed
+            );
+        }
+        if args.opponents.is_empty() {
+            bail!("--opponents: name at least one");
+        }
+        for (o, _) in &args.best_fixed {
+            if !args.opponents.contains(o) {
+                bail!("--best-fixed {}: not one of --opponents", o.name());
+            }
+        }
+        let mut checkpoints: Vec<u32> =
+            (0..args.rounds).step_by(args.eval_every as usize).collect();
+        checkpoints.push(args.rounds);
+        Ok(Plan {
+            command: command_line(args),
+            rounds: args.rounds,
+            round_minutes: args.round_minutes,
+            opponents: args.opponents.clone(),
+            training_seeds: (1..=args.seeds as u64).collect(),
+            evaluation_seeds: (0..args.eval_seeds as u64)
+                .map(|k| args.first_eval_seed + k)
+                .collect(),
+            eval_rounds: args.eval_rounds,
+            checkpoints,
+            best_fixed: args.best_fixed.clone(),
+            state: args.state,
+            min_over: args.min_over,
+            out: args.out.clone(),
+        })
+    }
+
+    /// Every job, in the plan's order (the order of the results, whatever order they ran in).
+    fn jobs(&self) -> Vec<Job> {
+        let mut jobs = Vec::new();
+        for &opponent in &self.opponents {
+            for algo in LEARNERS {
+                for &seed in &self.training_seeds {
+                    jobs.push(Job::Learn {
+                        opponent,
+                        algo,
+                        seed,
+                    });
+                }
+            }
+        }
+        for &opponent in &self.opponents {
+            for choice in crate::choices::all_choices() {
+                jobs.push(Job::Fixed { opponent, choice });
+            }
+        }
+        jobs.push(Job::RuleVsBasic);
+        jobs
+    }
+
+    /// The best fixed choice declared against `o`.
+    pub fn best_fixed(&self, o: OpponentKind) -> Option<Choice> {
+        self.best_fixed
+            .iter()
+            .find(|(k, _)| *k == o)
+            .map(|(_, c)| *c)
+    }
+
+    fn json(&self) -> Value {
+        let family = analysis::family(self);
+        json!({
+            "command": self.command,
+            "training_seeds": self.training_seeds,
+            "evaluation_seeds": self.evaluation_seeds,
+            "rounds": self.rounds,
+            "round_minutes": self.round_minutes,
+            "eval_rounds": self.eval_rounds,
+            "checkpoints": self.checkpoints,
+            "opponents": self.opponents.iter().map(|o| o.name()).collect::<Vec<_>>(),
+            "learners": LEARNERS.map(|a| a.name()),
+            "state": self.state.name(),
+            "min_over": self.min_over.name(),
+            "best_fixed": self.best_fixed.iter()
+                .map(|(o, c)| json!({ "opponent": o.name(), "choice": choice_arg_name(*c) }))
+                .collect::<Vec<_>>(),
+            "sample": "an evaluation seed's goal difference per round (goals for - against); a learner's is its mean over the training seeds",
+            "alpha": analysis::ALPHA,
+            "p_adjustment": "holm",
+            "intervals": format!("Bonferroni: confidence 1 - {} / {}", analysis::ALPHA, family.len()),
+            "m": family.len(),
+            "family": family.iter().map(|c| c.name()).collect::<Vec<_>>(),
+        })
+    }
+}
+
+/// What a run did, besides its files.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RunCounts {
+    /// Jobs played in this run.
+    pub played: usize,
+    /// Jobs whose saved result was taken.
+    pub reused: usize,
+    /// Saved results that could not be read or were of another plan, played again.
+    pub replaced: usize,
+    /// Simulated time of every job, seconds.
+    pub sim_s: f64,
+    /// Wall-clock time of this run, seconds.
+    pub wall_s: f64,
+}
 
 fn write(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
     runtime::report::write_atomic(path, bytes)
         .with_context(|| format!("writing {}", path.display()))
 }
 
-/// What the two phases of jobs gave, for the figures and the report.
-#[derive(Clone, Copy)]
-struct Results<'a> {
-    /// The seeds, in order.
-    seeds: &'a [u64],
-    /// Learning curves by (team, opponent index in [`OPPONENTS`]).
-    curves: &'a BTreeMap<(Team, u8), Series2>,
-    /// Table 2: per seed, the untrained team's rounds (0) and the trained one's (1).
-    t2: &'a [Vec<Vec<RoundResult>>; 2],
-    /// Rule-based vs basic, per seed.
-    rvb: &'a [RuleVsBasicScore],
-    /// Simulated time of all jobs.
-    sim_ns: u64,
-    /// Wall-clock time of all jobs.
-    wall_s: f64,
-}
-
-/// Runs `soccer experiment`; returns the summary written.
-pub fn experiment(args: &ExperimentArgs) -> anyhow::Result<serde_json::Value> {
-    if args.rounds < 2 || args.seeds < 2 {
-        bail!("--rounds and --seeds must be at least 2 (a trend and an interval need two)");
-    }
-    for (name, m) in [
-        ("--round-minutes", args.round_minutes),
-        ("--table2-minutes", args.table2_minutes),
-    ] {
-        if !(m.is_finite() && m > 0.0 && m <= 1440.0) {
-            bail!("{name} {m}: expected a number in (0, 1440]");
-        }
-    }
-    let out = &args.out;
-    std::fs::create_dir_all(out.join("scores"))
-        .with_context(|| format!("creating {}", out.display()))?;
-    let started = Instant::now();
-    let seeds: Vec<u64> = (1..=args.seeds as u64).collect();
-
-    // Phase 1: learning curves and rule-based vs basic.
-    let mut jobs = Vec::new();
-    for &seed in &seeds {
-        for opponent in OPPONENTS {
-            for team in Team::ALL {
-                jobs.push(Job::Curve {
-                    team,
-                    opponent,
-                    seed,
-                });
-            }
-        }
-        jobs.push(Job::RuleVsBasic { seed });
-    }
-    let table2_jobs: Vec<Job> = seeds
-        .iter()
-        .flat_map(|&seed| {
-            [
-                Job::Table2 {
-                    trained: false,
-                    seed,
-                },
-                Job::Table2 {
-                    trained: true,
-                    seed,
-                },
-            ]
-        })
-        .collect();
-    let curve_ns = args.rounds as f64 * args.round_minutes * 60e9;
-    let expected = (jobs.len() as f64 * curve_ns
-        + table2_jobs.len() as f64 * args.table2_rounds as f64 * args.table2_minutes * 60e9)
-        * 1.05;
-    let mut bar = ProgressBar::new("experiment", expected as u64);
-    let done_ns = AtomicU64::new(0);
-    let none = BTreeMap::new();
-    let results = run_pool(&jobs, args, &none, &mut bar, &done_ns, "curves")?;
-
-    let mut curves: BTreeMap<(Team, u8), Series2> = BTreeMap::new();
-    let mut trained: BTreeMap<u64, FormationPolicy> = BTreeMap::new();
-    let mut rvb: Vec<RuleVsBasicScore> = Vec::new();
-    let mut sim_ns = 0u64;
-    for (job, res) in jobs.iter().zip(results) {
-        match (job, res) {
-            (
-                Job::Curve {
-                    team,
-                    opponent,
-                    seed,
-                },
-                JobOutput::Curve {
-                    rounds,
-                    policy,
-                    sim_ns: t,
-                },
-            ) => {
-                sim_ns += t;
-                write(
-                    &out.join("scores").join(format!(
-                        "{}-{}-seed{seed}.csv",
-                        team.name(),
-                        opponent.name()
-                    )),
-                    scores_csv(&rounds).as_bytes(),
-                )?;
-                let key = (*team, opp_index(*opponent));
-                curves.entry(key).or_default().rounds.push(rounds);
-                if let Some(p) = policy {
-                    trained.insert(*seed, *p);
-                }
-            }
-            (
-                Job::RuleVsBasic { .. },
-                JobOutput::RuleVsBasic {
-                    as_them,
-                    as_us,
-                    sim_ns: t,
-                },
-            ) => {
-                sim_ns += t;
-                rvb.push((as_them, as_us));
-            }
-            _ => bail!("a job returned the wrong kind of result"),
-        }
-    }
-    if let Some(p) = trained.get(&seeds[0]) {
-        p.save(out, "policy-zsq-basic-seed1")
-            .with_context(|| format!("saving the policy in {}", out.display()))?;
-    }
-
-    // Phase 2: Table 2.
-    let results = run_pool(&table2_jobs, args, &trained, &mut bar, &done_ns, "table 2")?;
-    let mut t2: [Vec<Vec<RoundResult>>; 2] = [Vec::new(), Vec::new()];
-    for (job, res) in table2_jobs.iter().zip(results) {
-        match (job, res) {
-            (Job::Table2 { trained: t, seed }, JobOutput::Table2 { rounds, sim_ns: n }) => {
-                sim_ns += n;
-                write(
-                    &out.join("scores").join(format!(
-                        "table2-{}-seed{seed}.csv",
-                        if *t { "trained" } else { "untrained" }
-                    )),
-                    scores_csv(&rounds).as_bytes(),
-                )?;
-                t2[*t as usize].push(rounds);
-            }
-            _ => bail!("a job returned the wrong kind of result"),
-        }
-    }
-    let wall_s = started.elapsed().as_secs_f64();
-    bar.finish(done_ns.load(Ordering::Relaxed), "done");
-
-    let figures = figures::write_figures(out, &curves)?;
-    let results = Results {
-        seeds: &seeds,
-        curves: &curves,
-        t2: &t2,
-        rvb: &rvb,
-        sim_ns,
-        wall_s,
+/// The plan of an existing `experiment.json` must be this one: a resumed run may not mix
+/// the jobs of two plans.
+fn check_plan(path: &Path, plan: &Value) -> anyhow::Result<bool> {
+    let text = match std::fs::read(path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(false),
+        Err(e) => return Err(e).with_context(|| format!("reading {}", path.display())),
     };
-    report::write_report(args, &results, figures)
+    let old: Value = serde_json::from_slice(&text).with_context(|| {
+        format!(
+            "{} is not an experiment report (use another --out, or remove it)",
+            path.display()
+        )
+    })?;
+    let old_plan = &old["plan"];
+    if old_plan == plan {
+        return Ok(true);
+    }
+    let differs = plan
+        .as_object()
+        .into_iter()
+        .flatten()
+        .find(|(k, v)| old_plan.get(k.as_str()) != Some(v))
+        .map(|(k, v)| {
+            format!(
+                "{k}: {} there, {v} here",
+                old_plan.get(k.as_str()).unwrap_or(&Value::Null)
+            )
+        })
+        .unwrap_or_else(|| "its plan".into());
+    bail!(
+        "{} was planned with other arguments ({differs}): use another --out, or the same arguments to resume it",
+        path.display()
+    )
 }
 
-fn opp_index(o: OpponentKind) -> u8 {
-    OPPONENTS.iter().position(|k| *k == o).unwrap_or(0) as u8
+/// A saved result of `job`, if there is a whole one of this plan; `Err` says why a file
+/// that is there cannot be taken.
+fn saved(path: &Path, spec: &Value) -> Result<Option<Value>, String> {
+    let text = match std::fs::read(path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Err(e.to_string()),
+    };
+    let v: Value = serde_json::from_slice(&text).map_err(|e| format!("not JSON ({e})"))?;
+    if v["spec"] != *spec {
+        return Err("of another plan".into());
+    }
+    match v.get("result") {
+        Some(r) if r.is_object() => Ok(Some(r.clone())),
+        _ => Err("no result in it".into()),
+    }
+}
+
+/// Runs `soccer experiment`; returns what it did.
+pub fn experiment(args: &ExperimentArgs) -> anyhow::Result<RunCounts> {
+    let started = Instant::now();
+    let plan = Plan::new(args)?;
+    let out = &args.out;
+    let job_dir = out.join("jobs");
+    std::fs::create_dir_all(&job_dir).with_context(|| format!("creating {}", job_dir.display()))?;
+    let plan_json = plan.json();
+    let report_path = out.join("experiment.json");
+    if !check_plan(&report_path, &plan_json)? {
+        // Declared before any game.
+        let declared = json!({ "plan": plan_json, "results": Value::Null });
+        write(
+            &report_path,
+            (serde_json::to_string_pretty(&declared)? + "\n").as_bytes(),
+        )?;
+    }
+
+    let jobs = plan.jobs();
+    let mut results: Vec<Option<Value>> = vec![None; jobs.len()];
+    let mut replaced = 0;
+    for (job, slot) in jobs.iter().zip(results.iter_mut()) {
+        let path = job_dir.join(format!("{}.json", job.name()));
+        match saved(&path, &job.spec(&plan)) {
+            Ok(r) => *slot = r,
+            Err(why) => {
+                log::warn!("{}: {why}: playing the job again", path.display());
+                replaced += 1;
+            }
+        }
+    }
+    let todo: Vec<usize> = (0..jobs.len()).filter(|&i| results[i].is_none()).collect();
+    let reused = jobs.len() - todo.len();
+    if reused > 0 {
+        log::info!(
+            "resuming {}: {reused} of {} jobs already done",
+            out.display(),
+            jobs.len()
+        );
+    }
+    let expected: f64 = todo.iter().map(|&i| jobs[i].expected_ns(&plan)).sum();
+    let mut bar = ProgressBar::new("experiment", (expected * 1.02) as u64);
+    let done_ns = AtomicU64::new(0);
+    let played = run_parallel(
+        todo.len(),
+        args.workers,
+        |k| {
+            let job = &jobs[todo[k]];
+            let result = jobs::run(job, &plan, &done_ns)?;
+            // Saved at once: a run stopped later keeps it.
+            let file = json!({ "spec": job.spec(&plan), "result": result });
+            let path = job_dir.join(format!("{}.json", job.name()));
+            write(&path, (serde_json::to_string(&file)? + "\n").as_bytes())?;
+            Ok(result)
+        },
+        |finished| {
+            let status = format!("{finished}/{} jobs ({reused} done before)", todo.len());
+            bar.update(done_ns.load(Ordering::Relaxed), &status);
+        },
+    )?;
+    bar.finish(done_ns.load(Ordering::Relaxed), "done");
+    for (k, r) in played.into_iter().enumerate() {
+        results[todo[k]] = Some(r);
+    }
+    let results: Vec<Value> = results
+        .into_iter()
+        .map(|r| r.unwrap_or(Value::Null))
+        .collect();
+
+    let data = analysis::Data::new(&plan, &jobs, &results)?;
+    let analysed = analysis::results(&plan, &data);
+    let doc = json!({ "plan": plan_json, "results": analysed });
+    write(
+        &report_path,
+        (serde_json::to_string_pretty(&doc)? + "\n").as_bytes(),
+    )?;
+    let figures = figures::write_all(&plan, &data, &analysed)?;
+    let counts = RunCounts {
+        played: todo.len(),
+        reused,
+        replaced,
+        sim_s: data.sim_ns as f64 * 1e-9,
+        wall_s: started.elapsed().as_secs_f64(),
+    };
+    let md = report::markdown(&plan, &doc, &figures, &counts);
+    write(&out.join("report.md"), md.as_bytes())?;
+    Ok(counts)
+}
+
+/// `--best-fixed`: `OPPONENT=CHOICE` (`rule-based=defense/middle`), or `none`.
+pub fn best_fixed_arg(s: &str) -> Result<Option<(OpponentKind, Choice)>, String> {
+    if s == "none" {
+        return Ok(None);
+    }
+    let (o, c) = s.split_once('=').ok_or_else(|| {
+        format!("{s:?}: expected OPPONENT=CHOICE (rule-based=defense/middle) or none")
+    })?;
+    let opponent: OpponentKind = o.parse().map_err(|e| format!("{o:?}: {e}"))?;
+    let choice = crate::choices::all_choices()
+        .into_iter()
+        .find(|x| choice_arg_name(*x) == c)
+        .ok_or_else(|| format!("{c:?}: expected a formation/defender such as defense/middle"))?;
+    Ok(Some((opponent, choice)))
+}
+
+/// The command that reproduces `args`'s `experiment.json`.
+fn command_line(args: &ExperimentArgs) -> String {
+    let names = |v: &[OpponentKind]| v.iter().map(|o| o.name()).collect::<Vec<_>>().join(",");
+    let mut line = format!(
+        "soccer experiment --rounds {} --seeds {} --round-minutes {} --opponents {} --eval-every {} \
+         --eval-seeds {} --first-eval-seed {} --eval-rounds {} --state {} --min-over {}",
+        args.rounds,
+        args.seeds,
+        args.round_minutes,
+        names(&args.opponents),
+        args.eval_every,
+        args.eval_seeds,
+        args.first_eval_seed,
+        args.eval_rounds,
+        args.state.name(),
+        args.min_over.name(),
+    );
+    if !args.best_fixed.is_empty() {
+        let best: Vec<String> = args
+            .best_fixed
+            .iter()
+            .map(|(o, c)| format!("{}={}", o.name(), choice_arg_name(*c)))
+            .collect();
+        line += &format!(" --best-fixed {}", best.join(","));
+    }
+    line
 }
 
 /// `soccer experiment` from the command line; returns the exit code.
 pub fn experiment_command(args: ExperimentArgs) -> i32 {
     match experiment(&args) {
-        Ok(s) => {
+        Ok(c) => {
             println!(
-                "experiment: {:.0} simulated hours at {:.0}x; report in {}",
-                s["sim_seconds"].as_f64().unwrap_or(0.0) / 3600.0,
-                s["sim_speedup"].as_f64().unwrap_or(0.0),
+                "experiment: {} jobs played, {} taken from an earlier run; {:.0} simulated hours; report in {}",
+                c.played,
+                c.reused,
+                c.sim_s / 3600.0,
                 args.out.join("report.md").display()
             );
             0
         }
         Err(e) => {
-            log::error!("{e:#}");
+            log::error!("soccer experiment: {e:#}");
             1
         }
     }
