@@ -352,6 +352,7 @@ pub fn experiment(args: &ExperimentArgs) -> anyhow::Result<RunCounts> {
     let expected: f64 = todo.iter().map(|&i| jobs[i].expected_ns(&plan)).sum();
     let mut bar = ProgressBar::new("experiment", (expected * 1.02) as u64);
     let done_ns = AtomicU64::new(0);
+    let mut reported = 0;
     let played = run_parallel(
         todo.len(),
         args.workers,
@@ -365,8 +366,16 @@ pub fn experiment(args: &ExperimentArgs) -> anyhow::Result<RunCounts> {
             Ok(result)
         },
         |finished| {
-            let status = format!("{finished}/{} jobs ({reused} done before)", todo.len());
-            bar.update(done_ns.load(Ordering::Relaxed), &status);
+            // A redraw on a terminal; otherwise a line whenever a job has finished.
+            if bar.due() || finished > reported {
+                let status = format!("{finished}/{} jobs ({reused} done before)", todo.len());
+                if finished > reported {
+                    bar.round_done(done_ns.load(Ordering::Relaxed), &status);
+                } else {
+                    bar.update(done_ns.load(Ordering::Relaxed), &status);
+                }
+                reported = finished;
+            }
         },
     )?;
     bar.finish(done_ns.load(Ordering::Relaxed), "done");
