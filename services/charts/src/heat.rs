@@ -134,11 +134,14 @@ pub fn render(grid: &Grid<'_>) -> String {
                 .and_then(|row| row.get(c))
                 .map(String::as_str)
                 .unwrap_or("");
+            // White on the darker half of the scale.
+            let strong = v.is_finite() && (v - grid.reference).abs() > 0.6 * span;
             let _ = writeln!(
                 s,
-                r#"<text x="{}" y="{}" text-anchor="middle">{}</text>"#,
+                r#"<text x="{}" y="{}" text-anchor="middle" fill="{}">{}</text>"#,
                 x + CELL_W / 2.0,
                 y + CELL_H / 2.0 + 5.0,
+                if strong { "white" } else { "black" },
                 escape(text)
             );
         }

@@ -294,7 +294,9 @@ pub(super) fn results(plan: &Plan, d: &Data) -> Value {
                 })
                 .collect();
             let mean = |ci: usize| mean_ci95(&d.fixed[&(oi, ci)]).0;
-            let post_hoc = (0..9).max_by(|&a, &b| mean(a).total_cmp(&mean(b))).unwrap_or(4);
+            let post_hoc = (0..9)
+                .max_by(|&a, &b| mean(a).total_cmp(&mean(b)))
+                .unwrap_or(4);
             let best = plan
                 .best_fixed(*o)
                 .and_then(|c| all_choices().iter().position(|x| *x == c))
@@ -332,7 +334,11 @@ pub(super) fn results(plan: &Plan, d: &Data) -> Value {
                         "learner": a.name(),
                         "evaluations": curve,
                         "last": interval(&d.learner_at(oi, ai, last)),
-                        "share_of_best_margin": (final_mean - default_mean) / (best_mean - default_mean),
+                        // Only against a best fixed choice declared before the run: a best
+                        // picked from these seeds has a margin that is partly noise.
+                        "share_of_best_margin": plan.best_fixed(*o).map(|_| {
+                            (final_mean - default_mean) / (best_mean - default_mean)
+                        }),
                         "training_goal_diff_per_round": training,
                     })
                 })

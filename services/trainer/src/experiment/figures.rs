@@ -112,7 +112,7 @@ pub(super) fn write_all(plan: &Plan, data: &Data, results: &Value) -> anyhow::Re
             })
             .collect();
         let subtitle = format!(
-            "goal difference per round over {} evaluation seeds (95 % interval); white = normal / middle",
+            "goal difference per round, {} evaluation seeds, 95 % interval; white: normal / middle",
             plan.evaluation_seeds.len()
         );
         let title = format!("The 9 fixed choices vs {}", o.name());

@@ -111,6 +111,10 @@ struct Progress<'a> {
 }
 
 impl Progress<'_> {
+    fn new(done: &AtomicU64) -> Progress<'_> {
+        Progress { done, last: 0 }
+    }
+
     fn at(&mut self, t: u64) {
         if t > self.last {
             self.done.fetch_add(t - self.last, Ordering::Relaxed);
@@ -156,10 +160,7 @@ fn evaluate(
             seed: e,
             vision: VisionModel::MEASURED,
         };
-        let mut p = Progress {
-            done: done_ns,
-            last: 0,
-        };
+        let mut p = Progress::new(done_ns);
         let out = play_rounds(&spec, &mut policy, &mut |_, _| {}, &mut |t| p.at(t))?;
         let diff: i64 = out
             .rounds
@@ -214,10 +215,7 @@ fn learn(
                 vision: VisionModel::MEASURED,
                 ..RoundConfig::new(opponent, plan.round_minutes, round_seed(seed, round as u64))
             };
-            let mut p = Progress {
-                done: done_ns,
-                last: 0,
-            };
+            let mut p = Progress::new(done_ns);
             let r = play_round(&cfg, OurTeam::Strategy(&mut policy), &mut |t| p.at(t))?;
             training.push([r.goals_for, r.goals_against]);
             sim_ns += r.sim_ns;
@@ -261,10 +259,7 @@ fn rule_vs_basic(plan: &Plan, done_ns: &AtomicU64) -> anyhow::Result<Value> {
                     vision: VisionModel::PERFECT,
                     ..RoundConfig::new(them, plan.round_minutes, round_seed(e, r as u64))
                 };
-                let mut p = Progress {
-                    done: done_ns,
-                    last: 0,
-                };
+                let mut p = Progress::new(done_ns);
                 let res = play_round(&cfg, OurTeam::Builtin(us), &mut |t| p.at(t))?;
                 let (rb, basic) = if k == 0 {
                     (res.goals_against, res.goals_for)

@@ -102,7 +102,7 @@ pub(super) fn markdown(plan: &Plan, doc: &Value, figures: &[String], counts: &Ru
             .collect();
         let _ = writeln!(
             md,
-            "Frozen greedy policy on the evaluation seeds (mean over the training seeds, 95 % interval over them):\n\n| learner | {} | share of the best fixed margin |\n|---|{}---:|",
+            "Frozen greedy policy on the evaluation seeds (mean over the training seeds, 95 % interval over them):\n\n| learner | {} | share of the declared best fixed margin |\n|---|{}---:|",
             rounds.join(" | "),
             "---:|".repeat(rounds.len())
         );
