@@ -140,6 +140,9 @@ enum Command {
         /// The opponent actions the min runs over.
         #[arg(long, value_parser = trainer::train::min_over_arg(), default_value = "observed")]
         min_over: strategy::learned::MinOver,
+        /// What the learners are rewarded for.
+        #[arg(long, value_parser = trainer::train::rewards_arg(), default_value = "paper")]
+        rewards: strategy::learned::Rewards,
         /// Worker threads (independent jobs; results do not depend on it).
         #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(1..=64))]
         workers: u32,
@@ -186,6 +189,7 @@ fn main() {
             best_fixed,
             state,
             min_over,
+            rewards,
             workers,
             out,
         } => {
@@ -209,6 +213,7 @@ fn main() {
                 best_fixed,
                 state,
                 min_over,
+                rewards,
                 workers: workers as usize,
                 out,
             })

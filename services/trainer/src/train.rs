@@ -36,7 +36,7 @@ use anyhow::{bail, Context as _};
 use field_sim::opponents::OpponentKind;
 use strategy::learned::{
     Algorithm, Choice, FormationPolicy, LearnParams, LearnerRole, MinOver, PolicyOptions,
-    PolicyStats, StateCoding,
+    PolicyStats, Rewards, StateCoding,
 };
 
 use crate::headless::{play_round, round_seed, OurTeam, RoundConfig, RoundResult, VisionModel};
@@ -66,6 +66,41 @@ pub fn state_arg() -> impl clap::builder::TypedValueParser<Value = StateCoding> 
         })
     }))
     .try_map(|name| name.parse::<StateCoding>())
+}
+
+/// The reward sets `--rewards` names, with a line of help each.
+pub const REWARD_SETS: [(&str, Rewards, &str); 2] = [
+    (
+        "paper",
+        Rewards::PAPER,
+        "The paper's: goals, and +0.5 / +1 when a helper / the defender becomes the attacker",
+    ),
+    (
+        "goals",
+        Rewards::GOALS,
+        "Goals only, +1 / -1, for both learners",
+    ),
+];
+
+/// The name of `r` in [`REWARD_SETS`] (`"custom"` for another).
+pub fn rewards_name(r: &Rewards) -> &'static str {
+    REWARD_SETS
+        .iter()
+        .find(|(_, x, _)| x == r)
+        .map_or("custom", |(n, _, _)| n)
+}
+
+/// `--rewards`: one of [`REWARD_SETS`] by its name.
+pub fn rewards_arg() -> impl clap::builder::TypedValueParser<Value = Rewards> {
+    use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser as _};
+    PossibleValuesParser::new(REWARD_SETS.map(|(n, _, help)| PossibleValue::new(n).help(help))).map(
+        |name: String| {
+            REWARD_SETS
+                .iter()
+                .find(|(n, _, _)| *n == name)
+                .map_or(Rewards::PAPER, |(_, r, _)| *r)
+        },
+    )
 }
 
 /// `--min-over`: a [`MinOver`] by its [name](MinOver::name), each with a line of help.
@@ -147,17 +182,19 @@ pub fn thread_cpu_s() -> f64 {
 /// A fresh learning policy of `algo` with the default [`LearnParams`] (the options' seed is
 /// `seed`).
 pub fn new_policy(algo: Algorithm, seed: u64) -> anyhow::Result<FormationPolicy> {
-    new_policy_with(algo, seed, &LearnParams::default())
+    new_policy_with(algo, seed, &LearnParams::default(), Rewards::PAPER)
 }
 
-/// A fresh learning policy of `algo` with `params`.
+/// A fresh learning policy of `algo` with `params`, learning from `rewards`.
 pub fn new_policy_with(
     algo: Algorithm,
     seed: u64,
     params: &LearnParams,
+    rewards: Rewards,
 ) -> anyhow::Result<FormationPolicy> {
     let options = PolicyOptions {
         seed,
+        rewards,
         ..PolicyOptions::default()
     };
     Ok(FormationPolicy::learning(
@@ -406,7 +443,7 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<serde_json::Value> {
         min_over: args.min_over,
         ..LearnParams::default()
     };
-    let mut policy = new_policy_with(args.algo, args.seed, &params)?;
+    let mut policy = new_policy_with(args.algo, args.seed, &params, Rewards::PAPER)?;
     let expected_ns = (args.rounds as f64 * args.round_minutes * 60e9 * 1.05) as u64;
     let mut bar = ProgressBar::new(
         format!("train {} vs {}", args.algo, args.opponent),

@@ -23,6 +23,7 @@ fn tiny(out: &Path, workers: usize) -> ExperimentArgs {
         best_fixed: vec![(OpponentKind::RuleBased, DEFENSE_MIDDLE)],
         state: StateCoding::Table,
         min_over: MinOver::Observed,
+        rewards: strategy::learned::Rewards::PAPER,
         workers,
         out: out.to_path_buf(),
     }
@@ -290,4 +291,26 @@ fn after_ctrl_c_the_same_command_resumes() {
         report(&out).0 == report(&whole).0,
         "a resumed run's experiment.json differs"
     );
+}
+
+/// `--rewards goals` is part of the plan (and the command), so a folder of one reward set
+/// is never resumed with the other; the paper's set is not named, as before the flag.
+#[test]
+fn the_reward_set_is_part_of_the_plan() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("goals");
+    let mut a = tiny(&out, 2);
+    a.rewards = strategy::learned::Rewards::GOALS;
+    experiment(&a).unwrap();
+    let (_, json) = report(&out);
+    assert_eq!(json["plan"]["rewards"], "goals");
+    assert!(json["plan"]["command"]
+        .as_str()
+        .unwrap()
+        .contains("--rewards goals"));
+    let e = experiment(&tiny(&out, 2)).unwrap_err().to_string();
+    assert!(e.contains("planned with other arguments"), "{e}");
+    let paper = dir.path().join("paper");
+    experiment(&tiny(&paper, 2)).unwrap();
+    assert!(report(&paper).1["plan"].get("rewards").is_none());
 }

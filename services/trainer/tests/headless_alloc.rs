@@ -13,7 +13,9 @@ fn allocations_of_a_round(algo: Algorithm, state: StateCoding, minutes: f64) -> 
         state,
         ..LearnParams::default()
     };
-    let mut policy = trainer::train::new_policy_with(algo, 3, &params).unwrap();
+    let mut policy =
+        trainer::train::new_policy_with(algo, 3, &params, strategy::learned::Rewards::PAPER)
+            .unwrap();
     let cfg = RoundConfig::new(OpponentKind::RuleBased, minutes, 11);
     let before = test_support::this_thread().allocs;
     let r = play_round(&cfg, OurTeam::Strategy(&mut policy), &mut |_| {}).unwrap();

@@ -24,6 +24,8 @@ pub struct Rewards {
     pub helpers_goal_against: f64,
     /// Helpers, a helper becomes the attacker. Paper: +0.5.
     pub helpers_become_attacker: f64,
+    /// Defender, a goal for us. Paper: none (0).
+    pub defender_goal_for: f64,
     /// Defender, a goal against. Paper: −1.
     pub defender_goal_against: f64,
     /// Defender, the defender becomes the attacker. Paper: +1.
@@ -36,8 +38,20 @@ impl Rewards {
         helpers_goal_for: 1.0,
         helpers_goal_against: -1.0,
         helpers_become_attacker: 0.5,
+        defender_goal_for: 0.0,
         defender_goal_against: -1.0,
         defender_become_attacker: 1.0,
+    };
+
+    /// Goals only, for both learners: +1 for a goal for us, −1 for one against, nothing
+    /// for a change of attacker (a test of whether the paper's shaping pulls elsewhere).
+    pub const GOALS: Rewards = Rewards {
+        helpers_goal_for: 1.0,
+        helpers_goal_against: -1.0,
+        helpers_become_attacker: 0.0,
+        defender_goal_for: 1.0,
+        defender_goal_against: -1.0,
+        defender_become_attacker: 0.0,
     };
 }
 
@@ -400,7 +414,8 @@ impl FormationPolicy {
                 if let Some(mut step) = self.step.take() {
                     step.helpers_reward += f64::from(for_us) * r.helpers_goal_for
                         + f64::from(against) * r.helpers_goal_against;
-                    step.defender_reward += f64::from(against) * r.defender_goal_against;
+                    step.defender_reward += f64::from(for_us) * r.defender_goal_for
+                        + f64::from(against) * r.defender_goal_against;
                     if let (true, Some(learners)) = (learn, learners.as_mut()) {
                         let o = opponent_action(det);
                         learners[0].observe(

@@ -235,6 +235,48 @@ fn goals_end_the_step_with_the_papers_rewards() {
 }
 
 #[test]
+fn with_goals_only_the_defender_earns_a_goal_for_and_nobody_a_new_attacker() {
+    let alpha = LearnParams::default().alpha;
+    let d = det([0.0, 0.0, 0.0, 0.0], &[]);
+    let s = encode_state(&G, &d);
+    let goals = || {
+        let options = PolicyOptions {
+            explore: false,
+            rewards: Rewards::GOALS,
+            ..PolicyOptions::default()
+        };
+        FormationPolicy::learning(
+            G,
+            Algorithm::ZeroSumQLambda,
+            &LearnParams::default(),
+            options,
+        )
+        .unwrap()
+    };
+    // A goal for us: +1 to both.
+    let mut p = goals();
+    p.on_frame(&d, &play((0, 0)), &assignment(1, [3, 4], 2));
+    let c = p.choice();
+    p.on_frame(&d, &play((1, 0)), &assignment(1, [3, 4], 2));
+    assert!((q(&p, LearnerRole::Helpers, s, c.formation as usize, FAR_CELL) - alpha).abs() < 1e-12);
+    assert!((q(&p, LearnerRole::Defender, s, c.defender as usize, FAR_CELL) - alpha).abs() < 1e-12);
+    // A helper, then the defender, becomes the attacker: nothing.
+    let mut p = goals();
+    p.on_frame(&d, &play((0, 0)), &assignment(1, [3, 4], 2));
+    let c = p.choice();
+    p.on_frame(&d, &play((0, 0)), &assignment(3, [1, 4], 2));
+    p.on_frame(&d, &play((0, 0)), &assignment(2, [1, 4], 3));
+    assert_eq!(
+        q(&p, LearnerRole::Helpers, s, c.formation as usize, FAR_CELL),
+        0.0
+    );
+    assert_eq!(
+        q(&p, LearnerRole::Defender, s, c.defender as usize, FAR_CELL),
+        0.0
+    );
+}
+
+#[test]
 fn a_fixed_policy_never_changes_and_a_frozen_one_never_learns() {
     let mut f = FormationPolicy::fixed(
         G,

@@ -23,7 +23,7 @@ use strategy::learned::{Algorithm, Choice, FormationPolicy, LearnParams, PolicyO
 use super::Plan;
 use crate::choices::{choice_arg_name, pitch};
 use crate::headless::{play_round, round_seed, OurTeam, RoundConfig, VisionModel};
-use crate::train::{new_policy_with, play_rounds, RunSpec};
+use crate::train::{new_policy_with, play_rounds, rewards_name, RunSpec};
 
 /// One job of the plan.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -87,7 +87,17 @@ impl Job {
                 "min_over": plan.min_over.name(),
                 "checkpoints": plan.checkpoints,
                 "eval": eval,
-            }),
+            })
+            .as_object()
+            .cloned()
+            .map(|mut spec| {
+                // As in the plan: named only when not the paper's.
+                if plan.rewards != Rewards::PAPER {
+                    spec.insert("rewards".into(), json!(rewards_name(&plan.rewards)));
+                }
+                Value::Object(spec)
+            })
+            .unwrap_or_default(),
             Job::RuleVsBasic => json!({ "kind": "rule-based-vs-basic", "eval": eval }),
         }
     }
@@ -203,7 +213,7 @@ fn learn(
         min_over: plan.min_over,
         ..LearnParams::default()
     };
-    let mut policy = new_policy_with(algo, seed, &params)?;
+    let mut policy = new_policy_with(algo, seed, &params, plan.rewards)?;
     let mut training = Vec::with_capacity(plan.rounds as usize);
     let mut evals = Vec::with_capacity(plan.checkpoints.len());
     let mut sim_ns = 0u64;

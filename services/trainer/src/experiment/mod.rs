@@ -28,11 +28,11 @@ use std::time::Instant;
 use anyhow::{bail, Context as _};
 use field_sim::opponents::OpponentKind;
 use serde_json::{json, Value};
-use strategy::learned::{Algorithm, Choice, MinOver, StateCoding};
+use strategy::learned::{Algorithm, Choice, MinOver, Rewards, StateCoding};
 
 use crate::choices::{choice_arg_name, EVALUATION_SEED_BASE};
 use crate::pool::run_parallel;
-use crate::train::ProgressBar;
+use crate::train::{rewards_name, ProgressBar};
 
 mod analysis;
 mod figures;
@@ -77,6 +77,8 @@ pub struct ExperimentArgs {
     pub state: StateCoding,
     /// The opponent actions the `min` runs over.
     pub min_over: MinOver,
+    /// What the learners are rewarded for.
+    pub rewards: Rewards,
     /// Worker threads.
     pub workers: usize,
     /// Output folder.
@@ -97,6 +99,7 @@ impl Default for ExperimentArgs {
             best_fixed: vec![(OpponentKind::RuleBased, DEFENSE_MIDDLE)],
             state: StateCoding::Table,
             min_over: MinOver::Observed,
+            rewards: Rewards::PAPER,
             workers: 2,
             out: PathBuf::from("out/experiment"),
         }
@@ -126,6 +129,7 @@ pub(crate) struct Plan {
     pub best_fixed: Vec<(OpponentKind, Choice)>,
     pub state: StateCoding,
     pub min_over: MinOver,
+    pub rewards: Rewards,
     pub out: PathBuf,
 }
 
@@ -173,6 +177,7 @@ impl Plan {
             best_fixed: args.best_fixed.clone(),
             state: args.state,
             min_over: args.min_over,
+            rewards: args.rewards,
             out: args.out.clone(),
         })
     }
@@ -210,7 +215,7 @@ impl Plan {
 
     fn json(&self) -> Value {
         let family = analysis::family(self);
-        json!({
+        let mut plan = json!({
             "command": self.command,
             "training_seeds": self.training_seeds,
             "evaluation_seeds": self.evaluation_seeds,
@@ -231,7 +236,12 @@ impl Plan {
             "intervals": format!("Bonferroni: confidence 1 - {} / {}", analysis::ALPHA, family.len()),
             "m": family.len(),
             "family": family.iter().map(|c| c.name()).collect::<Vec<_>>(),
-        })
+        });
+        // Named only when not the paper's, so plans made before the flag still resume.
+        if self.rewards != Rewards::PAPER {
+            plan["rewards"] = json!(rewards_name(&self.rewards));
+        }
+        plan
     }
 }
 
@@ -440,6 +450,9 @@ fn command_line(args: &ExperimentArgs) -> String {
         args.state.name(),
         args.min_over.name(),
     );
+    if args.rewards != Rewards::PAPER {
+        line += &format!(" --rewards {}", rewards_name(&args.rewards));
+    }
     if !args.best_fixed.is_empty() {
         let best: Vec<String> = args
             .best_fixed

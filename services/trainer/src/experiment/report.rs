@@ -52,7 +52,7 @@ pub(super) fn markdown(plan: &Plan, doc: &Value, figures: &[String], counts: &Ru
     let _ = writeln!(
         md,
         "Each learner ({}) trains against each opponent for {} rounds of {} min from training seeds {} (learning and exploring, \
-         state `{}`, min over `{}`). At rounds {} its frozen copy (no learning, ε = 0) plays {} round(s) from each of the \
+         state `{}`, min over `{}`, rewards `{}`). At rounds {} its frozen copy (no learning, ε = 0) plays {} round(s) from each of the \
          evaluation seeds {}, which no training or tuning used; the 9 fixed choices play the same games. A sample is an \
          evaluation seed's goal difference per round; a learner's is its mean over the training seeds. The family of {} \
          comparisons was declared in `experiment.json` before any game: paired t-tests over the evaluation seeds, \
@@ -63,6 +63,7 @@ pub(super) fn markdown(plan: &Plan, doc: &Value, figures: &[String], counts: &Ru
         seeds(&p["training_seeds"]),
         plan.state.name(),
         plan.min_over.name(),
+        crate::train::rewards_name(&plan.rewards),
         plan.checkpoints.iter().map(u32::to_string).collect::<Vec<_>>().join(", "),
         plan.eval_rounds,
         seeds(&p["evaluation_seeds"]),
