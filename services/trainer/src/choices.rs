@@ -27,12 +27,12 @@ use anyhow::Context as _;
 use field_sim::opponents::OpponentKind;
 use serde_json::json;
 use shared_types::{DefenderPosition, Formation};
-use strategy::learned::{Choice, FormationPolicy, LearnParams, PolicyOptions, Rewards};
+use strategy::learned::{Choice, FormationPolicy, LearnParams};
 
 use crate::headless::VisionModel;
 use crate::pool::run_parallel;
 use crate::stats::{holm, mean_ci95, paired, Paired};
-use crate::train::{play_rounds, ProgressBar, RunSpec};
+use crate::train::{frozen_options, pitch, play_rounds, ProgressBar, RunSpec};
 
 /// The first evaluation seed.
 pub const EVALUATION_SEED_BASE: u64 = 100_001;
@@ -120,22 +120,33 @@ const CHOICE_ARG_NAMES: [&str; 9] = [
     "defense/right",
 ];
 
+/// Normal / middle's index in [`all_choices`].
+pub const DEFAULT_INDEX: usize = 4;
+
+/// `c`'s index in [`all_choices`].
+pub fn choice_index(c: Choice) -> usize {
+    all_choices()
+        .iter()
+        .position(|&x| x == c)
+        .unwrap_or(DEFAULT_INDEX)
+}
+
 /// `normal/middle`, as `--choices` spells it.
 pub fn choice_arg_name(c: Choice) -> &'static str {
-    let i = all_choices().iter().position(|&x| x == c).unwrap_or(4);
-    CHOICE_ARG_NAMES[i]
+    CHOICE_ARG_NAMES[choice_index(c)]
+}
+
+/// The choice [`choice_arg_name`] spells `name`.
+pub fn choice_by_arg_name(name: &str) -> Option<Choice> {
+    let i = CHOICE_ARG_NAMES.iter().position(|&n| n == name)?;
+    Some(all_choices()[i])
 }
 
 /// `--choices`: one of the 9 by [`choice_arg_name`].
 pub fn choice_arg() -> impl clap::builder::TypedValueParser<Value = Choice> {
     use clap::builder::{PossibleValuesParser, TypedValueParser as _};
-    PossibleValuesParser::new(CHOICE_ARG_NAMES).map(|name: String| {
-        let i = CHOICE_ARG_NAMES
-            .iter()
-            .position(|&n| n == name)
-            .unwrap_or(4);
-        all_choices()[i]
-    })
+    PossibleValuesParser::new(CHOICE_ARG_NAMES)
+        .map(|name: String| choice_by_arg_name(&name).unwrap_or(Choice::DEFAULT))
 }
 
 /// A team of the comparison: a fixed choice, or the saved policy.
@@ -169,21 +180,10 @@ fn entry_name(e: Entry) -> String {
 
 /// The saved policy of `args`, frozen and greedy, its tie-breaking draws seeded by `seed`.
 fn frozen_policy(path: &std::path::Path, seed: u64) -> anyhow::Result<FormationPolicy> {
-    let options = PolicyOptions {
-        learn: false,
-        explore: false,
-        rewards: Rewards::PAPER,
-        seed,
-    };
     // The file error's own text names the file and its cause; its source chain would
     // repeat the cause.
-    FormationPolicy::from_saved(pitch(), path, &LearnParams::default(), options)
+    FormationPolicy::from_saved(pitch(), path, &LearnParams::default(), frozen_options(seed))
         .map_err(|e| anyhow::anyhow!("{e}"))
-}
-
-/// The 5-vs-5 field every game here is played on.
-pub(crate) fn pitch() -> shared_types::FieldGeometry {
-    field_sim::world::WorldConfig::new(5, OpponentKind::Still, 0).geometry
 }
 
 /// `normal / middle`.

@@ -197,20 +197,28 @@ pub fn new_policy_with(
         rewards,
         ..PolicyOptions::default()
     };
-    Ok(FormationPolicy::learning(
-        field_sim::world::WorldConfig::new(5, OpponentKind::Still, 0).geometry,
-        algo,
-        params,
-        options,
-    )?)
+    Ok(FormationPolicy::learning(pitch(), algo, params, options)?)
 }
 
 /// The untrained, non-learning team: Normal formation, middle defender, always.
 pub fn fixed_policy() -> FormationPolicy {
-    FormationPolicy::fixed(
-        field_sim::world::WorldConfig::new(5, OpponentKind::Still, 0).geometry,
-        Choice::DEFAULT,
-    )
+    FormationPolicy::fixed(pitch(), Choice::DEFAULT)
+}
+
+/// The 5-vs-5 field every headless game is played on.
+pub fn pitch() -> shared_types::FieldGeometry {
+    field_sim::world::WorldConfig::new(5, OpponentKind::Still, 0).geometry
+}
+
+/// The options of a frozen, greedy policy (no learning, no exploration), its tie-breaking
+/// draws seeded by `seed`.
+pub fn frozen_options(seed: u64) -> PolicyOptions {
+    PolicyOptions {
+        learn: false,
+        explore: false,
+        rewards: Rewards::PAPER,
+        seed,
+    }
 }
 
 /// Plays `spec.rounds` rounds with `policy` (which keeps learning across rounds if it

@@ -10,7 +10,7 @@ use strategy::learned::{Algorithm, Choice};
 
 use super::jobs::Job;
 use super::{Plan, LEARNERS};
-use crate::choices::{all_choices, choice_arg_name, choice_name};
+use crate::choices::{all_choices, choice_arg_name, choice_index, choice_name, DEFAULT_INDEX};
 use crate::stats::{holm, mean_ci95, paired};
 
 /// The family-wise error rate.
@@ -131,7 +131,7 @@ impl Data {
                 .with_context(|| format!("{what}: sim_ns"))?;
             match job {
                 Job::Fixed { opponent, choice } => {
-                    let c = all_choices().iter().position(|x| x == choice).unwrap_or(4);
+                    let c = choice_index(*choice);
                     d.fixed
                         .insert((opp(opponent), c), floats(&r["per_eval_seed"], &what, e)?);
                 }
@@ -217,23 +217,17 @@ impl Data {
         let o = |k: &OpponentKind| plan.opponents.iter().position(|x| x == k).unwrap_or(0);
         let a = |k: &Algorithm| LEARNERS.iter().position(|x| x == k).unwrap_or(0);
         let last = plan.checkpoints.len() - 1;
-        let default = 4;
+        let default = DEFAULT_INDEX;
         let minus = |x: Vec<f64>, y: &[f64]| x.iter().zip(y).map(|(x, y)| x - y).collect();
         match c {
             Comparison::LearnerVsDefault(k, l) => minus(
                 self.learner_at(o(k), a(l), last),
                 &self.fixed[&(o(k), default)],
             ),
-            Comparison::BestVsDefault(k, choice) => {
-                let i = all_choices()
-                    .iter()
-                    .position(|x| x == choice)
-                    .unwrap_or(default);
-                minus(
-                    self.fixed[&(o(k), i)].clone(),
-                    &self.fixed[&(o(k), default)],
-                )
-            }
+            Comparison::BestVsDefault(k, choice) => minus(
+                self.fixed[&(o(k), choice_index(*choice))].clone(),
+                &self.fixed[&(o(k), default)],
+            ),
             Comparison::Table2(k) => {
                 minus(self.learner_at(o(k), 0, last), &self.learner_at(o(k), 0, 0))
             }
@@ -296,13 +290,10 @@ pub(super) fn results(plan: &Plan, d: &Data) -> Value {
             let mean = |ci: usize| mean_ci95(&d.fixed[&(oi, ci)]).0;
             let post_hoc = (0..9)
                 .max_by(|&a, &b| mean(a).total_cmp(&mean(b)))
-                .unwrap_or(4);
-            let best = plan
-                .best_fixed(*o)
-                .and_then(|c| all_choices().iter().position(|x| *x == c))
-                .unwrap_or(post_hoc);
+                .unwrap_or(DEFAULT_INDEX);
+            let best = plan.best_fixed(*o).map_or(post_hoc, choice_index);
             let best_mean = mean(best);
-            let default_mean = mean(4);
+            let default_mean = mean(DEFAULT_INDEX);
             let learners: Vec<Value> = LEARNERS
                 .iter()
                 .enumerate()

@@ -8,6 +8,7 @@ use serde_json::Value;
 
 use super::analysis::Data;
 use super::{write, Plan, LEARNERS};
+use crate::choices::{choice_by_arg_name, choice_index, DEFAULT_INDEX};
 use crate::stats::mean_ci95;
 
 /// Writes the figures into the output folder; returns their file names.
@@ -29,10 +30,7 @@ pub(super) fn write_all(plan: &Plan, data: &Data, results: &Value) -> anyhow::Re
         let flat = |v: f64| rounds(&|_| v);
         let fixed_mean = |ci: usize| mean_ci95(&data.fixed[&(oi, ci)]).0;
         let best = r["best_fixed"].as_str().unwrap_or("normal/middle");
-        let best_index = crate::choices::all_choices()
-            .iter()
-            .position(|c| crate::choices::choice_arg_name(*c) == best)
-            .unwrap_or(4);
+        let best_index = choice_by_arg_name(best).map_or(DEFAULT_INDEX, choice_index);
         let mut series = Vec::new();
         let mut bands = Vec::new();
         let mut regret = Vec::new();
@@ -63,10 +61,10 @@ pub(super) fn write_all(plan: &Plan, data: &Data, results: &Value) -> anyhow::Re
         }
         series.push(Series::trend(
             "normal / middle (fixed default)",
-            flat(fixed_mean(4)),
+            flat(fixed_mean(DEFAULT_INDEX)),
             "#7f7f7f",
         ));
-        if best_index != 4 {
+        if best_index != DEFAULT_INDEX {
             series.push(Series::trend(
                 format!("{best} (best fixed)"),
                 flat(fixed_mean(best_index)),
@@ -125,7 +123,7 @@ pub(super) fn write_all(plan: &Plan, data: &Data, results: &Value) -> anyhow::Re
             columns: &["left", "middle", "right"],
             values: &values,
             text: &text,
-            reference: fixed_mean(4),
+            reference: fixed_mean(DEFAULT_INDEX),
             marked: Some((1, 1)),
         };
         for (name, svg) in [

@@ -18,12 +18,12 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use anyhow::Context as _;
 use field_sim::opponents::OpponentKind;
 use serde_json::{json, Value};
-use strategy::learned::{Algorithm, Choice, FormationPolicy, LearnParams, PolicyOptions, Rewards};
+use strategy::learned::{Algorithm, Choice, FormationPolicy, LearnParams, Rewards};
 
 use super::Plan;
-use crate::choices::{choice_arg_name, pitch};
+use crate::choices::choice_arg_name;
 use crate::headless::{play_round, round_seed, OurTeam, RoundConfig, VisionModel};
-use crate::train::{new_policy_with, play_rounds, rewards_name, RunSpec};
+use crate::train::{frozen_options, new_policy_with, pitch, play_rounds, rewards_name, RunSpec};
 
 /// One job of the plan.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -76,7 +76,8 @@ impl Job {
                 opponent,
                 algo,
                 seed,
-            } => json!({
+            } => {
+                let mut spec = json!({
                 "kind": "learn",
                 "opponent": opponent.name(),
                 "algo": algo.name(),
@@ -87,17 +88,13 @@ impl Job {
                 "min_over": plan.min_over.name(),
                 "checkpoints": plan.checkpoints,
                 "eval": eval,
-            })
-            .as_object()
-            .cloned()
-            .map(|mut spec| {
+                });
                 // As in the plan: named only when not the paper's.
                 if plan.rewards != Rewards::PAPER {
-                    spec.insert("rewards".into(), json!(rewards_name(&plan.rewards)));
+                    spec["rewards"] = json!(rewards_name(&plan.rewards));
                 }
-                Value::Object(spec)
-            })
-            .unwrap_or_default(),
+                spec
+            }
             Job::RuleVsBasic => json!({ "kind": "rule-based-vs-basic", "eval": eval }),
         }
     }
@@ -190,13 +187,7 @@ fn freeze(
     params: &LearnParams,
     seed: u64,
 ) -> anyhow::Result<FormationPolicy> {
-    let options = PolicyOptions {
-        learn: false,
-        explore: false,
-        rewards: Rewards::PAPER,
-        seed,
-    };
-    let mut p = FormationPolicy::learning(pitch(), algo, params, options)?;
+    let mut p = FormationPolicy::learning(pitch(), algo, params, frozen_options(seed))?;
     p.copy_tables_from(trained)?;
     Ok(p)
 }

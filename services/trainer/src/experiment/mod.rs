@@ -426,9 +426,7 @@ pub fn best_fixed_arg(s: &str) -> Result<Option<(OpponentKind, Choice)>, String>
         format!("{s:?}: expected OPPONENT=CHOICE (rule-based=defense/middle) or none")
     })?;
     let opponent: OpponentKind = o.parse().map_err(|e| format!("{o:?}: {e}"))?;
-    let choice = crate::choices::all_choices()
-        .into_iter()
-        .find(|x| choice_arg_name(*x) == c)
+    let choice = crate::choices::choice_by_arg_name(c)
         .ok_or_else(|| format!("{c:?}: expected a formation/defender such as defense/middle"))?;
     Ok(Some((opponent, choice)))
 }
