@@ -54,6 +54,21 @@ fn scene() -> GroundTruth {
     t
 }
 
+/// The scene of frame `i` when it moves: every object shifted by up to 10 mm and every
+/// robot turned, by amounts that differ from frame to frame.
+fn moved(t: &GroundTruth, i: usize) -> GroundTruth {
+    let mut t = *t;
+    let wobble = |k: usize| (((i * 7919 + k * 104_729) % 1000) as f32 / 1000.0 - 0.5) * 20.0;
+    t.ball.x_mm += wobble(0);
+    t.ball.y_mm += wobble(1);
+    for (k, r) in t.ours.iter_mut().chain(t.theirs.iter_mut()).enumerate() {
+        r.x_mm += wobble(2 * k + 2);
+        r.y_mm += wobble(2 * k + 3);
+        r.heading_rad += wobble(k + 40) * 0.05;
+    }
+    t
+}
+
 fn main() {
     let mut frames = 200usize;
     let mut clean = false;
@@ -61,12 +76,14 @@ fn main() {
     let mut gap_ms = 0.0f64;
     let mut buffers = 1usize;
     let mut spin = false;
+    let mut moving = false;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
             "--clean" => clean = true,
             "--dump" => dump = args.next(),
             "--spin" => spin = true,
+            "--move" => moving = true,
             "--gap-ms" => {
                 gap_ms = args
                     .next()
@@ -90,7 +107,7 @@ fn main() {
     let built = Instant::now();
     let mut cam = Camera::new(config).expect("camera");
     let build_ms = built.elapsed().as_secs_f64() * 1e3;
-    let truth = scene();
+    let still = scene();
     let mut pool = vec![vec![0u8; cam.frame_bytes()]; buffers.max(1)];
     let mut us = Vec::with_capacity(frames);
     for i in 0..frames {
@@ -105,6 +122,7 @@ fn main() {
                 std::thread::sleep(gap);
             }
         }
+        let truth = if moving { moved(&still, i) } else { still };
         let k = i % pool.len();
         let t0 = Instant::now();
         cam.render(&truth, &mut pool[k]).expect("render");

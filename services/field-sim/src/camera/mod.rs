@@ -7,15 +7,16 @@
 //! [`shared_types::markings`]), under a linear lighting gradient (a brightness gain that goes
 //! from `1 - g` to `1 + g` across the image), with Gaussian per-pixel, per-channel noise.
 //!
-//! Cost model: everything static is done in [`Camera::new`]: the field position of every
-//! pixel centre (the inverse of the lens), the lit background (floor, surroundings, lines,
-//! goals, calibration marks, anti-aliased by 4×4 supersampling at edges, `field.rs`) and a
-//! table of noise samples (`noise.rs`). [`Camera::render`] then writes background plus
-//! noise in one vectorised pass, reading the small table at a random offset per row and
-//! frame, and draws only what moves, the ball and the robots (`shapes.rs`): each in its own
-//! frame, only over the pixels of each row it can reach, supersampling only the pixels an
-//! edge crosses (offsets from the lens's jacobian at its centre, `lens.rs`), so that blob
-//! centroids stay sub-pixel accurate. It never allocates.
+//! Cost model: everything static is done in [`Camera::new`]: the lit background (floor,
+//! surroundings, lines, goals, calibration marks, anti-aliased by 4×4 supersampling at
+//! edges, `field.rs`) and a table of noise samples (`noise.rs`). [`Camera::render`] then
+//! writes background plus noise in one vectorised pass, reading the small table at a random
+//! offset per row and frame, and draws only what moves, the ball and the robots
+//! (`shapes.rs`): each in its own frame, only over the pixels of each row it can reach,
+//! placing pixel centres by the lens to second order about the shape (`lens.rs`), and
+//! testing subsamples only where an edge crosses a pixel, so that blob centroids stay
+//! sub-pixel accurate. It reads no per-pixel table but the background, and never
+//! allocates.
 
 mod field;
 mod lens;
@@ -102,8 +103,6 @@ pub struct Camera {
     light: Light,
     /// Upper bound of the local scale anywhere in the image, pixels per millimetre.
     max_px_per_mm: f32,
-    /// Field position of every pixel centre, row-major.
-    world: Vec<[f32; 2]>,
     /// Lit background, RGB8 row-major.
     background: Vec<u8>,
     noise: Noise,
@@ -157,7 +156,6 @@ impl Camera {
             lens,
             light,
             max_px_per_mm: (scale * max_stretch) as f32,
-            world,
             background,
             noise: Noise::new(
                 config.noise_sigma,
@@ -232,7 +230,6 @@ impl Camera {
         self.noise.add(&self.background, out);
         let mut canvas = Canvas {
             lens: &self.lens,
-            world: &self.world,
             light: &self.light,
             noise: &self.noise,
             width: self.width,

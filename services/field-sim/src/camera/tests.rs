@@ -68,6 +68,33 @@ fn forward_and_inverse_lens_agree() {
 }
 
 #[test]
+fn the_local_map_is_the_lens_near_a_shape() {
+    let cam = Camera::new(small()).unwrap();
+    let (w, h) = (cam.width as f64, cam.height as f64);
+    // The centre, an edge and the corners, where the distortion bends most.
+    for &(u0, v0) in &[
+        (w / 2.0, h / 2.0),
+        (20.3, h / 2.0),
+        (15.5, 12.25),
+        (w - 14.0, h - 16.5),
+    ] {
+        let map = cam.lens.local_map(u0, v0);
+        let mut worst = 0.0f64;
+        for dv in -16..=16 {
+            for du in -16..=16 {
+                let (du, dv) = (du as f64 + 0.5, dv as f64 + 0.5);
+                let exact = cam.lens.pixel_to_world(u0 + du, v0 + dv);
+                let near = map.at(du, dv);
+                worst = worst.max((exact[0] - near[0]).hypot(exact[1] - near[1]));
+            }
+        }
+        // A fortieth of a pixel of about 4 mm (0.055 mm measured at the corners, where the
+        // affine map alone is off by 1.25 mm).
+        assert!(worst < 0.1, "at {u0},{v0}: off by {worst} mm");
+    }
+}
+
+#[test]
 fn the_jacobian_is_the_lens_derivative() {
     let cam = Camera::new(small()).unwrap();
     for &(x, y) in &[
