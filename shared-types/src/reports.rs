@@ -141,6 +141,10 @@ pub struct VisionReport {
     /// Frames whose region search missed an object, so the whole frame was searched too.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub roi_misses: Option<u64>,
+    /// Of the full searches, those that classified a sparse grid first and segmented only
+    /// around what it found (`None` in reports from before the coarse search).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub coarse_searches: Option<u64>,
 }
 
 /// The formation policy's part of strategy's exit report.

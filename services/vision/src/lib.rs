@@ -63,6 +63,11 @@ pub struct VisionConfig {
     /// The whole frame is searched at least once every this many frames, even while every
     /// object is found in its region (1: every frame).
     pub full_search_every: u32,
+    /// A full search after calibration first classifies a sparse grid of pixels and then
+    /// segments only the regions around what it found, grown so that every object there
+    /// lies in them whole: the same detections as segmenting every pixel (tested), for a
+    /// fraction of the pixels. `false`: every pixel is segmented.
+    pub coarse_full_search: bool,
 }
 
 impl VisionConfig {
@@ -88,6 +93,7 @@ impl Default for VisionConfig {
             calibration_frames: 30,
             max_frames_unseen: 6,
             full_search_every: 30,
+            coarse_full_search: true,
         }
     }
 }
@@ -137,6 +143,8 @@ pub struct VisionStats {
     /// Frames in which an object was not found in its region, so the whole frame was
     /// searched as well (counted in `full_searches`, not in `roi_frames`).
     pub roi_misses: u64,
+    /// Full searches done coarse first ([`VisionConfig::coarse_full_search`]).
+    pub coarse_searches: u64,
 }
 
 /// One robot as measured in the last frame (before tracking).
@@ -215,8 +223,11 @@ pub struct Vision {
     dots: Vec<[f32; 2]>,
     candidates: Vec<Candidate>,
     pairs: Vec<Pair>,
-    /// This frame's regions of interest (`rois[..roi_count]`; none in a full search).
-    rois: [Rect; roi::MAX_ROIS],
+    /// This frame's regions of interest (`rois[..roi_count]`): around the tracks, or a
+    /// coarse full search's; none when every pixel is segmented.
+    rois: [Rect; segment::MAX_RECTS],
+    /// Coarse columns hit in the band being planned (coarse full search).
+    band_hits: Vec<bool>,
     roi_count: usize,
     /// Frames since the last full search.
     since_full: u32,
@@ -269,7 +280,8 @@ impl Vision {
             dots: vec![[0.0; 2]; calib::MAX_CANDIDATES],
             candidates: vec![Candidate::default(); MAX_OBJECT_BLOBS],
             pairs: vec![Pair::default(); MAX_PAIRS],
-            rois: [Rect::default(); roi::MAX_ROIS],
+            rois: [Rect::default(); segment::MAX_RECTS],
+            band_hits: vec![false; w],
             roi_count: 0,
             since_full: 0,
             config,
@@ -347,6 +359,16 @@ impl Vision {
         self.roi_count = 0;
         self.since_full = 0;
         self.stats.full_searches += 1;
+        if !calibrating && self.config.coarse_full_search && self.plan_coarse(pixels, stride) {
+            let rois = &self.rois[..self.roi_count];
+            if self.segmenter.segment_in(pixels, stride, rois).is_ok() {
+                self.stats.coarse_searches += 1;
+                self.detect(pixels, stride);
+                self.track(dt);
+                return self.output(header);
+            }
+            self.roi_count = 0;
+        }
         if self.segmenter.segment(pixels, stride).is_err() {
             self.status = FrameStatus::TooCluttered;
             self.stats.cluttered_frames += 1;
@@ -396,6 +418,86 @@ impl Vision {
                 self.roi_count += 1;
             }
         }
+    }
+
+    /// A coarse full search's regions: the pixels of a grid whose step is below the
+    /// narrowest object's width are classified, and each cluster of hits in a band of
+    /// rows becomes a region grown by the largest object's reach plus the ring its
+    /// refinement reads, so that any object with a pixel on the grid lies in a region
+    /// whole. `false` when that cannot be planned (too many regions, or no calibration):
+    /// then every pixel is segmented.
+    fn plan_coarse(&mut self, pixels: &[u8], stride: usize) -> bool {
+        const BAND: usize = 16;
+        let Some(model) = self.model else {
+            return false;
+        };
+        let (w, h) = (self.config.width as usize, self.config.height as usize);
+        // The lens's scale at the centre and the corners, pixels per millimetre.
+        let mut scale = (f64::INFINITY, 0.0f64);
+        let (cw, ch) = (w as f64 - 1.0, h as f64 - 1.0);
+        for (u, v) in [
+            (cw / 2.0, ch / 2.0),
+            (0.0, 0.0),
+            (cw, 0.0),
+            (0.0, ch),
+            (cw, ch),
+        ] {
+            let Some(area) = model.pixel_area_mm2(u, v).filter(|a| *a > 0.0) else {
+                return false;
+            };
+            let px_per_mm = 1.0 / area.sqrt();
+            scale = (scale.0.min(px_per_mm), scale.1.max(px_per_mm));
+        }
+        // Narrowest object: a patch's length; a grid step of two pixels less always puts
+        // a sample on a pixel it covers whole. Reach: from any of an object's pixels to
+        // its farthest, plus the ring and a margin.
+        let narrowest = f64::from(PATCH_LENGTH_MM.min(2.0 * BALL_RADIUS_MM)) * scale.0;
+        let step = (narrowest.floor() as usize).saturating_sub(2).clamp(1, 4);
+        let largest = f64::from(
+            PATCH_LENGTH_MM
+                .hypot(PATCH_WIDTH_MM)
+                .max(2.0 * BALL_RADIUS_MM),
+        );
+        let grow = (largest * scale.1 * 1.2).ceil() as usize + 4;
+        let mut n = 0;
+        for band in (0..h).step_by(BAND) {
+            let hits = &mut self.band_hits;
+            hits.fill(false);
+            let mut any = false;
+            self.segmenter
+                .sample(pixels, stride, step, band..band + BAND, |col, _| {
+                    hits[col] = true;
+                    any = true;
+                });
+            if !any {
+                continue;
+            }
+            let rows = (band.saturating_sub(grow), (band + BAND + grow).min(h));
+            // Clusters: hits closer than twice the reach share a region.
+            let mut cluster: Option<(usize, usize)> = None;
+            let coarse_cols = (step / 2..w).step_by(step).filter(|&c| hits[c]);
+            for col in coarse_cols.chain([usize::MAX]) {
+                cluster = match cluster {
+                    Some((a, b)) if col != usize::MAX && col <= b + 2 * grow => Some((a, col)),
+                    Some((a, b)) => {
+                        if n == self.rois.len() {
+                            return false;
+                        }
+                        self.rois[n] = Rect {
+                            c0: a.saturating_sub(grow) as u16,
+                            r0: rows.0 as u16,
+                            c1: (b + 1 + grow).min(w) as u16,
+                            r1: rows.1 as u16,
+                        };
+                        n += 1;
+                        (col != usize::MAX).then_some((col, col))
+                    }
+                    None => (col != usize::MAX).then_some((col, col)),
+                };
+            }
+        }
+        self.roi_count = n;
+        true
     }
 
     /// Whether this frame's measurements hold every object.

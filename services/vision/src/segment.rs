@@ -186,7 +186,7 @@ impl Rect {
 }
 
 /// Rectangles [`Segmenter::segment_in`] takes at most (more are ignored).
-pub const MAX_RECTS: usize = 16;
+pub const MAX_RECTS: usize = 32;
 
 /// One horizontal run of same-class pixels.
 #[derive(Debug, Clone, Copy, Default)]
@@ -331,6 +331,33 @@ impl Segmenter {
     #[inline]
     pub fn class_of(&self, r: u8, g: u8, b: u8) -> u8 {
         self.table[lut_index(r, g, b)]
+    }
+
+    /// Classifies only every `step`-th pixel of every `step`-th row, from `(step / 2,
+    /// step / 2)`, and calls `hit(col, row)` for each one of an enabled class: the coarse
+    /// pass of a full search. The caller has checked the sizes.
+    pub fn sample(
+        &self,
+        pixels: &[u8],
+        stride: usize,
+        step: usize,
+        rows: std::ops::Range<usize>,
+        mut hit: impl FnMut(usize, usize),
+    ) {
+        let step = step.max(1);
+        let first = rows.start + (step / 2 + step - rows.start % step) % step;
+        for row in (first..rows.end.min(self.height)).step_by(step) {
+            let line = &pixels[row * stride..row * stride + self.width * 3];
+            for (k, px) in line[step / 2 * 3..]
+                .chunks_exact(3)
+                .step_by(step)
+                .enumerate()
+            {
+                if self.lut[lut_index(px[0], px[1], px[2])] != 0 {
+                    hit(step / 2 + k * step, row);
+                }
+            }
+        }
     }
 
     /// The blobs of the last segmented frame.

@@ -65,6 +65,7 @@ impl Stage for VisionStage {
             full_searches: Some(s.full_searches),
             roi_frames: Some(s.roi_frames),
             roi_misses: Some(s.roi_misses),
+            coarse_searches: Some(s.coarse_searches),
         }
     }
 }

@@ -67,6 +67,63 @@ fn regions_and_full_search_give_the_same_detections() {
     assert_eq!(full.vision.stats().roi_frames, 0);
 }
 
+/// Every frame searched whole, once segmenting every pixel and once coarse first: the same
+/// measurements and detections frame by frame, over a match-like sequence and a frame in
+/// which every robot is put at its kickoff spot (each object found afresh, nowhere near its
+/// track), and the coarse search did every one of those searches.
+#[test]
+fn a_coarse_full_search_finds_what_segmenting_every_pixel_finds() {
+    let plain_rig = || {
+        let mut rig = Rig::with(
+            field_sim::camera::CameraConfig {
+                seed: 31,
+                ..Default::default()
+            },
+            VisionConfig {
+                full_search_every: 1,
+                coarse_full_search: false,
+                ..Default::default()
+            },
+        );
+        rig.calibrate(&mut Rng::new(6), 300);
+        rig
+    };
+    let mut plain = plain_rig();
+    let mut coarse = rig(1);
+    let before = coarse.vision.stats();
+    let g = coarse.camera.config().geometry;
+    let frames: u32 = 90;
+    for k in 0..frames {
+        let mut truth = moving_scene(k as f32 * PERIOD_NS as f32 * 1e-9);
+        if k == 45 {
+            for (team, robots) in [
+                (Team::Us, &mut truth.ours),
+                (Team::Them, &mut truth.theirs),
+            ] {
+                for (i, r) in robots.iter_mut().enumerate().take(MAX_TEAM_SIZE) {
+                    [r.x_mm, r.y_mm, r.heading_rad] = kickoff_pose(&g, team, i, false);
+                }
+            }
+        }
+        let a = plain.step(&truth, PERIOD_NS);
+        let b = coarse.step(&truth, PERIOD_NS);
+        assert_eq!(
+            plain.vision.measurements(),
+            coarse.vision.measurements(),
+            "frame {k}"
+        );
+        assert_eq!(a, b, "frame {k}");
+        assert!(b.ours.iter().chain(&b.theirs).all(|r| r.valid == 1) && b.ball.valid == 1);
+    }
+    let s = coarse.vision.stats();
+    assert_eq!(
+        s.coarse_searches - before.coarse_searches,
+        u64::from(frames),
+        "{s:?}"
+    );
+    assert_eq!(plain.vision.stats().coarse_searches, 0);
+}
+
 /// Mutation tried: in `Vision::process`, the region result kept when an object is not
 /// found in its region (`if self.all_found() || true`): the teleported robots are missing
 /// in the frame that shows them at their kickoff spots (found one frame later by the full
