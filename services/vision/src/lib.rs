@@ -20,7 +20,9 @@
 //! gap the trackers do not bridge, while any object is not tracked, every
 //! [`VisionConfig::full_search_every`] frames as a safety net, and — in the same frame —
 //! when an object is not found whole in its region (a robot put elsewhere by the referee
-//! is found again in the frame that shows it there).
+//! is found again in the frame that shows it there). Once calibrated, a full search is
+//! coarse first ([`VisionConfig::coarse_full_search`]): a sparse grid of pixels finds where
+//! objects may be, and only regions around those are segmented, with the same result.
 //! Everything is allocated in [`Vision::new`]; `process` never allocates and never panics on
 //! any input: a frame of the wrong size or format, or one too cluttered to segment, counts
 //! as a frame in which nothing was seen.

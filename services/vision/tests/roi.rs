@@ -96,10 +96,7 @@ fn a_coarse_full_search_finds_what_segmenting_every_pixel_finds() {
     for k in 0..frames {
         let mut truth = moving_scene(k as f32 * PERIOD_NS as f32 * 1e-9);
         if k == 45 {
-            for (team, robots) in [
-                (Team::Us, &mut truth.ours),
-                (Team::Them, &mut truth.theirs),
-            ] {
+            for (team, robots) in [(Team::Us, &mut truth.ours), (Team::Them, &mut truth.theirs)] {
                 for (i, r) in robots.iter_mut().enumerate().take(MAX_TEAM_SIZE) {
                     [r.x_mm, r.y_mm, r.heading_rad] = kickoff_pose(&g, team, i, false);
                 }
