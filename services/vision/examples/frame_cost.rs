@@ -10,8 +10,10 @@
 //! ```
 //!
 //! and divide the instructions by the frames it prints. A second argument sets
-//! `VisionConfig::full_search_every` (1: every frame searched whole). It prints the
-//! wall-clock time per frame too (a measurement, on a shared machine only a rough one).
+//! `VisionConfig::full_search_every` (1: every frame searched whole), a third a pause in
+//! milliseconds before each frame (16.7: as at 60 Hz in the stack, where the caches go cold
+//! between frames). It prints the wall-clock time per frame too, and its percentiles in
+//! region frames and in full searches (measurements, on a shared machine only rough ones).
 
 use std::time::Instant;
 
@@ -52,14 +54,46 @@ fn scene(t: f32) -> GroundTruth {
 
 /// The measured loop: every frame through `process`, in order.
 #[inline(never)]
-fn steady(vision: &mut Vision, camera: &Camera, frames: &[Vec<u8>], first: u64) -> Detections {
+/// Processes `frames`, sleeping `gap` before each, and returns the last detections and
+/// each frame's time (µs) in a region frame or a full search.
+fn steady(
+    vision: &mut Vision,
+    camera: &Camera,
+    frames: &[Vec<u8>],
+    first: u64,
+    gap: std::time::Duration,
+) -> (Detections, [Vec<f64>; 2]) {
     let mut last = Detections::default();
+    let mut times = [Vec::new(), Vec::new()];
     for (k, f) in frames.iter().enumerate() {
+        if !gap.is_zero() {
+            std::thread::sleep(gap);
+        }
         let n = first + k as u64;
         let header = camera.frame_header(n, n * PERIOD_NS);
+        let full = vision.stats().full_searches;
+        let t = Instant::now();
         last = vision.process(&header, f);
+        let us = t.elapsed().as_secs_f64() * 1e6;
+        times[usize::from(vision.stats().full_searches > full)].push(us);
     }
-    last
+    (last, times)
+}
+
+/// `p50 / p90 / p99` of `v`, µs.
+fn percentiles(v: &mut [f64]) -> String {
+    if v.is_empty() {
+        return "none".into();
+    }
+    v.sort_by(f64::total_cmp);
+    let at = |q: f64| v[((v.len() - 1) as f64 * q) as usize];
+    format!(
+        "{} frames, p50 {:.0} / p90 {:.0} / p99 {:.0} us",
+        v.len(),
+        at(0.5),
+        at(0.9),
+        at(0.99)
+    )
 }
 
 fn main() {
@@ -93,9 +127,15 @@ fn main() {
             f
         })
         .collect();
+    let gap_ms: f64 = std::env::args()
+        .nth(3)
+        .and_then(|a| a.parse().ok())
+        .unwrap_or(0.0);
+    let gap = std::time::Duration::from_secs_f64(gap_ms * 1e-3);
     let t0 = Instant::now();
-    let last = steady(&mut vision, &camera, &rendered, n + 1);
-    let per_frame_us = t0.elapsed().as_secs_f64() * 1e6 / frames as f64;
+    let (last, [mut regions, mut full]) = steady(&mut vision, &camera, &rendered, n + 1, gap);
+    let per_frame_us =
+        (t0.elapsed().as_secs_f64() - gap.as_secs_f64() * frames as f64) * 1e6 / frames as f64;
     let valid = last
         .ours
         .iter()
@@ -107,5 +147,7 @@ fn main() {
         last.ball.valid,
         valid.count()
     );
+    println!("region frames: {}", percentiles(&mut regions));
+    println!("full searches: {}", percentiles(&mut full));
     println!("{:?}", vision.stats());
 }
