@@ -145,6 +145,10 @@ pub struct VisionReport {
     /// around what it found (`None` in reports from before the coarse search).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub coarse_searches: Option<u64>,
+    /// Full searches made because the safety net's scan hit a pixel outside every region
+    /// (`None` in reports from before the scan).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scan_hits: Option<u64>,
 }
 
 /// The formation policy's part of strategy's exit report.

@@ -16,11 +16,14 @@
 //!
 //! Which pixels: while every object (the ball, each robot of both teams) is tracked and
 //! was seen in the last frame, only the regions around the tracks' predictions
-//! ([`roi`]) are segmented. The whole frame is searched instead while calibrating, after a
-//! gap the trackers do not bridge, while any object is not tracked, every
-//! [`VisionConfig::full_search_every`] frames as a safety net, and — in the same frame —
-//! when an object is not found whole in its region (a robot put elsewhere by the referee
-//! is found again in the frame that shows it there). Once calibrated, a full search is
+//! ([`roi`]) are segmented. The safety net is a rolling scan: each such frame also samples
+//! one band of rows on a full search's coarse grid, the next band in the next frame
+//! ([`VisionConfig::scan_every`]). The whole frame is searched instead while calibrating,
+//! after a gap the trackers do not bridge, while any object is not tracked, when the scan
+//! hits a pixel outside every region (something no track accounts for), every
+//! [`VisionConfig::full_search_every`] frames, and — in the same frame — when an object is
+//! not found whole in its region (a robot put elsewhere by the referee is found again in
+//! the frame that shows it there). Once calibrated, a full search is
 //! coarse first ([`VisionConfig::coarse_full_search`]): a sparse grid of pixels finds where
 //! objects may be, and only regions around those are segmented, with the same result.
 //! Everything is allocated in [`Vision::new`]; `process` never allocates and never panics on
@@ -65,6 +68,11 @@ pub struct VisionConfig {
     /// The whole frame is searched at least once every this many frames, even while every
     /// object is found in its region (1: every frame).
     pub full_search_every: u32,
+    /// While every object is found in its region, one band of rows is sampled on a full
+    /// search's coarse grid as well, the next band in the next frame, so that every grid
+    /// row is sampled once every this many frames; a hit outside every region makes that
+    /// frame a full search. 0: no scan.
+    pub scan_every: u32,
     /// A full search after calibration first classifies a sparse grid of pixels and then
     /// segments only the regions around what it found, grown so that every object there
     /// lies in them whole: the same detections as segmenting every pixel (tested), for a
@@ -94,7 +102,10 @@ impl Default for VisionConfig {
             team_size: MAX_TEAM_SIZE,
             calibration_frames: 30,
             max_frames_unseen: 6,
-            full_search_every: 30,
+            // The scan finds what a full search would within `scan_every` frames; the
+            // periodic full search is the slow second net.
+            full_search_every: 600,
+            scan_every: 30,
             coarse_full_search: true,
         }
     }
@@ -147,6 +158,10 @@ pub struct VisionStats {
     pub roi_misses: u64,
     /// Full searches done coarse first ([`VisionConfig::coarse_full_search`]).
     pub coarse_searches: u64,
+    /// Frames in which every object was found in its region but the scan hit a pixel
+    /// outside every region, so the whole frame was searched as well (counted in
+    /// `full_searches`, not in `roi_frames`).
+    pub scan_hits: u64,
 }
 
 /// One robot as measured in the last frame (before tracking).
@@ -200,6 +215,46 @@ impl Default for Candidate {
     }
 }
 
+/// The coarse grid of a full search and of the scan.
+#[derive(Debug, Clone, Copy)]
+struct CoarseGrid {
+    /// Pixels between samples, along rows and columns.
+    step: usize,
+    /// How far a region reaches past a hit: an object's farthest pixel from any of its
+    /// pixels, plus the ring its refinement reads and a margin.
+    grow: usize,
+}
+
+/// The coarse grid for `model` in a `w × h` image; `None` where the model has no scale.
+fn coarse_grid(model: &CameraModel, w: usize, h: usize) -> Option<CoarseGrid> {
+    // The lens's scale at the centre and the corners, pixels per millimetre.
+    let mut scale = (f64::INFINITY, 0.0f64);
+    let (cw, ch) = (w as f64 - 1.0, h as f64 - 1.0);
+    for (u, v) in [
+        (cw / 2.0, ch / 2.0),
+        (0.0, 0.0),
+        (cw, 0.0),
+        (0.0, ch),
+        (cw, ch),
+    ] {
+        let area = model.pixel_area_mm2(u, v).filter(|a| *a > 0.0)?;
+        let px_per_mm = 1.0 / area.sqrt();
+        scale = (scale.0.min(px_per_mm), scale.1.max(px_per_mm));
+    }
+    // Narrowest object: a patch's length; a grid step of two pixels less always puts a
+    // sample on a pixel it covers whole.
+    let narrowest = f64::from(PATCH_LENGTH_MM.min(2.0 * BALL_RADIUS_MM)) * scale.0;
+    let step = (narrowest.floor() as usize).saturating_sub(2).clamp(1, 4);
+    let largest = f64::from(
+        PATCH_LENGTH_MM
+            .hypot(PATCH_WIDTH_MM)
+            .max(2.0 * BALL_RADIUS_MM),
+    );
+    // Clamped to the image, so that no sum can overflow on a degenerate model.
+    let grow = ((largest * scale.1 * 1.2).ceil() as usize).min(w.max(h)) + 4;
+    Some(CoarseGrid { step, grow })
+}
+
 /// A possible robot: team candidate, id candidate, cost.
 #[derive(Debug, Clone, Copy, Default)]
 struct Pair {
@@ -233,6 +288,8 @@ pub struct Vision {
     roi_count: usize,
     /// Frames since the last full search.
     since_full: u32,
+    /// The band of rows the scan samples next (`0..scan_every`).
+    scan_band: u32,
 }
 
 impl Vision {
@@ -286,6 +343,7 @@ impl Vision {
             band_hits: vec![false; w],
             roi_count: 0,
             since_full: 0,
+            scan_band: 0,
             config,
         })
     }
@@ -347,16 +405,20 @@ impl Vision {
         if let Some(dt) = dt.filter(|_| self.roi_due()) {
             self.plan_rois(dt);
             let rois = &self.rois[..self.roi_count];
-            if self.segmenter.segment_in(pixels, stride, rois).is_ok() {
+            let found = self.segmenter.segment_in(pixels, stride, rois).is_ok() && {
                 self.detect(pixels, stride);
-                if self.all_found() {
-                    self.stats.roi_frames += 1;
-                    self.since_full += 1;
-                    self.track(Some(dt));
-                    return self.output(header);
-                }
+                self.all_found()
+            };
+            if !found {
+                self.stats.roi_misses += 1;
+            } else if self.scan_hits_stray(pixels, stride) {
+                self.stats.scan_hits += 1;
+            } else {
+                self.stats.roi_frames += 1;
+                self.since_full += 1;
+                self.track(Some(dt));
+                return self.output(header);
             }
-            self.stats.roi_misses += 1;
         }
         self.roi_count = 0;
         self.since_full = 0;
@@ -430,37 +492,12 @@ impl Vision {
     /// then every pixel is segmented.
     fn plan_coarse(&mut self, pixels: &[u8], stride: usize) -> bool {
         const BAND: usize = 16;
-        let Some(model) = self.model else {
+        let (w, h) = (self.config.width as usize, self.config.height as usize);
+        let Some(CoarseGrid { step, grow }) =
+            self.model.as_ref().and_then(|m| coarse_grid(m, w, h))
+        else {
             return false;
         };
-        let (w, h) = (self.config.width as usize, self.config.height as usize);
-        // The lens's scale at the centre and the corners, pixels per millimetre.
-        let mut scale = (f64::INFINITY, 0.0f64);
-        let (cw, ch) = (w as f64 - 1.0, h as f64 - 1.0);
-        for (u, v) in [
-            (cw / 2.0, ch / 2.0),
-            (0.0, 0.0),
-            (cw, 0.0),
-            (0.0, ch),
-            (cw, ch),
-        ] {
-            let Some(area) = model.pixel_area_mm2(u, v).filter(|a| *a > 0.0) else {
-                return false;
-            };
-            let px_per_mm = 1.0 / area.sqrt();
-            scale = (scale.0.min(px_per_mm), scale.1.max(px_per_mm));
-        }
-        // Narrowest object: a patch's length; a grid step of two pixels less always puts
-        // a sample on a pixel it covers whole. Reach: from any of an object's pixels to
-        // its farthest, plus the ring and a margin.
-        let narrowest = f64::from(PATCH_LENGTH_MM.min(2.0 * BALL_RADIUS_MM)) * scale.0;
-        let step = (narrowest.floor() as usize).saturating_sub(2).clamp(1, 4);
-        let largest = f64::from(
-            PATCH_LENGTH_MM
-                .hypot(PATCH_WIDTH_MM)
-                .max(2.0 * BALL_RADIUS_MM),
-        );
-        let grow = (largest * scale.1 * 1.2).ceil() as usize + 4;
         let mut n = 0;
         for band in (0..h).step_by(BAND) {
             let hits = &mut self.band_hits;
@@ -500,6 +537,33 @@ impl Vision {
         }
         self.roi_count = n;
         true
+    }
+
+    /// The safety net's scan: samples the next band of rows on the coarse grid and tells
+    /// whether any hit lies outside every region of this frame.
+    fn scan_hits_stray(&mut self, pixels: &[u8], stride: usize) -> bool {
+        let (w, h) = (self.config.width as usize, self.config.height as usize);
+        let every = self.config.scan_every;
+        let grid = self.model.as_ref().and_then(|m| coarse_grid(m, w, h));
+        let (Some(CoarseGrid { step, .. }), true) = (grid, every > 0) else {
+            return false;
+        };
+        let band = self.scan_band % every;
+        self.scan_band = (band + 1) % every;
+        let rows_per_band = h.div_ceil(every as usize);
+        let first = band as usize * rows_per_band;
+        let rois = &self.rois[..self.roi_count];
+        let mut stray = false;
+        self.segmenter.sample(
+            pixels,
+            stride,
+            step,
+            first..first + rows_per_band,
+            |col, row| {
+                stray |= !rois.iter().any(|r| r.contains(col, row));
+            },
+        );
+        stray
     }
 
     /// Whether this frame's measurements hold every object.

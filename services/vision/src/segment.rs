@@ -174,6 +174,12 @@ pub struct Rect {
 }
 
 impl Rect {
+    /// Whether pixel `(col, row)` lies inside.
+    pub fn contains(&self, col: usize, row: usize) -> bool {
+        (self.c0 as usize..self.c1 as usize).contains(&col)
+            && (self.r0 as usize..self.r1 as usize).contains(&row)
+    }
+
     /// Whether the rectangle holds blob `b`'s bounding box grown by `grow` pixels on every
     /// side (a blob whose grown box reaches past the rectangle may be cut off by it); a
     /// side on the border of the `width × height` image cuts nothing off.
@@ -414,6 +420,18 @@ impl Segmenter {
         for row in row0..row1 {
             let row_start = self.run_count;
             let line = &pixels[row * stride..row * stride + self.width * 3];
+            // Each region's span of the next row is a new stream of a few cache lines,
+            // which the hardware prefetcher would find late: ask for it while this row is
+            // classified.
+            if let Some(next) = pixels.get((row + 1) * stride..(row + 1) * stride + self.width * 3)
+            {
+                for r in sorted
+                    .iter()
+                    .filter(|r| (r.r0 as usize..r.r1 as usize).contains(&(row + 1)))
+                {
+                    prefetch(&next[r.c0 as usize * 3..r.c1 as usize * 3]);
+                }
+            }
             // The union of the rectangles' column ranges on this row, span by span.
             let mut span: Option<(usize, usize)> = None;
             for r in sorted.iter() {
@@ -679,6 +697,21 @@ fn lut_index(r: u8, g: u8, b: u8) -> usize {
     ((r as usize >> LUT_SHIFT) << (2 * LUT_BITS))
         | ((g as usize >> LUT_SHIFT) << LUT_BITS)
         | (b as usize >> LUT_SHIFT)
+}
+
+/// Asks the cache for every line of `bytes`, without waiting; a hint only.
+fn prefetch(bytes: &[u8]) {
+    #[cfg(target_arch = "x86_64")]
+    for line in bytes.chunks(64) {
+        // SAFETY: a prefetch never faults and changes no memory; the pointer is in bounds.
+        unsafe {
+            std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(
+                line.as_ptr() as *const i8
+            )
+        };
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = bytes;
 }
 
 /// One table look-up per pixel of `rgb` into `out`, without a branch; the index is below

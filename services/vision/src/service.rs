@@ -66,6 +66,7 @@ impl Stage for VisionStage {
             roi_frames: Some(s.roi_frames),
             roi_misses: Some(s.roi_misses),
             coarse_searches: Some(s.coarse_searches),
+            scan_hits: Some(s.scan_hits),
         }
     }
 }

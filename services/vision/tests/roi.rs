@@ -127,7 +127,8 @@ fn a_coarse_full_search_finds_what_segmenting_every_pixel_finds() {
 /// search a lost track starts), and the test fails on `frames_unseen` 1.
 #[test]
 fn a_robot_put_at_its_kickoff_spot_is_found_in_the_next_frame() {
-    // No safety-net search in this test: only a miss in a region can start a full search.
+    // No periodic full search in this test, and the scan finds nothing outside the
+    // regions in this scene: only a miss in a region can start a full search.
     let mut rig = rig(u32::MAX);
     let g = rig.camera.config().geometry;
     let mut k = 0;
@@ -178,4 +179,50 @@ fn a_robot_put_at_its_kickoff_spot_is_found_in_the_next_frame() {
     assert_eq!(after.roi_misses - before.roi_misses, 1, "{after:?}");
     assert_eq!(after.full_searches - before.full_searches, 1, "{after:?}");
     assert_eq!(after.roi_frames - before.roi_frames, 4, "{after:?}");
+}
+
+/// Mutations tried: `scan_hits_stray` returning false, and the scan sampling only the
+/// first half of each band's rows (the stray's rows are never sampled): no scan hit, and
+/// the test fails on the first count.
+#[test]
+fn the_scan_finds_what_no_track_accounts_for_within_one_pass() {
+    // No periodic full search: only the scan can start one while every object is found.
+    let mut rig = rig(u32::MAX);
+    let every = rig.vision.config().scan_every as u64;
+    let scene = |k: u64| moving_scene(k as f32 * PERIOD_NS as f32 * 1e-9);
+    let mut k = 0;
+    for _ in 0..2 * every {
+        rig.step(&scene(k), PERIOD_NS);
+        k += 1;
+    }
+    let before = rig.vision.stats();
+    assert_eq!(before.scan_hits, 0, "{before:?}");
+    assert_eq!(before.roi_misses, 0, "{before:?}");
+
+    // From now on an orange square that no object accounts for (too big to be the ball)
+    // sits in the surround at the left edge, within one band of the scan's rows.
+    let width = rig.camera.config().width as usize;
+    let stray = |frame: &mut [u8]| {
+        for row in 200..206 {
+            for col in 4..12 {
+                frame[(row * width + col) * 3..][..3].copy_from_slice(&shared_types::BALL_RGB);
+            }
+        }
+    };
+    for _ in 0..2 * every {
+        let d = rig.step_painted(&scene(k), PERIOD_NS, stray);
+        k += 1;
+        assert!(d.ours.iter().chain(&d.theirs).all(|r| r.valid == 1) && d.ball.valid == 1);
+    }
+    // Two passes of the scan over the frame: the stray was hit once in each, and each hit
+    // made its frame a full search; every other frame was searched in regions only.
+    let after = rig.vision.stats();
+    assert_eq!(after.scan_hits - before.scan_hits, 2, "{after:?}");
+    assert_eq!(after.full_searches - before.full_searches, 2, "{after:?}");
+    assert_eq!(
+        after.roi_frames - before.roi_frames,
+        2 * every - 2,
+        "{after:?}"
+    );
+    assert_eq!(after.roi_misses, 0, "{after:?}");
 }

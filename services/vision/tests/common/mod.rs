@@ -139,9 +139,20 @@ impl Rig {
 
     /// Renders `truth` and processes it; `gap_ns` is the time since the previous frame.
     pub fn step(&mut self, truth: &GroundTruth, gap_ns: u64) -> Detections {
+        self.step_painted(truth, gap_ns, |_| {})
+    }
+
+    /// As [`Rig::step`], with `paint` changing the rendered frame before vision sees it.
+    pub fn step_painted(
+        &mut self,
+        truth: &GroundTruth,
+        gap_ns: u64,
+        paint: impl FnOnce(&mut [u8]),
+    ) -> Detections {
         self.frame_no += 1;
         self.capture_ns += gap_ns;
         self.camera.render(truth, &mut self.frame).expect("render");
+        paint(&mut self.frame);
         let header = self.header();
         self.vision.process(&header, &self.frame)
     }
