@@ -127,12 +127,8 @@ fn play(score: (u32, u32)) -> GameState {
     }
 }
 
-fn zsq(learn: bool) -> FormationPolicy {
-    let options = PolicyOptions {
-        learn,
-        explore: false,
-        ..PolicyOptions::default()
-    };
+/// A greedy Zero-Sum Q(lambda) policy with the default parameters and these options.
+fn zsq_with(options: PolicyOptions) -> FormationPolicy {
     FormationPolicy::learning(
         G,
         Algorithm::ZeroSumQLambda,
@@ -140,6 +136,14 @@ fn zsq(learn: bool) -> FormationPolicy {
         options,
     )
     .unwrap()
+}
+
+fn zsq(learn: bool) -> FormationPolicy {
+    zsq_with(PolicyOptions {
+        learn,
+        explore: false,
+        ..PolicyOptions::default()
+    })
 }
 
 fn q(p: &FormationPolicy, role: LearnerRole, s: usize, a: usize, o: usize) -> f64 {
@@ -240,18 +244,11 @@ fn with_goals_only_the_defender_earns_a_goal_for_and_nobody_a_new_attacker() {
     let d = det([0.0, 0.0, 0.0, 0.0], &[]);
     let s = encode_state(&G, &d);
     let goals = || {
-        let options = PolicyOptions {
+        zsq_with(PolicyOptions {
             explore: false,
             rewards: Rewards::GOALS,
             ..PolicyOptions::default()
-        };
-        FormationPolicy::learning(
-            G,
-            Algorithm::ZeroSumQLambda,
-            &LearnParams::default(),
-            options,
-        )
-        .unwrap()
+        })
     };
     // A goal for us: +1 to both.
     let mut p = goals();
