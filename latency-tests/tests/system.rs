@@ -80,9 +80,9 @@ fn a_minute_long_match_runs_every_process_scores_and_leaves_nothing_behind() {
         );
     }
     // Goals in this minute, over 22 runs on this 2-core machine: 2 once, 3 twice, 4-10 in
-    // the rest (the live stack is not deterministic: the order in which processes run
-    // changes every match). At least 3 failed 1 run in 22; 2 is the bound that a stack
-    // which plays holds.
+    // the rest. The match depends on when each process runs: the same build sometimes
+    // repeats a match goal for goal and sometimes does not. At least 3 failed 1 run in 22;
+    // 2 is the bound that a stack which plays holds.
     assert!(
         s["score"]["us"].as_u64().unwrap() >= 2,
         "at least 2 goals against a team that stands still in a minute: {}",

@@ -699,16 +699,21 @@ fn lut_index(r: u8, g: u8, b: u8) -> usize {
         | (b as usize >> LUT_SHIFT)
 }
 
-/// Asks the cache for every line of `bytes`, without waiting; a hint only.
+/// Asks the cache for every line `bytes` touches, without waiting; a hint only.
 fn prefetch(bytes: &[u8]) {
     #[cfg(target_arch = "x86_64")]
-    for line in bytes.chunks(64) {
-        // SAFETY: a prefetch never faults and changes no memory; the pointer is in bounds.
-        unsafe {
-            std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(
-                line.as_ptr() as *const i8
-            )
-        };
+    {
+        // One address per 64 bytes from the first, and the last byte: every line touched,
+        // wherever the slice starts.
+        let last = bytes.len().checked_sub(1);
+        for i in (0..bytes.len()).step_by(64).chain(last) {
+            // SAFETY: a prefetch never faults and changes no memory; `i` is in bounds.
+            unsafe {
+                std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(
+                    bytes.as_ptr().add(i) as *const i8,
+                )
+            };
+        }
     }
     #[cfg(not(target_arch = "x86_64"))]
     let _ = bytes;
