@@ -10,7 +10,8 @@
   robots' ids those of the team, each seen, and no more robots than the team per side;
 * the emergency stop: `estop.py` saw control confirm, control counted the requests, the
   summary says the prefix was latched at the end, and our robots stood still from a second
-  after the confirmation on.
+  after the confirmation on, until the referee's next free ball (which moves robots near
+  its spot).
 
 Exit code 0 if all hold; otherwise every failure, one line each, and 1.
 """
@@ -117,8 +118,14 @@ def main():
     check(summary["estop"]["latched_at_end"] is True, "the summary says the stop was not latched at the end")
     if estop.get("confirmed"):
         settled = estop["confirmed_ns"] + 1_000_000_000
-        after = [d for d in dets if d["capture_ns"] > settled]
-        check(len(after) >= 2, f"{len(after)} detections rows after the stop settled")
+        after = [r for r in rows if r["detections"] and r["game"] and r["detections"]["capture_ns"] > settled]
+        # Until the referee moves anyone: with our team stopped the ball lies still, and a
+        # free ball follows, which moves robots within free_ball_clear_mm of its spot out
+        # to that distance (field-sim's referee does what a human one would).
+        placed = next((k for k, r in enumerate(after) if r["game"]["free_balls"] != after[0]["game"]["free_balls"]),
+                      len(after))
+        after = [r["detections"] for r in after[:placed]]
+        check(len(after) >= 2, f"{len(after)} detections rows after the stop settled and before a free ball")
         if len(after) >= 2:
             first = {r["id"]: r for r in after[0]["ours"]}
             for r in after[-1]["ours"]:
