@@ -79,7 +79,7 @@ fn a_minute_long_match_runs_every_process_scores_and_leaves_nothing_behind() {
             "{name}"
         );
     }
-    // Goals in this minute, over 22 runs on this 2-core machine: 2 once, 3 twice, 4-10 in
+    // Goals in this minute, over 22 runs on this 2-core machine: 2 once, 3 once, 4-10 in
     // the rest. The match depends on when each process runs: the same build sometimes
     // repeats a match goal for goal and sometimes does not. At least 3 failed 1 run in 22;
     // 2 is the bound that a stack which plays holds.

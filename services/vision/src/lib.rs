@@ -290,6 +290,8 @@ pub struct Vision {
     since_full: u32,
     /// The band of rows the scan samples next (`0..scan_every`).
     scan_band: u32,
+    /// The coarse grid of the fitted model, computed once when the model is fitted.
+    grid: Option<CoarseGrid>,
 }
 
 impl Vision {
@@ -344,6 +346,7 @@ impl Vision {
             roi_count: 0,
             since_full: 0,
             scan_band: 0,
+            grid: None,
             config,
         })
     }
@@ -443,6 +446,8 @@ impl Vision {
             self.stats.calibration_frames += 1;
             let n = self.find_dots(pixels, stride);
             if let Some(model) = self.calibrator.feed(&self.dots[..n]) {
+                let (w, h) = (self.config.width as usize, self.config.height as usize);
+                self.grid = coarse_grid(&model, w, h);
                 self.model = Some(model);
             }
             return self.output(header);
@@ -493,9 +498,7 @@ impl Vision {
     fn plan_coarse(&mut self, pixels: &[u8], stride: usize) -> bool {
         const BAND: usize = 16;
         let (w, h) = (self.config.width as usize, self.config.height as usize);
-        let Some(CoarseGrid { step, grow }) =
-            self.model.as_ref().and_then(|m| coarse_grid(m, w, h))
-        else {
+        let Some(CoarseGrid { step, grow }) = self.grid else {
             return false;
         };
         let mut n = 0;
@@ -542,10 +545,9 @@ impl Vision {
     /// The safety net's scan: samples the next band of rows on the coarse grid and tells
     /// whether any hit lies outside every region of this frame.
     fn scan_hits_stray(&mut self, pixels: &[u8], stride: usize) -> bool {
-        let (w, h) = (self.config.width as usize, self.config.height as usize);
+        let h = self.config.height as usize;
         let every = self.config.scan_every;
-        let grid = self.model.as_ref().and_then(|m| coarse_grid(m, w, h));
-        let (Some(CoarseGrid { step, .. }), true) = (grid, every > 0) else {
+        let (Some(CoarseGrid { step, .. }), true) = (self.grid, every > 0) else {
             return false;
         };
         let band = self.scan_band % every;
