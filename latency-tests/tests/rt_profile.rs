@@ -92,7 +92,8 @@ fn the_rt_profile_is_the_default_with_only_the_real_time_keys_changed() {
             .collect()
     };
     assert_eq!(cores(stack.remove("helper_cpus").unwrap()), [0]);
-    assert_eq!(cores(stack.remove("idle_poll_cpus").unwrap()), [1]);
+    assert_eq!(cores(stack.remove("idle_poll_cpus").unwrap()), [0, 1]);
+    assert_eq!(stack.remove("tick_spin_us").unwrap().as_integer(), Some(50));
     assert_eq!(
         rt["physics"]
             .as_table_mut()
@@ -166,15 +167,16 @@ fn fifo_only_for_the_loops_that_keep_time_and_every_thread_where_the_profile_put
     let needle = out.display().to_string();
     // Every service up, its threads started: well inside the run.
     std::thread::sleep(Duration::from_secs(3));
-    // The launcher keeps the real-time core from idling: one SCHED_IDLE (5) spinner there.
-    let spinners: Vec<Thread> = threads(child.id() as i32)
+    // The launcher keeps both cores from idling: one SCHED_IDLE (5) spinner on each.
+    let mut spinners: Vec<(u32, String)> = threads(child.id() as i32)
         .into_iter()
         .filter(|t| t.comm.starts_with("idle-poll"))
+        .map(|t| (t.policy, t.cpus))
         .collect();
-    assert_eq!(spinners.len(), 1, "{spinners:?}");
+    spinners.sort();
     assert_eq!(
-        (spinners[0].policy, spinners[0].cpus.as_str()),
-        (5, "1"),
+        spinners,
+        [(5, "0".to_string()), (5, "1".to_string())],
         "{spinners:?}"
     );
     let mut seen: BTreeMap<String, Vec<Thread>> = BTreeMap::new();
@@ -202,12 +204,12 @@ fn fifo_only_for_the_loops_that_keep_time_and_every_thread_where_the_profile_put
                     || service.starts_with("srp-tx"));
             let what = format!("{service}/{}: {t:?}", t.comm);
             if rt_loop {
-                // Rate monotonic: the 1 ms physics step above control's 5 ms tick above
-                // the 15 ms SRP cycle.
+                // Rate monotonic by how often the deadlines come: the 1 ms physics step
+                // above the transmitters' slots (one every 3 ms) above control's 5 ms tick.
                 let prio = match service.as_str() {
                     "field-sim" => 32,
-                    "control" => 31,
-                    _ => 30,
+                    "control" => 30,
+                    _ => 31,
                 };
                 assert_eq!((t.policy, t.rt_priority), (1, prio), "{what}: SCHED_FIFO");
                 assert_eq!(t.cpus, "1", "{what}: pinned to core 1");

@@ -5,7 +5,7 @@
 use runtime::ipc::{Ipc, Qos};
 use runtime::rt::RtLoop;
 use runtime::service::Context;
-use runtime::stage::{self, Cx, DriverCounts, Sink, Source, Spec, Stage, Tick, Wake};
+use runtime::stage::{self, Cx, DriverCounts, Sink, Source, Spec, Stage, Wake};
 use shared_types::hops;
 use shared_types::reports::{ControlReport, TicksByMode};
 use shared_types::services as names;
@@ -41,10 +41,7 @@ pub fn spec(cfg: &runtime::config::StackConfig) -> Spec {
         loop_hop: Some(H_LOOP),
         trigger: stage::Trigger {
             wake: Wake::from_config(c.trigger, c.poll_period_ms, f64::INFINITY),
-            tick: Some(Tick {
-                period_ns: RtLoop::Control.period_ns(cfg),
-                phase_ns: RtLoop::Control.phase_ns(cfg),
-            }),
+            tick: Some(RtLoop::Control.tick(cfg)),
         },
         latched_by_estop: true,
         // Replayed from a recording: `soccer replay`.

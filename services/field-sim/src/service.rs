@@ -426,9 +426,13 @@ pub fn run(ctx: &Context) -> Result<FieldSimReport, Box<dyn std::error::Error>> 
     let spec = Spec {
         hops: &LOOP_HOPS,
         loop_hop: Some(H_LOOP),
+        // The step is its tick, on the grid that keeps it clear of control's ticks and the
+        // transmitters' slots (`RtLoop::phase_ns`).
         trigger: stage::Trigger {
-            wake: Wake::Poll { period_ns: step_ns },
-            tick: None,
+            wake: Wake::Event {
+                deadline_ns: u64::MAX,
+            },
+            tick: Some(RtLoop::Physics.tick(cfg)),
         },
         latched_by_estop: false,
         stamps: false,

@@ -13,7 +13,7 @@ mod opponent;
 mod stack;
 pub use choice::{DefenderName, FormationName};
 pub use opponent::{OpponentKind, UnknownOpponent};
-pub use stack::{StackSection, MAX_RT_PRIORITY};
+pub use stack::{StackSection, MAX_RT_PRIORITY, MAX_TICK_SPIN_US};
 
 /// Exit code of every process for a bad config or bad command line.
 pub const EXIT_BAD_CONFIG: i32 = 2;
@@ -606,6 +606,20 @@ impl StackConfig {
                 ));
             }
         }
+        let spin = self.stack.tick_spin_us;
+        let shortest_us = crate::rt::RtLoop::ALL
+            .iter()
+            .map(|l| l.period_ns(self) / 1_000)
+            .min()
+            .unwrap_or(0);
+        if spin > MAX_TICK_SPIN_US || spin as u64 * 4 > shortest_us {
+            return Err(bad(
+                "stack.tick_spin_us",
+                format!(
+                    "{spin} is above {MAX_TICK_SPIN_US} or a quarter of the shortest real-time period ({shortest_us} us)"
+                ),
+            ));
+        }
         Ok(())
     }
 
@@ -754,6 +768,29 @@ mod tests {
         // `iox2_a_` would also match the files of a stack named `a_b`.
         let t = default_text().replace("prefix = \"soccer\"", "prefix = \"soc_cer\"");
         assert!(err(&t).contains("stack.prefix"));
+    }
+
+    #[test]
+    fn a_spin_longer_than_a_quarter_period_is_refused() {
+        let spin = |us: u32, rate: u32| {
+            default_text()
+                .replace("# tick_spin_us = 50 ", &format!("tick_spin_us = {us}"))
+                .replace("rate_hz = 1000 ", &format!("rate_hz = {rate}"))
+        };
+        let ok = |t: &str| {
+            let f = Path::new("x/stack.toml");
+            StackConfig::parse(f, t).and_then(|c| c.validate(f)).is_ok()
+        };
+        assert!(ok(&spin(200, 1000)));
+        // Above the cap; above a quarter of a 0.5 ms physics step.
+        for (us, rate) in [(201, 1000), (126, 2000)] {
+            let e = err(&spin(us, rate));
+            assert!(
+                e.contains("stack.tick_spin_us") && e.contains(&us.to_string()),
+                "{e}"
+            );
+        }
+        assert!(ok(&spin(125, 2000)));
     }
 
     #[test]

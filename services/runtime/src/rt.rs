@@ -37,7 +37,7 @@ pub enum RtLoop {
 }
 
 impl RtLoop {
-    const ALL: [RtLoop; 3] = [RtLoop::Physics, RtLoop::Control, RtLoop::Transmitter];
+    pub(crate) const ALL: [RtLoop; 3] = [RtLoop::Physics, RtLoop::Control, RtLoop::Transmitter];
 
     /// Its period under `config`: a physics step, control's tick, the SRP cycle.
     pub fn period_ns(self, config: &crate::config::StackConfig) -> u64 {
@@ -51,36 +51,104 @@ impl RtLoop {
 
     /// Where its deadlines sit on their grid: control's tick falls halfway between two
     /// transmitter slots, so a slot never waits for a tick that fell due with it (the
-    /// transmitters' own slots are spread over the cycle by srp-tx; physics steps keep the
-    /// phase they started with).
+    /// transmitters' own slots are spread over the cycle by srp-tx, `slot · i` for the
+    /// robot in place `i`); the physics step falls in the middle of the widest gap that the
+    /// slots and control's ticks leave in a physics period ([`physics_phase_ns`]), so that
+    /// on one core none of the three waits for another that fell due with it.
     pub fn phase_ns(self, config: &crate::config::StackConfig) -> u64 {
         match self {
-            RtLoop::Control => {
-                RtLoop::Transmitter.period_ns(config) / config.game.team_size.max(1) as u64 / 2
-            }
-            RtLoop::Physics | RtLoop::Transmitter => 0,
+            RtLoop::Control => transmitter_slot_ns(config) / 2,
+            RtLoop::Physics => physics_phase_ns(config),
+            RtLoop::Transmitter => 0,
         }
     }
 
-    /// Its SCHED_FIFO priority, rate monotonic: `stack.rt_priority` for the longest period,
-    /// one more for each real-time loop whose period is longer than its own, so a shorter
-    /// loop always preempts a longer one (capped at [`crate::config::MAX_RT_PRIORITY`]);
-    /// 0 when `stack.rt_priority` is 0.
+    /// How often one of its deadlines falls due on the core: its period, except for the
+    /// transmitters, whose slots share one grid (one every `cycle / team_size`).
+    fn deadline_spacing_ns(self, config: &crate::config::StackConfig) -> u64 {
+        match self {
+            RtLoop::Transmitter => transmitter_slot_ns(config),
+            RtLoop::Physics | RtLoop::Control => self.period_ns(config),
+        }
+    }
+
+    /// Its tick: period, phase, and the spin before it (`stack.tick_spin_us`).
+    pub fn tick(self, config: &crate::config::StackConfig) -> crate::stage::Tick {
+        crate::stage::Tick {
+            period_ns: self.period_ns(config),
+            phase_ns: self.phase_ns(config),
+            spin_ns: config.stack.tick_spin_us as u64 * 1_000,
+        }
+    }
+
+    /// Its SCHED_FIFO priority, rate monotonic by how often its deadlines come on the core
+    /// (a transmitter's every slot, since the slots share one priority): `stack.rt_priority`
+    /// for the sparsest, one more for each real-time loop whose deadlines are sparser than
+    /// its own, so the denser always preempts (capped at [`crate::config::MAX_RT_PRIORITY`]);
+    /// 0 when `stack.rt_priority` is 0. Shipped: physics (1 ms) above the transmitters (a slot
+    /// every 3 ms) above control (5 ms). Measured with control above the transmitters, a
+    /// slot that fell due while control forwarded a team command waited for it: srp-tx
+    /// lateness p99 39-172 us, against 36-51 us this way round.
     pub fn fifo_priority(self, config: &crate::config::StackConfig) -> u8 {
         let base = config.stack.rt_priority;
         if base == 0 {
             return 0;
         }
-        let own = self.period_ns(config);
+        let own = self.deadline_spacing_ns(config);
         let mut longer: Vec<u64> = RtLoop::ALL
             .iter()
-            .map(|l| l.period_ns(config))
+            .map(|l| l.deadline_spacing_ns(config))
             .filter(|&p| p > own)
             .collect();
         longer.sort_unstable();
         longer.dedup();
         (base as usize + longer.len()).min(crate::config::MAX_RT_PRIORITY as usize) as u8
     }
+}
+
+/// One robot's slot of the SRP cycle.
+pub fn transmitter_slot_ns(config: &crate::config::StackConfig) -> u64 {
+    RtLoop::Transmitter.period_ns(config) / config.game.team_size.max(1) as u64
+}
+
+/// The physics step's phase: the middle of the widest gap between the transmitter slots and
+/// control's ticks, taken modulo the physics period over their common period (at most 1 s).
+/// With the shipped config (1 ms step, slots every 3 ms, ticks at 1.5 ms + 5 ms · k) the
+/// others fall at 0 and 0.5 ms of each millisecond, and the step at 0.25 ms.
+fn physics_phase_ns(config: &crate::config::StackConfig) -> u64 {
+    let step = RtLoop::Physics.period_ns(config).max(1);
+    let cycle = RtLoop::Transmitter.period_ns(config).max(1);
+    let tick = RtLoop::Control.period_ns(config).max(1);
+    let span = lcm(lcm(cycle, tick), step).min(1_000_000_000);
+    let slot = transmitter_slot_ns(config).max(1);
+    let control = RtLoop::Control.phase_ns(config);
+    let mut at: Vec<u64> = (0..span / slot)
+        .map(|k| k * slot % step)
+        .chain((0..span / tick).map(|k| (control + k * tick) % step))
+        .collect();
+    at.sort_unstable();
+    at.dedup();
+    let Some(&first) = at.first() else {
+        return 0;
+    };
+    // The gap after each deadline, the last one wrapping round to the first.
+    let (start, gap) = at
+        .iter()
+        .zip(at.iter().skip(1).chain(std::iter::once(&(first + step))))
+        .map(|(&a, &b)| (a, b - a))
+        .max_by_key(|&(a, gap)| (gap, std::cmp::Reverse(a)))
+        .unwrap_or((0, step));
+    (start + gap / 2) % step
+}
+
+fn lcm(a: u64, b: u64) -> u64 {
+    let gcd = |mut a: u64, mut b: u64| {
+        while b != 0 {
+            (a, b) = (b, a % b);
+        }
+        a
+    };
+    (a / gcd(a, b)).saturating_mul(b)
 }
 
 impl RtRequest {
@@ -283,18 +351,72 @@ mod tests {
     #[test]
     fn a_shorter_loop_gets_the_higher_priority() {
         let c = config(&|c| c.stack.rt_priority = 30);
-        // 1 ms physics step, 5 ms control tick, 15 ms SRP cycle.
+        // 1 ms physics step, a transmitter slot every 3 ms, 5 ms control tick.
         let prio: Vec<u8> = RtLoop::ALL.iter().map(|l| l.fifo_priority(&c)).collect();
-        assert_eq!(prio, [32, 31, 30]);
+        assert_eq!(prio, [32, 30, 31]);
         // Equal periods share a priority; the cap holds.
         let c = config(&|c| {
             c.stack.rt_priority = 48;
-            c.control.tick_ms = c.srp.cycle_ms;
+            c.control.tick_ms = c.srp.cycle_ms / c.game.team_size as f64;
         });
         let prio: Vec<u8> = RtLoop::ALL.iter().map(|l| l.fifo_priority(&c)).collect();
         assert_eq!(prio, [49, 48, 48]);
         // No real-time priority at all without stack.rt_priority.
         let c = config(&|_| {});
         assert!(RtLoop::ALL.iter().all(|l| l.fifo_priority(&c) == 0));
+    }
+
+    /// Every deadline of `which` in one second.
+    fn deadlines(c: &StackConfig, which: RtLoop) -> Vec<u64> {
+        let t = which.tick(c);
+        let phases: Vec<u64> = match which {
+            RtLoop::Transmitter => (0..c.game.team_size as u64)
+                .map(|i| i * transmitter_slot_ns(c))
+                .collect(),
+            _ => vec![t.phase_ns],
+        };
+        phases
+            .iter()
+            .flat_map(|&p| (0..).map(move |k| p + k * t.period_ns))
+            .take_while(|&d| d < 1_000_000_000)
+            .collect()
+    }
+
+    /// The smallest distance between a physics step and another loop's deadline.
+    fn clearance(c: &StackConfig) -> u64 {
+        let steps = deadlines(c, RtLoop::Physics);
+        let others = [RtLoop::Control, RtLoop::Transmitter].map(|l| deadlines(c, l));
+        others
+            .iter()
+            .flatten()
+            .map(|&d| {
+                steps
+                    .iter()
+                    .map(|&s| s.abs_diff(d))
+                    .min()
+                    .unwrap_or(u64::MAX)
+            })
+            .min()
+            .unwrap()
+    }
+
+    #[test]
+    fn the_loops_deadlines_never_fall_together() {
+        // Shipped: slots at 0 of each ms, control at 0.5, physics at 0.25.
+        let c = config(&|_| {});
+        assert_eq!(RtLoop::Physics.phase_ns(&c), 250_000);
+        assert_eq!(RtLoop::Control.phase_ns(&c), 1_500_000);
+        assert_eq!(clearance(&c), 250_000);
+        // 3-a-side: slots every 5 ms, control at 2.5 ms; a 2 ms physics step.
+        let c = config(&|c| c.game.team_size = 3);
+        assert_eq!(clearance(&c), 250_000);
+        let c = config(&|c| c.physics.rate_hz = 500);
+        assert!(clearance(&c) >= 250_000, "{}", clearance(&c));
+        // Periods with no common grid: the widest gap is still found, and is never 0.
+        let c = config(&|c| c.control.tick_ms = 4.7);
+        assert!(clearance(&c) > 0);
+        // The spin comes from the config.
+        let c = config(&|c| c.stack.tick_spin_us = 40);
+        assert!(RtLoop::ALL.iter().all(|l| l.tick(&c).spin_ns == 40_000));
     }
 }

@@ -88,6 +88,10 @@ pub struct Tick {
     pub period_ns: u64,
     /// Its phase on the grid (0: none).
     pub phase_ns: u64,
+    /// The driver stops sleeping this long before each tick and spins the rest, so the tick
+    /// starts on time rather than a wake-up's latency late (`stack.tick_spin_us`; an input
+    /// that arrives meanwhile is handled at once); 0: it sleeps to the tick.
+    pub spin_ns: u64,
 }
 
 /// What a stage declares besides its logic.
@@ -489,6 +493,15 @@ impl Driver {
         }
     }
 
+    /// When to stop sleeping for the wake-up due at `until`: [`Tick::spin_ns`] early if it is
+    /// the tick, else at `until`.
+    fn sleep_until_ns(&self, until: u64) -> u64 {
+        match (self.trigger.tick, &self.ticks) {
+            (Some(t), Some(p)) if p.next_deadline_ns() == until => until.saturating_sub(t.spin_ns),
+            _ => until,
+        }
+    }
+
     /// The lateness to record in the loop hop at `now_ns`: the tick's if one is due, else the
     /// poll's; and the tick, for the stage.
     fn due(&mut self, now_ns: u64) -> (Option<Due>, Option<Due>) {
@@ -587,13 +600,25 @@ impl<'a> Runner<'a> {
         while !crate::signals::requested() {
             let now = monotonic_ns();
             let until = driver.next_deadline(now);
-            let woken = match spec.trigger.wake {
-                Wake::Event { .. } => until > now && input.wait(Duration::from_nanos(until - now)),
-                Wake::Poll { .. } => {
-                    sleep_until(until);
+            let sleep_to = driver.sleep_until_ns(until);
+            let event = matches!(spec.trigger.wake, Wake::Event { .. });
+            let mut woken = match event {
+                true => sleep_to > now && input.wait(Duration::from_nanos(sleep_to - now)),
+                false => {
+                    sleep_until(sleep_to);
                     false
                 }
             };
+            // The last stretch to the tick is spun; an input that comes meanwhile is handled
+            // at once (and the spin resumes on the next pass).
+            while !woken && sleep_to < until && monotonic_ns() < until {
+                woken = event && input.wait(Duration::ZERO);
+                // A thread of the same priority runs meanwhile (a transmitter's command
+                // that came in the spin of another's slot); measured, a `pause` instead
+                // left control's tick p99 at 3-156 us against 6-26 us.
+                // SAFETY: no arguments.
+                unsafe { libc::sched_yield() };
+            }
             let now = monotonic_ns();
             warm_up.tick(now);
             progress.beat(now);
@@ -735,6 +760,7 @@ mod tests {
                 tick: tick.map(|p| Tick {
                     period_ns: p * MS,
                     phase_ns: 0,
+                    spin_ns: 0,
                 }),
             },
             latched_by_estop: false,
@@ -798,6 +824,31 @@ mod tests {
         );
         // Polled at 10 ms: the newest of three, two dropped; a poller ticks at each poll.
         assert_eq!(p.seen, [(10, Some(203), false), (10, None, true)]);
+    }
+
+    #[test]
+    fn the_driver_stops_sleeping_a_spin_before_the_tick_and_only_before_the_tick() {
+        let trigger = |deadline_ms: u64, spin_ms: u64| Trigger {
+            wake: Wake::Event {
+                deadline_ns: deadline_ms * MS,
+            },
+            tick: Some(Tick {
+                period_ns: 10 * MS,
+                phase_ns: 0,
+                spin_ns: spin_ms * MS,
+            }),
+        };
+        // The tick at 10 ms is next: wake at 8 ms and spin the rest.
+        let d = Driver::new(trigger(u64::MAX, 2), 0);
+        assert_eq!(d.next_deadline(0), 10 * MS);
+        assert_eq!(d.sleep_until_ns(10 * MS), 8 * MS);
+        // An event deadline before the tick is slept to, not spun.
+        let d = Driver::new(trigger(3, 2), 0);
+        assert_eq!(d.next_deadline(0), 3 * MS);
+        assert_eq!(d.sleep_until_ns(3 * MS), 3 * MS);
+        // No spin: sleep to the tick.
+        let d = Driver::new(trigger(u64::MAX, 0), 0);
+        assert_eq!(d.sleep_until_ns(10 * MS), 10 * MS);
     }
 
     #[test]

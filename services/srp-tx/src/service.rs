@@ -320,9 +320,8 @@ pub fn run(ctx: &Context) -> Result<SrpTxReport, Box<dyn std::error::Error>> {
     };
     let ipc = Ipc::new(&cfg.stack.prefix, &ctx.name)?;
     let commands = ipc.subscriber::<RobotCommand>(&names::robot_command(id), Qos::STATE)?;
-    let cycle_ns = RtLoop::Transmitter.period_ns(cfg);
     let slot_index = cfg.robots.iter().position(|r| r.id == id).unwrap_or(0) as u64;
-    let slot_ns = cycle_ns / cfg.game.team_size as u64;
+    let slot_ns = runtime::rt::transmitter_slot_ns(cfg);
     let mut machine = Machine::new(random_u32() as u64 | 1);
     let action = machine.handle(Event::Start);
     let stage = TxStage {
@@ -362,8 +361,8 @@ pub fn run(ctx: &Context) -> Result<SrpTxReport, Box<dyn std::error::Error>> {
                 deadline_ns: u64::MAX,
             },
             tick: Some(Tick {
-                period_ns: cycle_ns,
                 phase_ns: slot_index * slot_ns,
+                ..RtLoop::Transmitter.tick(cfg)
             }),
         },
         // Checked before the first frame and in every slot: while the stop is latched this

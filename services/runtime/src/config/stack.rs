@@ -20,7 +20,9 @@ pub struct StackSection {
     /// transmitter's slot), 1..=[`MAX_RT_PRIORITY`]; 0 keeps the normal scheduler. It is the
     /// priority of the loop with the longest period; the others rank above it rate
     /// monotonically, one step per longer period (`runtime::rt::RtLoop`). No other thread
-    /// gets it. No loop of the stack busy-polls, so FIFO cannot starve the machine.
+    /// gets it. No loop of the stack busy-polls (the spin before a tick,
+    /// [`StackSection::tick_spin_us`], is at most a quarter of its period), so FIFO cannot
+    /// starve the machine.
     #[serde(default)]
     pub rt_priority: u8,
     /// The cores of every helper thread (camera renderer, firmware, log writers); empty:
@@ -36,7 +38,17 @@ pub struct StackSection {
     /// kernel's `idle=poll`, for one core). Costs that core's idle time; empty: none.
     #[serde(default)]
     pub idle_poll_cpus: Vec<usize>,
+    /// The real-time loops (physics, control's tick, each transmitter's slot) stop sleeping
+    /// this long before each deadline and spin the rest, so they start on time instead of a
+    /// timer wake-up's latency late (tens of µs on a virtual machine). Costs up to this much
+    /// CPU per deadline, on their core; at most [`MAX_TICK_SPIN_US`] and a quarter of the
+    /// shortest loop's period. 0: they sleep to each deadline.
+    #[serde(default)]
+    pub tick_spin_us: u32,
 }
+
+/// The longest spin before a deadline ([`StackSection::tick_spin_us`]).
+pub const MAX_TICK_SPIN_US: u32 = 200;
 
 /// Highest SCHED_FIFO priority a service may ask for: below the kernel's own threaded
 /// interrupt handlers (50), so the stack never outranks the machine's I/O.
