@@ -88,7 +88,8 @@ impl RtLoop {
     /// 0 when `stack.rt_priority` is 0. Shipped: physics (1 ms) above the transmitters (a slot
     /// every 3 ms) above control (5 ms). Measured with control above the transmitters, a
     /// slot that fell due while control forwarded a team command waited for it: srp-tx
-    /// lateness p99 39-172 us, against 36-51 us this way round.
+    /// lateness p99 43-258 us per robot, against 51-68 us this way round (60 s runs, two
+    /// interleaved pairs).
     pub fn fifo_priority(self, config: &crate::config::StackConfig) -> u8 {
         let base = config.stack.rt_priority;
         if base == 0 {

@@ -18,8 +18,8 @@ pub struct StackSection {
     pub timer_slack_ns: u64,
     /// SCHED_FIFO priority of the real-time loops (the physics loop, control's tick, each
     /// transmitter's slot), 1..=[`MAX_RT_PRIORITY`]; 0 keeps the normal scheduler. It is the
-    /// priority of the loop with the longest period; the others rank above it rate
-    /// monotonically, one step per longer period (`runtime::rt::RtLoop`). No other thread
+    /// priority of the loop whose deadlines come least often; the others rank above it rate
+    /// monotonically, one step per sparser loop (`runtime::rt::RtLoop`). No other thread
     /// gets it. No loop of the stack busy-polls (the spin before a tick,
     /// [`StackSection::tick_spin_us`], is at most a quarter of its period), so FIFO cannot
     /// starve the machine.
