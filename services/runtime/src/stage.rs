@@ -602,12 +602,11 @@ impl<'a> Runner<'a> {
             let until = driver.next_deadline(now);
             let sleep_to = driver.sleep_until_ns(until);
             let event = matches!(spec.trigger.wake, Wake::Event { .. });
-            let mut woken = match event {
-                true => sleep_to > now && input.wait(Duration::from_nanos(sleep_to - now)),
-                false => {
-                    sleep_until(sleep_to);
-                    false
-                }
+            let mut woken = if event {
+                sleep_to > now && input.wait(Duration::from_nanos(sleep_to - now))
+            } else {
+                sleep_until(sleep_to);
+                false
             };
             // The last stretch to the tick is spun; an input that comes meanwhile is handled
             // at once (and the spin resumes on the next pass).
