@@ -13,9 +13,13 @@
 //!   p99 (`vision_error` in `summary.json` of `soccer run --duration 60 --opponent still`,
 //!   the median of four runs: ball 1.9 mm, robots 0.85 mm, heading 1.5°; the measured p50
 //!   of 0.1–0.2 mm is below what this Gaussian gives, so the noise is on the pessimistic
-//!   side). Velocities are the truth's (the ball's, and each robot's from its wheel
-//!   speeds): the tracker's velocity error has not been measured. Every object is seen in
-//!   every frame.
+//!   side). Velocities and turn rates are what vision's own tracker ([`vision::Track`],
+//!   the live Kalman filters) makes of those noisy positions frame by frame
+//!   ([`ModelVision`]), as in the live stack. Until this model they were the truth's (each
+//!   robot's from its wheel speeds), which is wrong exactly where play gets stuck: a robot
+//!   pushing against a wall or the ball reports its wheels' speed while it does not move
+//!   (recorded live matches: the wheel speeds' error against the motion is 518–1009 mm/s
+//!   at p90, the live tracker's 57–69 mm/s). Every object is seen in every frame.
 //! * **latency**: a command computed from a frame captured at `t` drives the wheels from
 //!   `t + delay` until the next command, with a constant delay of
 //!   [`DEFAULT_PIPELINE_DELAY_NS`] = 4 ms: the live stack's measured capture → wheels
@@ -42,10 +46,11 @@ use field_sim::world::{World, WorldConfig, WorldError};
 use runtime::config::StackConfig;
 use shared_types::{
     wrap_angle_f32, DetectedBall, DetectedRobot, Detections, GamePhase, GroundTruth, HopStamp,
-    TruthRobot, MAX_TEAM_SIZE, MAX_WHEEL_SPEED_MM_S, WHEEL_BASE_MM,
+    TruthRobot, MAX_TEAM_SIZE, MAX_WHEEL_SPEED_MM_S,
 };
 use strategy::learned::FormationPolicy;
 use strategy::{Strategy, StrategyConfig};
+use vision::{Track, TrackParams};
 
 /// The physics step, the same as the live stack's (`physics.rate_hz = 1000`).
 pub const PHYSICS_STEP_NS: u64 = 1_000_000;
@@ -200,69 +205,114 @@ pub fn round_seed(seed: u64, round: u64) -> u64 {
     )
 }
 
-fn detected(r: &TruthRobot, id: u8, v: &VisionModel, rng: &mut SimRng) -> DetectedRobot {
-    let speed = (r.left_mm_s + r.right_mm_s) / 2.0;
-    let (s, c) = r.heading_rad.sin_cos();
-    let mut noise = |sigma: f32| {
+/// The model's vision: each object's measured position is its ground truth plus the noise
+/// of [`VisionModel`], and vision's own tracker ([`vision::Track`], the live stack's Kalman
+/// filters with their parameters, one per object) turns the measurements of consecutive
+/// frames into the velocities and turn rates the detections carry, as in the live stack.
+/// The positions and headings passed on are the measurements: their error is already the
+/// measured error of the live tracker's output.
+pub struct ModelVision {
+    model: VisionModel,
+    rng: SimRng,
+    ball: Track,
+    ours: [Track; MAX_TEAM_SIZE],
+    theirs: [Track; MAX_TEAM_SIZE],
+}
+
+impl ModelVision {
+    /// Nothing tracked yet; the noise drawn from `seed`.
+    pub fn new(model: VisionModel, seed: u64) -> ModelVision {
+        ModelVision {
+            model,
+            rng: SimRng::new(seed),
+            ball: Track::new(TrackParams::BALL),
+            ours: [Track::new(TrackParams::ROBOT); MAX_TEAM_SIZE],
+            theirs: [Track::new(TrackParams::ROBOT); MAX_TEAM_SIZE],
+        }
+    }
+
+    fn noise(&mut self, sigma: f32) -> f32 {
         if sigma > 0.0 {
-            sigma * rng.normal_f32()
+            sigma * self.rng.normal_f32()
         } else {
             0.0
         }
-    };
-    DetectedRobot {
-        x_mm: r.x_mm + noise(v.robot_sigma_mm),
-        y_mm: r.y_mm + noise(v.robot_sigma_mm),
-        heading_rad: wrap_angle_f32(r.heading_rad + noise(v.heading_sigma_rad)),
-        vx_mm_s: speed * c,
-        vy_mm_s: speed * s,
-        omega_rad_s: (r.right_mm_s - r.left_mm_s) / WHEEL_BASE_MM,
-        id,
-        valid: 1,
-        frames_unseen: 0,
-        _reserved: 0,
+    }
+
+    /// The detections of the camera frame `frame_no`, captured `CAMERA_PERIOD_NS` after the
+    /// previous one (the first starts every track).
+    pub fn detect(&mut self, t: &GroundTruth, frame_no: u64, capture_ns: u64) -> Detections {
+        let v = self.model;
+        let dt = Some(CAMERA_PERIOD_NS as f64 * 1e-9);
+        let ball = [
+            t.ball.x_mm + self.noise(v.ball_sigma_mm),
+            t.ball.y_mm + self.noise(v.ball_sigma_mm),
+        ];
+        self.ball.predict(dt);
+        self.ball.update(ball.map(f64::from), 0.0, true);
+        let (vx_mm_s, vy_mm_s) = velocity(&self.ball);
+        let mut d = Detections {
+            stamp: HopStamp {
+                frame_no,
+                capture_ns,
+                ..HopStamp::default()
+            },
+            ball: DetectedBall {
+                x_mm: ball[0],
+                y_mm: ball[1],
+                vx_mm_s,
+                vy_mm_s,
+                valid: 1,
+                ..DetectedBall::default()
+            },
+            calibrated: 1,
+            ..Detections::default()
+        };
+        let n = (t.team_size as usize).min(MAX_TEAM_SIZE);
+        for i in 0..n {
+            d.ours[i] = self.robot(&t.ours[i], i, false);
+            d.theirs[i] = self.robot(&t.theirs[i], i, true);
+        }
+        d
+    }
+
+    fn robot(&mut self, r: &TruthRobot, id: usize, theirs: bool) -> DetectedRobot {
+        let v = self.model;
+        let x_mm = r.x_mm + self.noise(v.robot_sigma_mm);
+        let y_mm = r.y_mm + self.noise(v.robot_sigma_mm);
+        let heading_rad = wrap_angle_f32(r.heading_rad + self.noise(v.heading_sigma_rad));
+        let track = if theirs {
+            &mut self.theirs[id]
+        } else {
+            &mut self.ours[id]
+        };
+        track.predict(Some(CAMERA_PERIOD_NS as f64 * 1e-9));
+        track.update(
+            [f64::from(x_mm), f64::from(y_mm)],
+            f64::from(heading_rad),
+            true,
+        );
+        let (vx_mm_s, vy_mm_s) = velocity(track);
+        DetectedRobot {
+            x_mm,
+            y_mm,
+            heading_rad,
+            vx_mm_s,
+            vy_mm_s,
+            omega_rad_s: track.state().map_or(0.0, |s| s.omega_rad_s as f32),
+            id: id as u8,
+            valid: 1,
+            frames_unseen: 0,
+            _reserved: 0,
+        }
     }
 }
 
-/// The detections of one camera frame under the vision model.
-pub fn detections(
-    t: &GroundTruth,
-    frame_no: u64,
-    capture_ns: u64,
-    v: &VisionModel,
-    rng: &mut SimRng,
-) -> Detections {
-    let mut noise = |sigma: f32| {
-        if sigma > 0.0 {
-            sigma * rng.normal_f32()
-        } else {
-            0.0
-        }
-    };
-    let ball = DetectedBall {
-        x_mm: t.ball.x_mm + noise(v.ball_sigma_mm),
-        y_mm: t.ball.y_mm + noise(v.ball_sigma_mm),
-        vx_mm_s: t.ball.vx_mm_s,
-        vy_mm_s: t.ball.vy_mm_s,
-        valid: 1,
-        ..DetectedBall::default()
-    };
-    let mut d = Detections {
-        stamp: HopStamp {
-            frame_no,
-            capture_ns,
-            ..HopStamp::default()
-        },
-        ball,
-        calibrated: 1,
-        ..Detections::default()
-    };
-    let n = (t.team_size as usize).min(MAX_TEAM_SIZE);
-    for i in 0..n {
-        d.ours[i] = detected(&t.ours[i], i as u8, v, rng);
-        d.theirs[i] = detected(&t.theirs[i], i as u8, v, rng);
-    }
-    d
+/// A track's velocity (0 before its first measurement).
+fn velocity(track: &Track) -> (f32, f32) {
+    track
+        .state()
+        .map_or((0.0, 0.0), |s| (s.vx_mm_s as f32, s.vy_mm_s as f32))
 }
 
 /// Frames captured and not yet delivered, oldest first.
@@ -329,10 +379,10 @@ pub fn play_round(
             });
             strategy.set_choice(policy.choice());
             let in_play_mask = ((1u16 << n) - 1) as u8;
-            let mut rng = SimRng::new(cfg.seed ^ 0x005E_ED0F_u64.rotate_left(40));
+            let mut camera =
+                ModelVision::new(cfg.vision, cfg.seed ^ 0x005E_ED0F_u64.rotate_left(40));
             let mut queue = FrameQueue::new();
-            let vision = cfg.vision;
-            let delay = vision.delay_ns.min(4 * CAMERA_PERIOD_NS);
+            let delay = cfg.vision.delay_ns.min(4 * CAMERA_PERIOD_NS);
             let mut next_capture_ns = 0u64;
             let mut frame_no = 0u64;
             let mut last_sent = [[0.0f32; 2]; MAX_TEAM_SIZE];
@@ -341,7 +391,7 @@ pub fn play_round(
                 let now = world.sim_time_ns();
                 if now >= next_capture_ns {
                     frame_no += 1;
-                    let det = detections(&world.truth(), frame_no, now, &vision, &mut rng);
+                    let det = camera.detect(&world.truth(), frame_no, now);
                     queue.push(now + delay, det);
                     next_capture_ns += CAMERA_PERIOD_NS;
                 }
@@ -442,6 +492,49 @@ mod tests {
         assert_ne!(round_seed(1, 0), round_seed(1, 1));
         assert_ne!(round_seed(1, 0), round_seed(2, 0));
         assert_eq!(round_seed(7, 3), round_seed(7, 3));
+    }
+
+    /// A robot pushing against a wall (wheels at 1000 mm/s, not moving) is seen standing;
+    /// one carried along at 500 mm/s with its wheels at 0 is seen moving. Both are what
+    /// the live tracker reports, and both are wrong if the velocity comes from the wheels.
+    #[test]
+    fn the_model_reports_how_robots_move_not_how_their_wheels_turn() {
+        let mut camera = ModelVision::new(VisionModel::MEASURED, 7);
+        let mut t = GroundTruth {
+            team_size: 2,
+            ..GroundTruth::default()
+        };
+        t.ours[0] = TruthRobot {
+            x_mm: 1000.0,
+            left_mm_s: 1000.0,
+            right_mm_s: 1000.0,
+            ..TruthRobot::default()
+        };
+        // Means over the second half second (the tracker's velocity noise is about 30 mm/s
+        // per frame with these position errors).
+        let (mut blocked, mut carried) = ([0.0f32; 2], [0.0f32; 2]);
+        for k in 0..60u64 {
+            t.ours[1].x_mm = -500.0 + 500.0 * (k * CAMERA_PERIOD_NS) as f32 * 1e-9;
+            let d = camera.detect(&t, k + 1, k * CAMERA_PERIOD_NS);
+            if k >= 30 {
+                for (m, r) in [(&mut blocked, &d.ours[0]), (&mut carried, &d.ours[1])] {
+                    m[0] += r.vx_mm_s / 30.0;
+                    m[1] += r.vy_mm_s / 30.0;
+                }
+            }
+        }
+        assert!(
+            blocked[0].hypot(blocked[1]) < 20.0,
+            "blocked robot seen at {blocked:?} mm/s"
+        );
+        assert!(
+            (carried[0] - 500.0).abs() < 20.0,
+            "carried robot seen at {carried:?} mm/s"
+        );
+        assert!(
+            carried[1].abs() < 20.0,
+            "carried robot seen at {carried:?} mm/s"
+        );
     }
 
     #[test]
