@@ -3,7 +3,8 @@
 # (python3-venv if missing, then iceoryx2==0.10.0 in a virtual environment under target/),
 # checks their payload classes against the README's byte tables, starts a stack, runs
 # live.py through its run and estop.py in the middle, and compares what they printed with the
-# stack's own record of the run (summary.json, control's exit report). Needs the release
+# stack's own record of the run (summary.json, control's exit report); the run is recorded,
+# and truth_check.py's report of the recording is checked against the summary too. Needs the release
 # binaries (the README's test command builds them). Leaves the prefix unlatched.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -56,7 +57,8 @@ trap cleanup EXIT
 release_latch
 
 rm -rf "$out"
-"$soccer" run --prefix "$prefix" --duration "$duration" --opponent still --out "$out" >"$work/run.log" 2>&1 &
+"$soccer" run --prefix "$prefix" --duration "$duration" --opponent still --out "$out" \
+    --record "$work/run.mcap" >"$work/run.log" 2>&1 &
 stack=$!
 for _ in $(seq 300); do
     [ -e "$out/proc/stack.ready" ] && break
@@ -81,5 +83,6 @@ live=
 release_latch
 [ ! -e "$latch" ] || { echo "error: $latch is still there" >&2; exit 1; }
 
+(cd examples/python && "../../$py" truth_check.py --json "../../$work/run.mcap") >"$work/truth.json"
 "$py" .ci/python_examples_check.py --summary "$out/summary.json" --control "$out/proc/control.json" \
-    --live "$work/live.jsonl" --estop "$work/estop.json"
+    --live "$work/live.jsonl" --estop "$work/estop.json" --truth "$work/truth.json"

@@ -1,7 +1,7 @@
 """Checks what the Python examples printed against the stack's own record of the run.
 
     python3 .ci/python_examples_check.py --summary DIR/summary.json --control DIR/proc/control.json \
-        --live live.jsonl --estop estop.json
+        --live live.jsonl --estop estop.json [--truth truth.json]
 
 * the game state: the last score `live.py` saw is the summary's score, its phase the
   summary's final phase, its match clock at most the summary's and close to it;
@@ -11,7 +11,11 @@
 * the emergency stop: `estop.py` saw control confirm, control counted the requests, the
   summary says the prefix was latched at the end, and our robots stood still from a second
   after the confirmation on, until the referee's next free ball (which moves robots near
-  its spot).
+  its spot);
+* the recording (`truth_check.py --json`): whole, its frames with ground truth and
+  calibrated detections nearly all that vision processed, the tracker's velocities of our
+  robots close to their motion (p99 under 400 mm/s; 160–170 in live matches), the corner
+  share a fraction.
 
 Exit code 0 if all hold; otherwise every failure, one line each, and 1.
 """
@@ -31,6 +35,11 @@ CLOCK_LAG_MS = 1500
 STILL_MM = 30.0
 # Faster than anything on the field (the ball after a kick is below 3 m/s).
 MAX_BALL_MM_S = 6000.0
+# The recording's frames with truth and calibrated detections, against vision's processed
+# frames: calibration takes the first half second.
+MIN_TRUTH_SHARE = 0.9
+# vision's tracker against the robots' motion, p99 (live matches: 160-170 mm/s).
+MAX_TRACKER_P99_MM_S = 400.0
 
 
 def main():
@@ -39,6 +48,7 @@ def main():
     p.add_argument("--control", required=True)
     p.add_argument("--live", required=True)
     p.add_argument("--estop", required=True)
+    p.add_argument("--truth")
     p.add_argument("--min-rows", type=int, default=10)
     a = p.parse_args()
 
@@ -132,6 +142,16 @@ def main():
                 f = first.get(r["id"])
                 if f and max(abs(r["x_mm"] - f["x_mm"]), abs(r["y_mm"] - f["y_mm"])) > STILL_MM:
                     check(False, f"robot {r['id']} moved after the stop: {f} -> {r}")
+    if a.truth:
+        truth = json.load(open(a.truth))
+        processed = summary["frames"]["processed"]
+        check(truth["cut_off"] is None, f"truth_check.py: {truth['cut_off']}")
+        check(truth["frames"] >= MIN_TRUTH_SHARE * processed,
+              f"truth_check.py: {truth['frames']} frames with truth, vision processed {processed}")
+        p99 = (truth["robot_velocity_error_mm_s"]["tracker"] or {}).get("p99", math.inf)
+        check(p99 < MAX_TRACKER_P99_MM_S, f"truth_check.py: tracker velocity error p99 {p99} mm/s")
+        share = truth["ball_in_corner_share"]
+        check(share is not None and 0 <= share <= 1, f"truth_check.py: corner share {share}")
     return report(failures, rows, last, summary)
 
 

@@ -128,7 +128,61 @@ class EStop(ctypes.Structure):
         return "soccer::EStop"
 
 
-PAYLOADS = [HopStamp, DetectedRobot, DetectedBall, Detections, GameState, ControlStatus, EStop]
+class TruthRobot(ctypes.Structure):
+    _fields_ = [
+        ("x_mm", f32),
+        ("y_mm", f32),
+        ("heading_rad", f32),
+        ("left_mm_s", f32),
+        ("right_mm_s", f32),
+        ("left_ref_mm_s", f32),
+        ("right_ref_mm_s", f32),
+        ("command_frame_no", u32),
+    ]
+
+
+class TruthBall(ctypes.Structure):
+    _fields_ = [
+        ("x_mm", f32),
+        ("y_mm", f32),
+        ("vx_mm_s", f32),
+        ("vy_mm_s", f32),
+    ]
+
+
+class GroundTruth(ctypes.Structure):
+    """field-sim's truth at a frame's capture, for evaluation only (the recording's
+    `soccer/sim/ground_truth`)."""
+
+    _fields_ = [
+        ("frame_no", u64),
+        ("capture_ns", u64),
+        ("sim_time_ns", u64),
+        ("ball", TruthBall),
+        ("ours", TruthRobot * 5),
+        ("theirs", TruthRobot * 5),
+        ("team_size", u8),
+        ("command", u8 * 5),
+        ("_reserved", u8 * 2),
+    ]
+
+    @staticmethod
+    def type_name():
+        return "soccer::GroundTruth"
+
+
+PAYLOADS = [
+    HopStamp,
+    DetectedRobot,
+    DetectedBall,
+    Detections,
+    GameState,
+    ControlStatus,
+    EStop,
+    TruthRobot,
+    TruthBall,
+    GroundTruth,
+]
 
 _SCALARS = {u8: "u8", u32: "u32", u64: "u64", f32: "f32"}
 

@@ -18,8 +18,9 @@
 //!   ([`ModelVision`]), as in the live stack. Until this model they were the truth's (each
 //!   robot's from its wheel speeds), which is wrong exactly where play gets stuck: a robot
 //!   pushing against a wall or the ball reports its wheels' speed while it does not move
-//!   (recorded live matches: the wheel speeds' error against the motion is 518–1009 mm/s
-//!   at p90, the live tracker's 57–69 mm/s). Every object is seen in every frame.
+//!   (recorded live matches: the wheel speeds' error against the motion is 495–1003 mm/s
+//!   at p90, the live tracker's 58–69 mm/s; README, "Headless training"). Every object
+//!   is seen in every frame.
 //! * **latency**: a command computed from a frame captured at `t` drives the wheels from
 //!   `t + delay` until the next command, with a constant delay of
 //!   [`DEFAULT_PIPELINE_DELAY_NS`] = 4 ms: the live stack's measured capture → wheels

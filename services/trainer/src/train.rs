@@ -545,6 +545,8 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<serde_json::Value> {
             "robot_sigma_mm": spec.vision.robot_sigma_mm,
             "heading_sigma_rad": spec.vision.heading_sigma_rad,
             "delay_ms": spec.vision.delay_ns as f64 * 1e-6,
+            // Since 5040200; before, the truth's (robots' from their wheel speeds).
+            "velocities_from": "vision::Track",
         },
         "physics_step_ms": crate::headless::PHYSICS_STEP_NS as f64 * 1e-6,
         "goals_for": gf,
