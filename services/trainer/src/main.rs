@@ -117,14 +117,14 @@ enum Command {
         /// Held-out evaluation seeds.
         #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u32).range(2..))]
         eval_seeds: u32,
-        /// The first evaluation seed (100001 or above; `soccer choices` used 100001-100100).
+        /// The first evaluation seed (100001 or above; `soccer choices` used 100001-100200).
         #[arg(long, default_value_t = trainer::experiment::FIRST_EVAL_SEED)]
         first_eval_seed: u64,
         /// Rounds per evaluation game.
         #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
         eval_rounds: u32,
         /// The best fixed choice per opponent, declared from an earlier run, e.g.
-        /// rule-based=defense/middle (the default, for the opponents played); `none` for none.
+        /// rule-based=defense/left (the default, for the opponents played); `none` for none.
         #[arg(long, value_delimiter = ',', value_parser = trainer::experiment::best_fixed_arg)]
         best_fixed: Option<
             Vec<

@@ -8,7 +8,7 @@ use std::path::Path;
 
 use field_sim::opponents::OpponentKind;
 use strategy::learned::{Algorithm, MinOver, StateCoding};
-use trainer::experiment::{experiment, ExperimentArgs, DEFENSE_MIDDLE, FIRST_EVAL_SEED};
+use trainer::experiment::{experiment, ExperimentArgs, DEFENSE_LEFT, FIRST_EVAL_SEED};
 
 fn tiny(out: &Path, workers: usize) -> ExperimentArgs {
     ExperimentArgs {
@@ -20,7 +20,7 @@ fn tiny(out: &Path, workers: usize) -> ExperimentArgs {
         eval_seeds: 2,
         first_eval_seed: FIRST_EVAL_SEED,
         eval_rounds: 1,
-        best_fixed: vec![(OpponentKind::RuleBased, DEFENSE_MIDDLE)],
+        best_fixed: vec![(OpponentKind::RuleBased, DEFENSE_LEFT)],
         state: StateCoding::Table,
         min_over: MinOver::Observed,
         rewards: strategy::learned::Rewards::PAPER,

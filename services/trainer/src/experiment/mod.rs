@@ -49,7 +49,7 @@ pub const LEARNERS: [Algorithm; 3] = [
 ];
 
 /// The first evaluation seed of the experiment by default: after every seed `soccer
-/// choices` was run on (100001–100100).
+/// choices` was run on (100001–100200).
 pub const FIRST_EVAL_SEED: u64 = 200_001;
 
 /// Arguments of `soccer experiment`.
@@ -96,7 +96,7 @@ impl Default for ExperimentArgs {
             eval_seeds: 20,
             first_eval_seed: FIRST_EVAL_SEED,
             eval_rounds: 1,
-            best_fixed: vec![(OpponentKind::RuleBased, DEFENSE_MIDDLE)],
+            best_fixed: vec![(OpponentKind::RuleBased, DEFENSE_LEFT)],
             state: StateCoding::Table,
             min_over: MinOver::Observed,
             rewards: Rewards::PAPER,
@@ -106,11 +106,12 @@ impl Default for ExperimentArgs {
     }
 }
 
-/// Defense / middle: the best fixed choice against `rule-based`, confirmed on fresh seeds
-/// (README, "Does the choice matter?").
-pub const DEFENSE_MIDDLE: Choice = Choice {
+/// Defense / left: the best fixed choice against `rule-based`, confirmed on fresh seeds
+/// (100101-100200) with the vision model whose velocities come from vision's tracker
+/// (README, "Does the choice matter?"; with the earlier model it was defense / middle).
+pub const DEFENSE_LEFT: Choice = Choice {
     formation: shared_types::Formation::Defense,
-    defender: shared_types::DefenderPosition::Middle,
+    defender: shared_types::DefenderPosition::Left,
 };
 
 /// What the run does, fixed before any game: the seeds, the checkpoints, the family.
