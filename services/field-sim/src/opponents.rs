@@ -26,8 +26,12 @@
 //!   [`wall`]: `basic`'s goalie, a wall of the other field robots in front of the goal
 //!   area, and a chaser that clears the ball into our half. Against it, how many robots
 //!   we bring forward should matter.
+//! * `swarm`: every field robot goes for the ball, described at [`swarm`]: `basic`'s
+//!   goalie, and four chasers. It presses hard and leaves its half empty behind it. Against
+//!   it, whether our helpers wait up the field should matter.
 
 mod mirror;
+mod swarm;
 mod wall;
 mod wing;
 
@@ -204,6 +208,7 @@ impl Opponents {
             OpponentKind::Wing => self.wing(truth, &mut refs),
             OpponentKind::Mirror => self.mirror(truth, &mut refs),
             OpponentKind::Wall => self.wall(truth, &mut refs),
+            OpponentKind::Swarm => self.swarm(truth, &mut refs),
         }
         refs
     }

@@ -26,7 +26,7 @@ enum Command {
         /// Stop after this many seconds (default: run until Ctrl-C).
         #[arg(long)]
         duration: Option<f64>,
-        /// The opposing team: still | basic | rule-based | wing | mirror | wall (overrides match.opponent).
+        /// The opposing team: still | basic | rule-based | wing | mirror | wall | swarm (overrides match.opponent).
         #[arg(long)]
         opponent: Option<String>,
         /// The report folder (default: out/run-<unix time>).

@@ -22,6 +22,8 @@ pub enum OpponentKind {
     Mirror,
     /// Parks in front of its goal: a wall of robots, a chaser that clears, no attack.
     Wall,
+    /// Every field robot goes for the ball; only the goalie holds a position.
+    Swarm,
 }
 
 impl OpponentKind {
@@ -33,7 +35,8 @@ impl OpponentKind {
         | OpponentKind::RuleBased
         | OpponentKind::Wing
         | OpponentKind::Mirror
-        | OpponentKind::Wall => 6,
+        | OpponentKind::Wall
+        | OpponentKind::Swarm => 7,
     };
 
     /// Every kind, in declaration order.
@@ -44,6 +47,7 @@ impl OpponentKind {
         OpponentKind::Wing,
         OpponentKind::Mirror,
         OpponentKind::Wall,
+        OpponentKind::Swarm,
     ];
 
     /// The spelling in the config, on the command line and in reports.
@@ -55,6 +59,7 @@ impl OpponentKind {
             OpponentKind::Wing => "wing",
             OpponentKind::Mirror => "mirror",
             OpponentKind::Wall => "wall",
+            OpponentKind::Swarm => "swarm",
         }
     }
 }
