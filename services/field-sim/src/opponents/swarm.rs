@@ -29,34 +29,21 @@ impl Opponents {
 
 #[cfg(test)]
 mod tests {
-    use crate::opponents::OpponentKind;
-    use crate::physics::Team;
-    use crate::world::{World, WorldConfig};
-    use shared_types::{GamePhase, MAX_TEAM_SIZE};
+    use crate::opponents::{against_still, OpponentKind};
 
     /// The field robots' mean distance to the ball over `seconds` of play against our team
     /// standing still, and the goals `kind` scored.
     fn field_distance_to_ball(kind: OpponentKind, seed: u64, seconds: u32) -> (f32, u32) {
-        let mut world = World::new(WorldConfig::new(5, kind, seed)).unwrap();
-        world.set_team_ready(true);
-        let (mut sum, mut count, mut goals) = (0.0f64, 0u64, 0u32);
-        for _ in 0..seconds * 1000 {
-            let ev = world.step(1e-3, &[[0.0; 2]; MAX_TEAM_SIZE]);
-            if ev.goal == Some(Team::Them) {
-                goals += 1;
-            }
-            if world.phase() != GamePhase::Play {
-                continue;
-            }
+        let (mut sum, mut count) = (0.0f64, 0u64);
+        let goals = against_still(kind, seed, seconds, |world| {
             let t = world.truth();
             for r in &t.theirs[1..5] {
                 sum += f64::from((r.x_mm - t.ball.x_mm).hypot(r.y_mm - t.ball.y_mm));
                 count += 1;
             }
-        }
+        });
         ((sum / count.max(1) as f64) as f32, goals)
     }
-
     #[test]
     fn every_field_robot_goes_for_the_ball_and_it_scores() {
         for seed in [1, 2] {

@@ -86,24 +86,15 @@ impl Opponents {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::opponents::OpponentKind;
-    use crate::world::{World, WorldConfig};
-    use shared_types::GamePhase;
+    use crate::opponents::{against_still, OpponentKind};
 
     /// Over `seconds` of play against our team standing still: the mean distance of the
     /// opponents' field robots other than the chaser from their goal's centre, and the
     /// fraction of steps with the ball in our half.
     fn depth(kind: OpponentKind, seed: u64, seconds: u32) -> (f32, f32) {
-        let mut world = World::new(WorldConfig::new(5, kind, seed)).unwrap();
-        world.set_team_ready(true);
-        let g = FieldGeometry::FIVE_A_SIDE;
-        let goal = g.their_goal_mm();
+        let goal = FieldGeometry::FIVE_A_SIDE.their_goal_mm();
         let (mut sum, mut count, mut ours, mut steps) = (0.0f64, 0u64, 0u64, 0u64);
-        for _ in 0..seconds * 1000 {
-            world.step(1e-3, &[[0.0; 2]; MAX_TEAM_SIZE]);
-            if world.phase() != GamePhase::Play {
-                continue;
-            }
+        against_still(kind, seed, seconds, |world| {
             let t = world.truth();
             let chaser = world.opponents().chaser();
             for (i, r) in t.theirs.iter().enumerate().skip(1) {
@@ -114,7 +105,7 @@ mod tests {
             }
             steps += 1;
             ours += u64::from(t.ball.x_mm < 0.0);
-        }
+        });
         (
             (sum / count.max(1) as f64) as f32,
             ours as f32 / steps.max(1) as f32,

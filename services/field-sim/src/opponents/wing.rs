@@ -70,28 +70,19 @@ impl Opponents {
 
 #[cfg(test)]
 mod tests {
-    use super::*;
-    use crate::opponents::OpponentKind;
-    use crate::world::{World, WorldConfig};
-    use shared_types::GamePhase;
+    use crate::opponents::{against_still, OpponentKind};
 
     /// The ball's mean y while it is in our half, over `seconds` of play against our team
     /// standing still, and the goals `kind` scored.
     fn ball_y_in_our_half(kind: OpponentKind, seed: u64, seconds: u32) -> (f32, u32) {
-        let mut world = World::new(WorldConfig::new(5, kind, seed)).unwrap();
-        world.set_team_ready(true);
-        let (mut sum, mut count, mut goals) = (0.0f64, 0u64, 0u32);
-        for _ in 0..seconds * 1000 {
-            let ev = world.step(1e-3, &[[0.0; 2]; MAX_TEAM_SIZE]);
-            if ev.goal == Some(Team::Them) {
-                goals += 1;
-            }
+        let (mut sum, mut count) = (0.0f64, 0u64);
+        let goals = against_still(kind, seed, seconds, |world| {
             let t = world.truth();
-            if world.phase() == GamePhase::Play && t.ball.x_mm < 0.0 {
+            if t.ball.x_mm < 0.0 {
                 sum += f64::from(t.ball.y_mm);
                 count += 1;
             }
-        }
+        });
         ((sum / count.max(1) as f64) as f32, goals)
     }
 
