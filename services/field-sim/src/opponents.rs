@@ -32,6 +32,8 @@
 
 mod mirror;
 mod swarm;
+#[cfg(test)]
+mod test_harness;
 mod wall;
 mod wing;
 
@@ -746,30 +748,6 @@ impl Opponents {
         };
         go_to_point(pose(r), [x, y], Some(FRAC_PI_2), fast)
     }
-}
-
-/// Plays `seconds` of `kind` (5 a side, world seed `seed`) against our team standing still,
-/// calls `each` with the world after every step in Play, and returns the goals `kind`
-/// scored: the harness of the opponents' behaviour tests.
-#[cfg(test)]
-pub(crate) fn against_still(
-    kind: OpponentKind,
-    seed: u64,
-    seconds: u32,
-    mut each: impl FnMut(&crate::world::World),
-) -> u32 {
-    use crate::world::{World, WorldConfig};
-    let mut world = World::new(WorldConfig::new(5, kind, seed)).unwrap();
-    world.set_team_ready(true);
-    let mut goals = 0;
-    for _ in 0..seconds * 1000 {
-        let ev = world.step(1e-3, &[[0.0; 2]; MAX_TEAM_SIZE]);
-        goals += u32::from(ev.goal == Some(Team::Them));
-        if world.phase() == GamePhase::Play {
-            each(&world);
-        }
-    }
-    goals
 }
 
 #[cfg(test)]

@@ -29,7 +29,8 @@ impl Opponents {
 
 #[cfg(test)]
 mod tests {
-    use crate::opponents::{against_still, OpponentKind};
+    use crate::opponents::test_harness::against_still;
+    use crate::opponents::OpponentKind;
 
     /// The field robots' mean distance to the ball over `seconds` of play against our team
     /// standing still, and the goals `kind` scored.

@@ -86,7 +86,8 @@ impl Opponents {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::opponents::{against_still, OpponentKind};
+    use crate::opponents::test_harness::against_still;
+    use crate::opponents::OpponentKind;
 
     /// Over `seconds` of play against our team standing still: the mean distance of the
     /// opponents' field robots other than the chaser from their goal's centre, and the

@@ -70,7 +70,8 @@ impl Opponents {
 
 #[cfg(test)]
 mod tests {
-    use crate::opponents::{against_still, OpponentKind};
+    use crate::opponents::test_harness::against_still;
+    use crate::opponents::OpponentKind;
 
     /// The ball's mean y while it is in our half, over `seconds` of play against our team
     /// standing still, and the goals `kind` scored.
