@@ -411,7 +411,7 @@ mod tests {
         assert_eq!(
             parse_opponent("lingo"),
             Err(
-                "--opponent \"lingo\": expected still, basic, rule-based, wing, mirror or wall"
+                "--opponent \"lingo\": expected still, basic, rule-based, wing, mirror, wall or swarm"
                     .to_string()
             )
         );
