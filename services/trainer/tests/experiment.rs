@@ -249,7 +249,17 @@ fn after_ctrl_c_the_same_command_resumes() {
         "1",
         "--out",
     ];
-    let mut child = Command::new(TRAINER)
+    let mut cmd = Command::new(TRAINER);
+    // Ctrl-C's default action in the child, even if this test was started with SIGINT
+    // ignored (a background job of a shell without job control inherits it so).
+    // SAFETY: signal(2) is async-signal-safe; nothing else runs between fork and exec.
+    unsafe {
+        std::os::unix::process::CommandExt::pre_exec(&mut cmd, || {
+            libc::signal(libc::SIGINT, libc::SIG_DFL);
+            Ok(())
+        });
+    }
+    let mut child = cmd
         .args(args)
         .arg(&out)
         .stderr(Stdio::null())
