@@ -244,12 +244,11 @@ impl ModelVision {
     /// previous one (the first starts every track).
     pub fn detect(&mut self, t: &GroundTruth, frame_no: u64, capture_ns: u64) -> Detections {
         let v = self.model;
-        let dt = Some(CAMERA_PERIOD_NS as f64 * 1e-9);
         let ball = [
             t.ball.x_mm + self.noise(v.ball_sigma_mm),
             t.ball.y_mm + self.noise(v.ball_sigma_mm),
         ];
-        self.ball.predict(dt);
+        self.ball.predict(Some(FRAME_DT_S));
         self.ball.update(ball.map(f64::from), 0.0, true);
         let (vx_mm_s, vy_mm_s) = velocity(&self.ball);
         let mut d = Detections {
@@ -287,7 +286,7 @@ impl ModelVision {
         } else {
             &mut self.ours[id]
         };
-        track.predict(Some(CAMERA_PERIOD_NS as f64 * 1e-9));
+        track.predict(Some(FRAME_DT_S));
         track.update(
             [f64::from(x_mm), f64::from(y_mm)],
             f64::from(heading_rad),
@@ -308,6 +307,9 @@ impl ModelVision {
         }
     }
 }
+
+/// The time between two camera frames, as the tracker takes it.
+const FRAME_DT_S: f64 = CAMERA_PERIOD_NS as f64 * 1e-9;
 
 /// A track's velocity (0 before its first measurement).
 fn velocity(track: &Track) -> (f32, f32) {
