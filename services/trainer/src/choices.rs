@@ -219,6 +219,12 @@ struct Played {
 pub fn choices_command(args: ChoicesArgs) -> i32 {
     match run(&args) {
         Ok(()) => 0,
+        Err(e) if crate::interrupt::is_interrupted(&e) => {
+            log::warn!(
+                "soccer choices: interrupted; nothing was written (choices does not resume)"
+            );
+            crate::interrupt::EXIT_CODE
+        }
         Err(e) => {
             log::error!("soccer choices: {e:#}");
             1

@@ -157,6 +157,8 @@ fn main() {
     runtime::security::set_private_umask();
     runtime::logger::init_or_exit("soccer-trainer");
     let cli: Cli = runtime::args::parse_or_exit();
+    // Ctrl-C stops at the next round and exits 130; a second one ends the process at once.
+    trainer::interrupt::install();
     let code = match cli.command {
         Command::Train {
             algo,

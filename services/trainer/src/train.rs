@@ -244,6 +244,7 @@ pub fn play_rounds(
             )
         };
         let base = sim_ns;
+        crate::interrupt::check()?;
         let res = play_round(&cfg, OurTeam::Strategy(policy), &mut |t| progress(base + t))?;
         sim_ns += res.sim_ns;
         on_round(r, &res);
@@ -609,6 +610,10 @@ pub fn train_command(args: TrainArgs) -> i32 {
                 c["greedy_choices"],
             );
             0
+        }
+        Err(e) if crate::interrupt::is_interrupted(&e) => {
+            log::warn!("soccer train: interrupted; nothing was written");
+            crate::interrupt::EXIT_CODE
         }
         Err(e) => {
             log::error!("{e:#}");

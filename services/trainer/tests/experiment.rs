@@ -250,8 +250,9 @@ fn after_ctrl_c_the_same_command_resumes() {
         "--out",
     ];
     let mut cmd = Command::new(TRAINER);
-    // Ctrl-C's default action in the child, even if this test was started with SIGINT
-    // ignored (a background job of a shell without job control inherits it so).
+    // SIGINT not ignored in the child, even if this test was started with it ignored (a
+    // background job of a shell without job control inherits it so, and the trainer keeps
+    // an ignored SIGINT ignored).
     // SAFETY: signal(2) is async-signal-safe; nothing else runs between fork and exec.
     unsafe {
         std::os::unix::process::CommandExt::pre_exec(&mut cmd, || {
@@ -262,7 +263,7 @@ fn after_ctrl_c_the_same_command_resumes() {
     let mut child = cmd
         .args(args)
         .arg(&out)
-        .stderr(Stdio::null())
+        .stderr(Stdio::piped())
         .stdout(Stdio::null())
         .spawn()
         .unwrap();
@@ -277,10 +278,22 @@ fn after_ctrl_c_the_same_command_resumes() {
     }
     // SAFETY: kill(2) on the child's pid, which has not been reaped (no wait yet).
     assert_eq!(unsafe { libc::kill(child.id() as i32, libc::SIGINT) }, 0);
-    let status = child.wait().unwrap();
-    assert!(!status.success(), "it was not stopped");
+    let stopped = child.wait_with_output().unwrap();
+    let said = String::from_utf8_lossy(&stopped.stderr);
+    assert_eq!(
+        stopped.status.code(),
+        Some(130),
+        "not stopped by Ctrl-C: {said}"
+    );
     let saved = saved_jobs(&out);
     assert!((2..JOBS).contains(&saved), "{saved} jobs saved");
+    assert!(
+        said.contains(&format!(
+            "interrupted; {saved} of {JOBS} jobs are saved in {}, and the same command resumes",
+            out.join("jobs").display()
+        )),
+        "{said}"
+    );
 
     let o = Command::new(TRAINER).args(args).arg(&out).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));

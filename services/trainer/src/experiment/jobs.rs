@@ -217,6 +217,7 @@ fn learn(
                 ..RoundConfig::new(opponent, plan.round_minutes, round_seed(seed, round as u64))
             };
             let mut p = Progress::new(done_ns);
+            crate::interrupt::check()?;
             let r = play_round(&cfg, OurTeam::Strategy(&mut policy), &mut |t| p.at(t))?;
             training.push([r.goals_for, r.goals_against]);
             sim_ns += r.sim_ns;
@@ -261,6 +262,7 @@ fn rule_vs_basic(plan: &Plan, done_ns: &AtomicU64) -> anyhow::Result<Value> {
                     ..RoundConfig::new(them, plan.round_minutes, round_seed(e, r as u64))
                 };
                 let mut p = Progress::new(done_ns);
+                crate::interrupt::check()?;
                 let res = play_round(&cfg, OurTeam::Builtin(us), &mut |t| p.at(t))?;
                 let (rb, basic) = if k == 0 {
                     (res.goals_against, res.goals_for)

@@ -22,7 +22,7 @@
 //! learner's final policy under `DIR/policies/`.
 
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::time::Instant;
 
 use anyhow::{bail, Context as _};
@@ -363,6 +363,7 @@ pub fn experiment(args: &ExperimentArgs) -> anyhow::Result<RunCounts> {
     let expected: f64 = todo.iter().map(|&i| jobs[i].expected_ns(&plan)).sum();
     let mut bar = ProgressBar::new("experiment", (expected * 1.02) as u64);
     let done_ns = AtomicU64::new(0);
+    let saved_now = AtomicUsize::new(0);
     let mut reported = 0;
     let played = run_parallel(
         todo.len(),
@@ -374,6 +375,7 @@ pub fn experiment(args: &ExperimentArgs) -> anyhow::Result<RunCounts> {
             let file = json!({ "spec": job.spec(&plan), "result": result });
             let path = job_dir.join(format!("{}.json", job.name()));
             write(&path, (serde_json::to_string(&file)? + "\n").as_bytes())?;
+            saved_now.fetch_add(1, Ordering::Relaxed);
             Ok(result)
         },
         |finished| {
@@ -388,7 +390,19 @@ pub fn experiment(args: &ExperimentArgs) -> anyhow::Result<RunCounts> {
                 reported = finished;
             }
         },
-    )?;
+    )
+    .map_err(|e| {
+        if crate::interrupt::is_interrupted(&e) {
+            e.context(format!(
+                "interrupted; {} of {} jobs are saved in {}, and the same command resumes from them",
+                reused + saved_now.load(Ordering::Relaxed),
+                jobs.len(),
+                job_dir.display()
+            ))
+        } else {
+            e
+        }
+    })?;
     bar.finish(done_ns.load(Ordering::Relaxed), "done");
     for (k, r) in played.into_iter().enumerate() {
         results[todo[k]] = Some(r);
@@ -475,6 +489,10 @@ pub fn experiment_command(args: ExperimentArgs) -> i32 {
                 args.out.join("report.md").display()
             );
             0
+        }
+        Err(e) if crate::interrupt::is_interrupted(&e) => {
+            log::warn!("soccer experiment: {e}");
+            crate::interrupt::EXIT_CODE
         }
         Err(e) => {
             log::error!("soccer experiment: {e:#}");
