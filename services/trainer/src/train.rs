@@ -63,6 +63,9 @@ pub fn state_arg() -> impl clap::builder::TypedValueParser<Value = StateCoding> 
         PossibleValue::new(c.name()).help(match c {
             StateCoding::Table => "The 864-state table (6 x 9 grid, bipolar speed, 8 directions)",
             StateCoding::Tiles => "Linear tile coding of the same variables, 8 offset tilings",
+            StateCoding::Single => {
+                "One state whatever the ball does (an ablation, not the paper's: a bandit)"
+            }
         })
     }))
     .try_map(|name| name.parse::<StateCoding>())

@@ -54,6 +54,9 @@ pub const TILE_DIRECTION_FROM_DEG: f64 = -22.5;
 /// layout and is checked too.
 pub const TILES_ENCODING_ID: &str = "hwang-tiles-v1:x=9/field-length,y=6/field-width,speed=2x250mm/s,dir=8x45deg,tilings=8;unit=75mm,rings=3/6,o=16+far";
 
+/// The id of the one-state ablation's encoding ([`StateCoding::Single`]).
+pub const SINGLE_ENCODING_ID: &str = "hwang-single-v1:states=1;unit=75mm,rings=3/6,o=16+far";
+
 /// How the learners see the ball's state (the opponent's action is the same in both).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 pub enum StateCoding {
@@ -64,25 +67,33 @@ pub enum StateCoding {
     /// Linear tile coding of the same variables (§2.2): [`TILINGS`] offset tilings over
     /// ball x, y, speed and direction, each tile as wide as the table's cell ([`tile_shape`]).
     Tiles,
+    /// One state whatever the ball does: the learner is a bandit over its three actions
+    /// (with the opponent's cell still its reply). Not the paper's: an ablation that asks
+    /// whether the state spreads the decisions too thinly for the learners to find an
+    /// action that is better everywhere.
+    Single,
 }
 
 impl StateCoding {
-    /// Both, in order.
-    pub const ALL: [StateCoding; 2] = [StateCoding::Table, StateCoding::Tiles];
+    /// All three, in order.
+    pub const ALL: [StateCoding; 3] = [StateCoding::Table, StateCoding::Tiles, StateCoding::Single];
 
-    /// The name on the command line and in reports (`table`, `tiles`).
+    /// The name on the command line and in reports (`table`, `tiles`, `single`).
     pub fn name(self) -> &'static str {
         match self {
             StateCoding::Table => "table",
             StateCoding::Tiles => "tiles",
+            StateCoding::Single => "single",
         }
     }
 
-    /// The encoding id of its policies ([`ENCODING_ID`] or [`TILES_ENCODING_ID`]).
+    /// The encoding id of its policies ([`ENCODING_ID`], [`TILES_ENCODING_ID`] or
+    /// [`SINGLE_ENCODING_ID`]).
     pub fn encoding(self) -> &'static str {
         match self {
             StateCoding::Table => ENCODING_ID,
             StateCoding::Tiles => TILES_ENCODING_ID,
+            StateCoding::Single => SINGLE_ENCODING_ID,
         }
     }
 }
@@ -95,7 +106,7 @@ impl core::fmt::Display for StateCoding {
 
 /// A name that is not a [`StateCoding::name`].
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("unknown state coding `{0}`: expected table or tiles")]
+#[error("unknown state coding `{0}`: expected table, tiles or single")]
 pub struct UnknownStateCoding(pub String);
 
 impl core::str::FromStr for StateCoding {

@@ -1,5 +1,5 @@
 //! The three learning rules, their shared hyperparameters, and one learner of any rule over
-//! either state coding of this encoding (the table or the tile coder).
+//! any state coding of this encoding (the table, the tile coder, or the one-state ablation).
 
 use std::path::Path;
 
@@ -128,7 +128,12 @@ pub enum AnyLearner {
     Table(Rule<Tabular>),
     /// Over the tile coder of [`tile_shape`].
     Tiles(Rule<Cmac>),
+    /// Over a table of one state ([`StateCoding::Single`]).
+    Single(Rule<Tabular>),
 }
+
+/// The only state of [`AnyLearner::Single`].
+const SINGLE_STATE: usize = 0;
 
 impl AnyLearner {
     /// A fresh learner (all values 0) of `algo`, with `params.state`'s coding.
@@ -140,13 +145,16 @@ impl AnyLearner {
             StateCoding::Tiles => AnyLearner::Tiles(Rule::new(algo, params, |n_o| {
                 Cmac::new(tile_shape(), N_ACTIONS, n_o, 0.0)
             })?),
+            StateCoding::Single => AnyLearner::Single(Rule::new(algo, params, |n_o| {
+                Tabular::new(1, N_ACTIONS, n_o, 0.0)
+            })?),
         })
     }
 
     /// The learning rule.
     pub fn algorithm(&self) -> Algorithm {
         match self {
-            AnyLearner::Table(r) => r.get_ref().algorithm(),
+            AnyLearner::Table(r) | AnyLearner::Single(r) => r.get_ref().algorithm(),
             AnyLearner::Tiles(r) => r.get_ref().algorithm(),
         }
     }
@@ -156,13 +164,14 @@ impl AnyLearner {
         match self {
             AnyLearner::Table(_) => StateCoding::Table,
             AnyLearner::Tiles(_) => StateCoding::Tiles,
+            AnyLearner::Single(_) => StateCoding::Single,
         }
     }
 
     /// Which opponent actions its `min` runs over.
     pub fn min_over(&self) -> MinOver {
         match self {
-            AnyLearner::Table(r) => r.get_ref().min_over(),
+            AnyLearner::Table(r) | AnyLearner::Single(r) => r.get_ref().min_over(),
             AnyLearner::Tiles(r) => r.get_ref().min_over(),
         }
     }
@@ -170,7 +179,7 @@ impl AnyLearner {
     /// All weights of its value function.
     pub fn weights(&self) -> &[f64] {
         match self {
-            AnyLearner::Table(r) => r.get_ref().values().weights(),
+            AnyLearner::Table(r) | AnyLearner::Single(r) => r.get_ref().values().weights(),
             AnyLearner::Tiles(r) => r.get_ref().values().weights(),
         }
     }
@@ -179,7 +188,7 @@ impl AnyLearner {
     /// at 0).
     pub fn coverage(&self) -> Coverage {
         match self {
-            AnyLearner::Table(r) => r.get_ref().coverage(0.0),
+            AnyLearner::Table(r) | AnyLearner::Single(r) => r.get_ref().coverage(0.0),
             AnyLearner::Tiles(r) => r.get_ref().coverage(0.0),
         }
     }
@@ -187,7 +196,7 @@ impl AnyLearner {
     /// Its greedy choices so far and how many a tie decided.
     pub fn greedy_choices(&self) -> GreedyChoices {
         match self {
-            AnyLearner::Table(r) => r.get_ref().greedy_choices(),
+            AnyLearner::Table(r) | AnyLearner::Single(r) => r.get_ref().greedy_choices(),
             AnyLearner::Tiles(r) => r.get_ref().greedy_choices(),
         }
     }
@@ -196,6 +205,7 @@ impl AnyLearner {
     pub fn act(&mut self, s: &StateInput, explore: bool, rng: &mut Rng) -> usize {
         match self {
             AnyLearner::Table(r) => act(r.get(), &s.index, explore, rng),
+            AnyLearner::Single(r) => act(r.get(), &SINGLE_STATE, explore, rng),
             AnyLearner::Tiles(r) => act(r.get(), &s.tiles[..], explore, rng),
         }
     }
@@ -217,13 +227,16 @@ impl AnyLearner {
             AnyLearner::Tiles(rule) => {
                 observe(rule.get(), &s.tiles[..], a, o, r, &next.tiles[..], terminal)
             }
+            AnyLearner::Single(rule) => {
+                observe(rule.get(), &SINGLE_STATE, a, o, r, &SINGLE_STATE, terminal)
+            }
         }
     }
 
     /// Forgets the episode (clears traces).
     pub fn start_episode(&mut self) {
         match self {
-            AnyLearner::Table(r) => r.get().start_episode(),
+            AnyLearner::Table(r) | AnyLearner::Single(r) => r.get().start_episode(),
             AnyLearner::Tiles(r) => r.get().start_episode(),
         }
     }
@@ -231,7 +244,7 @@ impl AnyLearner {
     /// Its values as a policy of `encoding`.
     pub fn to_policy(&self, encoding: &str) -> Policy {
         match self {
-            AnyLearner::Table(r) => r.get_ref().to_policy(encoding),
+            AnyLearner::Table(r) | AnyLearner::Single(r) => r.get_ref().to_policy(encoding),
             AnyLearner::Tiles(r) => r.get_ref().to_policy(encoding),
         }
     }
@@ -240,7 +253,7 @@ impl AnyLearner {
     /// encoding, layout, dimensions).
     pub fn apply_policy(&mut self, policy: &Policy, encoding: &str) -> Result<(), PolicyError> {
         match self {
-            AnyLearner::Table(r) => r.get().apply_policy(policy, encoding),
+            AnyLearner::Table(r) | AnyLearner::Single(r) => r.get().apply_policy(policy, encoding),
             AnyLearner::Tiles(r) => r.get().apply_policy(policy, encoding),
         }
     }
@@ -248,7 +261,7 @@ impl AnyLearner {
     /// Saves its values to `path`.
     pub fn save_policy(&self, path: &Path, encoding: &str) -> Result<(), PolicyFileError> {
         match self {
-            AnyLearner::Table(r) => r.get_ref().save_policy(path, encoding),
+            AnyLearner::Table(r) | AnyLearner::Single(r) => r.get_ref().save_policy(path, encoding),
             AnyLearner::Tiles(r) => r.get_ref().save_policy(path, encoding),
         }
     }
@@ -256,7 +269,7 @@ impl AnyLearner {
     /// Loads the values saved at `path`, refused unless they match.
     pub fn load_policy(&mut self, path: &Path, encoding: &str) -> Result<(), PolicyFileError> {
         match self {
-            AnyLearner::Table(r) => r.get().load_policy(path, encoding),
+            AnyLearner::Table(r) | AnyLearner::Single(r) => r.get().load_policy(path, encoding),
             AnyLearner::Tiles(r) => r.get().load_policy(path, encoding),
         }
     }

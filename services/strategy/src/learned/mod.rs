@@ -94,8 +94,9 @@ pub use encoding::{
     encode, encode_state, encoding_id, grid_cell, opponent_action, policy_paths, ring_cell, sector,
     state_index, tile_input, tile_shape, LearnerRole, StateCoding, StateInput, UnknownStateCoding,
     DIRECTIONS, ENCODING_ID, FAR_CELL, FAST_BALL_MM_S, GRID_X, GRID_Y, INNER_RADIUS_UNITS,
-    N_ACTIONS, N_OPPONENT_ACTIONS, N_STATES, OUTER_RADIUS_UNITS, RING_CELLS, SPEED_LEVELS,
-    TILES_ENCODING_ID, TILE_DIRECTION_FROM_DEG, TILE_INPUTS, TILE_MAX_SPEED_MM_S, TILINGS, UNIT_MM,
+    N_ACTIONS, N_OPPONENT_ACTIONS, N_STATES, OUTER_RADIUS_UNITS, RING_CELLS, SINGLE_ENCODING_ID,
+    SPEED_LEVELS, TILES_ENCODING_ID, TILE_DIRECTION_FROM_DEG, TILE_INPUTS, TILE_MAX_SPEED_MM_S,
+    TILINGS, UNIT_MM,
 };
 pub use learners::{AnyLearner, LearnParams, Rule};
 /// The learning rule (the learning crate's one enum of them).

@@ -11,6 +11,7 @@ use shared_types::{
 
 use super::encoding::{
     encode, encoding_id, opponent_action, policy_paths, LearnerRole, StateCoding, StateInput,
+    SINGLE_ENCODING_ID,
 };
 use super::learners::{AnyLearner, LearnParams};
 use crate::assignment::Assignment;
@@ -318,6 +319,9 @@ impl FormationPolicy {
         let head = learning::Policy::read(&helpers)?;
         let params = LearnParams {
             state: match head.layout {
+                Layout::Tabular if head.encoding.starts_with(SINGLE_ENCODING_ID) => {
+                    StateCoding::Single
+                }
                 Layout::Tabular => StateCoding::Table,
                 Layout::Cmac(_) => StateCoding::Tiles,
             },

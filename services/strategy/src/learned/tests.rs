@@ -525,6 +525,60 @@ fn the_tile_coder_generalises_to_a_ball_in_the_next_cell_and_the_table_does_not(
 }
 
 #[test]
+fn the_single_coding_values_an_action_the_same_wherever_the_ball_is_and_deploys_as_itself() {
+    let params = LearnParams {
+        state: StateCoding::Single,
+        ..LearnParams::default()
+    };
+    let options = PolicyOptions {
+        explore: false,
+        ..PolicyOptions::default()
+    };
+    let mut p = FormationPolicy::learning(G, Algorithm::ZeroSumQLambda, &params, options).unwrap();
+    let value = |p: &FormationPolicy, a: usize| match p.learner(LearnerRole::Helpers).unwrap() {
+        AnyLearner::Single(Rule::Zsq(l)) => l.values().value(&0, a, FAR_CELL),
+        _ => unreachable!(),
+    };
+    // One step, a helper becoming the attacker with the ball at x = 100 mm, slow.
+    let d = det([100.0, 0.0, 0.0, 0.0], &[]);
+    p.on_frame(&d, &play((0, 0)), &assignment(1, [3, 4], 2));
+    let a = p.choice().formation as usize;
+    // The next step starts with the ball fast at the other end: the same (only) state.
+    let far = det([-1000.0, -300.0, 900.0, 200.0], &[]);
+    p.on_frame(&far, &play((0, 0)), &assignment(3, [1, 4], 2));
+    let alpha = LearnParams::default().alpha;
+    assert!(
+        (value(&p, a) - alpha * 0.5).abs() < 1e-12,
+        "{}",
+        value(&p, a)
+    );
+    assert_eq!(
+        p.learner(LearnerRole::Helpers).unwrap().weights().len(),
+        3 * 17
+    );
+
+    let dir = std::env::temp_dir().join(format!("learned-single-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    p.save(&dir, "policy").unwrap();
+    let text = std::fs::read_to_string(dir.join("policy.helpers.json")).unwrap();
+    assert!(
+        text.contains("\"encoding\":\"hwang-single-v1"),
+        "{:.200}",
+        text
+    );
+    let q = FormationPolicy::from_saved(G, &dir, &LearnParams::default(), PolicyOptions::default())
+        .unwrap();
+    assert_eq!(q.state_coding(), Some(StateCoding::Single));
+    for role in LearnerRole::ALL {
+        assert_eq!(
+            p.learner(role).unwrap().weights(),
+            q.learner(role).unwrap().weights()
+        );
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
 fn a_tile_coded_policy_is_saved_and_deployed_with_its_coding_and_opponent_set() {
     let dir = std::env::temp_dir().join(format!("learned-tiles-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
