@@ -143,6 +143,10 @@ enum Command {
         /// What the learners are rewarded for.
         #[arg(long, value_parser = trainer::train::rewards_arg(), default_value = "paper")]
         rewards: strategy::learned::Rewards,
+        /// The learners' step size α is multiplied by this after every update (1: constant,
+        /// the default).
+        #[arg(long, default_value_t = 1.0)]
+        alpha_decay: f64,
         /// Worker threads (independent jobs; results do not depend on it).
         #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(1..=64))]
         workers: u32,
@@ -192,6 +196,7 @@ fn main() {
             state,
             min_over,
             rewards,
+            alpha_decay,
             workers,
             out,
         } => {
@@ -216,6 +221,7 @@ fn main() {
                 state,
                 min_over,
                 rewards,
+                alpha_decay,
                 workers: workers as usize,
                 out,
             })

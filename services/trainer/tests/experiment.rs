@@ -24,6 +24,7 @@ fn tiny(out: &Path, workers: usize) -> ExperimentArgs {
         state: StateCoding::Table,
         min_over: MinOver::Observed,
         rewards: strategy::learned::Rewards::PAPER,
+        alpha_decay: 1.0,
         workers,
         out: out.to_path_buf(),
     }
@@ -316,10 +317,10 @@ fn after_ctrl_c_the_same_command_resumes() {
     );
 }
 
-/// `--rewards goals` is part of the plan (and the command), so a folder of one reward set
-/// is never resumed with the other; the paper's set is not named, as before the flag.
+/// `--rewards goals` and `--alpha-decay` are part of the plan (and the command), so a folder
+/// of one is never resumed with another; the defaults are not named, as before the flags.
 #[test]
-fn the_reward_set_is_part_of_the_plan() {
+fn the_reward_set_and_the_step_size_decay_are_part_of_the_plan() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("goals");
     let mut a = tiny(&out, 2);
@@ -335,5 +336,23 @@ fn the_reward_set_is_part_of_the_plan() {
     assert!(e.contains("planned with other arguments"), "{e}");
     let paper = dir.path().join("paper");
     experiment(&tiny(&paper, 2)).unwrap();
-    assert!(report(&paper).1["plan"].get("rewards").is_none());
+    let plan = &report(&paper).1["plan"];
+    assert!(plan.get("rewards").is_none() && plan.get("alpha_decay").is_none());
+
+    // So is a falling step size, and it reaches the learners: their policies differ.
+    let decay = dir.path().join("decay");
+    let mut d = tiny(&decay, 2);
+    d.alpha_decay = 0.5;
+    experiment(&d).unwrap();
+    let (_, json) = report(&decay);
+    assert_eq!(json["plan"]["alpha_decay"], 0.5);
+    assert!(json["plan"]["command"]
+        .as_str()
+        .unwrap()
+        .contains("--alpha-decay 0.5"));
+    let e = experiment(&tiny(&decay, 2)).unwrap_err().to_string();
+    assert!(e.contains("planned with other arguments"), "{e}");
+    let policy =
+        |dir: &Path| std::fs::read(dir.join("policies/zsq-rule-based-seed1.helpers.json")).unwrap();
+    assert_ne!(policy(&decay), policy(&paper));
 }

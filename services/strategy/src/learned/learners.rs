@@ -26,6 +26,8 @@ pub struct LearnParams {
     pub lambda: f64,
     /// Exploration ε. Default 0.1.
     pub epsilon: f64,
+    /// α is multiplied by this after every update (all three rules). Default 1: constant.
+    pub alpha_decay: f64,
     /// The state coding. Default [`StateCoding::Table`].
     pub state: StateCoding,
     /// Which opponent actions the `min` of Zero-Sum Q(λ) and the matrix games of minimax-Q
@@ -41,6 +43,7 @@ impl Default for LearnParams {
             gamma: 0.9,
             lambda: 0.8,
             epsilon: 0.1,
+            alpha_decay: 1.0,
             state: StateCoding::Table,
             min_over: MinOver::Observed,
         }
@@ -54,6 +57,7 @@ impl LearnParams {
             gamma: self.gamma,
             lambda: self.lambda,
             epsilon: self.epsilon,
+            alpha_decay: self.alpha_decay,
             ..QLambdaParams::default()
         }
     }
@@ -61,7 +65,7 @@ impl LearnParams {
     fn minimax(&self) -> MinimaxQParams {
         MinimaxQParams {
             alpha: self.alpha,
-            alpha_decay: 1.0,
+            alpha_decay: self.alpha_decay,
             gamma: self.gamma,
             epsilon: self.epsilon,
         }

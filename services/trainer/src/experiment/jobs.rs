@@ -93,6 +93,9 @@ impl Job {
                 if plan.rewards != Rewards::PAPER {
                     spec["rewards"] = json!(rewards_name(&plan.rewards));
                 }
+                if plan.alpha_decay != 1.0 {
+                    spec["alpha_decay"] = json!(plan.alpha_decay);
+                }
                 spec
             }
             Job::RuleVsBasic => json!({ "kind": "rule-based-vs-basic", "eval": eval }),
@@ -202,6 +205,7 @@ fn learn(
     let params = LearnParams {
         state: plan.state,
         min_over: plan.min_over,
+        alpha_decay: plan.alpha_decay,
         ..LearnParams::default()
     };
     let mut policy = new_policy_with(algo, seed, &params, plan.rewards)?;

@@ -79,6 +79,8 @@ pub struct ExperimentArgs {
     pub min_over: MinOver,
     /// What the learners are rewarded for.
     pub rewards: Rewards,
+    /// The learners' α is multiplied by this after every update (1: constant).
+    pub alpha_decay: f64,
     /// Worker threads.
     pub workers: usize,
     /// Output folder.
@@ -100,6 +102,7 @@ impl Default for ExperimentArgs {
             state: StateCoding::Table,
             min_over: MinOver::Observed,
             rewards: Rewards::PAPER,
+            alpha_decay: 1.0,
             workers: 2,
             out: PathBuf::from("out/experiment"),
         }
@@ -131,6 +134,7 @@ pub(crate) struct Plan {
     pub state: StateCoding,
     pub min_over: MinOver,
     pub rewards: Rewards,
+    pub alpha_decay: f64,
     pub out: PathBuf,
 }
 
@@ -152,6 +156,10 @@ impl Plan {
                  training's and the tuning's)",
                 args.first_eval_seed
             );
+        }
+        let d = args.alpha_decay;
+        if !(d.is_finite() && d > 0.0 && d <= 1.0) {
+            bail!("--alpha-decay {d}: expected a number in (0, 1]");
         }
         if args.opponents.is_empty() {
             bail!("--opponents: name at least one");
@@ -179,6 +187,7 @@ impl Plan {
             state: args.state,
             min_over: args.min_over,
             rewards: args.rewards,
+            alpha_decay: args.alpha_decay,
             out: args.out.clone(),
         })
     }
@@ -241,6 +250,9 @@ impl Plan {
         // Named only when not the paper's, so plans made before the flag still resume.
         if self.rewards != Rewards::PAPER {
             plan["rewards"] = json!(rewards_name(&self.rewards));
+        }
+        if self.alpha_decay != 1.0 {
+            plan["alpha_decay"] = json!(self.alpha_decay);
         }
         plan
     }
@@ -465,6 +477,9 @@ fn command_line(args: &ExperimentArgs) -> String {
     );
     if args.rewards != Rewards::PAPER {
         line += &format!(" --rewards {}", rewards_name(&args.rewards));
+    }
+    if args.alpha_decay != 1.0 {
+        line += &format!(" --alpha-decay {}", args.alpha_decay);
     }
     if !args.best_fixed.is_empty() {
         let best: Vec<String> = args
