@@ -322,36 +322,31 @@ fn after_ctrl_c_the_same_command_resumes() {
 #[test]
 fn the_reward_set_and_the_step_size_decay_are_part_of_the_plan() {
     let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("goals");
-    let mut a = tiny(&out, 2);
-    a.rewards = strategy::learned::Rewards::GOALS;
-    experiment(&a).unwrap();
-    let (_, json) = report(&out);
-    assert_eq!(json["plan"]["rewards"], "goals");
-    assert!(json["plan"]["command"]
-        .as_str()
-        .unwrap()
-        .contains("--rewards goals"));
-    let e = experiment(&tiny(&out, 2)).unwrap_err().to_string();
-    assert!(e.contains("planned with other arguments"), "{e}");
+    // Plays `args`, checks that its plan and command name `key` = `value` as `flag`, and
+    // that the folder is not resumed with the defaults.
+    let planned = |args: ExperimentArgs, key: &str, value: serde_json::Value, flag: &str| {
+        let out = args.out.clone();
+        experiment(&args).unwrap();
+        let (_, json) = report(&out);
+        assert_eq!(json["plan"][key], value);
+        let command = json["plan"]["command"].as_str().unwrap();
+        assert!(command.contains(flag), "{command}");
+        let e = experiment(&tiny(&out, 2)).unwrap_err().to_string();
+        assert!(e.contains("planned with other arguments"), "{e}");
+        out
+    };
+    let mut goals = tiny(&dir.path().join("goals"), 2);
+    goals.rewards = strategy::learned::Rewards::GOALS;
+    planned(goals, "rewards", "goals".into(), "--rewards goals");
     let paper = dir.path().join("paper");
     experiment(&tiny(&paper, 2)).unwrap();
     let plan = &report(&paper).1["plan"];
     assert!(plan.get("rewards").is_none() && plan.get("alpha_decay").is_none());
 
-    // So is a falling step size, and it reaches the learners: their policies differ.
-    let decay = dir.path().join("decay");
-    let mut d = tiny(&decay, 2);
-    d.alpha_decay = 0.5;
-    experiment(&d).unwrap();
-    let (_, json) = report(&decay);
-    assert_eq!(json["plan"]["alpha_decay"], 0.5);
-    assert!(json["plan"]["command"]
-        .as_str()
-        .unwrap()
-        .contains("--alpha-decay 0.5"));
-    let e = experiment(&tiny(&decay, 2)).unwrap_err().to_string();
-    assert!(e.contains("planned with other arguments"), "{e}");
+    // A falling step size reaches the learners: their policies differ.
+    let mut decay = tiny(&dir.path().join("decay"), 2);
+    decay.alpha_decay = 0.5;
+    let decay = planned(decay, "alpha_decay", 0.5.into(), "--alpha-decay 0.5");
     let policy =
         |dir: &Path| std::fs::read(dir.join("policies/zsq-rule-based-seed1.helpers.json")).unwrap();
     assert_ne!(policy(&decay), policy(&paper));

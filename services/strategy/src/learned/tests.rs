@@ -477,8 +477,13 @@ fn tiling_zero_is_the_table_and_the_other_tilings_are_offset() {
 }
 
 fn tiles_zsq() -> FormationPolicy {
+    greedy_zsq(StateCoding::Tiles)
+}
+
+/// A greedy (not exploring) Zero-Sum Q(λ) policy over `state`.
+fn greedy_zsq(state: StateCoding) -> FormationPolicy {
     let params = LearnParams {
-        state: StateCoding::Tiles,
+        state,
         ..LearnParams::default()
     };
     let options = PolicyOptions {
@@ -524,17 +529,31 @@ fn the_tile_coder_generalises_to_a_ball_in_the_next_cell_and_the_table_does_not(
     }
 }
 
+/// Saves `p` as `policy` in a fresh folder, checks that the helpers' file names an
+/// encoding starting with `encoding`, and deploys it with the table's defaults asked for
+/// (the file decides): the folder, the helpers' file and the deployed policy.
+fn saved_and_deployed(
+    p: &FormationPolicy,
+    name: &str,
+    encoding: &str,
+) -> (std::path::PathBuf, String, FormationPolicy) {
+    let dir = std::env::temp_dir().join(format!("learned-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    p.save(&dir, "policy").unwrap();
+    let text = std::fs::read_to_string(dir.join("policy.helpers.json")).unwrap();
+    assert!(
+        text.contains(&format!("\"encoding\":\"{encoding}")),
+        "{:.200}",
+        text
+    );
+    let q = FormationPolicy::from_saved(G, &dir, &LearnParams::default(), PolicyOptions::default())
+        .unwrap();
+    (dir, text, q)
+}
+
 #[test]
 fn the_single_coding_values_an_action_the_same_wherever_the_ball_is_and_deploys_as_itself() {
-    let params = LearnParams {
-        state: StateCoding::Single,
-        ..LearnParams::default()
-    };
-    let options = PolicyOptions {
-        explore: false,
-        ..PolicyOptions::default()
-    };
-    let mut p = FormationPolicy::learning(G, Algorithm::ZeroSumQLambda, &params, options).unwrap();
+    let mut p = greedy_zsq(StateCoding::Single);
     let value = |p: &FormationPolicy, a: usize| match p.learner(LearnerRole::Helpers).unwrap() {
         AnyLearner::Single(Rule::Zsq(l)) => l.values().value(&0, a, FAR_CELL),
         _ => unreachable!(),
@@ -557,17 +576,7 @@ fn the_single_coding_values_an_action_the_same_wherever_the_ball_is_and_deploys_
         3 * 17
     );
 
-    let dir = std::env::temp_dir().join(format!("learned-single-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    p.save(&dir, "policy").unwrap();
-    let text = std::fs::read_to_string(dir.join("policy.helpers.json")).unwrap();
-    assert!(
-        text.contains("\"encoding\":\"hwang-single-v1"),
-        "{:.200}",
-        text
-    );
-    let q = FormationPolicy::from_saved(G, &dir, &LearnParams::default(), PolicyOptions::default())
-        .unwrap();
+    let (dir, _, q) = saved_and_deployed(&p, "single", "hwang-single-v1");
     assert_eq!(q.state_coding(), Some(StateCoding::Single));
     for role in LearnerRole::ALL {
         assert_eq!(
@@ -580,23 +589,12 @@ fn the_single_coding_values_an_action_the_same_wherever_the_ball_is_and_deploys_
 
 #[test]
 fn a_tile_coded_policy_is_saved_and_deployed_with_its_coding_and_opponent_set() {
-    let dir = std::env::temp_dir().join(format!("learned-tiles-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
     let mut p = tiles_zsq();
     let d = det([100.0, 50.0, 400.0, 0.0], &[[150.0, 0.0]]);
     p.on_frame(&d, &play((0, 0)), &assignment(1, [3, 4], 2));
     p.on_frame(&d, &play((0, 0)), &assignment(3, [1, 4], 2));
-    p.save(&dir, "policy").unwrap();
-    let text = std::fs::read_to_string(dir.join("policy.helpers.json")).unwrap();
-    assert!(
-        text.contains("\"encoding\":\"hwang-tiles-v1"),
-        "{:.200}",
-        text
-    );
+    let (dir, text, q) = saved_and_deployed(&p, "tiles", "hwang-tiles-v1");
     assert!(text.contains("\"min_over\":\"observed\""));
-    // Deployed with the table's defaults asked for: the file decides.
-    let q = FormationPolicy::from_saved(G, &dir, &LearnParams::default(), PolicyOptions::default())
-        .unwrap();
     assert_eq!(q.state_coding(), Some(StateCoding::Tiles));
     for role in LearnerRole::ALL {
         let (mine, theirs) = (p.learner(role).unwrap(), q.learner(role).unwrap());
