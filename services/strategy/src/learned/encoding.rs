@@ -1,6 +1,7 @@
-//! The encoding (id [`ENCODING_ID`], or [`TILES_ENCODING_ID`] for the tile coder): the
-//! ball's state and the opponent's action as the paper's learners see them (see the module
-//! docs of [`crate::learned`]), and the names of the two learners and their files.
+//! The encoding (id [`ENCODING_ID`], [`TILES_ENCODING_ID`] for the tile coder, or
+//! [`SINGLE_ENCODING_ID`] for the one-state ablation): the ball's state and the opponent's
+//! action as the paper's learners see them (see the module docs of [`crate::learned`]), and
+//! the names of the two learners and their files.
 
 use std::path::Path;
 
@@ -57,7 +58,7 @@ pub const TILES_ENCODING_ID: &str = "hwang-tiles-v1:x=9/field-length,y=6/field-w
 /// The id of the one-state ablation's encoding ([`StateCoding::Single`]).
 pub const SINGLE_ENCODING_ID: &str = "hwang-single-v1:states=1;unit=75mm,rings=3/6,o=16+far";
 
-/// How the learners see the ball's state (the opponent's action is the same in both).
+/// How the learners see the ball's state (the opponent's action is the same in all three).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 pub enum StateCoding {
     /// A table of the [`N_STATES`] cells of the 6 × 9 grid, bipolar speed and eight

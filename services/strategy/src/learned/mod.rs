@@ -50,7 +50,7 @@
 //! outer ring (≤ 6 units). [`FAR_CELL`] = 16 means no opponent within 6 units (or none
 //! seen). Ties in distance go to the lower opponent index. This is the paper's CMAC decoder
 //! of the opponent's action: its output is one of Fig. 4's 16 cells (a single polar
-//! tiling), and the same in both state codings.
+//! tiling), and the same in every state coding.
 //!
 //! **The `min` over opponent actions** runs, by default ([`LearnParams::min_over`]), only
 //! over the cells observed in the state (in the tile coder: in one of its active tiles), and
