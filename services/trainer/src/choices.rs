@@ -294,6 +294,10 @@ fn run_jobs(
         args.workers,
         |i| play(args, &jobs[i], choices[jobs[i].choice], &done_ns),
         |n| {
+            // Not once interrupted: the games that stop then count as finished.
+            if crate::interrupt::check().is_err() {
+                return;
+            }
             let step = n * 20 / jobs.len().max(1);
             if bar.due() || step > reported {
                 reported = step;

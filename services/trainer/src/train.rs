@@ -268,6 +268,7 @@ pub struct ProgressBar {
     last_draw: Instant,
     tty: bool,
     label: String,
+    finished: bool,
 }
 
 impl ProgressBar {
@@ -280,6 +281,7 @@ impl ProgressBar {
             last_draw: now,
             tty: std::io::stderr().is_terminal(),
             label: label.into(),
+            finished: false,
         }
     }
 
@@ -340,6 +342,17 @@ impl ProgressBar {
     pub fn finish(&mut self, sim_ns: u64, status: &str) {
         if self.tty {
             self.draw(sim_ns, status);
+            let _ = writeln!(std::io::stderr());
+        }
+        self.finished = true;
+    }
+}
+
+impl Drop for ProgressBar {
+    /// A bar left unfinished (an error, Ctrl-C) ends its line, so that what is printed next
+    /// starts on a line of its own.
+    fn drop(&mut self) {
+        if self.tty && !self.finished {
             let _ = writeln!(std::io::stderr());
         }
     }

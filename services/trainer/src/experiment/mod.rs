@@ -391,7 +391,11 @@ pub fn experiment(args: &ExperimentArgs) -> anyhow::Result<RunCounts> {
             Ok(result)
         },
         |finished| {
-            // A redraw on a terminal; otherwise a line whenever a job has finished.
+            // A redraw on a terminal; otherwise a line whenever a job has finished. Not once
+            // interrupted: the jobs that stop then count as finished.
+            if crate::interrupt::check().is_err() {
+                return;
+            }
             if bar.due() || finished > reported {
                 let status = format!("{finished}/{} jobs ({reused} done before)", todo.len());
                 if finished > reported {
