@@ -162,9 +162,8 @@ impl Opponents {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::opponents::test_harness::against_still;
     use crate::opponents::OpponentKind;
-    use crate::physics::Team;
-    use crate::world::{World, WorldConfig};
 
     #[test]
     fn mirroring_twice_is_the_identity() {
@@ -202,26 +201,13 @@ mod tests {
         assert_eq!(c.control.max_speed_mm_s, MAX_WHEEL_SPEED_MM_S);
     }
 
-    /// Goals scored in `seconds` of play by `kind` against our team standing still.
-    fn goals_against_still_team(kind: OpponentKind, seed: u64, seconds: u32) -> u32 {
-        let mut world = World::new(WorldConfig::new(5, kind, seed)).unwrap();
-        world.set_team_ready(true);
-        let mut goals = 0;
-        for _ in 0..seconds * 1000 {
-            if world.step(1e-3, &[[0.0; 2]; MAX_TEAM_SIZE]).goal == Some(Team::Them) {
-                goals += 1;
-            }
-        }
-        goals
-    }
-
     #[test]
     fn our_own_team_scores_the_other_way() {
         // Our strategy, mirrored, attacks our goal: against a team that stands still it
         // scores, as `basic` does.
         let goals: u32 = [1, 2]
             .iter()
-            .map(|&s| goals_against_still_team(OpponentKind::Mirror, s, 40))
+            .map(|&s| against_still(OpponentKind::Mirror, s, 40, |_| {}))
             .sum();
         assert!(goals >= 2, "{goals} goals in 2 x 40 s");
     }

@@ -29,21 +29,18 @@ impl Opponents {
 
 #[cfg(test)]
 mod tests {
-    use crate::opponents::test_harness::against_still;
+    use crate::opponents::test_harness::mean_against_still;
     use crate::opponents::OpponentKind;
 
     /// The field robots' mean distance to the ball over `seconds` of play against our team
     /// standing still, and the goals `kind` scored.
     fn field_distance_to_ball(kind: OpponentKind, seed: u64, seconds: u32) -> (f32, u32) {
-        let (mut sum, mut count) = (0.0f64, 0u64);
-        let goals = against_still(kind, seed, seconds, |world| {
+        mean_against_still(kind, seed, seconds, |world, add| {
             let t = world.truth();
             for r in &t.theirs[1..5] {
-                sum += f64::from((r.x_mm - t.ball.x_mm).hypot(r.y_mm - t.ball.y_mm));
-                count += 1;
+                add((r.x_mm - t.ball.x_mm).hypot(r.y_mm - t.ball.y_mm));
             }
-        });
-        ((sum / count.max(1) as f64) as f32, goals)
+        })
     }
     #[test]
     fn every_field_robot_goes_for_the_ball_and_it_scores() {

@@ -27,3 +27,21 @@ pub(crate) fn against_still(
     }
     goals
 }
+
+/// The mean of the samples `sample` gives (through its second argument) after each step of
+/// [`against_still`], and the goals `kind` scored.
+pub(crate) fn mean_against_still(
+    kind: OpponentKind,
+    seed: u64,
+    seconds: u32,
+    mut sample: impl FnMut(&World, &mut dyn FnMut(f32)),
+) -> (f32, u32) {
+    let (mut sum, mut count) = (0.0f64, 0u64);
+    let goals = against_still(kind, seed, seconds, |world| {
+        sample(world, &mut |v| {
+            sum += f64::from(v);
+            count += 1;
+        })
+    });
+    ((sum / count.max(1) as f64) as f32, goals)
+}

@@ -70,21 +70,18 @@ impl Opponents {
 
 #[cfg(test)]
 mod tests {
-    use crate::opponents::test_harness::against_still;
+    use crate::opponents::test_harness::mean_against_still;
     use crate::opponents::OpponentKind;
 
     /// The ball's mean y while it is in our half, over `seconds` of play against our team
     /// standing still, and the goals `kind` scored.
     fn ball_y_in_our_half(kind: OpponentKind, seed: u64, seconds: u32) -> (f32, u32) {
-        let (mut sum, mut count) = (0.0f64, 0u64);
-        let goals = against_still(kind, seed, seconds, |world| {
+        mean_against_still(kind, seed, seconds, |world, add| {
             let t = world.truth();
             if t.ball.x_mm < 0.0 {
-                sum += f64::from(t.ball.y_mm);
-                count += 1;
+                add(t.ball.y_mm);
             }
-        });
-        ((sum / count.max(1) as f64) as f32, goals)
+        })
     }
 
     #[test]
