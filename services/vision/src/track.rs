@@ -148,7 +148,7 @@ impl Track {
             qm[(a + 2, a + 2)] = d2 * q;
         }
         self.x = f * self.x;
-        self.p = f * self.p * f.transpose() + qm;
+        self.p = propagate(&self.p, dt) + qm;
 
         let mut fh = M2::identity();
         fh[(0, 1)] = dt;
@@ -162,7 +162,7 @@ impl Track {
     /// Takes a measurement (after [`Track::predict`] for this frame). `heading` is ignored
     /// for the ball (pass 0). `dt_known` false restarts the track.
     pub fn update(&mut self, pos: [f64; 2], heading: f64, dt_known: bool) {
-        let far = (pos[0] - self.x[0]).hypot(pos[1] - self.x[1]) > self.params.gate_mm;
+        let far = beyond(pos[0] - self.x[0], pos[1] - self.x[1], self.params.gate_mm);
         if !self.alive || !dt_known || far {
             self.restart(pos, heading);
             return;
@@ -226,9 +226,107 @@ impl Track {
     }
 }
 
+/// `F P Fᵀ` for the constant-velocity `F` (the identity with `dt` at (0, 2) and (1, 3)),
+/// with what the dense product would compute entry by entry: each entry is an entry of
+/// `P` plus at most one `dt ×` product per factor, since the other terms are exact zeros
+/// and ones. The dense products were 5 % of a headless match. Only a `−0` can differ, and
+/// the `+ Q` after it (whose zeros are `+0`) turns every `−0` into `+0` either way;
+/// `tests::the_sparse_propagation_is_the_dense_product` checks the bits.
+fn propagate(p: &M4, dt: f64) -> M4 {
+    // A = F P: rows 0 and 1 take dt × rows 2 and 3.
+    let mut a = *p;
+    for i in 0..2 {
+        for j in 0..4 {
+            a[(i, j)] = p[(i, j)] + dt * p[(i + 2, j)];
+        }
+    }
+    // A Fᵀ: columns 0 and 1 take dt × columns 2 and 3.
+    let mut b = a;
+    for i in 0..4 {
+        for j in 0..2 {
+            b[(i, j)] = a[(i, j)] + a[(i, j + 2)] * dt;
+        }
+    }
+    b
+}
+
+/// Whether `(dx, dy)` is longer than `gate`: `dx.hypot(dy) > gate`, decided by the squared
+/// length where that is unambiguous (hypot is within an ulp; the squares within two), by
+/// hypot near the gate.
+fn beyond(dx: f64, dy: f64, gate: f64) -> bool {
+    let s = dx * dx + dy * dy;
+    let g2 = gate * gate;
+    if s > g2 * (1.0 + 1e-9) {
+        true
+    } else if s < g2 * (1.0 - 1e-9) {
+        false
+    } else {
+        dx.hypot(dy) > gate
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_sparse_propagation_is_the_dense_product() {
+        let mut rng = prng::SplitMix64::new(5);
+        let mut q = M4::zeros();
+        for a in 0..2 {
+            q[(a, a)] = 0.3;
+            q[(a, a + 2)] = 0.2;
+            q[(a + 2, a)] = 0.2;
+            q[(a + 2, a + 2)] = 0.1;
+        }
+        for case in 0..20_000 {
+            let mut p = M4::from_fn(|_, _| 1e4 * (rng.uniform_f64() - 0.5));
+            if case % 3 == 0 {
+                // Zeros and signed zeros, as a restarted track's covariance has.
+                p = M4::from_fn(|i, j| match (i + j + case) % 3 {
+                    0 => 0.0,
+                    1 => -0.0,
+                    _ => p[(i, j)],
+                });
+            }
+            let dt = [1.0 / 60.0, 0.0, 0.05 * rng.uniform_f64()][case % 3];
+            let mut f = M4::identity();
+            f[(0, 2)] = dt;
+            f[(1, 3)] = dt;
+            let dense = f * p * f.transpose() + q;
+            let sparse = propagate(&p, dt) + q;
+            for (d, s) in dense.iter().zip(sparse.iter()) {
+                assert_eq!(d.to_bits(), s.to_bits(), "case {case}: {p} dt {dt}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_gate_is_hypot() {
+        let mut rng = prng::SplitMix64::new(9);
+        for gate in [150.0, 250.0] {
+            for _ in 0..200_000 {
+                let angle = core::f64::consts::TAU * rng.uniform_f64();
+                // Lengths within a few ulps of the gate, and anywhere.
+                let len = gate * (1.0 + 4e-16 * (rng.uniform_f64() - 0.5) * 8.0);
+                let len = if rng.uniform_f64() < 0.5 {
+                    len
+                } else {
+                    400.0 * rng.uniform_f64()
+                };
+                let (dx, dy) = (len * angle.cos(), len * angle.sin());
+                assert_eq!(
+                    beyond(dx, dy, gate),
+                    dx.hypot(dy) > gate,
+                    "{dx} {dy} {gate}"
+                );
+            }
+            for v in [f64::NAN, f64::INFINITY, -f64::INFINITY, 1e200, 0.0] {
+                assert_eq!(beyond(v, 1.0, gate), v.hypot(1.0) > gate, "{v}");
+                assert_eq!(beyond(1.0, v, gate), 1.0f64.hypot(v) > gate, "{v}");
+            }
+        }
+    }
 
     #[test]
     fn follows_constant_velocity_and_coasts() {
