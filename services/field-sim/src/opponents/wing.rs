@@ -84,21 +84,27 @@ mod tests {
         })
     }
 
+    /// Over ten seeds, a minute each: one minute of one seed swings the mean by hundreds of
+    /// mm (seed 5 gives −27 mm, seed 4 +454 against `basic`'s −469; with the opponents
+    /// deciding at 60 Hz seed 1 gave −52), and a minute may have no goal (seed 3).
     #[test]
     fn it_attacks_down_our_left_wing_and_scores() {
-        for seed in [1, 2] {
+        let (mut wing_sum, mut basic_sum, mut all_goals) = (0.0, 0.0, 0);
+        for seed in 1..=10 {
             let (wing_y, goals) = ball_y_in_our_half(OpponentKind::Wing, seed, 60);
             let (basic_y, _) = ball_y_in_our_half(OpponentKind::Basic, seed, 60);
             println!("seed {seed}: wing {wing_y:.0} mm ({goals} goals), basic {basic_y:.0} mm");
-            assert!(
-                wing_y > 150.0,
-                "seed {seed}: the ball's mean y in our half {wing_y}"
-            );
-            assert!(
-                wing_y > basic_y + 100.0,
-                "seed {seed}: wing {wing_y}, basic {basic_y}"
-            );
-            assert!(goals >= 1, "seed {seed}: against a team that stands still");
+            wing_sum += wing_y;
+            basic_sum += basic_y;
+            all_goals += goals;
         }
+        let (wing_y, basic_y) = (wing_sum / 10.0, basic_sum / 10.0);
+        println!("mean: wing {wing_y:.0} mm, basic {basic_y:.0} mm, {all_goals} goals");
+        assert!(
+            all_goals >= 10,
+            "{all_goals} goals against a team that stands still"
+        );
+        assert!(wing_y > 150.0, "the ball's mean y in our half {wing_y}");
+        assert!(wing_y > basic_y + 100.0, "wing {wing_y}, basic {basic_y}");
     }
 }
