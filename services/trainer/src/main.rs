@@ -33,6 +33,13 @@ enum Command {
         /// over (recorded in the policy files).
         #[arg(long, value_parser = trainer::train::min_over_arg(), default_value = "observed")]
         min_over: strategy::learned::MinOver,
+        /// What the learners are rewarded for.
+        #[arg(long, value_parser = trainer::train::rewards_arg(), default_value = "paper")]
+        rewards: strategy::learned::Rewards,
+        /// The learners' step size α is multiplied by this after every update (1: constant,
+        /// the default).
+        #[arg(long, default_value_t = 1.0)]
+        alpha_decay: f64,
         /// The opposing team.
         #[arg(long, value_enum)]
         opponent: field_sim::opponents::OpponentKind,
@@ -168,6 +175,8 @@ fn main() {
             algo,
             state,
             min_over,
+            rewards,
+            alpha_decay,
             opponent,
             rounds,
             round_minutes,
@@ -177,6 +186,8 @@ fn main() {
             algo,
             state,
             min_over,
+            rewards,
+            alpha_decay,
             opponent,
             rounds,
             round_minutes,

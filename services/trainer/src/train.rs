@@ -85,6 +85,14 @@ pub const REWARD_SETS: [(&str, Rewards, &str); 2] = [
     ),
 ];
 
+/// Checks `--alpha-decay`: a number in (0, 1].
+pub fn check_alpha_decay(d: f64) -> anyhow::Result<()> {
+    if !(d.is_finite() && d > 0.0 && d <= 1.0) {
+        bail!("--alpha-decay {d}: expected a number in (0, 1]");
+    }
+    Ok(())
+}
+
 /// The name of `r` in [`REWARD_SETS`] (`"custom"` for another).
 pub fn rewards_name(r: &Rewards) -> &'static str {
     REWARD_SETS
@@ -127,6 +135,10 @@ pub struct TrainArgs {
     pub state: StateCoding,
     /// The opponent actions of the `min`.
     pub min_over: MinOver,
+    /// What the learners are rewarded for.
+    pub rewards: Rewards,
+    /// α is multiplied by this after every update (1: constant).
+    pub alpha_decay: f64,
     /// Opponent.
     pub opponent: OpponentKind,
     /// Rounds to play.
@@ -454,6 +466,7 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<serde_json::Value> {
     if args.rounds == 0 {
         bail!("--rounds must be at least 1");
     }
+    check_alpha_decay(args.alpha_decay)?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
     let spec = RunSpec {
@@ -466,9 +479,10 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<serde_json::Value> {
     let params = LearnParams {
         state: args.state,
         min_over: args.min_over,
+        alpha_decay: args.alpha_decay,
         ..LearnParams::default()
     };
-    let mut policy = new_policy_with(args.algo, args.seed, &params, Rewards::PAPER)?;
+    let mut policy = new_policy_with(args.algo, args.seed, &params, args.rewards)?;
     let expected_ns = (args.rounds as f64 * args.round_minutes * 60e9 * 1.05) as u64;
     let mut bar = ProgressBar::new(
         format!("train {} vs {}", args.algo, args.opponent),
@@ -550,9 +564,11 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<serde_json::Value> {
         "seed": args.seed,
         "state": args.state.name(),
         "min_over": args.min_over.name(),
+        "rewards": rewards_name(&args.rewards),
         "encoding": args.state.encoding(),
         "learn_params": {
             "alpha": params.alpha,
+            "alpha_decay": params.alpha_decay,
             "gamma": params.gamma,
             "lambda": params.lambda,
             "epsilon": params.epsilon,

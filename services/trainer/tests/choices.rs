@@ -159,6 +159,8 @@ fn a_saved_policy_is_compared_with_the_default_frozen() {
         algo: Algorithm::ZeroSumQLambda,
         state: StateCoding::Table,
         min_over: MinOver::Observed,
+        rewards: strategy::learned::Rewards::PAPER,
+        alpha_decay: 1.0,
         opponent: OpponentKind::RuleBased,
         rounds: 2,
         round_minutes: 0.5,

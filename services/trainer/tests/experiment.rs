@@ -151,6 +151,8 @@ fn it_plays_the_games_train_and_choices_play() {
         algo: Algorithm::ZeroSumQLambda,
         state: StateCoding::Table,
         min_over: MinOver::Observed,
+        rewards: strategy::learned::Rewards::PAPER,
+        alpha_decay: 1.0,
         opponent: OpponentKind::RuleBased,
         rounds: 2,
         round_minutes: 0.1,
@@ -318,7 +320,8 @@ fn after_ctrl_c_the_same_command_resumes() {
 }
 
 /// `--rewards goals` and `--alpha-decay` are part of the plan (and the command), so a folder
-/// of one is never resumed with another; the defaults are not named, as before the flags.
+/// of one is never resumed with another; the defaults are not named, as before the flags;
+/// and `soccer train` with the same flags learns the same policies.
 #[test]
 fn the_reward_set_and_the_step_size_decay_are_part_of_the_plan() {
     let dir = tempfile::tempdir().unwrap();
@@ -337,7 +340,7 @@ fn the_reward_set_and_the_step_size_decay_are_part_of_the_plan() {
     };
     let mut goals = tiny(&dir.path().join("goals"), 2);
     goals.rewards = strategy::learned::Rewards::GOALS;
-    planned(goals, "rewards", "goals".into(), "--rewards goals");
+    let goals = planned(goals, "rewards", "goals".into(), "--rewards goals");
     let paper = dir.path().join("paper");
     experiment(&tiny(&paper, 2)).unwrap();
     let plan = &report(&paper).1["plan"];
@@ -350,4 +353,27 @@ fn the_reward_set_and_the_step_size_decay_are_part_of_the_plan() {
     let policy =
         |dir: &Path| std::fs::read(dir.join("policies/zsq-rule-based-seed1.helpers.json")).unwrap();
     assert_ne!(policy(&decay), policy(&paper));
+
+    // `soccer train` with the same flags learns the same policies.
+    let trained = |rewards, alpha_decay, name: &str| {
+        let out = dir.path().join(name);
+        let code = trainer::train::train_command(trainer::train::TrainArgs {
+            algo: Algorithm::ZeroSumQLambda,
+            state: StateCoding::Table,
+            min_over: MinOver::Observed,
+            rewards,
+            alpha_decay,
+            opponent: OpponentKind::RuleBased,
+            rounds: 2,
+            round_minutes: 0.1,
+            seed: 1,
+            out: out.clone(),
+        });
+        assert_eq!(code, 0);
+        std::fs::read(out.join("policy.helpers.json")).unwrap()
+    };
+    let paper_rewards = strategy::learned::Rewards::PAPER;
+    assert_eq!(trained(paper_rewards, 0.5, "train-decay"), policy(&decay));
+    let goal_rewards = strategy::learned::Rewards::GOALS;
+    assert_eq!(trained(goal_rewards, 1.0, "train-goals"), policy(&goals));
 }

@@ -157,10 +157,7 @@ impl Plan {
                 args.first_eval_seed
             );
         }
-        let d = args.alpha_decay;
-        if !(d.is_finite() && d > 0.0 && d <= 1.0) {
-            bail!("--alpha-decay {d}: expected a number in (0, 1]");
-        }
+        crate::train::check_alpha_decay(args.alpha_decay)?;
         if args.opponents.is_empty() {
             bail!("--opponents: name at least one");
         }
