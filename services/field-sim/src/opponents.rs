@@ -1,4 +1,5 @@
-//! The opposing team's software, computed from ground truth every physics step. It defends
+//! The opposing team's software, computed from ground truth: at the camera rate in the
+//! [`World`](crate::world::World) and the trainer ([`Paced`]), as our team decides. It defends
 //! the goal at +x and attacks ours at −x. Its wheel references go through the same physics
 //! and limits as ours; outside Play it commands zero.
 //!
@@ -31,6 +32,7 @@
 //!   it, whether our helpers wait up the field should matter.
 
 mod mirror;
+mod paced;
 mod swarm;
 #[cfg(test)]
 mod test_harness;
@@ -38,6 +40,7 @@ mod wall;
 mod wing;
 
 pub use mirror::mirrored;
+pub use paced::Paced;
 
 use core::f32::consts::{FRAC_PI_2, PI};
 
@@ -690,7 +693,10 @@ impl Opponents {
         };
         let behind = self.clamp_in(along(bp, u, -(CONTACT_MM + 35.0)), 40.0);
         if a <= -CONTACT_MM + 8.0 {
-            if a > -CONTACT_MM - 60.0 && lateral.abs() < 22.0 && heading_err < 0.35 {
+            // Lined up within 35 mm and 0.5 rad: at the camera rate a robot moves 20 mm
+            // between decisions, and the 22 mm and 0.35 rad of 1 kHz decisions kept it lining
+            // up (+0.30 ± 0.54 goals per round over `basic`, against +1.85 ± 0.84 with these).
+            if a > -CONTACT_MM - 60.0 && lateral.abs() < 35.0 && heading_err < 0.5 {
                 let push = GoToParams {
                     k_distance_per_s: 20.0,
                     ..forward

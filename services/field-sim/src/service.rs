@@ -54,6 +54,8 @@ fn world_config(cfg: &StackConfig) -> WorldConfig {
     let mut w = WorldConfig::new(cfg.game.team_size, cfg.game.opponent, cfg.game.seed);
     w.referee.pregame_timeout_s = cfg.game.pre_game_timeout_s as f32;
     w.referee.half_length_s = (cfg.game.half_minutes * 60.0) as f32;
+    // The opponents see the field as often as our team does: once per camera frame.
+    w.opponent_period_ns = 1_000_000_000 / u64::from(cfg.camera.rate_hz);
     w
 }
 

@@ -3,8 +3,9 @@
 //! [`World::new`]; deterministic given [`WorldConfig::seed`] and the inputs.
 //!
 //! One [`World::step`]:
-//! 1. the opponents compute their wheel references from the ground truth (zero outside
-//!    Play);
+//! 1. the opponents compute their wheel references from the ground truth when a decision
+//!    is due ([`WorldConfig::opponent_period_ns`], the camera's period: they see the field
+//!    as often as our team does) and hold them between decisions (zero outside Play);
 //! 2. the physics advances with our references exactly as given (the world never overrides
 //!    our commands) and theirs;
 //! 3. the referee judges the new state; on entering Kickoff every robot is teleported to its
@@ -16,13 +17,15 @@ use shared_types::{
     FieldGeometry, GamePhase, GameState, GroundTruth, TruthBall, TruthRobot, MAX_TEAM_SIZE,
 };
 
-use crate::opponents::{OpponentKind, Opponents};
+use crate::opponents::{OpponentKind, Opponents, Paced};
 use crate::physics::{BallState, ParamError, Physics, PhysicsParams, RobotState, Team};
 use crate::referee::{kickoff_pose, PhaseChange, Placement, Referee, RefereeParams};
 use crate::rng::Rng;
 
 /// Longest step the world takes; a longer `dt` is shortened to this.
 pub const MAX_STEP_NS: u64 = 250_000_000;
+/// The opponents' default decision period: the default camera period (60 Hz).
+pub const DEFAULT_OPPONENT_PERIOD_NS: u64 = 1_000_000_000 / 60;
 
 /// Everything a [`World`] is built from.
 #[derive(Debug, Clone, PartialEq)]
@@ -35,6 +38,8 @@ pub struct WorldConfig {
     pub opponent: OpponentKind,
     /// Seed of every random draw (placement jitter, wheel gains).
     pub seed: u64,
+    /// How often the opponents decide, in simulated time (the camera period; 0: every step).
+    pub opponent_period_ns: u64,
     /// Physics parameters.
     pub physics: PhysicsParams,
     /// Referee parameters.
@@ -49,6 +54,7 @@ impl WorldConfig {
             team_size,
             opponent,
             seed,
+            opponent_period_ns: DEFAULT_OPPONENT_PERIOD_NS,
             physics: PhysicsParams::default(),
             referee: RefereeParams::default(),
         }
@@ -123,7 +129,7 @@ pub struct World {
     config: WorldConfig,
     physics: Physics,
     referee: Referee,
-    opponents: Opponents,
+    opponents: Paced,
     placement_rng: Rng,
     sim_time_ns: u64,
     their_refs: [[f32; 2]; MAX_TEAM_SIZE],
@@ -157,7 +163,10 @@ impl World {
             &mut physics_rng,
         );
         let referee = Referee::new(config.geometry, config.referee);
-        let opponents = Opponents::new(config.opponent, config.geometry, config.team_size);
+        let opponents = Paced::new(
+            Opponents::new(config.opponent, config.geometry, config.team_size),
+            config.opponent_period_ns,
+        );
         let mut world = World {
             physics,
             referee,
@@ -183,13 +192,17 @@ impl World {
             return StepEvents::default();
         }
         let phase = self.referee.phase();
-        // `still` commands zero: no need to build its view of the world.
-        self.their_refs = if phase == GamePhase::Play && self.config.opponent != OpponentKind::Still
-        {
+        // `still` commands zero, and between decisions the references are held: no need to
+        // build the team's view of the world.
+        self.their_refs = if self.config.opponent == OpponentKind::Still {
+            [[0.0; 2]; MAX_TEAM_SIZE]
+        } else if self.opponents.due(self.sim_time_ns, phase) {
             let truth = self.truth();
             self.opponents.wheel_refs(&truth, phase)
+        } else if phase == GamePhase::Play {
+            *self.opponents.held()
         } else {
-            [[0.0; 2]; MAX_TEAM_SIZE]
+            self.opponents.wheel_refs(&GroundTruth::default(), phase)
         };
         self.physics
             .step(dt_ns as f64 * 1e-9, our_wheel_refs, &self.their_refs);
@@ -277,7 +290,7 @@ impl World {
 
     /// The opponents.
     pub fn opponents(&self) -> &Opponents {
-        &self.opponents
+        self.opponents.team()
     }
 
     /// The opponents' wheel references of the last step.

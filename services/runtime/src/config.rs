@@ -741,7 +741,7 @@ mod tests {
 
     #[test]
     fn a_wrong_type_names_the_key() {
-        let t = default_text().replace("rate_hz = 1000", "rate_hz = \"fast\"");
+        let t = default_text().replace("rate_hz = 500", "rate_hz = \"fast\"");
         let e = err(&t);
         assert!(e.contains("physics.rate_hz"), "{e}");
     }
@@ -775,7 +775,7 @@ mod tests {
         let spin = |us: u32, rate: u32| {
             default_text()
                 .replace("# tick_spin_us = 50 ", &format!("tick_spin_us = {us}"))
-                .replace("rate_hz = 1000 ", &format!("rate_hz = {rate}"))
+                .replace("rate_hz = 500 ", &format!("rate_hz = {rate}"))
         };
         let ok = |t: &str| {
             let f = Path::new("x/stack.toml");

@@ -408,10 +408,10 @@ mod tests {
         assert_eq!(RtLoop::Physics.phase_ns(&c), 250_000);
         assert_eq!(RtLoop::Control.phase_ns(&c), 1_500_000);
         assert_eq!(clearance(&c), 250_000);
-        // 3-a-side: slots every 5 ms, control at 2.5 ms; a 2 ms physics step.
+        // 3-a-side: slots every 5 ms, control at 2.5 ms; a 1 ms physics step.
         let c = config(&|c| c.game.team_size = 3);
         assert_eq!(clearance(&c), 250_000);
-        let c = config(&|c| c.physics.rate_hz = 500);
+        let c = config(&|c| c.physics.rate_hz = 1000);
         assert!(clearance(&c) >= 250_000, "{}", clearance(&c));
         // Periods with no common grid: the widest gap is still found, and is never 0.
         let c = config(&|c| c.control.tick_ms = 4.7);

@@ -2,10 +2,11 @@
 //! clock, no IPC, no rendering — as fast as the machine goes. The trainer, the experiments
 //! and the tests all play through [`play_round`].
 //!
-//! What is the same as the live stack: the physics code and its step ([`PHYSICS_STEP_NS`],
-//! `physics.rate_hz = 1000`), the referee, the opponents, [`Strategy::decide`] at the camera
-//! rate (60 Hz), and control's speed and acceleration limits (`control::limit_speed`,
-//! `control::limit_accel` with the limits of `config/stack.toml`, [`ControlLimits`]).
+//! What is the same as the live stack: the physics code and its step ([`physics_step_ns`],
+//! `physics.rate_hz` of `config/stack.toml`), the referee, the opponents deciding at the
+//! camera rate, [`Strategy::decide`] at the camera rate (60 Hz), and control's speed and
+//! acceleration limits (`control::limit_speed`, `control::limit_accel` with the limits of
+//! `config/stack.toml`, [`ControlLimits`]).
 //!
 //! What stands in for the rest ([`VisionModel`]):
 //! * **vision** is the ground truth plus Gaussian noise, per axis, with standard deviations
@@ -40,7 +41,7 @@
 
 use std::path::Path;
 
-use field_sim::opponents::{mirrored, OpponentKind, Opponents};
+use field_sim::opponents::{mirrored, OpponentKind, Opponents, Paced};
 use field_sim::physics::Team;
 use field_sim::rng::Rng as SimRng;
 use field_sim::world::{World, WorldConfig, WorldError};
@@ -53,9 +54,8 @@ use strategy::learned::FormationPolicy;
 use strategy::{Strategy, StrategyConfig};
 use vision::{Track, TrackParams};
 
-/// The physics step, the same as the live stack's (`physics.rate_hz = 1000`).
-pub const PHYSICS_STEP_NS: u64 = 1_000_000;
-/// The camera period (60 Hz).
+/// The camera period (60 Hz, `camera.rate_hz` of `config/stack.toml`; a test checks they
+/// agree). The opponents decide at it too.
 pub const CAMERA_PERIOD_NS: u64 = 1_000_000_000 / 60;
 /// Capture → wheels delay of the vision model (the measured `capture_to_robot` p50).
 pub const DEFAULT_PIPELINE_DELAY_NS: u64 = 4_000_000;
@@ -65,6 +65,22 @@ const SHIPPED_CONFIG: &str = include_str!(concat!(
     env!("CARGO_MANIFEST_DIR"),
     "/../../config/stack.toml"
 ));
+
+/// The shipped config, parsed once.
+fn shipped() -> &'static StackConfig {
+    static SHIPPED: std::sync::OnceLock<StackConfig> = std::sync::OnceLock::new();
+    SHIPPED.get_or_init(|| {
+        let file = Path::new("config/stack.toml");
+        StackConfig::parse(file, SHIPPED_CONFIG)
+            .and_then(|c| c.validate(file).map(|()| c))
+            .unwrap_or_else(|e| panic!("the shipped config is valid: {e}"))
+    })
+}
+
+/// The physics step: the live stack's, `physics.rate_hz` of the shipped `config/stack.toml`.
+pub fn physics_step_ns() -> u64 {
+    1_000_000_000 / u64::from(shipped().physics.rate_hz)
+}
 
 /// control's wheel limits, as a stack config sets them.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -87,14 +103,7 @@ impl ControlLimits {
     /// The limits of the shipped `config/stack.toml` (read when the trainer is built, so
     /// they cannot drift from what the live stack runs with).
     pub fn shipped() -> ControlLimits {
-        static SHIPPED: std::sync::OnceLock<ControlLimits> = std::sync::OnceLock::new();
-        *SHIPPED.get_or_init(|| {
-            let file = Path::new("config/stack.toml");
-            let config = StackConfig::parse(file, SHIPPED_CONFIG)
-                .and_then(|c| c.validate(file).map(|()| c))
-                .unwrap_or_else(|e| panic!("the shipped config is valid: {e}"));
-            ControlLimits::of(&config)
-        })
+        ControlLimits::of(shipped())
     }
 }
 /// Frames in flight at most (delays up to 4 camera periods).
@@ -364,13 +373,16 @@ pub fn play_round(
     progress: &mut dyn FnMut(u64),
 ) -> Result<RoundResult, WorldError> {
     let mut wc = WorldConfig::new(cfg.team_size, cfg.opponent, cfg.seed);
+    wc.opponent_period_ns = CAMERA_PERIOD_NS;
     wc.referee.halves = 1;
     wc.referee.half_length_s = (cfg.round_minutes * 60.0) as f32;
     let mut world = World::new(wc)?;
     world.set_team_ready(true);
     let n = cfg.team_size.min(MAX_TEAM_SIZE);
     let mut result = RoundResult::default();
-    let dt_s = PHYSICS_STEP_NS as f32 * 1e-9;
+    let step_ns = physics_step_ns();
+    let dt_s = step_ns as f32 * 1e-9;
+    let steps_per_s = 1_000_000_000 / step_ns;
     let mut wheels = [[0.0f32; 2]; MAX_TEAM_SIZE];
 
     match team {
@@ -423,12 +435,22 @@ pub fn play_round(
                     }
                     result.frames += 1;
                 }
-                step(&mut world, dt_s, &wheels, &mut result, progress);
+                step(
+                    &mut world,
+                    dt_s,
+                    steps_per_s,
+                    &wheels,
+                    &mut result,
+                    progress,
+                );
             }
             policy.end_episode();
         }
         OurTeam::Builtin(kind) => {
-            let mut ours = Opponents::new(kind, world.config().geometry, n);
+            let mut ours = Paced::new(
+                Opponents::new(kind, world.config().geometry, n),
+                CAMERA_PERIOD_NS,
+            );
             while world.phase() != GamePhase::Halt {
                 let view = mirrored(&world.truth());
                 let refs = ours.wheel_refs(&view, world.phase());
@@ -438,7 +460,14 @@ pub fn play_round(
                         refs[i][0].clamp(-MAX_WHEEL_SPEED_MM_S, MAX_WHEEL_SPEED_MM_S),
                     ];
                 }
-                step(&mut world, dt_s, &wheels, &mut result, progress);
+                step(
+                    &mut world,
+                    dt_s,
+                    steps_per_s,
+                    &wheels,
+                    &mut result,
+                    progress,
+                );
             }
         }
     }
@@ -454,6 +483,7 @@ pub fn play_round(
 fn step(
     world: &mut World,
     dt_s: f32,
+    steps_per_s: u64,
     wheels: &[[f32; 2]; MAX_TEAM_SIZE],
     result: &mut RoundResult,
     progress: &mut dyn FnMut(u64),
@@ -466,7 +496,7 @@ fn step(
         Some(Team::Them) => result.goals_against += 1,
         None => {}
     }
-    if result.steps.is_multiple_of(1000) {
+    if result.steps.is_multiple_of(steps_per_s) {
         progress(result.sim_ns);
     }
 }
@@ -474,6 +504,19 @@ fn step(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_camera_period_and_the_physics_step_are_the_shipped_configs() {
+        let c = shipped();
+        assert_eq!(
+            CAMERA_PERIOD_NS,
+            1_000_000_000 / u64::from(c.camera.rate_hz)
+        );
+        assert_eq!(
+            physics_step_ns() * u64::from(c.physics.rate_hz),
+            1_000_000_000
+        );
+    }
 
     #[test]
     fn frames_are_delivered_in_order_after_the_delay() {

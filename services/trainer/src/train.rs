@@ -581,7 +581,7 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<serde_json::Value> {
             // Since 5040200; before, the truth's (robots' from their wheel speeds).
             "velocities_from": "vision::Track",
         },
-        "physics_step_ms": crate::headless::PHYSICS_STEP_NS as f64 * 1e-6,
+        "physics_step_ms": crate::headless::physics_step_ns() as f64 * 1e-6,
         "goals_for": gf,
         "goals_against": ga,
         "mean_goals_for": gf as f64 / n,

@@ -5,10 +5,10 @@
 //! It sees the ground truth mirrored ([`mirrored`]: x → −x, headings mirrored, left and
 //! right wheels swapped, the teams swapped), exactly and without delay, as the other
 //! built-in teams do: positions and velocities only, never our commands or our formation.
-//! It decides at the camera rate ([`DECISION_PERIOD_NS`]) and holds its command between
-//! decisions; its wheel commands go through control's speed and acceleration limits
-//! (`control::limit_speed`, `control::limit_accel`, with the limits of `config/stack.toml`)
-//! and are mirrored back (left and right swapped).
+//! It decides when it is called (at the camera rate, [`super::Paced`]); its wheel commands
+//! go through control's speed and acceleration limits (`control::limit_speed`,
+//! `control::limit_accel`, with the limits of `config/stack.toml`) and are mirrored back
+//! (left and right swapped).
 
 use shared_types::{
     wrap_angle_f32, DetectedBall, DetectedRobot, Detections, GamePhase, GameState, GroundTruth,
@@ -18,8 +18,6 @@ use strategy::{Strategy, StrategyConfig};
 
 use super::Opponents;
 
-/// How often it decides: the camera period of the live stack (60 Hz).
-pub const DECISION_PERIOD_NS: u64 = 1_000_000_000 / 60;
 /// control's `max_accel_mm_s2` in `config/stack.toml` (a test checks they agree).
 pub const MAX_ACCEL_MM_S2: f32 = 10_000.0;
 
@@ -69,8 +67,6 @@ fn seen(r: &TruthRobot, id: u8) -> DetectedRobot {
 #[derive(Debug, Clone)]
 pub(super) struct MirrorTeam {
     strategy: Strategy,
-    /// When it decides next (simulated time).
-    next_ns: u64,
     last_ns: Option<u64>,
     frame_no: u64,
     /// Its wheel commands in its own (mirrored) view, as last sent.
@@ -85,20 +81,15 @@ impl MirrorTeam {
                 team_size,
                 max_speed_mm_s: MAX_WHEEL_SPEED_MM_S,
             }),
-            next_ns: 0,
             last_ns: None,
             frame_no: 0,
             sent: [[0.0; 2]; MAX_TEAM_SIZE],
         }
     }
 
-    /// Decides if a decision is due at `truth.sim_time_ns`.
+    /// Decides at `truth.sim_time_ns`.
     fn step(&mut self, truth: &GroundTruth, team_size: usize) {
         let now = truth.sim_time_ns;
-        if now < self.next_ns {
-            return;
-        }
-        self.next_ns = now + DECISION_PERIOD_NS;
         self.frame_no += 1;
         let view = mirrored(truth);
         let mut det = Detections {

@@ -7,8 +7,8 @@ use crate::physics::Team;
 use crate::world::{World, WorldConfig};
 
 /// Plays `seconds` of `kind` (5 a side, world seed `seed`) against our team standing still,
-/// calls `each` with the world after every step in Play, and returns the goals `kind`
-/// scored: the harness of the opponents' behaviour tests.
+/// in the live stack's 2 ms steps, calls `each` with the world after every step in Play, and
+/// returns the goals `kind` scored: the harness of the opponents' behaviour tests.
 pub(crate) fn against_still(
     kind: OpponentKind,
     seed: u64,
@@ -18,8 +18,8 @@ pub(crate) fn against_still(
     let mut world = World::new(WorldConfig::new(5, kind, seed)).unwrap();
     world.set_team_ready(true);
     let mut goals = 0;
-    for _ in 0..seconds * 1000 {
-        let ev = world.step(1e-3, &[[0.0; 2]; MAX_TEAM_SIZE]);
+    for _ in 0..seconds * 500 {
+        let ev = world.step(2e-3, &[[0.0; 2]; MAX_TEAM_SIZE]);
         goals += u32::from(ev.goal == Some(Team::Them));
         if world.phase() == GamePhase::Play {
             each(&world);

@@ -299,6 +299,23 @@ fn body_axes(heading: f64) -> (V2, V2) {
     (V2::new(c, s), V2::new(-s, c))
 }
 
+/// The body axes after the forward axis `x` turns by `t` to `heading`: `x` rotated by the
+/// Taylor series of `t`'s sine and cosine (to `t⁹` and `t⁸`: below 1e-16 for a turn up to
+/// 0.12 rad, a 2 ms sub-step at the top turn rate), instead of the sine and cosine of
+/// the heading (11 % of a headless match). Longer turns take [`body_axes`]. Placements set
+/// the axes from the heading again, so the two never drift apart by more than rounding.
+fn turned(x: V2, heading: f64, t: f64) -> (V2, V2) {
+    if t.abs() > 0.12 {
+        return body_axes(heading);
+    }
+    let t2 = t * t;
+    let k = |n: f64| t2 * (1.0 / n);
+    let s = t * (1.0 - k(6.0) * (1.0 - k(20.0) * (1.0 - k(42.0) * (1.0 - k(72.0)))));
+    let c = 1.0 - k(2.0) * (1.0 - k(12.0) * (1.0 - k(30.0) * (1.0 - k(56.0))));
+    let ax = V2::new(x.x * c - x.y * s, x.y * c + x.x * s);
+    (ax, V2::new(-ax.y, ax.x))
+}
+
 fn sign(v: f64) -> f64 {
     if v < 0.0 {
         -1.0
@@ -576,7 +593,7 @@ impl Physics {
             }
             let [l, rr] = r.wheel_mm_s;
             let v = 0.5 * (l + rr);
-            let om = (rr - l) / WHEEL_BASE;
+            let om = (rr - l) * (1.0 / WHEEL_BASE);
             *p = V2::new(r.x_mm, r.y_mm);
             // Midpoint heading: rotate the current axis by half the turn (Taylor series to
             // the 5th order; the half turn is below 0.18 rad at 10 ms, error < 1e-9).
@@ -587,9 +604,11 @@ impl Physics {
                 // The series' correction terms round away: exactly what it gives.
                 (half, 1.0)
             } else {
+                // Products with the constants' reciprocals, not divisions (a division's
+                // latency was the largest part of the step).
                 (
-                    half * (1.0 - h2 / 6.0 * (1.0 - h2 / 20.0)),
-                    1.0 - h2 / 2.0 * (1.0 - h2 / 12.0),
+                    half * (1.0 - h2 * (1.0 / 6.0) * (1.0 - h2 * (1.0 / 20.0))),
+                    1.0 - h2 * 0.5 * (1.0 - h2 * (1.0 / 12.0)),
                 )
             };
             r.x_mm += v * h * (cos0 * ch - sin0 * sh);
@@ -601,18 +620,19 @@ impl Physics {
                 // they are (the same bits: the same sine and cosine).
                 if heading.to_bits() != r.heading_rad.to_bits() {
                     r.heading_rad = heading;
-                    self.axes[k] = body_axes(heading);
+                    self.axes[k] = turned(self.axes[k].0, heading, om * h);
                 }
             }
         }
         self.resolve_robot_contacts();
+        let per_s = 1.0 / h;
         for (k, p) in prev.iter().enumerate() {
             if self.active & (1 << k) == 0 {
                 continue;
             }
             let r = &mut self.robots[k];
-            r.vx_mm_s = (r.x_mm - p.x) / h;
-            r.vy_mm_s = (r.y_mm - p.y) / h;
+            r.vx_mm_s = (r.x_mm - p.x) * per_s;
+            r.vy_mm_s = (r.y_mm - p.y) * per_s;
         }
         self.step_ball(h);
         self.keep_inside();

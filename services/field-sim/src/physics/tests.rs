@@ -56,3 +56,29 @@ fn disc_inside_square_leaves_through_nearest_face() {
     assert!((n.x - 1.0).abs() < 1e-12 && n.y.abs() < 1e-12);
     assert!((depth - (7.5 + BALL_R)).abs() < 1e-9);
 }
+
+#[test]
+fn turned_axes_stay_the_headings() {
+    // Spinning at the top turn rate, and slower, for a minute of 2 ms and 1 ms steps: the
+    // axes turned step by step stay the sine and cosine of the heading.
+    for (h, om) in [
+        (0.002, 2.0 * MAX_WHEEL / WHEEL_BASE),
+        (0.001, -3.7),
+        (0.002, 0.01),
+    ] {
+        let (mut heading, mut axes) = (0.3f64, body_axes(0.3));
+        let mut worst: f64 = 0.0;
+        for _ in 0..(60.0 / h) as usize {
+            heading = wrap_angle(heading + om * h);
+            axes = turned(axes.0, heading, om * h);
+            let (ax, ay) = body_axes(heading);
+            worst = worst.max((axes.0 - ax).norm2().max((axes.1 - ay).norm2()).sqrt());
+        }
+        assert!(worst < 1e-11, "h {h} om {om}: {worst:e}");
+    }
+    // The top turn in a 2 ms step is within the series' range.
+    const { assert!(2.0 * MAX_WHEEL / WHEEL_BASE * 0.002 <= 0.12) };
+    // A longer turn is the heading's own sine and cosine.
+    let (ax, ay) = turned(V2::new(1.0, 0.0), 0.5, 0.5);
+    assert_eq!((ax, ay), body_axes(0.5));
+}
