@@ -381,8 +381,8 @@ pub fn play_round(
     let n = cfg.team_size.min(MAX_TEAM_SIZE);
     let mut result = RoundResult::default();
     let step_ns = physics_step_ns();
-    let dt_s = step_ns as f32 * 1e-9;
-    let steps_per_s = 1_000_000_000 / step_ns;
+    // The step, and how many make a simulated second (for `progress`).
+    let pace = (step_ns as f32 * 1e-9, 1_000_000_000 / step_ns);
     let mut wheels = [[0.0f32; 2]; MAX_TEAM_SIZE];
 
     match team {
@@ -435,14 +435,7 @@ pub fn play_round(
                     }
                     result.frames += 1;
                 }
-                step(
-                    &mut world,
-                    dt_s,
-                    steps_per_s,
-                    &wheels,
-                    &mut result,
-                    progress,
-                );
+                step(&mut world, pace, &wheels, &mut result, progress);
             }
             policy.end_episode();
         }
@@ -460,14 +453,7 @@ pub fn play_round(
                         refs[i][0].clamp(-MAX_WHEEL_SPEED_MM_S, MAX_WHEEL_SPEED_MM_S),
                     ];
                 }
-                step(
-                    &mut world,
-                    dt_s,
-                    steps_per_s,
-                    &wheels,
-                    &mut result,
-                    progress,
-                );
+                step(&mut world, pace, &wheels, &mut result, progress);
             }
         }
     }
@@ -482,8 +468,7 @@ pub fn play_round(
 
 fn step(
     world: &mut World,
-    dt_s: f32,
-    steps_per_s: u64,
+    (dt_s, steps_per_s): (f32, u64),
     wheels: &[[f32; 2]; MAX_TEAM_SIZE],
     result: &mut RoundResult,
     progress: &mut dyn FnMut(u64),
