@@ -11,7 +11,7 @@
 * the emergency stop: `estop.py` saw control confirm, control counted the requests, the
   summary says the prefix was latched at the end, and our robots stood still from a second
   after the confirmation on, until the referee's next free ball (which moves robots near
-  its spot);
+  its spot) or goal (whose kickoff places every robot);
 * the recording (`truth_check.py --json`): whole, its frames with ground truth and
   calibrated detections nearly all that vision processed, the tracker's velocities of our
   robots close to their motion (p99 under 400 mm/s; 160–170 in live matches), the corner
@@ -129,10 +129,14 @@ def main():
     if estop.get("confirmed"):
         settled = estop["confirmed_ns"] + 1_000_000_000
         after = [r for r in rows if r["detections"] and r["game"] and r["detections"]["capture_ns"] > settled]
-        # Until the referee moves anyone: with our team stopped the ball lies still, and a
-        # free ball follows, which moves robots within free_ball_clear_mm of its spot out
-        # to that distance (field-sim's referee does what a human one would).
-        placed = next((k for k, r in enumerate(after) if r["game"]["free_balls"] != after[0]["game"]["free_balls"]),
+        # Until the referee moves anyone (field-sim's referee does what a human one would):
+        # with our team stopped the ball comes to rest and a free ball follows, which moves
+        # robots within free_ball_clear_mm of its spot out to that distance; or the ball,
+        # still rolling at the stop, goes in, and the kickoff a second after the goal puts
+        # every robot at its kickoff spot.
+        def placements(game):
+            return game["free_balls"], game["score_us"], game["score_them"]
+        placed = next((k for k, r in enumerate(after) if placements(r["game"]) != placements(after[0]["game"])),
                       len(after))
         after = [r["detections"] for r in after[:placed]]
         check(len(after) >= 2, f"{len(after)} detections rows after the stop settled and before a free ball")
