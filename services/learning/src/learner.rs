@@ -290,6 +290,71 @@ pub trait Learner {
     }
 }
 
+/// How the learning rate of each weight is set (all three rules).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AlphaSchedule {
+    /// One α for every weight, multiplied by `alpha_decay` after every update (the paper's
+    /// silence: constant α unless a decay is given).
+    #[default]
+    Global,
+    /// Each weight has its own α, falling with the updates that trained it directly: after
+    /// its `n`-th, `α / (1 + α (n − 1))`, α being the global one. A weight then holds the
+    /// mean of its targets so far with `1/α − 1` pseudo-observations of its initial value
+    /// in front (9 for α = 0.1): its first update is the global rule's, and from then on
+    /// it averages all of its evidence instead of weighting the last `1/α` targets. The
+    /// steps sum to infinity and their squares do not (the Robbins–Monro conditions of the
+    /// rules' convergence proofs), per weight rather than over the whole learner, so a
+    /// weight seen rarely keeps learning while one seen thousands of times settles.
+    Visits,
+}
+
+impl AlphaSchedule {
+    /// Both, in order.
+    pub const ALL: [AlphaSchedule; 2] = [AlphaSchedule::Global, AlphaSchedule::Visits];
+
+    /// The name on the command line and in reports (`global`, `visits`).
+    pub fn name(self) -> &'static str {
+        match self {
+            AlphaSchedule::Global => "global",
+            AlphaSchedule::Visits => "visits",
+        }
+    }
+
+    /// The learning rate of a weight with `visits` direct updates (counting the one being
+    /// made), where the global rate is `alpha`.
+    pub(crate) fn rate(self, alpha: f64, visits: u32) -> f64 {
+        match self {
+            AlphaSchedule::Global => alpha,
+            AlphaSchedule::Visits => {
+                let n = f64::from(visits.max(1));
+                alpha / (1.0 + alpha * (n - 1.0))
+            }
+        }
+    }
+}
+
+impl std::fmt::Display for AlphaSchedule {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// A name that is not an [`AlphaSchedule::name`].
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown alpha schedule `{0}`: expected global or visits")]
+pub struct UnknownAlphaSchedule(pub String);
+
+impl std::str::FromStr for AlphaSchedule {
+    type Err = UnknownAlphaSchedule;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        AlphaSchedule::ALL
+            .into_iter()
+            .find(|m| m.name() == s)
+            .ok_or_else(|| UnknownAlphaSchedule(s.to_string()))
+    }
+}
+
 /// Hyperparameters of the two Q(λ) learners. Defaults are this crate's choice: the paper
 /// gives no values.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -300,6 +365,8 @@ pub struct QLambdaParams {
     /// Factor α is multiplied by after every update, in (0, 1]. Default 1 (constant α, as
     /// in the paper).
     pub alpha_decay: f64,
+    /// One α for all weights, or each weight's own. Default [`AlphaSchedule::Global`].
+    pub alpha_schedule: AlphaSchedule,
     /// Discount γ, in [0, 1]. Default 0.9.
     pub gamma: f64,
     /// Trace decay λ, in [0, 1]. Default 0.8.
@@ -318,6 +385,7 @@ impl Default for QLambdaParams {
         QLambdaParams {
             alpha: 0.1,
             alpha_decay: 1.0,
+            alpha_schedule: AlphaSchedule::Global,
             gamma: 0.9,
             lambda: 0.8,
             epsilon: 0.1,
@@ -363,6 +431,9 @@ pub struct MinimaxQParams {
     pub alpha: f64,
     /// Factor α is multiplied by after every update, in (0, 1]. Default 0.9999954.
     pub alpha_decay: f64,
+    /// One α for all weights, or each weight's own. Default [`AlphaSchedule::Global`]
+    /// (Littman's).
+    pub alpha_schedule: AlphaSchedule,
     /// Discount γ, in [0, 1]. Default 0.9.
     pub gamma: f64,
     /// Exploration: probability of a uniformly random action instead of a sample of π(s),
@@ -375,6 +446,7 @@ impl Default for MinimaxQParams {
         MinimaxQParams {
             alpha: 1.0,
             alpha_decay: 0.999_995_4,
+            alpha_schedule: AlphaSchedule::Global,
             gamma: 0.9,
             epsilon: 0.2,
         }

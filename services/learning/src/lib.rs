@@ -83,8 +83,8 @@ pub use game::{
     TrainReport, UniformOpponent,
 };
 pub use learner::{
-    Algorithm, BuildError, GreedyChoices, Learner, MinimaxQParams, QLambdaParams, Transition,
-    UnknownAlgorithm,
+    Algorithm, AlphaSchedule, BuildError, GreedyChoices, Learner, MinimaxQParams, QLambdaParams,
+    Transition, UnknownAlgorithm, UnknownAlphaSchedule,
 };
 pub use lp::{solve_matrix_game, LpError, MatrixGameSolution, MatrixGameSolver, Simplex};
 pub use minimax::MinimaxQ;

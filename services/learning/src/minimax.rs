@@ -7,6 +7,9 @@
 //! alpha <- alpha * decay
 //! ```
 //!
+//! With [`AlphaSchedule::Visits`](crate::AlphaSchedule::Visits) the `alpha` of the update is
+//! the entry's own, from its visit count, instead of the one global `alpha`.
+//!
 //! Littman stores `V` and `π` per state and re-solves them after each update of that state.
 //! Here both are solved from `Q(s, ·, ·)` when they are needed (for `V(s')` in the target
 //! and for `π(s)` when acting), which gives the same numbers for a table — `Q(s', ·, ·)` only
@@ -257,14 +260,18 @@ impl<V: ValueFunction> Learner for MinimaxQ<V> {
             self.solve(&next)
         };
         let q = self.values.q(&f, t.action, t.opponent_action);
-        let step = self.alpha * (t.reward + self.params.gamma * v_next - q);
+        let delta = t.reward + self.params.gamma * v_next - q;
         for (k, &row) in f.rows().iter().enumerate() {
-            // A row hashed twice is moved once, so Q moves by exactly `step`.
+            // A row hashed twice is moved once, so Q moves by exactly `α δ` (with one α).
             if f.rows()[..k].contains(&row) {
                 continue;
             }
             let i = self.values.index(row, t.action, t.opponent_action);
-            self.values.weights_mut()[i] += step;
+            let alpha = self
+                .params
+                .alpha_schedule
+                .rate(self.alpha, self.visits.count(i));
+            self.values.weights_mut()[i] += alpha * delta;
         }
         self.alpha *= self.params.alpha_decay;
     }
@@ -290,6 +297,7 @@ mod tests {
             alpha_decay: 0.5,
             gamma: 0.9,
             epsilon: 0.0,
+            ..MinimaxQParams::default()
         };
         let mut l = MinimaxQ::tabular(2, 2, 2, p).unwrap();
         l.values_mut().set(1, 0, 0, 2.0);

@@ -68,8 +68,9 @@
 //! # Visit counts
 //!
 //! [`Visits`] counts, for every weight `(row, a, o)`, the updates that trained it directly
-//! (the entry whose trace an update sets to 1): the observed sets come from it, and so does
-//! the [`Coverage`](crate::Coverage) report. It is preallocated at the size of the weight
+//! (the entry whose trace an update sets to 1): the observed sets come from it, and so do
+//! the [`Coverage`](crate::Coverage) report and the weights' own α under
+//! [`AlphaSchedule::Visits`](crate::AlphaSchedule::Visits). It is preallocated at the size of the weight
 //! table, and counting never allocates. A policy file of a [`MinOver::Observed`] learner
 //! stores it, so a deployed policy takes the same `min` as in training.
 
@@ -145,6 +146,11 @@ impl Visits {
     /// The counts, in weight order.
     pub fn counts(&self) -> &[u32] {
         &self.counts
+    }
+
+    /// The direct updates of weight `index`.
+    pub(crate) fn count(&self, index: usize) -> u32 {
+        self.counts[index]
     }
 
     /// Counts one direct update of weight `index` (saturating).

@@ -42,12 +42,13 @@ impl Traces {
         self.entries.push((index, 1.0));
     }
 
-    /// For every traced weight: `w += step * e`, then `e *= decay`; drops traces that fall
-    /// below the cutoff.
-    pub(crate) fn apply(&mut self, weights: &mut [f64], step: f64, decay: f64) {
+    /// For every traced weight `i`: `w[i] += step(i) * e`, then `e *= decay`; drops traces
+    /// that fall below the cutoff. `step(i)` is `α δ`, with the weight's own α under
+    /// [`AlphaSchedule::Visits`](crate::AlphaSchedule::Visits).
+    pub(crate) fn apply(&mut self, weights: &mut [f64], decay: f64, step: impl Fn(usize) -> f64) {
         let cutoff = self.cutoff;
         self.entries.retain_mut(|(i, e)| {
-            weights[*i] += step * *e;
+            weights[*i] += step(*i) * *e;
             *e *= decay;
             *e >= cutoff
         });
@@ -81,7 +82,7 @@ mod tests {
         let mut t = Traces::new(8, 1e-4);
         let mut w = [0.0; 4];
         t.replace(2);
-        t.apply(&mut w, 1.0, 0.5);
+        t.apply(&mut w, 0.5, |_| 1.0);
         assert_eq!(t.get(2), 0.5);
         t.replace(2);
         assert_eq!(t.get(2), 1.0, "an accumulating trace would be 1.5");
@@ -93,9 +94,9 @@ mod tests {
         let mut t = Traces::new(8, 1e-4);
         let mut w = [0.0; 3];
         t.replace(0);
-        t.apply(&mut w, 2.0, 0.5); // w0 += 2 * 1
+        t.apply(&mut w, 0.5, |_| 2.0); // w0 += 2 * 1
         t.replace(1);
-        t.apply(&mut w, 1.0, 0.5); // w0 += 1 * 0.5, w1 += 1 * 1
+        t.apply(&mut w, 0.5, |_| 1.0); // w0 += 1 * 0.5, w1 += 1 * 1
         assert_eq!(w, [2.5, 1.0, 0.0]);
         assert_eq!(t.get(0), 0.25);
         assert_eq!(t.get(1), 0.5);
@@ -107,10 +108,10 @@ mod tests {
         let mut w = [0.0; 1];
         t.replace(0);
         for _ in 0..3 {
-            t.apply(&mut w, 0.0, 0.5); // 0.5, 0.25, 0.125
+            t.apply(&mut w, 0.5, |_| 0.0); // 0.5, 0.25, 0.125
         }
         assert_eq!(t.len(), 1);
-        t.apply(&mut w, 0.0, 0.5); // 0.0625 < 0.1
+        t.apply(&mut w, 0.5, |_| 0.0); // 0.0625 < 0.1
         assert_eq!(t.len(), 0);
         assert_eq!(t.get(0), 0.0);
     }
@@ -121,9 +122,9 @@ mod tests {
         let allocated = t.entries.capacity();
         let mut w = [0.0; 3];
         t.replace(0);
-        t.apply(&mut w, 0.0, 0.5);
+        t.apply(&mut w, 0.5, |_| 0.0);
         t.replace(1);
-        t.apply(&mut w, 0.0, 0.5);
+        t.apply(&mut w, 0.5, |_| 0.0);
         t.replace(2);
         assert_eq!(t.len(), 2);
         assert_eq!(t.get(0), 0.0, "the oldest, smallest trace goes");
@@ -140,7 +141,7 @@ mod tests {
         t.replace(0);
         t.replace(1);
         t.replace(0);
-        t.apply(&mut w, 0.0, 1.0);
+        t.apply(&mut w, 1.0, |_| 0.0);
         t.replace(2);
         assert_eq!(t.get(1), 0.0, "1 is now the least recently visited");
         assert_eq!(t.get(0), 1.0);

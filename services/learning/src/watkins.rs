@@ -13,7 +13,9 @@
 //! update `t + 1` by checking the action actually taken against the same, not yet updated,
 //! `Q(s_{t+1}, ·)` — the same result, and it also holds when the caller chose the action
 //! itself. An action tied with the greedy one counts as greedy. The other actions' traces of
-//! a state are not zeroed when one is visited (plain replacing traces).
+//! a state are not zeroed when one is visited (plain replacing traces). With
+//! [`AlphaSchedule::Visits`](crate::AlphaSchedule::Visits) each traced weight steps by its own
+//! `alpha`, from its visit count.
 
 use crate::learner::{
     argmax, Algorithm, BuildError, GreedyChoices, Learner, QLambdaParams, Transition,
@@ -164,8 +166,10 @@ impl<V: ValueFunction> Learner for WatkinsQLambda<V> {
             self.traces.replace(i);
         }
         let decay = self.params.gamma * self.params.lambda;
-        self.traces
-            .apply(self.values.weights_mut(), self.alpha * delta, decay);
+        let (alpha, schedule, visits) = (self.alpha, self.params.alpha_schedule, &self.visits);
+        self.traces.apply(self.values.weights_mut(), decay, |i| {
+            schedule.rate(alpha, visits.count(i)) * delta
+        });
         self.alpha *= self.params.alpha_decay;
         if t.terminal {
             self.traces.clear();

@@ -25,7 +25,9 @@
 //! * ties between max-min actions are broken uniformly at random (with the caller's `rng`);
 //! * "observe r, o, s'": the opponent's action is whatever the caller reports in the
 //!   transition, observed after acting;
-//! * α is constant unless `alpha_decay < 1`; the paper gives no values for α, γ, λ, ε;
+//! * α is constant unless `alpha_decay < 1`, and one for all weights unless
+//!   `alpha_schedule` is [`AlphaSchedule::Visits`](crate::AlphaSchedule::Visits); the paper
+//!   gives no values for α, γ, λ, ε;
 //! * "for all s, a, o" runs over the bounded trace list (see the crate docs); with a CMAC,
 //!   traces are per weight of each active tile;
 //! * `min_o` runs over every opponent action (Fig. 5) unless the learner is built
@@ -221,8 +223,10 @@ impl<V: ValueFunction> Learner for ZeroSumQLambda<V> {
                 .replace(self.values.index(row, t.action, t.opponent_action));
         }
         let decay = self.params.gamma * self.params.lambda;
-        self.traces
-            .apply(self.values.weights_mut(), self.alpha * delta, decay);
+        let (alpha, schedule, visits) = (self.alpha, self.params.alpha_schedule, &self.visits);
+        self.traces.apply(self.values.weights_mut(), decay, |i| {
+            schedule.rate(alpha, visits.count(i)) * delta
+        });
         self.alpha *= self.params.alpha_decay;
         if t.terminal {
             self.traces.clear();

@@ -23,6 +23,7 @@ fn minimax_params() -> MinimaxQParams {
         alpha_decay: MinimaxQParams::decay_over(1.0, 0.01, STEPS),
         gamma: 0.9,
         epsilon: 0.2,
+        ..MinimaxQParams::default()
     }
 }
 

@@ -98,6 +98,7 @@ fn minimax(min_over: MinOver) -> MinimaxQ {
         alpha_decay: 1.0,
         gamma: GAMMA,
         epsilon: 0.3,
+        ..MinimaxQParams::default()
     };
     let mut l = MinimaxQ::tabular(2, 2, 3, p)
         .unwrap()
@@ -205,6 +206,7 @@ fn each_action_takes_its_worst_case_over_the_replies_observed_against_it() {
         alpha_decay: 1.0,
         gamma: GAMMA,
         epsilon: 0.0,
+        ..MinimaxQParams::default()
     };
     let mut minimax = MinimaxQ::tabular(2, 2, 3, mp)
         .unwrap()

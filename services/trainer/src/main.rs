@@ -40,6 +40,9 @@ enum Command {
         /// the default).
         #[arg(long, default_value_t = 1.0)]
         alpha_decay: f64,
+        /// One α for all weights, or each weight's own, falling with its visits.
+        #[arg(long, value_parser = trainer::train::alpha_schedule_arg(), default_value = "global")]
+        alpha_schedule: strategy::learned::AlphaSchedule,
         /// The opposing team.
         #[arg(long, value_enum)]
         opponent: field_sim::opponents::OpponentKind,
@@ -154,6 +157,9 @@ enum Command {
         /// the default).
         #[arg(long, default_value_t = 1.0)]
         alpha_decay: f64,
+        /// One α for all weights, or each weight's own, falling with its visits.
+        #[arg(long, value_parser = trainer::train::alpha_schedule_arg(), default_value = "global")]
+        alpha_schedule: strategy::learned::AlphaSchedule,
         /// Worker threads (independent jobs; results do not depend on it).
         #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(1..=64))]
         workers: u32,
@@ -177,6 +183,7 @@ fn main() {
             min_over,
             rewards,
             alpha_decay,
+            alpha_schedule,
             opponent,
             rounds,
             round_minutes,
@@ -188,6 +195,7 @@ fn main() {
             min_over,
             rewards,
             alpha_decay,
+            alpha_schedule,
             opponent,
             rounds,
             round_minutes,
@@ -208,6 +216,7 @@ fn main() {
             min_over,
             rewards,
             alpha_decay,
+            alpha_schedule,
             workers,
             out,
         } => {
@@ -233,6 +242,7 @@ fn main() {
                 min_over,
                 rewards,
                 alpha_decay,
+                alpha_schedule,
                 workers: workers as usize,
                 out,
             })

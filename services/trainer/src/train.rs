@@ -35,8 +35,8 @@ use std::time::Instant;
 use anyhow::{bail, Context as _};
 use field_sim::opponents::OpponentKind;
 use strategy::learned::{
-    Algorithm, Choice, FormationPolicy, LearnParams, LearnerRole, MinOver, PolicyOptions,
-    PolicyStats, Rewards, StateCoding,
+    Algorithm, AlphaSchedule, Choice, FormationPolicy, LearnParams, LearnerRole, MinOver,
+    PolicyOptions, PolicyStats, Rewards, StateCoding,
 };
 
 use crate::headless::{play_round, round_seed, OurTeam, RoundConfig, RoundResult, VisionModel};
@@ -126,6 +126,20 @@ pub fn min_over_arg() -> impl clap::builder::TypedValueParser<Value = MinOver> {
     .try_map(|name| name.parse::<MinOver>())
 }
 
+/// `--alpha-schedule`: the names of [`AlphaSchedule`], with what each means.
+pub fn alpha_schedule_arg() -> impl clap::builder::TypedValueParser<Value = AlphaSchedule> {
+    use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser as _};
+    PossibleValuesParser::new(AlphaSchedule::ALL.map(|s| {
+        PossibleValue::new(s.name()).help(match s {
+            AlphaSchedule::Global => "One alpha for every weight (times --alpha-decay per update)",
+            AlphaSchedule::Visits => {
+                "Each weight's own: alpha / (1 + alpha (n - 1)) after its n-th update"
+            }
+        })
+    }))
+    .try_map(|name| name.parse::<AlphaSchedule>())
+}
+
 /// Arguments of `soccer train`.
 #[derive(Debug, Clone)]
 pub struct TrainArgs {
@@ -139,6 +153,8 @@ pub struct TrainArgs {
     pub rewards: Rewards,
     /// α is multiplied by this after every update (1: constant).
     pub alpha_decay: f64,
+    /// One α for all weights, or each weight's own.
+    pub alpha_schedule: AlphaSchedule,
     /// Opponent.
     pub opponent: OpponentKind,
     /// Rounds to play.
@@ -480,6 +496,7 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<serde_json::Value> {
         state: args.state,
         min_over: args.min_over,
         alpha_decay: args.alpha_decay,
+        alpha_schedule: args.alpha_schedule,
         ..LearnParams::default()
     };
     let mut policy = new_policy_with(args.algo, args.seed, &params, args.rewards)?;
@@ -569,6 +586,7 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<serde_json::Value> {
         "learn_params": {
             "alpha": params.alpha,
             "alpha_decay": params.alpha_decay,
+            "alpha_schedule": params.alpha_schedule.name(),
             "gamma": params.gamma,
             "lambda": params.lambda,
             "epsilon": params.epsilon,

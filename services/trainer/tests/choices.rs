@@ -161,6 +161,7 @@ fn a_saved_policy_is_compared_with_the_default_frozen() {
         min_over: MinOver::Observed,
         rewards: strategy::learned::Rewards::PAPER,
         alpha_decay: 1.0,
+        alpha_schedule: strategy::learned::AlphaSchedule::Global,
         opponent: OpponentKind::RuleBased,
         rounds: 2,
         round_minutes: 0.5,

@@ -7,7 +7,7 @@
 use std::path::Path;
 
 use field_sim::opponents::OpponentKind;
-use strategy::learned::{Algorithm, MinOver, StateCoding};
+use strategy::learned::{Algorithm, AlphaSchedule, MinOver, StateCoding};
 use trainer::experiment::{experiment, ExperimentArgs, DEFENSE_LEFT, FIRST_EVAL_SEED};
 
 fn tiny(out: &Path, workers: usize) -> ExperimentArgs {
@@ -25,6 +25,7 @@ fn tiny(out: &Path, workers: usize) -> ExperimentArgs {
         min_over: MinOver::Observed,
         rewards: strategy::learned::Rewards::PAPER,
         alpha_decay: 1.0,
+        alpha_schedule: AlphaSchedule::Global,
         workers,
         out: out.to_path_buf(),
     }
@@ -153,6 +154,7 @@ fn it_plays_the_games_train_and_choices_play() {
         min_over: MinOver::Observed,
         rewards: strategy::learned::Rewards::PAPER,
         alpha_decay: 1.0,
+        alpha_schedule: AlphaSchedule::Global,
         opponent: OpponentKind::RuleBased,
         rounds: 2,
         round_minutes: 0.1,
@@ -319,7 +321,10 @@ fn after_ctrl_c_the_same_command_resumes() {
     );
 }
 
-/// `--rewards goals` and `--alpha-decay` are part of the plan (and the command), so a folder
+/// Rounds long enough for weights to be updated more than once.
+const VISITS_ROUND_MINUTES: f64 = 2.0;
+
+/// `--rewards goals`, `--alpha-decay` and `--alpha-schedule` are part of the plan (and the command), so a folder
 /// of one is never resumed with another; the defaults are not named, as before the flags;
 /// and `soccer train` with the same flags learns the same policies.
 #[test]
@@ -344,7 +349,9 @@ fn the_reward_set_and_the_step_size_decay_are_part_of_the_plan() {
     let paper = dir.path().join("paper");
     experiment(&tiny(&paper, 2)).unwrap();
     let plan = &report(&paper).1["plan"];
-    assert!(plan.get("rewards").is_none() && plan.get("alpha_decay").is_none());
+    for key in ["rewards", "alpha_decay", "alpha_schedule"] {
+        assert!(plan.get(key).is_none(), "{key} named with its default");
+    }
 
     // A falling step size reaches the learners: their policies differ.
     let mut decay = tiny(&dir.path().join("decay"), 2);
@@ -353,9 +360,20 @@ fn the_reward_set_and_the_step_size_decay_are_part_of_the_plan() {
     let policy =
         |dir: &Path| std::fs::read(dir.join("policies/zsq-rule-based-seed1.helpers.json")).unwrap();
     assert_ne!(policy(&decay), policy(&paper));
+    // Each weight's own step size is planned as well. (Its first update is the global
+    // rule's, so it shows only in longer rounds: below.)
+    let mut visits = tiny(&dir.path().join("visits"), 2);
+    visits.alpha_schedule = AlphaSchedule::Visits;
+    visits.round_minutes = VISITS_ROUND_MINUTES;
+    let visits = planned(
+        visits,
+        "alpha_schedule",
+        "visits".into(),
+        "--alpha-schedule visits",
+    );
 
     // `soccer train` with the same flags learns the same policies.
-    let trained = |rewards, alpha_decay, name: &str| {
+    let trained = |rewards, alpha_decay, alpha_schedule, round_minutes, name: &str| {
         let out = dir.path().join(name);
         let code = trainer::train::train_command(trainer::train::TrainArgs {
             algo: Algorithm::ZeroSumQLambda,
@@ -363,9 +381,10 @@ fn the_reward_set_and_the_step_size_decay_are_part_of_the_plan() {
             min_over: MinOver::Observed,
             rewards,
             alpha_decay,
+            alpha_schedule,
             opponent: OpponentKind::RuleBased,
             rounds: 2,
-            round_minutes: 0.1,
+            round_minutes,
             seed: 1,
             out: out.clone(),
         });
@@ -373,7 +392,25 @@ fn the_reward_set_and_the_step_size_decay_are_part_of_the_plan() {
         std::fs::read(out.join("policy.helpers.json")).unwrap()
     };
     let paper_rewards = strategy::learned::Rewards::PAPER;
-    assert_eq!(trained(paper_rewards, 0.5, "train-decay"), policy(&decay));
+    let global = AlphaSchedule::Global;
+    assert_eq!(
+        trained(paper_rewards, 0.5, global, 0.1, "train-decay"),
+        policy(&decay)
+    );
     let goal_rewards = strategy::learned::Rewards::GOALS;
-    assert_eq!(trained(goal_rewards, 1.0, "train-goals"), policy(&goals));
+    assert_eq!(
+        trained(goal_rewards, 1.0, global, 0.1, "train-goals"),
+        policy(&goals)
+    );
+    let (visits_schedule, minutes) = (AlphaSchedule::Visits, VISITS_ROUND_MINUTES);
+    let by_visits = trained(paper_rewards, 1.0, visits_schedule, minutes, "train-visits");
+    assert!(
+        by_visits == policy(&visits),
+        "soccer train learnt another policy by visits"
+    );
+    let by_one_alpha = trained(paper_rewards, 1.0, global, minutes, "train-global");
+    assert!(
+        by_one_alpha != by_visits,
+        "each weight's own α did not reach the learners"
+    );
 }

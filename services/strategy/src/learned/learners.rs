@@ -4,9 +4,9 @@
 use std::path::Path;
 
 use learning::{
-    Algorithm, Cmac, Coverage, GreedyChoices, Learner, MinOver, MinimaxQ, MinimaxQParams, Policy,
-    PolicyError, PolicyFileError, QLambdaParams, Rng, Tabular, ValueFunction, WatkinsQLambda,
-    ZeroSumQLambda,
+    Algorithm, AlphaSchedule, Cmac, Coverage, GreedyChoices, Learner, MinOver, MinimaxQ,
+    MinimaxQParams, Policy, PolicyError, PolicyFileError, QLambdaParams, Rng, Tabular,
+    ValueFunction, WatkinsQLambda, ZeroSumQLambda,
 };
 
 use super::encoding::{
@@ -28,6 +28,8 @@ pub struct LearnParams {
     pub epsilon: f64,
     /// α is multiplied by this after every update (all three rules). Default 1: constant.
     pub alpha_decay: f64,
+    /// One α for all weights (default), or each weight's own, falling with its visits.
+    pub alpha_schedule: AlphaSchedule,
     /// The state coding. Default [`StateCoding::Table`].
     pub state: StateCoding,
     /// Which opponent actions the `min` of Zero-Sum Q(λ) and the matrix games of minimax-Q
@@ -44,6 +46,7 @@ impl Default for LearnParams {
             lambda: 0.8,
             epsilon: 0.1,
             alpha_decay: 1.0,
+            alpha_schedule: AlphaSchedule::Global,
             state: StateCoding::Table,
             min_over: MinOver::Observed,
         }
@@ -58,6 +61,7 @@ impl LearnParams {
             lambda: self.lambda,
             epsilon: self.epsilon,
             alpha_decay: self.alpha_decay,
+            alpha_schedule: self.alpha_schedule,
             ..QLambdaParams::default()
         }
     }
@@ -66,6 +70,7 @@ impl LearnParams {
         MinimaxQParams {
             alpha: self.alpha,
             alpha_decay: self.alpha_decay,
+            alpha_schedule: self.alpha_schedule,
             gamma: self.gamma,
             epsilon: self.epsilon,
         }

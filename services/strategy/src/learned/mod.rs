@@ -101,8 +101,8 @@ pub use encoding::{
 pub use learners::{AnyLearner, LearnParams, Rule};
 /// The learning rule (the learning crate's one enum of them).
 pub use learning::Algorithm;
-/// Which opponent actions the `min` runs over (the learning crate's).
-pub use learning::MinOver;
+/// Which opponent actions the `min` runs over, and how α is set (the learning crate's).
+pub use learning::{AlphaSchedule, MinOver};
 pub use policy::{Choice, FormationPolicy, PolicyOptions, PolicyStats, Rewards};
 
 #[cfg(test)]

@@ -18,7 +18,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use anyhow::Context as _;
 use field_sim::opponents::OpponentKind;
 use serde_json::{json, Value};
-use strategy::learned::{Algorithm, Choice, FormationPolicy, LearnParams, Rewards};
+use strategy::learned::{Algorithm, AlphaSchedule, Choice, FormationPolicy, LearnParams, Rewards};
 
 use super::Plan;
 use crate::choices::choice_arg_name;
@@ -95,6 +95,9 @@ impl Job {
                 }
                 if plan.alpha_decay != 1.0 {
                     spec["alpha_decay"] = json!(plan.alpha_decay);
+                }
+                if plan.alpha_schedule != AlphaSchedule::Global {
+                    spec["alpha_schedule"] = json!(plan.alpha_schedule.name());
                 }
                 spec
             }
@@ -206,6 +209,7 @@ fn learn(
         state: plan.state,
         min_over: plan.min_over,
         alpha_decay: plan.alpha_decay,
+        alpha_schedule: plan.alpha_schedule,
         ..LearnParams::default()
     };
     let mut policy = new_policy_with(algo, seed, &params, plan.rewards)?;

@@ -28,7 +28,7 @@ use std::time::Instant;
 use anyhow::{bail, Context as _};
 use field_sim::opponents::OpponentKind;
 use serde_json::{json, Value};
-use strategy::learned::{Algorithm, Choice, MinOver, Rewards, StateCoding};
+use strategy::learned::{Algorithm, AlphaSchedule, Choice, MinOver, Rewards, StateCoding};
 
 use crate::choices::{choice_arg_name, EVALUATION_SEED_BASE};
 use crate::pool::run_parallel;
@@ -81,6 +81,8 @@ pub struct ExperimentArgs {
     pub rewards: Rewards,
     /// The learners' α is multiplied by this after every update (1: constant).
     pub alpha_decay: f64,
+    /// One α for all weights, or each weight's own.
+    pub alpha_schedule: AlphaSchedule,
     /// Worker threads.
     pub workers: usize,
     /// Output folder.
@@ -103,6 +105,7 @@ impl Default for ExperimentArgs {
             min_over: MinOver::Observed,
             rewards: Rewards::PAPER,
             alpha_decay: 1.0,
+            alpha_schedule: AlphaSchedule::Global,
             workers: 2,
             out: PathBuf::from("out/experiment"),
         }
@@ -135,6 +138,7 @@ pub(crate) struct Plan {
     pub min_over: MinOver,
     pub rewards: Rewards,
     pub alpha_decay: f64,
+    pub alpha_schedule: AlphaSchedule,
     pub out: PathBuf,
 }
 
@@ -185,6 +189,7 @@ impl Plan {
             min_over: args.min_over,
             rewards: args.rewards,
             alpha_decay: args.alpha_decay,
+            alpha_schedule: args.alpha_schedule,
             out: args.out.clone(),
         })
     }
@@ -250,6 +255,9 @@ impl Plan {
         }
         if self.alpha_decay != 1.0 {
             plan["alpha_decay"] = json!(self.alpha_decay);
+        }
+        if self.alpha_schedule != AlphaSchedule::Global {
+            plan["alpha_schedule"] = json!(self.alpha_schedule.name());
         }
         plan
     }
@@ -481,6 +489,9 @@ fn command_line(args: &ExperimentArgs) -> String {
     }
     if args.alpha_decay != 1.0 {
         line += &format!(" --alpha-decay {}", args.alpha_decay);
+    }
+    if args.alpha_schedule != AlphaSchedule::Global {
+        line += &format!(" --alpha-schedule {}", args.alpha_schedule);
     }
     if !args.best_fixed.is_empty() {
         let best: Vec<String> = args
