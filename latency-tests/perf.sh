@@ -5,7 +5,8 @@
 #      shared machine falls on both alike, first on an idle machine, then with a
 #      `cargo clean && cargo build -j2` loop of another checkout running beside it the whole
 #      time;
-#   2. `latency-bench` (its transports interleaved, the median of its repetitions).
+#   2. `latency-bench` (its transports interleaved, the median of its repetitions), on the
+#      idle machine, between the idle runs and the loaded ones.
 # Each run records the machine as it was: cores, load average, CPU busy and steal share
 # (from /proc/stat over the run). Writes DIR/perf.json (every figure) and DIR/perf.md (the
 # table, with each Done-when threshold and whether it was met) and prints the table.
@@ -26,7 +27,7 @@ while [ $# -gt 0 ]; do
     --out) out=$2; shift 2 ;;
     --no-beside) beside=0; shift ;;
     --bench-args) bench_args=$2; shift 2 ;;
-    -h|--help) sed -n '2,18p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,19p' "$0"; exit 0 ;;
     *) echo "perf.sh: unknown argument $1 (see --help)" >&2; exit 2 ;;
   esac
 done
@@ -88,6 +89,15 @@ for i in $(seq 1 "$reps"); do
   run_one idle rt "$i"
 done
 
+# On the idle machine as well, before the build beside: run after it, the bench measured
+# the frame hop at 1.19x raw iceoryx2 (load 1.85), and three idle reruns at 0.92-1.07x.
+echo "$(date +%T) latency-bench" >&2
+before=$(stat_line)
+# shellcheck disable=SC2086
+"$bench" --out "$out/bench" $bench_args > "$out/bench.log" 2>&1 \
+  || { echo "perf.sh: latency-bench failed, see $out/bench.log" >&2; exit 1; }
+machine "$out/bench" "$before" "$(stat_line)"
+
 if [ "$beside" = 1 ]; then
   checkout="$out/beside-checkout"
   [ -d "$checkout/.git" ] || git clone -q "$PWD" "$checkout"
@@ -103,12 +113,5 @@ if [ "$beside" = 1 ]; then
   done
   stop_builder
 fi
-
-echo "$(date +%T) latency-bench" >&2
-before=$(stat_line)
-# shellcheck disable=SC2086
-"$bench" --out "$out/bench" $bench_args > "$out/bench.log" 2>&1 \
-  || { echo "perf.sh: latency-bench failed, see $out/bench.log" >&2; exit 1; }
-machine "$out/bench" "$before" "$(stat_line)"
 
 python3 latency-tests/perf_report.py "$out" "$reps" "$seconds" "$beside"
