@@ -70,9 +70,10 @@
 //! [`Visits`] counts, for every weight `(row, a, o)`, the updates that trained it directly
 //! (the entry whose trace an update sets to 1): the observed sets come from it, and so do
 //! the [`Coverage`](crate::Coverage) report and the weights' own α under
-//! [`AlphaSchedule::Visits`](crate::AlphaSchedule::Visits). It is preallocated at the size of the weight
-//! table, and counting never allocates. A policy file of a [`MinOver::Observed`] learner
-//! stores it, so a deployed policy takes the same `min` as in training.
+//! [`AlphaSchedule::Visits`](crate::AlphaSchedule::Visits). It is preallocated at the size
+//! of the weight table, and counting never allocates. A policy file of a
+//! [`MinOver::Observed`] learner stores it, so a deployed policy takes the same `min` as in
+//! training.
 
 use serde::{Deserialize, Serialize};
 
