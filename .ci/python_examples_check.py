@@ -139,7 +139,7 @@ def main():
         placed = next((k for k, r in enumerate(after) if placements(r["game"]) != placements(after[0]["game"])),
                       len(after))
         after = [r["detections"] for r in after[:placed]]
-        check(len(after) >= 2, f"{len(after)} detections rows after the stop settled and before a free ball")
+        check(len(after) >= 2, f"{len(after)} detections rows after the stop settled and before a free ball or goal")
         if len(after) >= 2:
             first = {r["id"]: r for r in after[0]["ours"]}
             for r in after[-1]["ours"]:

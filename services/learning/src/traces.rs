@@ -10,6 +10,9 @@
 //! Both only ever drop the smallest traces; with the defaults (`cutoff` 1e-4, capacity 1024)
 //! the difference from an unbounded trace table is below `alpha * |delta| * 1e-4` per step.
 
+use crate::learner::AlphaSchedule;
+use crate::observed::Visits;
+
 /// Bounded list of `(weight index, trace)` pairs.
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct Traces {
@@ -44,7 +47,7 @@ impl Traces {
 
     /// For every traced weight `i`: `w[i] += step(i) * e`, then `e *= decay`; drops traces
     /// that fall below the cutoff. `step(i)` is `α δ`, with the weight's own α under
-    /// [`AlphaSchedule::Visits`](crate::AlphaSchedule::Visits).
+    /// [`AlphaSchedule::Visits`].
     pub(crate) fn apply(&mut self, weights: &mut [f64], decay: f64, step: impl Fn(usize) -> f64) {
         let cutoff = self.cutoff;
         self.entries.retain_mut(|(i, e)| {
@@ -52,6 +55,29 @@ impl Traces {
             *e *= decay;
             *e >= cutoff
         });
+    }
+
+    /// [`Traces::apply`] of a TD error `delta` at the learning rate `alpha` under `schedule`:
+    /// one step for every weight, or each weight's own from its `visits`.
+    pub(crate) fn apply_delta(
+        &mut self,
+        weights: &mut [f64],
+        decay: f64,
+        delta: f64,
+        (alpha, schedule): (f64, AlphaSchedule),
+        visits: &Visits,
+    ) {
+        match schedule {
+            AlphaSchedule::Global => {
+                let step = alpha * delta;
+                self.apply(weights, decay, |_| step);
+            }
+            AlphaSchedule::Visits => {
+                self.apply(weights, decay, |i| {
+                    schedule.rate(alpha, visits.count(i)) * delta
+                });
+            }
+        }
     }
 
     /// Sets every trace to 0.

@@ -166,10 +166,13 @@ impl<V: ValueFunction> Learner for WatkinsQLambda<V> {
             self.traces.replace(i);
         }
         let decay = self.params.gamma * self.params.lambda;
-        let (alpha, schedule, visits) = (self.alpha, self.params.alpha_schedule, &self.visits);
-        self.traces.apply(self.values.weights_mut(), decay, |i| {
-            schedule.rate(alpha, visits.count(i)) * delta
-        });
+        self.traces.apply_delta(
+            self.values.weights_mut(),
+            decay,
+            delta,
+            (self.alpha, self.params.alpha_schedule),
+            &self.visits,
+        );
         self.alpha *= self.params.alpha_decay;
         if t.terminal {
             self.traces.clear();
